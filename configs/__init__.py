@@ -1,0 +1,1 @@
+"""Bundled YAML configs (data package; installed as ``quad_mj.configs``)."""

@@ -1,0 +1,69 @@
+"""The conventional GFTSM baseline the paper compares with (its ref. [19]).
+
+The paper does not reproduce it; the project's definition (errata page): the same
+surfaces and switching term as GFTSM-RBF, with the model-based equivalent control of
+Eq (2.12) computed from the *nominal* model (nominal mass and inertia, no knowledge of
+the disturbances d) and a discontinuous robust term:
+
+.. math:: u_{eq,i} = -f_i(x) + \\ddot x_{kd} - \\alpha_i \\dot e_i
+          - \\beta_i \\frac{q_i}{r_i} \\max(|e_i|, \\epsilon)^{q_i/r_i - 1} \\dot e_i - k_i\\,\\mathrm{sign}(s_i)
+
+The singular term is bounded by clamping |e| at ``eps`` (errata, Eq 2.10); k is an
+assumed disturbance bound (``controller.gftsm.k_position``, ``k_attitude``). The sign
+term is the source of the chattering the paper reports.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from typing import TYPE_CHECKING, Any
+
+from quad_mj.controllers.base import register
+from quad_mj.controllers.cascade import CascadeGFTSM
+
+from quad_mj.cfgbase import check
+
+if TYPE_CHECKING:
+    from quad_mj.airframe import Airframe
+    from quad_mj.config import ControllerCfg
+
+
+@dataclasses.dataclass
+class GFTSMCfg:
+    """The baseline's robust term and singular-term bound."""
+
+    k_position: float = 0.1
+    """Assumed bound of d4..d6, m/s^2 (the paper's are 0.06)."""
+    k_attitude: float = 0.3
+    """Assumed bound of d1..d3, rad/s^2 (the paper's are 0.2)."""
+    eps: float = 0.01
+    """|e| is clamped below at eps in the singular derivative term (m or rad)."""
+
+    def validate(self, path: str) -> None:
+        check(self.k_position >= 0, f"{path}.k_position", f"must be >= 0, got {self.k_position}")
+        check(self.k_attitude >= 0, f"{path}.k_attitude", f"must be >= 0, got {self.k_attitude}")
+        check(self.eps > 0, f"{path}.eps", f"must be > 0, got {self.eps}")
+
+
+@register("gftsm")
+class GFTSM(CascadeGFTSM):
+    """Model-based GFTSM with the nominal model and a sign() robust term."""
+
+    def __init__(self, airframe: Airframe, cfg: ControllerCfg, dt: float) -> None:
+        super().__init__(airframe, cfg, dt)
+        g = cfg.gftsm
+        self._k = [g.k_position] * 3 + [g.k_attitude] * 3
+        self._eps = g.eps
+
+    def equivalent(self, i: int, e: float, ed: float, s: float, xd: float, acc_d: float, f_model: float) -> float:
+        qr = self._qr[i]
+        ae = abs(e)
+        sing = self._beta[i] * qr * (ae if ae > self._eps else self._eps) ** (qr - 1.0) * ed
+        sgn = 1.0 if s > 0.0 else (-1.0 if s < 0.0 else 0.0)
+        return -f_model + acc_d - self._alpha[i] * ed - sing - self._k[i] * sgn
+
+    def diagnostics(self) -> dict[str, Any]:
+        return {"s": list(self.s)}
+
+
+__all__ = ["GFTSM", "GFTSMCfg"]

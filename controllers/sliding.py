@@ -1,0 +1,95 @@
+"""Global fast terminal sliding-mode math shared by every controller (Eqs 2.9-2.12).
+
+All functions take and return Python floats (they run per channel per control tick).
+
+* ``sig(e, a) = sign(e) |e|^a`` — the paper's ``e^{q/r}`` (errata: for the non-integer
+  q2 = 3.5, r2 = 7.5 only this form is defined; numpy's ``e**a`` is NaN for e < 0).
+* Eq (2.9) surface: ``s = e' + alpha e + beta sig(e)^{q/r}``.
+* Eq (2.12) switching term: ``u_sw = -lambda s - delta sig(s)^{q/r}``.
+* Eq (2.10)'s derivative term ``beta (q/r) |e|^{q/r-1} e'`` is singular at e = 0
+  (errata); :func:`singular_term` bounds it by clamping ``|e| -> max(|e|, eps)``.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+
+from quad_mj.cfgbase import check
+
+__all__ = ["ChannelGains", "sig", "sig_lz", "surface", "switching", "singular_term", "reaching_time"]
+
+
+@dataclasses.dataclass
+class ChannelGains:
+    """Gains of one loop (position: the paper's set 1; attitude: set 2).
+
+    alpha, beta: surface gains of Eq (2.9), 1/s and 1/s^(1-q/r).
+    q, r: the terminal exponent q/r (0 < q < r). lam, delta: switching gains of
+    Eq (2.12), 1/s and (units of s)^(1-q/r)/s; in quad-mj they act on the channel's
+    acceleration (see the README's errata table). eta: RBF adaptation rate (Eq 2.13).
+    """
+
+    alpha: float = 4.5
+    beta: float = 1.4
+    q: float = 3.0
+    r: float = 7.0
+    lam: float = 10.0
+    delta: float = 2.0
+    eta: float = 10.5
+    linear_zone: float = 0.0
+    """Boundary layer eps, m or rad: inside |e| < eps, sig(e)^{q/r} is replaced by
+    eps^{q/r-1} e (continuous at eps), capping the terminal term's gain near e = 0.
+    0 keeps the paper's pure form (see the README on why the cascade needs it)."""
+
+    def validate(self, path: str) -> None:
+        for k in ("alpha", "lam", "eta"):
+            check(getattr(self, k) > 0, f"{path}.{k}", f"must be > 0, got {getattr(self, k)}")
+        for k in ("beta", "delta"):
+            check(getattr(self, k) >= 0, f"{path}.{k}", f"must be >= 0, got {getattr(self, k)}")
+        check(self.linear_zone >= 0, f"{path}.linear_zone", f"must be >= 0, got {self.linear_zone}")
+        check(0 < self.q < self.r, f"{path}.q", f"need 0 < q < r, got q={self.q}, r={self.r}")
+
+    @property
+    def qr(self) -> float:
+        return self.q / self.r
+
+
+def sig(e: float, a: float) -> float:
+    """sign(e) |e|^a, defined for every real e (the paper's e^{q/r})."""
+    return math.copysign(abs(e) ** a, e)
+
+
+def sig_lz(e: float, a: float, eps: float) -> float:
+    """sig(e)^a outside |e| < eps, the line eps^(a-1) e inside (eps = 0: plain sig)."""
+    ae = abs(e)
+    if ae < eps:
+        return eps ** (a - 1.0) * e
+    return math.copysign(ae**a, e)
+
+
+def surface(e: float, ed: float, alpha: float, beta: float, qr: float, eps: float = 0.0) -> float:
+    """Eq (2.9): s = e' + alpha e + beta sig(e)^{q/r} (with an optional boundary layer eps)."""
+    return ed + alpha * e + beta * sig_lz(e, qr, eps)
+
+
+def switching(s: float, lam: float, delta: float, qr: float) -> float:
+    """Eq (2.12): u_sw = -lambda s - delta sig(s)^{q/r}."""
+    return -lam * s - delta * math.copysign(abs(s) ** qr, s)
+
+
+def singular_term(e: float, ed: float, beta: float, qr: float, eps: float) -> float:
+    """Eq (2.10)'s beta (q/r) |e|^{q/r-1} e', with |e| clamped below by eps (errata)."""
+    ae = abs(e)
+    return beta * qr * (ae if ae > eps else eps) ** (qr - 1.0) * ed
+
+
+def reaching_time(s0: float, lam: float, delta: float, qr: float) -> float:
+    """Time for s' = -lam s - delta sig(s)^{q/r} to reach s = 0 from s0, s.
+
+    t_r = r / (lam (r - q)) ln((lam |s0|^{(r-q)/r} + delta) / delta)   (errata's form
+    of the paper's bound after Eq 2.20). Example: lam 10, delta 2, s0 1.5, q/r 3/7
+    gives 0.348 s.
+    """
+    p = 1.0 - qr
+    return 1.0 / (lam * p) * math.log((lam * abs(s0) ** p + delta) / delta)

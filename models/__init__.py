@@ -1,0 +1,1 @@
+"""Bundled MJCF airframes (data package; installed as ``quad_mj.models``)."""

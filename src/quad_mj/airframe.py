@@ -1,0 +1,259 @@
+"""The airframe, read from a compiled MJCF model: nothing about a vehicle is hard-coded.
+
+Two actuation styles found in public models are understood, both as site actuators:
+
+* **per-rotor site motors** (the paper's quad, Menagerie's Skydio X2): each actuator
+  pushes along its site's z axis and carries the rotor's yaw reaction torque in
+  ``gear[5]``;
+* **net wrench** (Menagerie's Crazyflie 2): one thrust actuator plus three moment
+  actuators on a body site.
+
+Either way the map from actuator commands to the body wrench about the centre of mass
+is linear, ``wrench = A @ u`` with ``wrench = (U_t, tau_x, tau_y, tau_z)`` (N, N m,
+body frame), and is built here from the actuator gears, gains and site poses.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from pathlib import Path
+
+import mujoco
+import numpy as np
+
+from quad_mj.errors import ModelError
+
+__all__ = ["Rotor", "Airframe", "load_model", "airframe_from_model"]
+
+
+@dataclasses.dataclass(frozen=True)
+class Rotor:
+    """One actuator as the airframe sees it.
+
+    position: (3,) site position relative to the CoM, m, body frame.
+    axis: (3,) thrust direction, body frame (unit, zero for a pure moment actuator).
+    yaw_per_newton: reaction torque about body z per unit command, m.
+    spin: +1 counter-clockwise seen from above, -1 clockwise, 0 for a moment actuator.
+    lo, hi: command limits (``ctrlrange``), N for a rotor.
+    """
+
+    name: str
+    actuator_id: int
+    position: np.ndarray
+    axis: np.ndarray
+    yaw_per_newton: float
+    spin: int
+    lo: float
+    hi: float
+
+
+@dataclasses.dataclass(frozen=True)
+class Airframe:
+    """Mass properties and actuation of one free-flying vehicle (all SI, body frame).
+
+    mass: kg (subtree of the free body). inertia: (3, 3) kg m^2 about the CoM.
+    com_offset: (3,) CoM relative to the free body's frame origin, m.
+    alloc: (4, nu) ``wrench = alloc @ ctrl``. lo, hi: (nu,) command limits.
+    style: ``"rotors"`` or ``"wrench"``. rotor_inertia (kg m^2) and rotor_speed
+    (rad/s) feed the plant's gyroscopic torque (MJCF custom numerics, 0 if absent).
+    """
+
+    source: str
+    body_name: str
+    body_id: int
+    qpos_adr: int
+    qvel_adr: int
+    mass: float
+    inertia: np.ndarray
+    com_offset: np.ndarray
+    gravity: float
+    rotors: tuple[Rotor, ...]
+    alloc: np.ndarray
+    lo: np.ndarray
+    hi: np.ndarray
+    style: str
+    rotor_inertia: float
+    rotor_speed: float
+
+    @property
+    def nu(self) -> int:
+        return len(self.rotors)
+
+    @property
+    def inertia_diag(self) -> np.ndarray:
+        """(3,) Ix, Iy, Iz about the body axes, kg m^2 (the b_i = 1/I_i of Eq 2.3)."""
+        return np.diag(self.inertia).copy()
+
+    @property
+    def weight(self) -> float:
+        """m g, N."""
+        return self.mass * self.gravity
+
+    @property
+    def max_thrust(self) -> float:
+        """Largest collective thrust U_t the actuators can give with zero torque, N."""
+        return float(self.alloc[0] @ np.where(self.alloc[0] > 0, self.hi, self.lo))
+
+    @property
+    def hover_command(self) -> np.ndarray:
+        """(nu,) actuator commands that hover the vehicle (least-norm), N."""
+        return np.linalg.pinv(self.alloc) @ np.array([self.weight, 0.0, 0.0, 0.0])
+
+    @property
+    def thrust_to_weight(self) -> float:
+        return self.max_thrust / self.weight
+
+
+def load_model(path: str | Path) -> mujoco.MjModel:
+    """Compile an MJCF file.
+
+    Raises:
+      ModelError: the file is missing or MuJoCo cannot load it (MuJoCo's own message).
+    """
+    p = Path(path)
+    if not p.is_file():
+        raise ModelError(f"{p}: no such MJCF file")
+    try:
+        return mujoco.MjModel.from_xml_path(str(p))
+    except Exception as e:  # MuJoCo raises ValueError with a multi-line message
+        msg = " ".join(str(e).split())
+        raise ModelError(f"{p}: MuJoCo cannot load it: {msg}") from None
+
+
+def _custom_numeric(model: mujoco.MjModel, name: str, default: float) -> float:
+    try:
+        return float(model.numeric(name).data[0])
+    except KeyError:
+        return default
+
+
+def _find_free_body(model: mujoco.MjModel, src: str, body: str | None) -> tuple[int, int]:
+    """(body id, joint id) of the free-jointed body."""
+    free = [j for j in range(model.njnt) if model.jnt_type[j] == mujoco.mjtJoint.mjJNT_FREE]
+    if body is not None:
+        bid = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_BODY, body)
+        if bid < 0:
+            raise ModelError(f"{src}: no body named '{body}' (model.body)")
+        js = [j for j in free if model.jnt_bodyid[j] == bid]
+        if not js:
+            raise ModelError(f"{src}: body '{body}' has no free joint")
+        return bid, js[0]
+    if not free:
+        raise ModelError(f"{src}: no free joint: the vehicle body needs <freejoint/>")
+    if len(free) > 1:
+        names = [mujoco.mj_id2name(model, mujoco.mjtObj.mjOBJ_BODY, model.jnt_bodyid[j]) for j in free]
+        raise ModelError(f"{src}: {len(free)} free bodies ({', '.join(map(str, names))}); set model.body")
+    return int(model.jnt_bodyid[free[0]]), free[0]
+
+
+def _subtree(model: mujoco.MjModel, root: int) -> list[int]:
+    return [b for b in range(model.nbody) if _is_descendant(model, b, root)]
+
+
+def _is_descendant(model: mujoco.MjModel, b: int, root: int) -> bool:
+    while b > 0:
+        if b == root:
+            return True
+        b = int(model.body_parentid[b])
+    return root == 0
+
+
+def airframe_from_model(model: mujoco.MjModel, source: str = "<model>", body: str | None = None) -> Airframe:
+    """Derive the :class:`Airframe` of the free-flying vehicle in ``model``.
+
+    The model is evaluated at ``qpos0`` with the vehicle frame at the identity pose.
+
+    Raises:
+      ModelError: no (or an ambiguous) free joint, an actuator that is neither a
+        site motor nor a site moment, missing ``ctrlrange``, non-physical inertia,
+        an allocation without roll, pitch or yaw authority, or a thrust range that
+        cannot hover the vehicle. The message names the file and the element.
+    """
+    bid, jid = _find_free_body(model, source, body)
+    bname = mujoco.mj_id2name(model, mujoco.mjtObj.mjOBJ_BODY, bid) or f"body{bid}"
+    data = mujoco.MjData(model)
+    qadr = int(model.jnt_qposadr[jid])
+    data.qpos[:] = model.qpos0
+    data.qpos[qadr : qadr + 7] = (0, 0, 0, 1, 0, 0, 0)
+    mujoco.mj_kinematics(model, data)
+    mujoco.mj_comPos(model, data)
+
+    bodies = _subtree(model, bid)
+    mass = float(sum(model.body_mass[b] for b in bodies))
+    if not mass > 0:
+        raise ModelError(f"{source}: body '{bname}': total mass {mass} kg is not positive")
+    origin = data.xpos[bid].copy()
+    com = sum(model.body_mass[b] * data.xipos[b] for b in bodies) / mass
+    inertia = np.zeros((3, 3))
+    for b in bodies:
+        R = data.ximat[b].reshape(3, 3)
+        Ib = R @ np.diag(model.body_inertia[b]) @ R.T
+        r = data.xipos[b] - com
+        inertia += Ib + model.body_mass[b] * (r @ r * np.eye(3) - np.outer(r, r))
+    ev = np.linalg.eigvalsh(inertia)
+    if ev.min() <= 0 or ev[0] + ev[1] < ev[2] * (1 - 1e-9):
+        raise ModelError(
+            f"{source}: body '{bname}': non-physical inertia (principal moments {np.round(ev, 9).tolist()} kg m^2"
+            " must be positive and satisfy the triangle inequality)"
+        )
+
+    rotors: list[Rotor] = []
+    cols: list[np.ndarray] = []
+    for a in range(model.nu):
+        aname = mujoco.mj_id2name(model, mujoco.mjtObj.mjOBJ_ACTUATOR, a) or f"actuator{a}"
+        where = f"{source}: actuator '{aname}'"
+        if model.actuator_trntype[a] != mujoco.mjtTrn.mjTRN_SITE:
+            raise ModelError(f"{where}: is neither a site motor nor a site moment (transmission must be a site)")
+        if model.actuator_dyntype[a] != mujoco.mjtDyn.mjDYN_NONE or model.actuator_biastype[a] != 0:
+            raise ModelError(f"{where}: has dynamics or a bias; quad-mj needs a plain force actuator")
+        if model.actuator_gaintype[a] != mujoco.mjtGain.mjGAIN_FIXED:
+            raise ModelError(f"{where}: gain type must be fixed")
+        if not model.actuator_ctrllimited[a]:
+            raise ModelError(f"{where}: has no ctrlrange; thrust limits are required")
+        sid = int(model.actuator_trnid[a, 0])
+        if not _is_descendant(model, int(model.site_bodyid[sid]), bid):
+            raise ModelError(f"{where}: its site is not on the free body '{bname}'")
+        gain = float(model.actuator_gainprm[a, 0])
+        gear = model.actuator_gear[a] * gain
+        Rs = data.site_xmat[sid].reshape(3, 3)
+        force = Rs @ gear[:3]
+        moment = Rs @ gear[3:]
+        r = data.site_xpos[sid] - com
+        torque = np.cross(r, force) + moment
+        col = np.array([force[2], torque[0], torque[1], torque[2]])
+        if abs(force[0]) > 1e-9 or abs(force[1]) > 1e-9:
+            raise ModelError(f"{where}: thrust is not along body z (tilted rotors are not supported)")
+        lo, hi = (float(v) for v in model.actuator_ctrlrange[a])
+        fz = float(force[2])
+        axis = force / np.linalg.norm(force) if np.linalg.norm(force) > 0 else np.zeros(3)
+        ypn = float(moment[2])
+        spin = 0 if fz == 0 else (-1 if ypn > 0 else 1)
+        rotors.append(Rotor(aname, a, r.copy(), axis, ypn, spin, lo, hi))
+        cols.append(col)
+    if not rotors:
+        raise ModelError(f"{source}: no actuators: a multirotor needs thrust actuators")
+    alloc = np.array(cols).T  # (4, nu)
+    style = "rotors" if all(abs(c[0]) > 0 for c in cols) else "wrench"
+    for row, name in ((0, "thrust"), (1, "roll"), (2, "pitch"), (3, "yaw")):
+        if np.allclose(alloc[row], 0):
+            raise ModelError(f"{source}: actuators: no {name} authority (allocation row {row} is zero)")
+    if np.linalg.matrix_rank(alloc, tol=1e-9 * np.abs(alloc).max()) < 4:
+        raise ModelError(f"{source}: actuators: allocation matrix is rank-deficient (rank < 4): "
+                         "the rotors cannot produce independent thrust, roll, pitch and yaw")
+    lo = np.array([r.lo for r in rotors])
+    hi = np.array([r.hi for r in rotors])
+    g = float(np.linalg.norm(model.opt.gravity))
+    af = Airframe(
+        source=source, body_name=bname, body_id=bid, qpos_adr=qadr, qvel_adr=int(model.jnt_dofadr[jid]),
+        mass=mass, inertia=inertia, com_offset=com - origin, gravity=g, rotors=tuple(rotors), alloc=alloc,
+        lo=lo, hi=hi, style=style,
+        rotor_inertia=_custom_numeric(model, "quad_mj/rotor_inertia", 0.0),
+        rotor_speed=_custom_numeric(model, "quad_mj/rotor_speed", 0.0),
+    )
+    hover = af.hover_command
+    if af.max_thrust <= af.weight or np.any(hover < lo - 1e-9) or np.any(hover > hi + 1e-9):
+        raise ModelError(
+            f"{source}: actuators: thrust range cannot hover the vehicle (weight {af.weight:.4g} N, "
+            f"max thrust {af.max_thrust:.4g} N)"
+        )
+    return af

@@ -1,0 +1,182 @@
+"""Generic machinery behind the config schema: dataclasses in, YAML only as format.
+
+Every section of the configuration is a dataclass whose fields carry type hints and
+defaults. :func:`from_dict` builds such a dataclass from plain data (as loaded from
+YAML), checking each value against its annotation; unknown keys are rejected with the
+dotted path and the closest valid key. A dataclass may define
+``validate(self, path: str) -> None`` for range checks; it raises :class:`ConfigError`
+naming ``path.field``. Use :func:`check` inside ``validate`` for one-line range checks.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import difflib
+import types
+import typing
+from typing import Any, TypeVar, Union, get_args, get_origin, get_type_hints
+
+from quad_mj.errors import ConfigError
+
+T = TypeVar("T")
+
+__all__ = ["from_dict", "to_dict", "set_dotted", "check", "closest", "field_paths"]
+
+
+def closest(name: str, options: list[str]) -> str | None:
+    """The option closest to ``name`` (difflib ratio >= 0.5), or None."""
+    m = difflib.get_close_matches(name, options, n=1, cutoff=0.5)
+    return m[0] if m else None
+
+
+def _unknown_key(path: str, key: str, options: list[str]) -> ConfigError:
+    where = f"{path}.{key}" if path else key
+    hint = closest(key, options)
+    msg = f"{where}: unknown key"
+    if hint is not None:
+        msg += f" (did you mean '{(path + '.') if path else ''}{hint}'?)"
+    else:
+        msg += f" (valid keys: {', '.join(sorted(options))})"
+    return ConfigError(msg)
+
+
+def _type_name(tp: Any) -> str:
+    if tp is type(None):
+        return "null"
+    if isinstance(tp, type):
+        return {"float": "a number", "int": "an integer", "bool": "true/false", "str": "a string"}.get(
+            tp.__name__, tp.__name__
+        )
+    return str(tp).replace("typing.", "")
+
+
+def _convert(value: Any, tp: Any, path: str) -> Any:
+    """Check ``value`` against annotation ``tp`` and return the converted value."""
+    origin = get_origin(tp)
+    if origin in (Union, types.UnionType):
+        args = get_args(tp)
+        if value is None and type(None) in args:
+            return None
+        errors = []
+        for a in args:
+            if a is type(None):
+                continue
+            try:
+                return _convert(value, a, path)
+            except ConfigError as e:
+                errors.append(str(e))
+        raise ConfigError(errors[0] if len(errors) == 1 else f"{path}: {value!r} is not {_type_name(tp)}")
+    if origin is typing.Literal:
+        allowed = get_args(tp)
+        if value not in allowed:
+            hint = closest(str(value), [str(a) for a in allowed])
+            extra = f" (did you mean '{hint}'?)" if hint else ""
+            raise ConfigError(f"{path}: {value!r} is not one of {', '.join(map(str, allowed))}{extra}")
+        return value
+    if origin is list:
+        (item_tp,) = get_args(tp) or (Any,)
+        if not isinstance(value, (list, tuple)):
+            raise ConfigError(f"{path}: expected a list, got {value!r}")
+        return [_convert(v, item_tp, f"{path}[{i}]") for i, v in enumerate(value)]
+    if origin is dict:
+        if not isinstance(value, dict):
+            raise ConfigError(f"{path}: expected a mapping, got {value!r}")
+        return dict(value)
+    if tp is Any:
+        return value
+    if dataclasses.is_dataclass(tp):
+        if isinstance(value, tp):
+            return value
+        if not isinstance(value, dict):
+            raise ConfigError(f"{path}: expected a mapping, got {value!r}")
+        return from_dict(tp, value, path)
+    if tp is bool:
+        if not isinstance(value, bool):
+            raise ConfigError(f"{path}: expected true/false, got {value!r}")
+        return value
+    if tp is int:
+        if isinstance(value, bool) or not isinstance(value, int):
+            if isinstance(value, float) and value.is_integer():
+                return int(value)
+            raise ConfigError(f"{path}: expected an integer, got {value!r}")
+        return value
+    if tp is float:
+        if isinstance(value, bool) or not isinstance(value, (int, float)):
+            raise ConfigError(f"{path}: expected a number, got {value!r}")
+        return float(value)
+    if tp is str:
+        if not isinstance(value, str):
+            raise ConfigError(f"{path}: expected a string, got {value!r}")
+        return value
+    raise TypeError(f"unsupported annotation {tp!r} at {path}")  # a schema bug, not user input
+
+
+def from_dict(cls: type[T], data: dict[str, Any] | None, path: str = "") -> T:
+    """Build dataclass ``cls`` from ``data``, starting from the field defaults.
+
+    Raises:
+      ConfigError: unknown key (with the closest valid key), wrong type, or a
+        ``validate`` failure; the message starts with the dotted path.
+    """
+    data = {} if data is None else data
+    if not isinstance(data, dict):
+        raise ConfigError(f"{path or 'config'}: expected a mapping, got {data!r}")
+    hints = get_type_hints(cls)
+    names = [f.name for f in dataclasses.fields(cls)]  # type: ignore[arg-type]
+    kwargs: dict[str, Any] = {}
+    for key, value in data.items():
+        if not isinstance(key, str) or key not in names:
+            raise _unknown_key(path, str(key), names)
+        kwargs[key] = _convert(value, hints[key], f"{path}.{key}" if path else key)
+    obj = cls(**kwargs)
+    validate = getattr(obj, "validate", None)
+    if validate is not None:
+        validate(path)
+    return obj
+
+
+def to_dict(obj: Any) -> Any:
+    """Plain data (dicts, lists, scalars) from a config dataclass, for YAML output."""
+    if dataclasses.is_dataclass(obj):
+        return {f.name: to_dict(getattr(obj, f.name)) for f in dataclasses.fields(obj)}
+    if isinstance(obj, (list, tuple)):
+        return [to_dict(v) for v in obj]
+    if isinstance(obj, dict):
+        return {k: to_dict(v) for k, v in obj.items()}
+    return obj
+
+
+def field_paths(cls: type, prefix: str = "") -> list[str]:
+    """Every dotted leaf key of a config dataclass (for suggestions and docs)."""
+    out: list[str] = []
+    hints = get_type_hints(cls)
+    for f in dataclasses.fields(cls):
+        p = f"{prefix}.{f.name}" if prefix else f.name
+        tp = hints[f.name]
+        if dataclasses.is_dataclass(tp):
+            out.extend(field_paths(tp, p))
+        else:
+            out.append(p)
+    return out
+
+
+def set_dotted(data: dict[str, Any], dotted: str, value: Any) -> None:
+    """Set ``data['a']['b']['c'] = value`` for ``dotted == 'a.b.c'``, creating levels."""
+    keys = dotted.split(".")
+    if not all(keys):
+        raise ConfigError(f"--set {dotted}: empty key segment")
+    node = data
+    for k in keys[:-1]:
+        nxt = node.get(k)
+        if nxt is None:
+            nxt = node[k] = {}
+        if not isinstance(nxt, dict):
+            raise ConfigError(f"--set {dotted}: '{k}' is a value, not a section")
+        node = nxt
+    node[keys[-1]] = value
+
+
+def check(ok: bool, path: str, message: str) -> None:
+    """Raise ConfigError(f"{path}: {message}") unless ``ok``."""
+    if not ok:
+        raise ConfigError(f"{path}: {message}")

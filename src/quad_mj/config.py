@@ -1,0 +1,226 @@
+"""The configuration schema: one dataclass per section, YAML only as the file format.
+
+``load_config(path, overrides)`` reads a YAML file (or the bundled ``paper.yaml``),
+applies ``dotted.key=value`` overrides (values parsed as YAML scalars), and returns a
+:class:`Config`. Unknown keys, wrong types and out-of-range values raise
+:class:`~quad_mj.errors.ConfigError` naming the dotted key (and the closest valid key
+for a typo). ``dump_config`` writes the resolved config next to every result.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from pathlib import Path
+from typing import Any, Literal
+
+import yaml
+
+from quad_mj.cfgbase import check, from_dict, set_dotted, to_dict
+from quad_mj.controllers.cascade import LimitsCfg
+from quad_mj.controllers.filters import FilterCfg
+from quad_mj.controllers.gftsm import GFTSMCfg
+from quad_mj.controllers.rbf import RBFCfg
+from quad_mj.controllers.sliding import ChannelGains
+from quad_mj.disturbances import DisturbanceCfg
+from quad_mj.errors import ConfigError
+from quad_mj.events import EventsCfg
+from quad_mj.paths import resolve_config
+from quad_mj.references import TrajectoryCfg
+
+__all__ = ["Config", "SimCfg", "ModelCfg", "PlantCfg", "ControllerCfg", "load_config", "dump_config",
+           "parse_overrides"]
+
+
+@dataclasses.dataclass
+class SimCfg:
+    """Time base, integrator, initial state and divergence envelope."""
+
+    duration: float = 20.0
+    """Simulated time, s."""
+    physics_hz: float = 1000.0
+    """Physics rate, Hz (overrides the MJCF timestep)."""
+    control_hz: float = 1000.0
+    """Control rate, Hz; must divide physics_hz. The control output is held between ticks."""
+    log_every: int = 1
+    """Log one sample every this many control ticks."""
+    integrator: Literal["euler", "rk4", "implicit", "implicitfast", "model"] = "euler"
+    """MuJoCo integrator ('model' keeps the MJCF's)."""
+    initial_position: list[float] = dataclasses.field(default_factory=lambda: [0.0, 0.0, 0.0])
+    """m, world (the paper: the origin)."""
+    initial_yaw: float = 0.0
+    """rad."""
+    box_min: list[float] = dataclasses.field(default_factory=lambda: [-50.0, -50.0, -50.0])
+    """Divergence box, m, world: leaving it stops the run."""
+    box_max: list[float] = dataclasses.field(default_factory=lambda: [50.0, 50.0, 50.0])
+    seed: int = 0
+    """Seed for everything random in a run."""
+
+    def validate(self, path: str) -> None:
+        check(self.duration > 0, f"{path}.duration", f"must be > 0, got {self.duration}")
+        check(self.physics_hz > 0, f"{path}.physics_hz", f"must be > 0, got {self.physics_hz}")
+        check(self.control_hz > 0, f"{path}.control_hz", f"must be > 0, got {self.control_hz}")
+        ratio = self.physics_hz / self.control_hz
+        check(abs(ratio - round(ratio)) < 1e-9 and round(ratio) >= 1, f"{path}.control_hz",
+              f"must be an integer divisor of sim.physics_hz ({self.physics_hz:g} Hz), got {self.control_hz:g} Hz")
+        check(self.log_every >= 1, f"{path}.log_every", f"must be >= 1, got {self.log_every}")
+        for k in ("initial_position", "box_min", "box_max"):
+            check(len(getattr(self, k)) == 3, f"{path}.{k}", f"needs 3 values, got {len(getattr(self, k))}")
+        check(all(a < b for a, b in zip(self.box_min, self.box_max)), f"{path}.box_max",
+              "must exceed sim.box_min on every axis")
+        check(all(a < p < b for a, p, b in zip(self.box_min, self.initial_position, self.box_max)),
+              f"{path}.initial_position", "must lie inside the divergence box")
+
+    @property
+    def substeps(self) -> int:
+        """Physics steps per control tick."""
+        return int(round(self.physics_hz / self.control_hz))
+
+
+@dataclasses.dataclass
+class ModelCfg:
+    """Which airframe flies."""
+
+    path: str = "paper_quad"
+    """A bundled airframe name (``quad-mj models``) or a path to an MJCF file."""
+    body: str | None = None
+    """Name of the free-jointed vehicle body (found automatically when there is one)."""
+
+
+@dataclasses.dataclass
+class PlantCfg:
+    """Effects the plant adds on top of MuJoCo's rigid-body dynamics."""
+
+    gyroscopic: bool = True
+    """Apply the rotor gyroscopic torque -omega x (0, 0, I_r Omega_r) (Table 1's I_r, Omega_r)."""
+
+
+@dataclasses.dataclass
+class ControllerCfg:
+    """The controller and its gains (the paper's Section 3 values by default)."""
+
+    name: str = "gftsm_rbf"
+    """A registered controller: gftsm_rbf (the paper's) or gftsm (the baseline), or your own."""
+    module: str | None = None
+    """Import this module (dotted name or .py path) first, so a user controller can register."""
+    position: ChannelGains = dataclasses.field(default_factory=ChannelGains)
+    """x, y, z channels (the paper's set 1 by default; errata: slower loop outside)."""
+    attitude: ChannelGains = dataclasses.field(
+        default_factory=lambda: ChannelGains(alpha=8.2, beta=2.5, q=3.5, r=7.5, lam=20.0, delta=2.0, eta=14.5)
+    )
+    """roll, pitch, yaw channels (the paper's set 2)."""
+    limits: LimitsCfg = dataclasses.field(default_factory=LimitsCfg)
+    attitude_filter: FilterCfg = dataclasses.field(default_factory=FilterCfg)
+    rbf: RBFCfg = dataclasses.field(default_factory=RBFCfg)
+    gftsm: GFTSMCfg = dataclasses.field(default_factory=GFTSMCfg)
+    params: dict[str, Any] = dataclasses.field(default_factory=dict)
+    """Settings of a user controller, validated against its ``Params`` dataclass."""
+
+
+@dataclasses.dataclass
+class Config:
+    """The whole configuration of one run."""
+
+    sim: SimCfg = dataclasses.field(default_factory=SimCfg)
+    model: ModelCfg = dataclasses.field(default_factory=ModelCfg)
+    plant: PlantCfg = dataclasses.field(default_factory=PlantCfg)
+    trajectory: TrajectoryCfg = dataclasses.field(default_factory=TrajectoryCfg)
+    disturbance: DisturbanceCfg = dataclasses.field(default_factory=DisturbanceCfg)
+    events: EventsCfg = dataclasses.field(default_factory=EventsCfg)
+    controller: ControllerCfg = dataclasses.field(default_factory=ControllerCfg)
+
+    def validate(self, path: str) -> None:
+        from quad_mj.controllers.base import get_controller, load_module
+
+        if self.controller.module:
+            load_module(self.controller.module)
+        cls = get_controller(self.controller.name)
+        if cls.Params is not None:
+            from_dict(cls.Params, self.controller.params, "controller.params")
+        elif self.controller.params:
+            raise ConfigError(f"controller.params: controller '{self.controller.name}' takes no params")
+
+    def to_dict(self) -> dict[str, Any]:
+        return to_dict(self)
+
+
+def parse_overrides(items: list[str]) -> list[tuple[str, Any]]:
+    """``["a.b=1", ...]`` -> ``[("a.b", 1), ...]``; values parsed as YAML scalars.
+
+    Raises:
+      ConfigError: an item without ``=``.
+    """
+    out = []
+    for it in items:
+        if "=" not in it:
+            raise ConfigError(f"--set {it}: expected dotted.key=value")
+        k, v = it.split("=", 1)
+        try:
+            val = yaml.safe_load(v) if v.strip() else ""
+        except yaml.YAMLError:
+            val = v
+        out.append((k.strip(), val))
+    return out
+
+
+def read_yaml(path: Path) -> dict[str, Any]:
+    """A YAML mapping from ``path``.
+
+    Raises:
+      ConfigError: unreadable, not YAML, or not a mapping (names the file).
+    """
+    try:
+        text = path.read_text()
+    except OSError as e:
+        raise ConfigError(f"{path}: cannot read: {e.strerror}") from None
+    try:
+        data = yaml.safe_load(text)
+    except yaml.YAMLError as e:
+        mark = getattr(e, "problem_mark", None)
+        where = f" line {mark.line + 1}" if mark is not None else ""
+        raise ConfigError(f"{path}:{where}: not valid YAML ({getattr(e, 'problem', e)})") from None
+    if data is None:
+        return {}
+    if not isinstance(data, dict):
+        raise ConfigError(f"{path}: the top level must be a mapping of sections")
+    return data
+
+
+def load_config(path: str | Path | None = None, overrides: list[str] | list[tuple[str, Any]] | None = None,
+                data: dict[str, Any] | None = None) -> Config:
+    """Load a config: ``path`` (None: the bundled paper.yaml), then ``overrides``.
+
+    Raises:
+      ConfigError: see the module docstring; messages that come from the file are
+        prefixed with its name.
+    """
+    if data is None:
+        p = resolve_config("paper") if path is None else resolve_config(str(path))
+        data = read_yaml(p)
+        src = str(p)
+    else:
+        src = "<dict>"
+    data = _deepcopy(data)
+    pairs = parse_overrides(overrides) if overrides and isinstance(overrides[0], str) else (overrides or [])
+    for k, v in pairs:  # type: ignore[misc]
+        set_dotted(data, k, v)
+    try:
+        return from_dict(Config, data, "")
+    except ConfigError as e:
+        if src != "<dict>" and not str(e).startswith(src):
+            raise ConfigError(f"{src}: {e}") from None
+        raise
+
+
+def _deepcopy(d: Any) -> Any:
+    if isinstance(d, dict):
+        return {k: _deepcopy(v) for k, v in d.items()}
+    if isinstance(d, list):
+        return [_deepcopy(v) for v in d]
+    return d
+
+
+def dump_config(cfg: Config) -> str:
+    """The resolved config as YAML text."""
+    return yaml.safe_dump(cfg.to_dict(), sort_keys=False)
+
+

@@ -1,0 +1,81 @@
+"""Where the bundled models and configs are, from a checkout or an installed wheel.
+
+The top-level ``models/`` and ``configs/`` folders install as the data packages
+``quad_mj.models`` and ``quad_mj.configs`` (see ``pyproject.toml``), so the same
+lookup works from ``pip install .``, ``pip install -e .`` and a bare checkout.
+"""
+
+from __future__ import annotations
+
+import importlib.resources
+from pathlib import Path
+
+from quad_mj.errors import ConfigError
+
+_CHECKOUT = Path(__file__).resolve().parents[2]
+
+
+def _data_dir(package: str, folder: str) -> Path:
+    try:
+        p = Path(str(importlib.resources.files(package)))
+        if p.is_dir():
+            return p
+    except ModuleNotFoundError:
+        pass
+    return _CHECKOUT / folder
+
+
+def models_dir() -> Path:
+    """Folder of the bundled airframes (one sub-folder each)."""
+    return _data_dir("quad_mj.models", "models")
+
+
+def configs_dir() -> Path:
+    """Folder of the bundled YAML configs."""
+    return _data_dir("quad_mj.configs", "configs")
+
+
+def bundled_models() -> dict[str, Path]:
+    """Bundled airframe name -> its ``scene.xml`` (or the single XML in the folder)."""
+    out: dict[str, Path] = {}
+    for d in sorted(models_dir().iterdir()):
+        if d.is_dir() and not d.name.startswith(("_", ".")):
+            scene = d / "scene.xml"
+            if scene.is_file():
+                out[d.name] = scene
+    return out
+
+
+def resolve_model(name_or_path: str, key: str = "model.path") -> Path:
+    """A bundled airframe name (``paper_quad``) or a path to an MJCF file -> the file.
+
+    Raises:
+      ConfigError: neither a bundled name nor an existing file (names ``key``).
+    """
+    bundled = bundled_models()
+    if name_or_path in bundled:
+        return bundled[name_or_path]
+    p = Path(name_or_path).expanduser()
+    if p.is_dir() and (p / "scene.xml").is_file():
+        return p / "scene.xml"
+    if p.is_file():
+        return p
+    raise ConfigError(
+        f"{key}: '{name_or_path}' is neither a bundled airframe ({', '.join(bundled)}) nor an MJCF file"
+    )
+
+
+def resolve_config(name_or_path: str) -> Path:
+    """A bundled config name (``paper`` or ``paper.yaml``) or a path -> the file."""
+    p = Path(name_or_path).expanduser()
+    if p.is_file():
+        return p
+    for cand in (configs_dir() / name_or_path, configs_dir() / f"{name_or_path}.yaml"):
+        if cand.is_file():
+            return cand
+    raise ConfigError(f"config: no such file '{name_or_path}' (bundled: {', '.join(bundled_configs())})")
+
+
+def bundled_configs() -> list[str]:
+    """Names of the bundled configs (without ``.yaml``)."""
+    return sorted(p.stem for p in configs_dir().glob("*.yaml"))

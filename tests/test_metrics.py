@@ -1,0 +1,176 @@
+"""Metrics of synthetic logs with known errors, against their analytic values."""
+
+from __future__ import annotations
+
+import json
+import math
+
+import numpy as np
+import pytest
+
+from quad_mj.metrics import METRIC_DOCS, compute_metrics, format_summary, metrics_table, wrap_angle
+
+DT = 0.001
+
+
+def make_log(
+    duration: float = 12.0,
+    dt: float = DT,
+    e_pos: np.ndarray | None = None,
+    att: np.ndarray | None = None,
+    att_ref: np.ndarray | None = None,
+    thrust: np.ndarray | None = None,
+    ctrl_range: tuple[float, float] = (0.0, 10.0),
+    status: str = "completed",
+) -> dict:
+    """A log on t = 0, dt, ..., duration with pos = pos_ref + e_pos (e_pos (N, 3), default 0)."""
+    t = np.arange(round(duration / dt) + 1) * dt
+    n = t.size
+    pos_ref = np.column_stack([np.sin(0.5 * t), 1.0 - np.cos(0.5 * t), 0.1 * t])
+    e = np.zeros((n, 3)) if e_pos is None else e_pos
+    thrust = np.full((n, 4), 5.0) if thrust is None else thrust
+    return {
+        "t": t,
+        "pos": pos_ref + e,
+        "vel": np.zeros((n, 3)),
+        "pos_ref": pos_ref,
+        "vel_ref": np.zeros((n, 3)),
+        "att": np.zeros((n, 3)) if att is None else att,
+        "att_ref": np.zeros((n, 3)) if att_ref is None else att_ref,
+        "omega": np.zeros((n, 3)),
+        "thrust": thrust,
+        "wrench": np.column_stack([thrust.sum(axis=1), np.zeros((n, 3))]),
+        "mass": np.where(t < 7.0, 0.468, 0.7 * 0.468),
+        "ctrl_range": np.tile(np.asarray(ctrl_range, dtype=float), (thrust.shape[1], 1)),
+        "actuator_names": np.array([f"rotor{i}" for i in range(thrust.shape[1])]),
+        "status": status,
+        "controller": "gftsm_rbf",
+    }
+
+
+def times(duration: float = 12.0) -> np.ndarray:
+    return np.arange(round(duration / DT) + 1) * DT
+
+
+def test_rmse_of_constant_error() -> None:
+    n = times().size
+    e = np.tile([0.1, -0.2, 0.05], (n, 1))
+    m = compute_metrics(make_log(e_pos=e), mass_drop_time=None)
+    assert m["rmse_x"] == pytest.approx(0.1, rel=1e-12)
+    assert m["rmse_y"] == pytest.approx(0.2, rel=1e-12)
+    assert m["rmse_z"] == pytest.approx(0.05, rel=1e-12)
+    assert m["rmse_pos"] == pytest.approx(math.sqrt(0.1**2 + 0.2**2 + 0.05**2), rel=1e-12)
+    assert m["max_err_y"] == pytest.approx(0.2, rel=1e-12)
+    assert m["steady_err_x"] == pytest.approx(0.1, rel=1e-12)
+
+
+def test_rmse_of_sinusoid_is_amplitude_over_sqrt2_after_warmup() -> None:
+    t = times()
+    amp = 0.3
+    e = np.zeros((t.size, 3))
+    e[:, 0] = amp * np.sin(2 * np.pi * 1.0 * t)  # 10 whole periods on [2, 12]
+    e[t < 2.0, 0] = 100.0  # inside the warm-up: must be ignored
+    m = compute_metrics(make_log(e_pos=e), mass_drop_time=None, warmup=2.0)
+    assert m["rmse_x"] == pytest.approx(amp / math.sqrt(2), rel=1e-3)
+    assert m["max_err_x"] == pytest.approx(amp, rel=1e-5)
+    assert m["rmse_y"] == 0.0
+    # mean |A sin| over the last 5 s (5 whole periods) is 2A/pi
+    assert m["steady_err_x"] == pytest.approx(2 * amp / math.pi, rel=1e-3)
+
+
+def test_recovery_time_of_exponential_decay() -> None:
+    t = times()
+    e = np.zeros((t.size, 3))
+    after = t >= 7.0
+    e[after, 2] = 0.1 * np.exp(-(t[after] - 7.0) / 0.5)
+    m = compute_metrics(make_log(e_pos=e), mass_drop_time=7.0, recovery_band=0.02)
+    assert m["z_recovery_time"] == pytest.approx(0.5 * math.log(5.0), abs=DT)
+    assert m["z_peak_after_drop"] == pytest.approx(0.1, rel=1e-12)
+
+
+def test_recovery_time_none_when_never_recovering_and_zero_when_never_leaving() -> None:
+    t = times()
+    e = np.zeros((t.size, 3))
+    e[t >= 7.0, 2] = 0.05
+    m = compute_metrics(make_log(e_pos=e), mass_drop_time=7.0)
+    assert m["z_recovery_time"] is None
+    assert m["z_peak_after_drop"] == pytest.approx(0.05)
+    e[:, 2] = 0.01
+    assert compute_metrics(make_log(e_pos=e), mass_drop_time=7.0)["z_recovery_time"] == 0.0
+    no_drop = compute_metrics(make_log(e_pos=e), mass_drop_time=None)
+    assert no_drop["z_recovery_time"] is None and no_drop["z_peak_after_drop"] is None
+
+
+def test_chattering_index_of_square_wave() -> None:
+    t = times(2.0)
+    n, a = t.size, 0.7
+    u = np.full((n, 4), 5.0)
+    u[:, 1] += a * (-1.0) ** np.arange(n)  # toggles between 5 + a and 5 - a every sample
+    m = compute_metrics(make_log(duration=2.0, thrust=u), mass_drop_time=None)
+    assert m["duration"] == pytest.approx(2.0)
+    assert m["chattering_index"] == pytest.approx(2 * a * (n - 1) / 2.0, rel=1e-12)
+    # the wrench U_t is the sum of the rotors: the same variation
+    assert m["chattering_index_wrench_Ut"] == pytest.approx(2 * a * (n - 1) / 2.0, rel=1e-12)
+    assert m["chattering_index_wrench_tau_x"] == 0.0
+
+
+def test_saturation_fraction_counts_samples_at_a_limit() -> None:
+    t = times(1.0)
+    u = np.full((t.size, 4), 5.0)
+    u[:100, 0] = 10.0  # at the upper limit
+    u[100:150, 3] = 0.0 + 5e-7  # within sat_tol of the lower limit
+    u[120:130, 2] = 10.0  # overlaps samples already counted
+    u[200:210, 1] = 10.0 - 1e-3  # near but not within sat_tol
+    m = compute_metrics(make_log(duration=1.0, thrust=u), mass_drop_time=None)
+    assert m["saturation_fraction"] == pytest.approx(150 / t.size)
+
+
+def test_yaw_error_is_wrapped() -> None:
+    n = times().size
+    att_ref = np.zeros((n, 3))
+    att = np.zeros((n, 3))
+    att_ref[:, 2], att[:, 2] = 3.1, -3.1
+    m = compute_metrics(make_log(att=att, att_ref=att_ref), mass_drop_time=None)
+    assert m["att_rmse_yaw"] == pytest.approx(2 * math.pi - 6.2, rel=1e-9)
+    assert wrap_angle(np.array([math.pi]))[0] == pytest.approx(math.pi)
+    assert wrap_angle(np.array([-math.pi]))[0] == pytest.approx(math.pi)
+
+
+def _empty_log() -> dict:
+    log = make_log(duration=1.0)
+    for k, v in log.items():
+        if isinstance(v, np.ndarray) and k not in ("ctrl_range", "actuator_names"):
+            log[k] = v[:0]
+    log["status"] = "diverged at t=0 s: non-finite state"
+    return log
+
+
+def test_empty_log_gives_json_clean_output() -> None:
+    m = compute_metrics(_empty_log(), mass_drop_time=7.0)
+    assert set(m) == set(METRIC_DOCS)
+    assert m["samples"] == 0 and m["duration"] == 0.0 and m["diverged"] is True
+    assert m["rmse_x"] is None and m["chattering_index"] is None and m["z_recovery_time"] is None
+    json.dumps(m, allow_nan=False)
+    assert "—" in metrics_table({"gftsm": m})
+
+
+def test_nonfinite_data_gives_none_not_nan() -> None:
+    n = times().size
+    e = np.zeros((n, 3))
+    e[-1] = np.nan
+    m = compute_metrics(make_log(e_pos=e), mass_drop_time=7.0)
+    assert m["rmse_x"] is None and m["z_recovery_time"] is None
+    json.dumps(m, allow_nan=False)
+
+
+def test_every_metric_is_documented_and_tables_render() -> None:
+    m = compute_metrics(make_log(), mass_drop_time=7.0)
+    assert set(m) == set(METRIC_DOCS)
+    assert all(len(doc) == 2 and doc[1] for doc in METRIC_DOCS.values())
+    md = metrics_table({"gftsm_rbf": m, "gftsm": {**m, "rmse_x": 0.0123456}}, keys=["rmse_x", "diverged"])
+    lines = md.strip().splitlines()
+    assert lines[0] == "| metric | unit | gftsm_rbf | gftsm |"
+    assert lines[2] == "| rmse_x | m | 0 | 0.01235 |"
+    assert lines[3] == "| diverged | - | no | no |"
+    text = format_summary({"gftsm_rbf": m, "gftsm": m})
+    assert len(text.splitlines()) == len(METRIC_DOCS) + 2
