@@ -18,8 +18,9 @@ import dataclasses
 import numpy as np
 
 from quad_mj.cfgbase import check
+from quad_mj.jit import njit
 
-__all__ = ["FilterCfg", "SecondOrderFilter", "expm"]
+__all__ = ["FilterCfg", "SecondOrderFilter", "expm", "filter_coefficients", "filter_step"]
 
 
 @dataclasses.dataclass
@@ -51,31 +52,58 @@ def expm(M: np.ndarray) -> np.ndarray:
     return E
 
 
-class SecondOrderFilter:
-    """Exact ZOH discretization of the filter above; scalars in, scalars out.
+def filter_coefficients(cfg: FilterCfg, dt: float) -> np.ndarray:
+    """(8,) [Phi00, Phi01, Gam0, Phi10, Phi11, Gam1, omega^2, 2 zeta omega] for period dt."""
+    w, z = cfg.omega, cfg.zeta
+    A = np.array([[0.0, 1.0, 0.0], [-w * w, -2 * z * w, w * w], [0.0, 0.0, 0.0]])
+    E = expm(A * dt)
+    return np.array([*E[0], *E[1], w * w, 2 * z * w])
 
-    ``step(u)`` advances one period ``dt`` and returns nothing; read ``y`` (the
-    filtered signal), ``yd`` (its rate) and ``ydd`` (its second derivative).
+
+@njit
+def filter_step(F: np.ndarray, u: float, FC: np.ndarray) -> None:
+    """Advance one filter by dt with input u held. F: (4,) [y, y', y'', primed]."""
+    if F[3] == 0.0:  # the first call starts at rest at u
+        F[0] = u
+        F[1] = 0.0
+        F[3] = 1.0
+    y, yd = F[0], F[1]
+    ny = FC[0] * y + FC[1] * yd + FC[2] * u
+    nyd = FC[3] * y + FC[4] * yd + FC[5] * u
+    F[0] = ny
+    F[1] = nyd
+    F[2] = FC[6] * (u - ny) - FC[7] * nyd
+
+
+class SecondOrderFilter:
+    """Exact ZOH discretization of the filter above.
+
+    ``step(u)`` advances one period ``dt``; read ``y`` (the filtered signal), ``yd``
+    (its rate) and ``ydd`` (its second derivative). ``state`` (4,) may be a view into
+    a controller's workspace.
     """
 
-    def __init__(self, cfg: FilterCfg, dt: float) -> None:
-        w, z = cfg.omega, cfg.zeta
-        A = np.array([[0.0, 1.0, 0.0], [-w * w, -2 * z * w, w * w], [0.0, 0.0, 0.0]])
-        E = expm(A * dt)
-        (self._a, self._b, self._c), (self._d, self._e, self._f) = E[0].tolist(), E[1].tolist()
-        self._w2, self._2zw = w * w, 2 * z * w
-        self.y = self.yd = self.ydd = 0.0
-        self._primed = False
+    def __init__(self, cfg: FilterCfg, dt: float, state: np.ndarray | None = None,
+                 coef: np.ndarray | None = None) -> None:
+        self.FC = filter_coefficients(cfg, dt) if coef is None else coef
+        if coef is not None:
+            coef[:] = filter_coefficients(cfg, dt)
+        self.F = np.zeros(4) if state is None else state
 
     def reset(self) -> None:
-        self.y = self.yd = self.ydd = 0.0
-        self._primed = False
+        self.F[:] = 0.0
 
     def step(self, u: float) -> None:
-        """Advance by dt with input u held; the first call starts at rest at u."""
-        if not self._primed:
-            self.y, self.yd, self._primed = u, 0.0, True
-        y, yd = self.y, self.yd
-        self.y = self._a * y + self._b * yd + self._c * u
-        self.yd = self._d * y + self._e * yd + self._f * u
-        self.ydd = self._w2 * (u - self.y) - self._2zw * self.yd
+        filter_step(self.F, u, self.FC)
+
+    @property
+    def y(self) -> float:
+        return float(self.F[0])
+
+    @property
+    def yd(self) -> float:
+        return float(self.F[1])
+
+    @property
+    def ydd(self) -> float:
+        return float(self.F[2])

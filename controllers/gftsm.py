@@ -16,16 +16,12 @@ term is the source of the chattering the paper reports.
 from __future__ import annotations
 
 import dataclasses
-from typing import TYPE_CHECKING, Any
+from typing import Any
 
 from quad_mj.controllers.base import register
-from quad_mj.controllers.cascade import CascadeGFTSM
+from quad_mj.controllers.cascade import MODE_MODEL, CascadeGFTSM
 
 from quad_mj.cfgbase import check
-
-if TYPE_CHECKING:
-    from quad_mj.airframe import Airframe
-    from quad_mj.config import ControllerCfg
 
 
 @dataclasses.dataclass
@@ -47,23 +43,15 @@ class GFTSMCfg:
 
 @register("gftsm")
 class GFTSM(CascadeGFTSM):
-    """Model-based GFTSM with the nominal model and a sign() robust term."""
+    """Model-based GFTSM with the nominal model and a sign() robust term.
 
-    def __init__(self, airframe: Airframe, cfg: ControllerCfg, dt: float) -> None:
-        super().__init__(airframe, cfg, dt)
-        g = cfg.gftsm
-        self._k = [g.k_position] * 3 + [g.k_attitude] * 3
-        self._eps = g.eps
+    The tick is :func:`quad_mj.controllers.cascade.cascade_step` in ``MODE_MODEL``.
+    """
 
-    def equivalent(self, i: int, e: float, ed: float, s: float, xd: float, acc_d: float, f_model: float) -> float:
-        qr = self._qr[i]
-        ae = abs(e)
-        sing = self._beta[i] * qr * (ae if ae > self._eps else self._eps) ** (qr - 1.0) * ed
-        sgn = 1.0 if s > 0.0 else (-1.0 if s < 0.0 else 0.0)
-        return -f_model + acc_d - self._alpha[i] * ed - sing - self._k[i] * sgn
+    mode = MODE_MODEL
 
     def diagnostics(self) -> dict[str, Any]:
-        return {"s": list(self.s)}
+        return {"s": self.s.tolist()}
 
 
 __all__ = ["GFTSM", "GFTSMCfg"]

@@ -34,8 +34,9 @@ import math
 import numpy as np
 
 from quad_mj.cfgbase import check
+from quad_mj.jit import njit
 
-__all__ = ["RBFCfg", "RBFNetwork", "PAPER_CENTERS"]
+__all__ = ["RBFCfg", "RBFNetwork", "PAPER_CENTERS", "rbf_eval", "rbf_adapt", "rbf_step"]
 
 PAPER_CENTERS = [-2.6, -1.2, 0.0, -1.2, -2.6]
 
@@ -63,80 +64,99 @@ class RBFCfg:
         check(self.leakage >= 0, f"{path}.leakage", f"must be >= 0, got {self.leakage}")
 
 
+@njit
+def rbf_eval(W: np.ndarray, H: np.ndarray, i: int, s: float, xd: float, C: np.ndarray,
+             k: float, s1: float, s2: float) -> float:
+    """Channel i's estimate W[i] @ h(s, x_kd); h is stored in H[i].
+
+    W, H: (n_channels, n); C: (n,) scalar centres; k = -1/sigma^2; s1, s2: input scales.
+    """
+    a, b = s * s1, xd * s2
+    out = 0.0
+    for j in range(C.shape[0]):
+        da, db = a - C[j], b - C[j]
+        hj = math.exp(k * (da * da + db * db))
+        H[i, j] = hj
+        out += W[i, j] * hj
+    return out
+
+
+@njit
+def rbf_adapt(W: np.ndarray, H: np.ndarray, i: int, s: float, eta_dt: float, leak: float, wmax2: float) -> None:
+    """One forward-Euler step of W_i' = -eta (s h + leakage W_i) with the stored h, then
+    the projection onto ||W_i||^2 <= wmax2 (0: off)."""
+    g = -eta_dt * s
+    lk = 1.0 - eta_dt * leak
+    n2 = 0.0
+    for j in range(W.shape[1]):
+        wj = lk * W[i, j] + g * H[i, j]
+        W[i, j] = wj
+        n2 += wj * wj
+    if wmax2 > 0.0 and n2 > wmax2:
+        f = math.sqrt(wmax2 / n2)
+        for j in range(W.shape[1]):
+            W[i, j] *= f
+
+
+@njit
+def rbf_step(W: np.ndarray, H: np.ndarray, i: int, s: float, xd: float, C: np.ndarray, k: float, s1: float,
+             s2: float, eta_dt: float, leak: float, wmax2: float) -> float:
+    """:func:`rbf_eval` then :func:`rbf_adapt`: the estimate before the update (the hot path)."""
+    out = rbf_eval(W, H, i, s, xd, C, k, s1, s2)
+    rbf_adapt(W, H, i, s, eta_dt, leak, wmax2)
+    return out
+
+
 class RBFNetwork:
     """``n_channels`` independent RBF networks with the adaptive law above.
 
     Weights start at zero. ``output(i, s, xd)`` evaluates channel i and keeps its
-    basis vector for the following ``adapt(i, s, eta, dt)``. Scalar Python on lists:
-    this runs every control tick for six channels and is faster than small numpy
-    calls (``benchmarks/bench_closed_loop.py``).
+    basis vector for the following ``adapt(i, s, eta, dt)``; ``step`` does both. The
+    math lives in the compiled kernels :func:`rbf_eval`, :func:`rbf_adapt`,
+    :func:`rbf_step`, which the fused closed loop calls directly on ``W``.
+
+    W: (n_channels, n) weights (may be a view into a controller's workspace).
     """
 
-    def __init__(self, cfg: RBFCfg, n_channels: int) -> None:
+    def __init__(self, cfg: RBFCfg, n_channels: int, W: np.ndarray | None = None) -> None:
         self.cfg = cfg
-        self.centers = [float(c) for c in cfg.centers]
+        self.C = np.array(cfg.centers, dtype=float)
+        self.centers = self.C.tolist()
         self.n = len(self.centers)
         self.n_channels = n_channels
-        self._k = -1.0 / (cfg.sigma * cfg.sigma)
-        self._s1, self._s2 = (float(v) for v in cfg.input_scale)
-        self._wmax2 = cfg.w_max * cfg.w_max
-        self._leak = cfg.leakage
-        self._w = [[0.0] * self.n for _ in range(n_channels)]
-        self._h = [[0.0] * self.n for _ in range(n_channels)]
-        self._rng = range(self.n)
+        self.k = -1.0 / (cfg.sigma * cfg.sigma)
+        self.s1, self.s2 = (float(v) for v in cfg.input_scale)
+        self.wmax2 = cfg.w_max * cfg.w_max
+        self.leak = cfg.leakage
+        self.W = np.zeros((n_channels, self.n)) if W is None else W
+        self.H = np.zeros((n_channels, self.n))
 
     def reset(self) -> None:
-        for w in self._w:
-            w[:] = [0.0] * self.n
+        self.W[:] = 0.0
 
     @property
     def weights(self) -> np.ndarray:
         """(n_channels, n) copy of the weights."""
-        return np.array(self._w)
+        return self.W.copy()
 
     @weights.setter
     def weights(self, value: np.ndarray) -> None:
-        value = np.asarray(value, dtype=float)
-        for i in range(self.n_channels):
-            self._w[i][:] = value[i].tolist()
+        self.W[:] = np.asarray(value, dtype=float)
 
     def features(self, s: float, xd: float) -> np.ndarray:
         """(n,) basis vector h(x) for the input (s, x_kd) (not stored)."""
-        a, b = s * self._s1, xd * self._s2
-        return np.array([math.exp(self._k * ((a - c) ** 2 + (b - c) ** 2)) for c in self.centers])
+        a, b = s * self.s1, xd * self.s2
+        return np.exp(self.k * ((a - self.C) ** 2 + (b - self.C) ** 2))
 
     def output(self, i: int, s: float, xd: float) -> float:
         """Channel i's estimate W_i^T h(s, x_kd); stores h for :meth:`adapt`."""
-        a, b = s * self._s1, xd * self._s2
-        k = self._k
-        h = self._h[i]
-        w = self._w[i]
-        exp = math.exp
-        out = 0.0
-        for j, c in enumerate(self.centers):
-            da, db = a - c, b - c
-            hj = exp(k * (da * da + db * db))
-            h[j] = hj
-            out += w[j] * hj
-        return out
+        return float(rbf_eval(self.W, self.H, i, s, xd, self.C, self.k, self.s1, self.s2))
 
     def adapt(self, i: int, s: float, eta: float, dt: float) -> None:
         """One forward-Euler step of W_i' = -eta (s h + leakage W_i), then projection."""
-        w = self._w[i]
-        h = self._h[i]
-        g = -eta * dt * s
-        if self._leak:
-            lk = 1.0 - eta * dt * self._leak
-            for j in self._rng:
-                w[j] = lk * w[j] + g * h[j]
-        else:
-            for j in self._rng:
-                w[j] += g * h[j]
-        if self._wmax2:
-            n2 = 0.0
-            for v in w:
-                n2 += v * v
-            if n2 > self._wmax2:
-                f = math.sqrt(self._wmax2 / n2)
-                for j in self._rng:
-                    w[j] *= f
+        rbf_adapt(self.W, self.H, i, s, eta * dt, self.leak, self.wmax2)
+
+    def step(self, i: int, s: float, xd: float, eta_dt: float) -> float:
+        """:meth:`output` then :meth:`adapt` (the estimate before the update)."""
+        return float(rbf_step(self.W, self.H, i, s, xd, self.C, self.k, self.s1, self.s2, eta_dt, self.leak,
+                              self.wmax2))

@@ -16,8 +16,9 @@ import dataclasses
 import math
 
 from quad_mj.cfgbase import check
+from quad_mj.jit import njit
 
-__all__ = ["ChannelGains", "sig", "sig_lz", "surface", "switching", "singular_term", "reaching_time"]
+__all__ = ["ChannelGains", "sig", "sig_lz", "sig_lz_k", "surface", "switching", "singular_term", "reaching_time"]
 
 
 @dataclasses.dataclass
@@ -55,11 +56,13 @@ class ChannelGains:
         return self.q / self.r
 
 
+@njit
 def sig(e: float, a: float) -> float:
     """sign(e) |e|^a, defined for every real e (the paper's e^{q/r})."""
     return math.copysign(abs(e) ** a, e)
 
 
+@njit
 def sig_lz(e: float, a: float, eps: float) -> float:
     """sig(e)^a outside |e| < eps, the line eps^(a-1) e inside (eps = 0: plain sig)."""
     ae = abs(e)
@@ -68,16 +71,28 @@ def sig_lz(e: float, a: float, eps: float) -> float:
     return math.copysign(ae**a, e)
 
 
+@njit
+def sig_lz_k(e: float, a: float, eps: float, k: float) -> float:
+    """:func:`sig_lz` with ``k = eps**(a-1)`` precomputed (the hot-loop form)."""
+    ae = abs(e)
+    if ae < eps:
+        return k * e
+    return math.copysign(ae**a, e)
+
+
+@njit
 def surface(e: float, ed: float, alpha: float, beta: float, qr: float, eps: float = 0.0) -> float:
     """Eq (2.9): s = e' + alpha e + beta sig(e)^{q/r} (with an optional boundary layer eps)."""
     return ed + alpha * e + beta * sig_lz(e, qr, eps)
 
 
+@njit
 def switching(s: float, lam: float, delta: float, qr: float) -> float:
     """Eq (2.12): u_sw = -lambda s - delta sig(s)^{q/r}."""
     return -lam * s - delta * math.copysign(abs(s) ** qr, s)
 
 
+@njit
 def singular_term(e: float, ed: float, beta: float, qr: float, eps: float) -> float:
     """Eq (2.10)'s beta (q/r) |e|^{q/r-1} e', with |e| clamped below by eps (errata)."""
     ae = abs(e)

@@ -199,16 +199,22 @@ def load_config(path: str | Path | None = None, overrides: list[str] | list[tupl
         src = str(p)
     else:
         src = "<dict>"
-    data = _deepcopy(data)
     pairs = parse_overrides(overrides) if overrides and isinstance(overrides[0], str) else (overrides or [])
+    try:
+        cfg = from_dict(Config, _deepcopy(data), "")
+    except ConfigError as e:
+        if src != "<dict>":
+            raise ConfigError(f"{src}: {e}") from None
+        raise
+    if not pairs:
+        return cfg
+    data = _deepcopy(data)
     for k, v in pairs:  # type: ignore[misc]
         set_dotted(data, k, v)
     try:
         return from_dict(Config, data, "")
-    except ConfigError as e:
-        if src != "<dict>" and not str(e).startswith(src):
-            raise ConfigError(f"{src}: {e}") from None
-        raise
+    except ConfigError as e:  # the file was fine: an override is to blame
+        raise ConfigError(f"--set: {e}") from None
 
 
 def _deepcopy(d: Any) -> Any:

@@ -16,8 +16,13 @@ exception escapes. Timed events (the mass drop) fire between steps. Divergence
 (non-finite state, a MuJoCo warning, leaving the box) stops the run; the log up to
 that moment is kept and the status names the time and the quantity.
 
+Two paths, same numbers: for the built-in cascade controllers each physics step is
+one call of the compiled :func:`quad_mj.plant.closed_loop_step` (the lean path); any
+other :class:`~quad_mj.controllers.base.Controller` runs through its Python
+``update`` with the same compiled read-out, loads, mixer and logging around it. The
+reference is sampled once per chunk of steps (``Reference.sample_array``) for both.
 Nothing in the per-step path creates arrays, dicts or objects: names are resolved to
-ids and buffers preallocated in ``__init__``; scalar math uses Python floats.
+ids and every buffer is preallocated in ``__init__``.
 """
 
 from __future__ import annotations
@@ -30,13 +35,15 @@ from typing import Any
 import mujoco
 import numpy as np
 
+from quad_mj import plant
 from quad_mj.airframe import Airframe, airframe_from_model, load_model
 from quad_mj.config import Config
 from quad_mj.controllers.base import Controller, get_controller
+from quad_mj.controllers.cascade import CascadeGFTSM
 from quad_mj.disturbances import Disturbance
 from quad_mj.errors import ConfigError, DivergenceError
 from quad_mj.events import set_body_mass
-from quad_mj.mixer import Mixer
+from quad_mj.mixer import Mixer, mix_kernel
 from quad_mj.paths import resolve_model
 from quad_mj.references import Reference, make_reference
 from quad_mj.types import RefSample, State
@@ -106,16 +113,35 @@ class Simulation:
         self._body = b
         self._mass0 = float(m.body_mass[b])
         self._inertia0 = m.body_inertia[b].copy()
-        self._qpos = self.data.qpos[af.qpos_adr : af.qpos_adr + 7]
-        self._qvel = self.data.qvel[af.qvel_adr : af.qvel_adr + 6]
-        self._xmat = self.data.xmat[b]
-        self._xfrc = self.data.xfrc_applied[b]
-        self._ctrl = self.data.ctrl
+        d = self.data
+        self._qpos = d.qpos[af.qpos_adr : af.qpos_adr + 7]
+        self._qvel = d.qvel[af.qvel_adr : af.qvel_adr + 6]
+        self._xmat = d.xmat[b]
+        self._xfrc = d.xfrc_applied[b]
+        self._ctrl = d.ctrl
+        # the compiled kernels' workspace: state, loads, CoM offset, box, mixer
+        self._SW = np.zeros(plant.sim_size(af.nu))
+        v = plant.sim_views_py(self._SW, af.nu)
+        self._ST, self._LP, self._FLAGS = v["ST"], v["LP"], v["FLAGS"]
+        v["P"][:] = self.mixer.P
+        v["lo"][:], v["hi"][:] = self.mixer.lo, self.mixer.hi
+        self._P, self._lo, self._hi, self._scr = v["P"], v["lo"], v["hi"], v["scratch"]
+        dc = cfg.disturbance
+        k = dc.scale if dc.enabled else 0.0
+        self._LP[0] = 1.0 if self.disturbance.enabled else 0.0
+        self._LP[2:5] = af.inertia_diag
+        self._LP[5] = af.rotor_inertia * af.rotor_speed if cfg.plant.gyroscopic else 0.0
+        self._LP[6:12] = np.asarray(dc.amplitude) * k
+        self._LP[12:18] = dc.omega
+        self._LP[18:24] = dc.phase
         off = af.com_offset
-        self._com = None if np.allclose(off, 0) else off.tolist()
-        self._gyro_h = af.rotor_inertia * af.rotor_speed if cfg.plant.gyroscopic else 0.0
-        self._loads = self.disturbance.enabled or self._gyro_h != 0.0
-        self._box = (*sc.box_min, *sc.box_max)
+        v["COM"][:] = (0.0 if np.allclose(off, 0) else 1.0, *off)
+        v["BOX"][:] = (*sc.box_min, *sc.box_max)
+        c = self.controller
+        self._lean = isinstance(c, CascadeGFTSM) and "update" not in vars(c) and "tick" not in vars(c)
+        """True when the fused compiled step serves this controller (see the module docstring)."""
+        self._refs = np.zeros((0, 12))
+        self._ref_t0 = 0
 
         # preallocated log: one row per logged control tick
         self.n_log = (self.n_steps // self.substeps) // sc.log_every + 1
@@ -126,6 +152,15 @@ class Simulation:
             c += w
         self._buf = np.zeros((self.n_log, c))
         self._thrust_cols = self._cols["thrust"]
+        self._log_every = sc.log_every
+        self._w7 = np.zeros(7)
+        if isinstance(self.controller, CascadeGFTSM):
+            self._cws = self.controller.ws
+            self._n_centres = self.controller.layout.n
+        else:
+            self._cws = np.zeros(1)
+            self._n_centres = 0
+        self._ri = 0
         md = cfg.events.mass_drop
         self._drop_step = int(round(md.time * sc.physics_hz)) if md.enabled and md.fraction > 0 else -1
         self.reset()
@@ -142,6 +177,8 @@ class Simulation:
         self._qpos[:] = (x0, y0, z0, math.cos(yaw / 2), 0.0, 0.0, math.sin(yaw / 2))
         self.mass = self._mass0
         """The plant's true mass now, kg."""
+        self._LP[1] = self._mass0
+        self._ST[:] = 0.0
         self.controller.reset()
         self.step_index = 0
         self.n_logged = 0
@@ -175,111 +212,95 @@ class Simulation:
         new_mass = float(self.model.body_mass[b]) * (1.0 - f)
         inertia = self.model.body_inertia[b] * (1.0 - f) if md.scale_inertia else None
         set_body_mass(self.model, self.data, b, new_mass, inertia)
-        self.mass = self.mass - (float(self.model.body_mass[b]) / (1.0 - f) - new_mass) if f < 1 else self.mass
         self.mass = float(self.model.body_subtreemass[b])
+        self._LP[1] = self.mass
 
     # ---- the control callback ----------------------------------------------------------
     def _callback(self, m: mujoco.MjModel, d: mujoco.MjData) -> None:
         if not self._pending:  # RK4's later stages: hold ctrl and loads
             return
         self._pending = False
-        if self._loads:
-            self._apply_loads(d.time)
-        if self._tick:
-            self._control(d.time)
-
-    def _apply_loads(self, t: float) -> None:
-        dist = self.disturbance
-        R = self._xmat
-        xfrc = self._xfrc
-        bx = by = 0.0
-        h = self._gyro_h
-        if h:  # -omega x (0, 0, h) in the body frame
-            p, q, _ = self._qvel[3:6].tolist()
-            bx, by = -q * h, p * h
-        if dist.enabled:
-            dd = dist.evaluate(t)
-            I = dist._I  # noqa: SLF001
-            mass = self.mass
-            xfrc[0] = mass * dd[3]
-            xfrc[1] = mass * dd[4]
-            xfrc[2] = mass * dd[5]
-            tx, ty, tz = I[0] * dd[0] + bx, I[1] * dd[1] + by, I[2] * dd[2]
+        tick = self._tick
+        li = -1
+        if tick:
+            k = self._tick_count
+            self._tick_count = k + 1
+            if k % self._log_every == 0 and self.n_logged < self.n_log:
+                li = self.n_logged
+        if self._lean:
+            code = plant.closed_loop_step(tick, d.time, self._qpos, self._qvel, self._xmat, self._xfrc, self._ctrl,
+                                          self._SW, self._refs, self._ri, self._cws, self._n_centres, self._buf, li)
         else:
-            tx, ty, tz = bx, by, 0.0
-        r00, r01, r02, r10, r11, r12, r20, r21, r22 = R.tolist()
-        xfrc[3] = r00 * tx + r01 * ty + r02 * tz
-        xfrc[4] = r10 * tx + r11 * ty + r12 * tz
-        xfrc[5] = r20 * tx + r21 * ty + r22 * tz
+            code = self._interpreted_step(tick, d.time, li)
+        if tick:
+            self._ri += 1
+            if code != plant.OK:
+                self._diverge(code, d.time)
+            elif li >= 0:
+                self.n_logged = li + 1
 
-    def _read_state(self, t: float) -> State:
+    def _interpreted_step(self, tick: bool, t: float, li: int) -> int:
+        """The lean step's pieces one by one, with the controller's Python ``update``."""
+        plant.apply_loads(t, self._qvel, self._xmat, self._LP, self._xfrc)
+        if not tick:
+            return plant.OK
+        ST = self._ST
+        plant.read_state(t, self._qpos, self._qvel, self._xmat, self._SW[44:48], ST)
+        code = plant.check_state(ST, self._SW[48:54])
+        if code != plant.OK:
+            return code
         st = self.state
-        x, y, z, qw, qx, qy, qz = self._qpos.tolist()
-        vx, vy, vz, p, q, r = self._qvel.tolist()
-        if self._com is not None:
-            R = self._xmat.tolist()
-            ox, oy, oz = self._com
-            wx = R[0] * p + R[1] * q + R[2] * r
-            wy = R[3] * p + R[4] * q + R[5] * r
-            wz = R[6] * p + R[7] * q + R[8] * r
-            cx = R[0] * ox + R[1] * oy + R[2] * oz
-            cy = R[3] * ox + R[4] * oy + R[5] * oz
-            cz = R[6] * ox + R[7] * oy + R[8] * oz
-            x, y, z = x + cx, y + cy, z + cz
-            vx, vy, vz = vx + wy * cz - wz * cy, vy + wz * cx - wx * cz, vz + wx * cy - wy * cx
-        # ZYX Euler angles from the wxyz quaternion
-        roll = math.atan2(2.0 * (qw * qx + qy * qz), 1.0 - 2.0 * (qx * qx + qy * qy))
-        sp = 2.0 * (qw * qy - qz * qx)
-        pitch = math.asin(1.0 if sp > 1.0 else (-1.0 if sp < -1.0 else sp))
-        yaw = math.atan2(2.0 * (qw * qz + qx * qy), 1.0 - 2.0 * (qy * qy + qz * qz))
-        # Euler rates = W(roll, pitch) @ omega_body
-        sr, cr = math.sin(roll), math.cos(roll)
-        cp = math.cos(pitch)
-        tp = math.tan(pitch)
-        st.t = t
-        st.x, st.y, st.z, st.vx, st.vy, st.vz = x, y, z, vx, vy, vz
-        st.roll, st.pitch, st.yaw = roll, pitch, yaw
-        st.droll = p + (sr * q + cr * r) * tp
-        st.dpitch = cr * q - sr * r
-        st.dyaw = (sr * q + cr * r) / cp
-        st.p, st.q, st.r = p, q, r
-        st.qw, st.qx, st.qy, st.qz = qw, qx, qy, qz
-        return st
-
-    def _control(self, t: float) -> None:
-        st = self._read_state(t)
-        if not math.isfinite(st.x + st.y + st.z + st.vx + st.vy + st.vz + st.p + st.q + st.r + st.qw):
-            self._diverge("non-finite state", t)
-            return
-        bx0, by0, bz0, bx1, by1, bz1 = self._box
-        if not (bx0 < st.x < bx1 and by0 < st.y < by1 and bz0 < st.z < bz1):
-            self._diverge(f"position ({st.x:.3g}, {st.y:.3g}, {st.z:.3g}) m left the box "
-                          f"[{bx0:g}, {bx1:g}] x [{by0:g}, {by1:g}] x [{bz0:g}, {bz1:g}]", t)
-            return
-        ref = self.reference.sample(t, self.ref)
+        for i, name in enumerate(State.__slots__):
+            setattr(st, name, float(ST[i]))
+        row = self._refs[self._ri]
+        ref = self.ref
+        for i, name in enumerate(RefSample.__slots__):
+            setattr(ref, name, float(row[i]))
         c = self.controller
         c.update(t, st, ref)
-        ut, tx, ty, tz = c.ut, c.tx, c.ty, c.tz
-        if not math.isfinite(ut + tx + ty + tz):
-            self._diverge(f"controller output is not finite (U_t={ut}, tau=({tx}, {ty}, {tz}))", t)
-            return
-        self.mixer.mix(ut, tx, ty, tz, self._ctrl)
-        k = self._tick_count
-        self._tick_count = k + 1
-        if k % self.cfg.sim.log_every == 0 and self.n_logged < self.n_log:
-            i = self.n_logged
-            row = self._buf[i]
-            row[:25] = (t, st.x, st.y, st.z, st.vx, st.vy, st.vz, ref.x, ref.y, ref.z, ref.vx, ref.vy, ref.vz,
-                        st.roll, st.pitch, st.yaw, c.roll_d, c.pitch_d, c.yaw_d, st.p, st.q, st.r, ut, tx, ty)
-            row[25] = tz
-            row[self._thrust_cols] = self._ctrl
-            row[-1] = self.mass
-            self.n_logged = i + 1
+        w = self._w7
+        w[:] = (c.ut, c.tx, c.ty, c.tz, c.roll_d, c.pitch_d, c.yaw_d)
+        if not math.isfinite(w[0] + w[1] + w[2] + w[3]):
+            return plant.NONFINITE_OUTPUT
+        self._FLAGS[0] = 1.0 if mix_kernel(self._P, self._lo, self._hi, w[0], w[1], w[2], w[3], self._ctrl,
+                                           self._scr) else 0.0
+        if li >= 0:
+            plant.log_row(self._buf[li], ST, row, w, self._ctrl, self.mass)
+        return plant.OK
 
-    def _diverge(self, what: str, t: float) -> None:
+    def _sync_controller(self) -> None:
+        """After lean steps: the Controller attributes and ``state`` from the workspaces."""
+        c = self.controller
+        if isinstance(c, CascadeGFTSM):
+            c.read_outputs()
+        st = self.state
+        for i, name in enumerate(State.__slots__):
+            setattr(st, name, float(self._ST[i]))
+
+    def _diverge(self, code: int, t: float) -> None:
         if self._divergence is None:
+            ST = self._ST
+            if code == plant.NONFINITE_STATE:
+                what = "non-finite state"
+            elif code == plant.OUT_OF_BOX:
+                bx0, by0, bz0, bx1, by1, bz1 = self._SW[48:54].tolist()
+                what = (f"position ({ST[1]:.3g}, {ST[2]:.3g}, {ST[3]:.3g}) m left the box "
+                        f"[{bx0:g}, {bx1:g}] x [{by0:g}, {by1:g}] x [{bz0:g}, {bz1:g}]")
+            else:
+                c = self.controller
+                if isinstance(c, CascadeGFTSM):
+                    c.read_outputs()
+                what = f"controller output is not finite (U_t={c.ut}, tau=({c.tx}, {c.ty}, {c.tz}))"
             self._divergence = (what, t)
         self._ctrl[:] = 0.0
+
+    def _prepare_refs(self, k0: int, k1: int) -> None:
+        """Sample the reference at the control ticks of physics steps [k0, k1)."""
+        sub = self.substeps
+        first = -(-k0 // sub) * sub
+        ticks = np.arange(first, k1, sub)
+        self._refs = np.ascontiguousarray(self.reference.sample_array(ticks * self.model.opt.timestep))
+        self._ri = 0
 
     # ---- stepping ----------------------------------------------------------------------
     def step(self, n: int = 1) -> None:
@@ -297,6 +318,7 @@ class Simulation:
         k = self.step_index
         end = min(k + n, self.n_steps)
         mj_step = mujoco.mj_step
+        self._prepare_refs(k, end)
         with control_callback(self._callback):
             while k < end:
                 if k == drop:
@@ -308,6 +330,7 @@ class Simulation:
                 if self._divergence is not None:
                     break
         self.step_index = k
+        self._sync_controller()
         self._check_warnings()
         if self._divergence is not None:
             what, t = self._divergence

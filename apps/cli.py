@@ -1,0 +1,315 @@
+"""``quad-mj``: the command line. Composes config, simulation, metrics and figures.
+
+Exit codes: 0 success; 1 a run diverged (its log is still saved); 2 bad input (one
+line on stderr naming what was wrong and where, nothing written).
+"""
+
+from __future__ import annotations
+
+import argparse
+import datetime as _dt
+import shutil
+import sys
+import tempfile
+import time
+from pathlib import Path
+from typing import Any
+
+from quad_mj.errors import QuadMjError
+
+__all__ = ["main"]
+
+
+class _Progress:
+    """A one-line progress bar on a terminal, shown only for work that takes over a second."""
+
+    def __init__(self, label: str, enabled: bool | None = None) -> None:
+        self.label = label
+        self.enabled = sys.stderr.isatty() if enabled is None else enabled
+        self.t0 = time.perf_counter()
+        self.shown = False
+
+    def __call__(self, frac: float) -> None:
+        if not self.enabled:
+            return
+        el = time.perf_counter() - self.t0
+        if el < 1.0 and not self.shown:
+            return
+        self.shown = True
+        n = int(30 * frac)
+        eta = el / frac * (1 - frac) if frac > 0 else 0.0
+        sys.stderr.write(f"\r{self.label} [{'#' * n}{'.' * (30 - n)}] {100 * frac:5.1f}%  eta {eta:4.1f}s")
+        sys.stderr.flush()
+
+    def close(self) -> None:
+        if self.shown:
+            sys.stderr.write("\n")
+
+
+def _load_cfg(args: argparse.Namespace) -> Any:
+    from quad_mj.config import load_config
+
+    overrides = list(args.set or [])
+    if getattr(args, "controller", None):
+        overrides.append(f"controller.name={args.controller}")
+    if getattr(args, "model", None):
+        overrides.append(f"model.path={args.model}")
+    return load_config(args.config, overrides)
+
+
+def _out_dir(arg: str | None, tag: str) -> Path:
+    if arg:
+        return Path(arg)
+    stamp = _dt.datetime.now().strftime("%Y%m%d-%H%M%S")
+    return Path("runs") / f"{stamp}-{tag}"
+
+
+class _Staging:
+    """Write results into a temporary sibling folder, then move it into place.
+
+    An interrupted or failed command leaves nothing half-written at ``final``.
+    """
+
+    def __init__(self, final: Path) -> None:
+        self.final = final
+        if final.exists() and any(final.iterdir()):
+            raise QuadMjError(f"--out {final}: folder exists and is not empty")
+        final.parent.mkdir(parents=True, exist_ok=True)
+        self.tmp = Path(tempfile.mkdtemp(prefix=f".{final.name}.", dir=final.parent))
+
+    def commit(self) -> None:
+        if self.final.exists():
+            self.final.rmdir()
+        self.tmp.rename(self.final)
+
+    def abort(self) -> None:
+        shutil.rmtree(self.tmp, ignore_errors=True)
+
+
+def _simulate(cfg: Any, label: str, progress: bool) -> tuple[dict[str, Any], dict[str, Any]]:
+    from quad_mj.metrics import compute_metrics
+    from quad_mj.simulation import Simulation
+
+    sim = Simulation(cfg)
+    bar = _Progress(label, None if progress else False)
+    try:
+        log = sim.run(progress=bar)
+    finally:
+        bar.close()
+    md = cfg.events.mass_drop
+    metrics = compute_metrics(log, mass_drop_time=md.time if md.enabled and md.fraction > 0 else None)
+    return log, metrics
+
+
+def _write_run(folder: Path, cfg: Any, log: dict[str, Any], metrics: dict[str, Any]) -> None:
+    from quad_mj.config import dump_config
+    from quad_mj.results import save_log, write_json, write_text
+
+    folder.mkdir(parents=True, exist_ok=True)
+    save_log(log, folder)
+    write_json(folder / "metrics.json", metrics)
+    write_text(folder / "config.yaml", dump_config(cfg))
+
+
+def cmd_run(args: argparse.Namespace) -> int:
+    from quad_mj.metrics import format_summary
+
+    cfg = _load_cfg(args)
+    out = _out_dir(args.out, cfg.controller.name)
+    stage = _Staging(out)
+    try:
+        log, metrics = _simulate(cfg, cfg.controller.name, not args.quiet)
+        _write_run(stage.tmp, cfg, log, metrics)
+        if args.figures:
+            from quad_mj.figures import single_run_figures
+
+            md = cfg.events.mass_drop
+            single_run_figures(log, stage.tmp, md.time if md.enabled else None)
+        stage.commit()
+    except BaseException:
+        stage.abort()
+        raise
+    print(format_summary({cfg.controller.name: metrics}))
+    print(f"status: {log['status']}\nwrote {out}/ (log.npz, log.csv, metrics.json, config.yaml)")
+    return 0 if log["status"] == "completed" else 1
+
+
+def cmd_compare(args: argparse.Namespace) -> int:
+    from quad_mj.config import load_config
+    from quad_mj.figures import comparison_figures
+    from quad_mj.metrics import format_summary, metrics_table
+    from quad_mj.results import write_text
+
+    base = _load_cfg(args)
+    names = args.controllers.split(",")
+    cfgs = {n: load_config(data=base.to_dict(), overrides=[f"controller.name={n}"]) for n in names}
+    out = _out_dir(args.out, "compare")
+    stage = _Staging(out)
+    try:
+        logs, metrics = {}, {}
+        for n, cfg in cfgs.items():
+            logs[n], metrics[n] = _simulate(cfg, n, not args.quiet)
+            _write_run(stage.tmp / n, cfg, logs[n], metrics[n])
+        md = base.events.mass_drop
+        drop = md.time if md.enabled and md.fraction > 0 else None
+        label = f"mass −{100 * md.fraction:.0f} %" if drop is not None else None
+        figs = comparison_figures(logs, stage.tmp, drop, mass_drop_label=label)
+        report = _report(base, metrics, logs, figs, args)
+        write_text(stage.tmp / "report.md", report)
+        stage.commit()
+    except BaseException:
+        stage.abort()
+        raise
+    print(format_summary(metrics))
+    print(f"wrote {out}/ (report.md, {len(figs)} figures, one folder per controller)")
+    return 0 if all(lg["status"] == "completed" for lg in logs.values()) else 1
+
+
+def _report(cfg: Any, metrics: dict[str, Any], logs: dict[str, Any], figs: list[Path],
+            args: argparse.Namespace) -> str:
+    from quad_mj.metrics import METRIC_DOCS, metrics_table
+
+    cmd = "quad-mj " + " ".join(sys.argv[1:]) if sys.argv and "quad-mj" in sys.argv[0] else "quad-mj compare"
+    lines = [
+        "# quad-mj comparison",
+        "",
+        f"Command: `{cmd}`",
+        "",
+        f"Model `{cfg.model.path}`, trajectory `{cfg.trajectory.kind}`, {cfg.sim.duration:g} s at "
+        f"{cfg.sim.physics_hz:g} Hz physics / {cfg.sim.control_hz:g} Hz control, disturbances "
+        f"{'on x' + format(cfg.disturbance.scale, 'g') if cfg.disturbance.enabled else 'off'}, mass drop "
+        + (f"{100 * cfg.events.mass_drop.fraction:g} % at {cfg.events.mass_drop.time:g} s"
+           if cfg.events.mass_drop.enabled else "off") + ".",
+        "",
+        "Status: " + ", ".join(f"{n}: {lg['status']}" for n, lg in logs.items()),
+        "",
+        metrics_table(metrics),
+        "",
+        "## Figures",
+        "",
+    ]
+    lines += [f"![{p.stem}]({p.name})" for p in figs]
+    lines += ["", "## Metric definitions", ""]
+    lines += [f"- `{k}` ({u}): {d}" for k, (u, d) in METRIC_DOCS.items()]
+    return "\n".join(lines) + "\n"
+
+
+def cmd_models(args: argparse.Namespace) -> int:
+    from quad_mj.airframe import airframe_from_model, load_model
+    from quad_mj.paths import bundled_models
+
+    print(f"{'name':<14} {'style':<7} {'rotors':>6} {'mass kg':>8} {'T/W':>5}  file")
+    for name, path in bundled_models().items():
+        try:
+            af = airframe_from_model(load_model(path), str(path))
+            print(f"{name:<14} {af.style:<7} {af.nu:>6} {af.mass:>8.4g} {af.thrust_to_weight:>5.2f}  {path}")
+        except QuadMjError as e:
+            print(f"{name:<14} error: {e}")
+    return 0
+
+
+def cmd_inspect(args: argparse.Namespace) -> int:
+    import numpy as np
+
+    from quad_mj.airframe import airframe_from_model, load_model
+    from quad_mj.paths import resolve_model
+
+    path = resolve_model(args.model, "MODEL")
+    af = airframe_from_model(load_model(path), str(path), args.body)
+    np.set_printoptions(precision=5, suppress=True)
+    print(f"model      {path}\nbody       {af.body_name} (free joint), style: {af.style}")
+    print(f"mass       {af.mass:.6g} kg   weight {af.weight:.5g} N   gravity {af.gravity:.4g} m/s^2")
+    print(f"inertia    (kg m^2, about the CoM, body axes)\n{af.inertia}")
+    print(f"CoM offset {af.com_offset} m from the body frame")
+    print(f"\n{'actuator':<14} {'x':>8} {'y':>8} {'z':>8} {'yaw/N':>8} {'spin':>5} {'lo':>7} {'hi':>7} {'hover':>7}")
+    for r, h in zip(af.rotors, af.hover_command):
+        x, y, z = r.position
+        spin = {1: "ccw", -1: "cw", 0: "-"}[r.spin]
+        print(f"{r.name:<14} {x:8.4f} {y:8.4f} {z:8.4f} {r.yaw_per_newton:8.5f} {spin:>5} {r.lo:7.3g} {r.hi:7.3g} {h:7.4f}")
+    print(f"\nallocation (wrench = A @ u; rows U_t, tau_x, tau_y, tau_z)\n{af.alloc}")
+    hover = af.hover_command
+    head_lo, head_hi = hover - af.lo, af.hi - hover
+    pinv = np.linalg.pinv(af.alloc)
+    auth = []
+    for k, name in ((1, "roll"), (2, "pitch"), (3, "yaw")):
+        col = pinv[:, k]
+        with np.errstate(divide="ignore"):
+            lim = np.min(np.where(col > 0, head_hi / col, np.where(col < 0, head_lo / -col, np.inf)))
+        inertia = af.inertia[k - 1, k - 1]
+        auth.append((name, lim, lim / inertia))
+    print(f"\nthrust-to-weight {af.thrust_to_weight:.3f}   max collective thrust {af.max_thrust:.4g} N")
+    for name, lim, acc in auth:
+        print(f"{name:<6} authority at hover: {lim:.4g} N m ({acc:.4g} rad/s^2)")
+    tilt = np.degrees(np.arccos(min(1.0, 1.0 / af.thrust_to_weight)))
+    print(f"largest tilt holding altitude: {tilt:.1f} deg")
+    ok = af.thrust_to_weight >= 1.5 and all(a[2] > 10 for a in auth)
+    verdict = "can fly the default scenario" if ok else "unlikely to fly the default scenario"
+    why = "" if ok else " (needs thrust-to-weight >= 1.5 and > 10 rad/s^2 authority per axis)"
+    print(f"verdict: {verdict}{why}")
+    return 0
+
+
+def cmd_view(args: argparse.Namespace) -> int:
+    from quad_mj.apps.viewer import serve
+
+    cfg = _load_cfg(args)
+    serve(cfg, host=args.host, port=args.port)
+    return 0
+
+
+def _parser() -> argparse.ArgumentParser:
+    p = argparse.ArgumentParser(prog="quad-mj", description=__doc__.splitlines()[0])
+    sub = p.add_subparsers(dest="cmd", required=True)
+
+    def common(sp: argparse.ArgumentParser) -> None:
+        sp.add_argument("config", nargs="?", default=None,
+                        help="YAML config file or bundled name (default: the paper's scenario, paper.yaml)")
+        sp.add_argument("--set", action="append", metavar="KEY=VALUE", help="override a config key (repeatable)")
+        sp.add_argument("--model", help="airframe: bundled name or MJCF path (same as --set model.path=...)")
+
+    r = sub.add_parser("run", help="one headless run: log.npz, log.csv, metrics.json, config.yaml")
+    common(r)
+    r.add_argument("--controller", help="controller name (gftsm_rbf, gftsm, or your own)")
+    r.add_argument("--out", help="output folder (default: runs/<timestamp>-<controller>)")
+    r.add_argument("--figures", action="store_true", help="also write the single-run figures")
+    r.add_argument("--quiet", action="store_true", help="no progress bar")
+    r.set_defaults(fn=cmd_run)
+
+    c = sub.add_parser("compare", help="both controllers on one scenario: the paper's Figures 5-10 and report.md")
+    common(c)
+    c.add_argument("--controllers", default="gftsm_rbf,gftsm", help="comma-separated (default: gftsm_rbf,gftsm)")
+    c.add_argument("--out", help="output folder (default: runs/<timestamp>-compare)")
+    c.add_argument("--quiet", action="store_true")
+    c.set_defaults(fn=cmd_compare, controller=None)
+
+    m = sub.add_parser("models", help="list the bundled airframes")
+    m.set_defaults(fn=cmd_models)
+
+    i = sub.add_parser("inspect", help="what quad-mj derives from an MJCF airframe")
+    i.add_argument("model", help="bundled name or MJCF path")
+    i.add_argument("--body", help="name of the free-jointed body (if there are several)")
+    i.set_defaults(fn=cmd_inspect)
+
+    v = sub.add_parser("view", help="live browser viewer (viser)")
+    common(v)
+    v.add_argument("--controller", help="controller name")
+    v.add_argument("--host", default="127.0.0.1", help="bind address (0.0.0.0 to view from another machine)")
+    v.add_argument("--port", type=int, default=8080)
+    v.set_defaults(fn=cmd_view)
+    return p
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = _parser().parse_args(argv)
+    try:
+        return int(args.fn(args))
+    except QuadMjError as e:
+        print(f"quad-mj: error: {e}", file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        print("quad-mj: interrupted", file=sys.stderr)
+        return 130
+
+
+if __name__ == "__main__":
+    sys.exit(main())
