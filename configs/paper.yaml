@@ -83,4 +83,5 @@ controller:
     k_position: 0.1         # >= |d4..d6| = 0.06 m/s^2
     k_attitude: 0.3         # >= |d1..d3| = 0.2 rad/s^2
     eps: 0.01               # bound of the singular term's |e|
+    attitude_feedforward: false  # phi_d'', theta_d'' in u_eq: off, see controllers/gftsm.py
   params: {}

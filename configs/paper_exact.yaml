@@ -114,4 +114,5 @@ controller:
     k_position: 0.1
     k_attitude: 0.3
     eps: 0.01
+    attitude_feedforward: true
   params: {}

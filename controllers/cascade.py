@@ -46,7 +46,7 @@ import numpy as np
 
 from quad_mj.cfgbase import check
 from quad_mj.controllers.base import Controller
-from quad_mj.controllers.filters import SecondOrderFilter
+from quad_mj.controllers.filters import SecondOrderFilter, filter_step
 from quad_mj.controllers.rbf import RBFNetwork, rbf_step
 from quad_mj.jit import njit
 
@@ -69,8 +69,8 @@ ALPHA, BETA, QR, LAM, DELTA, ETADT, LZ, LZK, KROB = range(9)
 NCP = 9
 # global parameters GP (NGP,)
 (G_MODE, G_M, G_G, G_IX, G_IY, G_IZ, G_A1, G_A3, G_A5, G_GROLL, G_GPITCH, G_TANTILT, G_MINAZ, G_MAXUT, G_EPS,
- G_RBFK, G_S1, G_S2, G_LEAK, G_WMAX2) = range(20)
-NGP = 20
+ G_RBFK, G_S1, G_S2, G_LEAK, G_WMAX2, G_ATTFF) = range(21)
+NGP = 21
 # outputs OUT (NOUT,)
 O_UT, O_TX, O_TY, O_TZ, O_ROLLD, O_PITCHD, O_YAWD, O_SAT = range(8)
 NOUT = 8
@@ -205,20 +205,6 @@ def _channel(i: int, e: float, ed: float, xd: float, acc_d: float, f_model: floa
 
 
 @njit
-def _filter(F: np.ndarray, j: int, u: float, FC: np.ndarray) -> None:
-    if F[j, 3] == 0.0:
-        F[j, 0] = u
-        F[j, 1] = 0.0
-        F[j, 3] = 1.0
-    y, yd = F[j, 0], F[j, 1]
-    ny = FC[0] * y + FC[1] * yd + FC[2] * u
-    nyd = FC[3] * y + FC[4] * yd + FC[5] * u
-    F[j, 0] = ny
-    F[j, 1] = nyd
-    F[j, 2] = FC[6] * (u - ny) - FC[7] * nyd
-
-
-@njit
 def cascade_step(st: np.ndarray, ref: np.ndarray, ws_flat: np.ndarray, n: int) -> None:
     """One control tick of the cascade.
 
@@ -251,17 +237,18 @@ def cascade_step(st: np.ndarray, ref: np.ndarray, ws_flat: np.ndarray, n: int) -
         ut = GP[G_MAXUT]
         sat = 1.0
     # ---- attitude reference and its derivatives (SecondOrderFilter) ---------------------
-    _filter(F, 0, phi_d, FC)
-    _filter(F, 1, theta_d, FC)
+    filter_step(F[0], phi_d, FC)
+    filter_step(F[1], theta_d, FC)
     psi_d = ref[9]
     # ---- attitude loop: Euler-angle accelerations (Eq 2.3 with b_i = 1/I_i) -------------
     dphi, dth, dpsi = st[10], st[11], st[12]
     f1 = dth * dpsi * GP[G_A1] - dth * GP[G_GROLL]
     f2 = dphi * dpsi * GP[G_A3] + dphi * GP[G_GPITCH]
     f3 = dth * dphi * GP[G_A5]
-    u1 = _channel(3, st[7] - F[0, 0], dphi - F[0, 1], F[0, 0], F[0, 2], f1, ws)
-    u2 = _channel(4, st[8] - F[1, 0], dth - F[1, 1], F[1, 0], F[1, 2], f2, ws)
-    ey = (st[9] - psi_d + math.pi) % (2.0 * math.pi) - math.pi  # wrapped to [-pi, pi)
+    ff = GP[G_ATTFF]  # phi_d'', theta_d'' feed-forward on (1) or off (0)
+    u1 = _channel(3, st[7] - F[0, 0], dphi - F[0, 1], F[0, 0], ff * F[0, 2], f1, ws)
+    u2 = _channel(4, st[8] - F[1, 0], dth - F[1, 1], F[1, 0], ff * F[1, 2], f2, ws)
+    ey = math.pi - (math.pi - (st[9] - psi_d)) % (2.0 * math.pi)  # wrapped to (-pi, pi] (errata)
     u3 = _channel(5, ey, dpsi - ref[10], psi_d, ref[11], f3, ws)
     OUT[O_UT] = ut
     OUT[O_TX] = GP[G_IX] * u1
@@ -305,6 +292,7 @@ class CascadeGFTSM(Controller):
         gp[G_MINAZ] = lim.min_vertical_accel * airframe.gravity
         gp[G_MAXUT] = lim.max_thrust_frac * airframe.max_thrust
         gp[G_EPS] = cfg.gftsm.eps
+        gp[G_ATTFF] = 1.0 if cfg.gftsm.attitude_feedforward else 0.0
         r = cfg.rbf
         gp[G_RBFK], gp[G_S1], gp[G_S2] = -1.0 / (r.sigma * r.sigma), r.input_scale[0], r.input_scale[1]
         gp[G_LEAK], gp[G_WMAX2] = r.leakage, r.w_max * r.w_max

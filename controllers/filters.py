@@ -7,8 +7,10 @@ low-pass
 .. math:: \\ddot y = \\omega^2 (u - y) - 2 \\zeta \\omega \\dot y
 
 discretized exactly for a zero-order-held input (stable for any control period), and
-uses (y, y', y'') as the attitude reference. Default omega = 100 rad/s, zeta = 1 (a
-lag of 2 zeta / omega = 20 ms, well inside the position loop's bandwidth).
+uses (y, y', y'') as the attitude reference, y'' being the mean acceleration over the
+last period (the filter state's end-of-period acceleration is biased by
+-omega^2 dt/2 u' for a held input). Only the GFTSM baseline can use y'', and only with
+``controller.gftsm.attitude_feedforward: true`` (see :mod:`quad_mj.controllers.gftsm`).
 """
 
 from __future__ import annotations
@@ -53,11 +55,11 @@ def expm(M: np.ndarray) -> np.ndarray:
 
 
 def filter_coefficients(cfg: FilterCfg, dt: float) -> np.ndarray:
-    """(8,) [Phi00, Phi01, Gam0, Phi10, Phi11, Gam1, omega^2, 2 zeta omega] for period dt."""
+    """(8,) [Phi00, Phi01, Gam0, Phi10, Phi11, Gam1, 1/dt, 0] for period dt."""
     w, z = cfg.omega, cfg.zeta
     A = np.array([[0.0, 1.0, 0.0], [-w * w, -2 * z * w, w * w], [0.0, 0.0, 0.0]])
     E = expm(A * dt)
-    return np.array([*E[0], *E[1], w * w, 2 * z * w])
+    return np.array([*E[0], *E[1], 1.0 / dt, 0.0])
 
 
 @njit
@@ -72,7 +74,8 @@ def filter_step(F: np.ndarray, u: float, FC: np.ndarray) -> None:
     nyd = FC[3] * y + FC[4] * yd + FC[5] * u
     F[0] = ny
     F[1] = nyd
-    F[2] = FC[6] * (u - ny) - FC[7] * nyd
+    F[2] = (nyd - yd) * FC[6]  # y'' as the period's mean: the end-of-period value of the filter
+    # state is biased by -omega^2 dt/2 u' for a held input (found by tests/test_filters.py)
 
 
 class SecondOrderFilter:

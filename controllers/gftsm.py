@@ -11,6 +11,14 @@ the disturbances d) and a discontinuous robust term:
 The singular term is bounded by clamping |e| at ``eps`` (errata, Eq 2.10); k is an
 assumed disturbance bound (``controller.gftsm.k_position``, ``k_attitude``). The sign
 term is the source of the chattering the paper reports.
+
+The roll and pitch references' second derivatives x_1d'', x_3d'' are not available
+analytically (phi_d, theta_d come out of Eq 2.5); differentiating the position loop's
+discontinuous output twice is ill-posed. Measured on the paper scenario, feeding the
+filter's y'' forward (``attitude_feedforward: true``) makes the baseline chaotic: the
+same run gives a z error of 0.1 m or of metres depending on the last bit of a
+rounding, with 40-55 % of samples saturated. Off (the default), x_1d'' = x_3d'' = 0 in
+u_eq, and the baseline is deterministic and behaves as the paper describes.
 """
 
 from __future__ import annotations
@@ -34,6 +42,8 @@ class GFTSMCfg:
     """Assumed bound of d1..d3, rad/s^2 (the paper's are 0.2)."""
     eps: float = 0.01
     """|e| is clamped below at eps in the singular derivative term (m or rad)."""
+    attitude_feedforward: bool = False
+    """Use the filter's phi_d'', theta_d'' as Eq (2.12)'s x_1d'', x_3d'' (see the module docstring)."""
 
     def validate(self, path: str) -> None:
         check(self.k_position >= 0, f"{path}.k_position", f"must be >= 0, got {self.k_position}")

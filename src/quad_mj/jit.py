@@ -9,6 +9,12 @@ per physics step, which is what keeps it within a small factor of the bare
 
 ``QUAD_MJ_NO_JIT=1`` runs the very same functions as plain Python (for debugging
 and for checking that compiled and interpreted results agree).
+
+Cache trap: numba invalidates a cached function only when *its own* file changes, not
+when a kernel it calls (and inlined) in another module does, so a stale fused kernel
+can silently run old code. quad-mj therefore keys the cache folder on a hash of every
+source file of the package (``$XDG_CACHE_HOME/quad-mj/numba-<hash>``; override with
+``NUMBA_CACHE_DIR``).
 """
 
 from __future__ import annotations
@@ -21,8 +27,37 @@ F = TypeVar("F", bound=Callable[..., Any])
 
 JIT = os.environ.get("QUAD_MJ_NO_JIT", "") in ("", "0")
 
+
+def _cache_dir() -> str:
+    import hashlib
+    from pathlib import Path
+
+    h = hashlib.sha256()
+    pkg = Path(__file__).resolve().parent
+    roots = [pkg]
+    try:  # the controllers package is installed from its own folder (package-dir mapping)
+        import importlib.util
+
+        spec = importlib.util.find_spec("quad_mj.controllers")
+        if spec and spec.submodule_search_locations:
+            roots += [Path(p) for p in spec.submodule_search_locations]
+    except (ImportError, ValueError):
+        pass
+    for root in roots:
+        for f in sorted(root.glob("*.py")):
+            h.update(f.name.encode())
+            h.update(f.read_bytes())
+    base = Path(os.environ.get("XDG_CACHE_HOME", Path.home() / ".cache")) / "quad-mj"
+    return str(base / f"numba-{h.hexdigest()[:16]}")
+
+
 if JIT:
+    if "NUMBA_CACHE_DIR" not in os.environ:
+        os.environ["NUMBA_CACHE_DIR"] = _cache_dir()
     import numba
+    import numba.core.config
+
+    numba.core.config.CACHE_DIR = os.environ["NUMBA_CACHE_DIR"]
 
     def njit(fn: F) -> F:
         """Compile ``fn`` in nopython mode, cached on disk."""

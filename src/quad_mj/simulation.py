@@ -75,6 +75,20 @@ def control_callback(fn: Callable[[mujoco.MjModel, mujoco.MjData], None] | None)
         mujoco.set_mjcb_control(prev)
 
 
+def _uses_builtin_tick(c: Controller) -> bool:
+    """Does ``c`` compute exactly :func:`cascade_step` (so the fused kernel may stand in for it)?
+
+    Any override of ``update``, ``tick`` or ``equivalent`` (in a subclass or on the
+    instance) sends the controller through its Python ``update`` instead.
+    """
+    if not isinstance(c, CascadeGFTSM):
+        return False
+    names = ("update", "tick", "equivalent", "read_outputs")
+    if any(n in vars(c) for n in names):
+        return False
+    return all(getattr(type(c), n) is getattr(CascadeGFTSM, n) for n in names)
+
+
 class Simulation:
     """One vehicle, one controller, one reference: the paper's closed loop.
 
@@ -138,7 +152,7 @@ class Simulation:
         v["COM"][:] = (0.0 if np.allclose(off, 0) else 1.0, *off)
         v["BOX"][:] = (*sc.box_min, *sc.box_max)
         c = self.controller
-        self._lean = isinstance(c, CascadeGFTSM) and "update" not in vars(c) and "tick" not in vars(c)
+        self._lean = _uses_builtin_tick(c)
         """True when the fused compiled step serves this controller (see the module docstring)."""
         self._refs = np.zeros((0, 12))
         self._ref_t0 = 0

@@ -1,0 +1,143 @@
+"""Shared fixtures of the specification tests: the paper's airframe, small MJCF
+airframes written to ``tmp_path``, a controller that only holds a wrench, and a guard
+that no test leaves MuJoCo's process-global control callback installed."""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable
+from pathlib import Path
+
+import mujoco
+import numpy as np
+import pytest
+
+from quad_mj.airframe import Airframe, airframe_from_model, load_model
+from quad_mj.controllers.base import Controller
+from quad_mj.paths import models_dir
+
+#: Table 1 and Section 2.1 of the paper (and the errata's b, c): the numbers the bundled model must carry.
+PAPER_MASS = 0.468  # kg
+PAPER_INERTIA = (0.0075, 0.0075, 0.0013)  # kg m^2 (Iz as printed, errata)
+PAPER_ARM = 0.25  # l, m
+PAPER_YAW_PER_N = 0.03826  # c/b = 1.140e-7 / 2.980e-6, m
+G = 9.81  # m/s^2
+
+
+@pytest.fixture(autouse=True)
+def _no_leaked_control_callback():
+    """Every test starts and must end without a global mjcb_control."""
+    mujoco.set_mjcb_control(None)
+    yield
+    leaked = mujoco.get_mjcb_control()
+    mujoco.set_mjcb_control(None)
+    assert leaked is None, "a test left mujoco's global control callback installed"
+
+
+@pytest.fixture(scope="session")
+def paper_xml() -> Path:
+    """The bare airframe file of the paper's quadrotor (no scene)."""
+    return models_dir() / "paper_quad" / "quad.xml"
+
+
+@pytest.fixture(scope="session")
+def paper_airframe(paper_xml: Path) -> Airframe:
+    return airframe_from_model(load_model(paper_xml), str(paper_xml))
+
+
+def quad_mjcf(
+    *,
+    rotor_pos: list[tuple[float, float]] | None = None,
+    yaw_gear: list[float] | None = None,
+    ctrlrange: str | None = "0 2.5",
+    mass: float = PAPER_MASS,
+    inertia: tuple[float, float, float] = PAPER_INERTIA,
+    freejoint: bool = True,
+    extra_body: str = "",
+    extra_actuator: str = "",
+    actuator_attr: str = "",
+) -> str:
+    """A single-body '+' quadrotor in MJCF, by default the paper's (Section 2.1 layout)."""
+    l, k = PAPER_ARM, PAPER_YAW_PER_N
+    rotor_pos = rotor_pos or [(-l, 0.0), (0.0, -l), (l, 0.0), (0.0, l)]
+    yaw_gear = yaw_gear or [-k, k, -k, k]
+    sites = "\n".join(
+        f'      <site name="s{i}" pos="{x} {y} 0" size="0.005"/>' for i, (x, y) in enumerate(rotor_pos)
+    )
+    cr = f' ctrlrange="{ctrlrange}"' if ctrlrange is not None else ""
+    acts = "\n".join(
+        f'    <general name="rotor{i}" site="s{i}" gear="0 0 1 0 0 {g}"{cr} {actuator_attr}/>'
+        for i, g in enumerate(yaw_gear)
+    )
+    fj = '<freejoint name="root"/>' if freejoint else ""
+    ix, iy, iz = inertia
+    return f"""<mujoco model="test_quad">
+  <option timestep="0.001" gravity="0 0 -9.81"/>
+  <worldbody>
+    <body name="quad" pos="0 0 0">
+      {fj}
+      <inertial pos="0 0 0" mass="{mass}" diaginertia="{ix} {iy} {iz}"/>
+{sites}
+{extra_body}
+    </body>
+  </worldbody>
+  <actuator>
+{acts}
+{extra_actuator}
+  </actuator>
+</mujoco>
+"""
+
+
+@pytest.fixture
+def write_mjcf(tmp_path: Path) -> Callable[[str, str], Path]:
+    """write_mjcf(text, name='model.xml') -> the path of the written file."""
+
+    def write(text: str, name: str = "model.xml") -> Path:
+        p = tmp_path / name
+        p.write_text(text)
+        return p
+
+    return write
+
+
+class HoldController(Controller):
+    """Commands a fixed wrench (default: hover thrust, zero torque); counts its updates.
+
+    ``wrench`` may be set at any time; ``nan=True`` makes it output a non-finite thrust.
+    """
+
+    name = "hold"
+
+    def __init__(self, airframe: Airframe, cfg, dt: float, wrench: tuple[float, ...] | None = None) -> None:
+        super().__init__(airframe, cfg, dt)
+        self.wrench = tuple(wrench) if wrench is not None else (airframe.weight, 0.0, 0.0, 0.0)
+        self.calls = 0
+        self.nan = False
+
+    def reset(self) -> None:
+        self.calls = 0
+
+    def update(self, t, state, ref) -> None:
+        self.calls += 1
+        self.ut, self.tx, self.ty, self.tz = self.wrench
+        if self.nan:
+            self.ut = math.nan
+
+
+def rot_zyx(roll: float, pitch: float, yaw: float) -> np.ndarray:
+    """(3, 3) body-to-world rotation of ZYX Euler angles."""
+    cr, sr, cp, sp, cy, sy = (math.cos(roll), math.sin(roll), math.cos(pitch), math.sin(pitch),
+                              math.cos(yaw), math.sin(yaw))
+    return np.array([
+        [cy * cp, cy * sp * sr - sy * cr, cy * sp * cr + sy * sr],
+        [sy * cp, sy * sp * sr + cy * cr, sy * sp * cr - cy * sr],
+        [-sp, cp * sr, cp * cr],
+    ])
+
+
+def quat_zyx(roll: float, pitch: float, yaw: float) -> np.ndarray:
+    """(4,) wxyz quaternion of ZYX Euler angles."""
+    q = np.empty(4)
+    mujoco.mju_mat2Quat(q, rot_zyx(roll, pitch, yaw).ravel())
+    return q

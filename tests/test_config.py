@@ -1,0 +1,174 @@
+"""The configuration: the bundled paper.yaml holds the paper's numbers, overrides apply,
+every bad value is a ConfigError naming its dotted key (with a suggestion for typos),
+and a dumped config loads back equal."""
+
+from __future__ import annotations
+
+import math
+import re
+
+import pytest
+import yaml
+
+from quad_mj.config import Config, dump_config, load_config, parse_overrides
+from quad_mj.errors import ConfigError
+
+
+def test_bundled_config_is_the_paper_scenario():
+    cfg = load_config()
+    assert isinstance(cfg, Config)
+    assert cfg.sim.duration == 20.0 and cfg.sim.physics_hz == 1000.0
+    assert cfg.controller.name == "gftsm_rbf"
+    a, p = cfg.controller.attitude, cfg.controller.position
+    assert (a.alpha, a.beta, a.q, a.r, a.lam, a.eta) == (8.2, 2.5, 3.5, 7.5, 20.0, 14.5)  # the paper's set 2
+    assert (p.alpha, p.q, p.r, p.lam, p.eta) == (4.5, 3.0, 7.0, 10.0, 10.5)  # set 1
+    assert cfg.disturbance.amplitude == [0.2, 0.2, 0.2, 0.06, 0.06, 0.06]
+    assert cfg.disturbance.omega == [4.0] * 6
+    assert cfg.disturbance.phase[3:] == [pytest.approx(math.pi / 2)] * 3
+    md = cfg.events.mass_drop
+    assert (md.enabled, md.time, md.fraction) == (True, 7.0, 0.3)
+    assert cfg.controller.rbf.centers == [-2.6, -1.2, 0.0, 1.2, 2.6]
+
+
+def test_overrides_apply():
+    cfg = load_config(overrides=["sim.duration=3.5", "controller.name=gftsm", "controller.rbf.sigma=0.2",
+                                 "disturbance.amplitude=[0, 0, 0, 0.1, 0.1, 0.1]", "sim.integrator=rk4",
+                                 "events.mass_drop.enabled=false", "model.body=quad"])
+    assert cfg.sim.duration == 3.5 and isinstance(cfg.sim.duration, float)
+    assert cfg.controller.name == "gftsm"
+    assert cfg.controller.rbf.sigma == 0.2
+    assert cfg.disturbance.amplitude == [0.0, 0.0, 0.0, 0.1, 0.1, 0.1]
+    assert cfg.sim.integrator == "rk4"
+    assert cfg.events.mass_drop.enabled is False
+    assert cfg.model.body == "quad"
+    # untouched keys keep the file's values
+    assert cfg.controller.attitude.alpha == 8.2
+    # (key, value) pairs work as well as strings
+    assert load_config(overrides=[("sim.duration", 2.0)]).sim.duration == 2.0
+
+
+def test_overrides_on_data_and_data_alone():
+    cfg = load_config(data={"sim": {"duration": 1.0}}, overrides=["sim.physics_hz=500", "sim.control_hz=250"])
+    assert (cfg.sim.duration, cfg.sim.physics_hz, cfg.sim.substeps) == (1.0, 500.0, 2)
+    assert cfg.controller.name == "gftsm_rbf"  # defaults of the schema
+    assert load_config(data={}) == Config()
+
+
+def test_parse_overrides():
+    assert parse_overrides(["a.b=1", "c=x=y", "d=[1, 2]", "e=", "f=true", "g=null"]) == [
+        ("a.b", 1), ("c", "x=y"), ("d", [1, 2]), ("e", ""), ("f", True), ("g", None)]
+
+
+BAD = [
+    (["controler.name=gftsm"], "controler", r"unknown key \(did you mean 'controller'\?\)"),
+    (["controller.rbf.sigmaa=1"], "controller.rbf.sigmaa", r"unknown key \(did you mean 'controller\.rbf\.sigma'\?\)"),
+    (["sim.duration=fast"], "sim.duration", "expected a number, got 'fast'"),
+    (["sim.duration=-1"], "sim.duration", "must be > 0"),
+    (["sim.duration=true"], "sim.duration", "expected a number"),
+    (["events.mass_drop.fraction=1.5"], "events.mass_drop.fraction", r"must be in \[0, 1\)"),
+    (["controller.rbf.sigma=0"], "controller.rbf.sigma", "must be > 0"),
+    (["disturbance.amplitude=[0.2, 0.2]"], "disturbance.amplitude", "needs 6 values"),
+    (["disturbance.amplitude=0.2"], "disturbance.amplitude", "expected a list"),
+    (["controller.name=gftsm_rfb"], "controller.name", r"unknown controller 'gftsm_rfb' \(did you mean 'gftsm_rbf'\?\)"),
+    (["sim.integrator=rk5"], "sim.integrator", "'rk5' is not one of euler, rk4"),
+    (["sim.control_hz=300"], "sim.control_hz", "integer divisor"),
+    (["sim.log_every=1.5"], "sim.log_every", "expected an integer"),
+    (["sim.box_max=[1, 2]"], "sim.box_max", "needs 3 values"),
+    (["sim.initial_position=[0, 0, 60]"], "sim.initial_position", "inside the divergence box"),
+    (["controller.position.q=9"], "controller.position.q", "need 0 < q < r"),
+    (["controller.attitude.lam=0"], "controller.attitude.lam", "must be > 0"),
+    (["controller.limits.max_tilt_deg=95"], "controller.limits.max_tilt_deg", r"must be in \(0, 90\)"),
+    (["controller.attitude_filter.omega=0"], "controller.attitude_filter.omega", "must be > 0"),
+    (["controller.gftsm.eps=0"], "controller.gftsm.eps", "must be > 0"),
+    (["controller.module=no_such_module_xyz"], "controller.module", "cannot import 'no_such_module_xyz'"),
+    (["controller.params.gain=1"], "controller.params", "takes no params"),
+    (["sim=3"], "sim", "expected a mapping"),
+    (["sim.duration.x=3"], "sim.duration.x", "'duration' is a value, not a section"),
+]
+
+
+@pytest.mark.parametrize("overrides, key, message", BAD, ids=[b[1] + ":" + b[0][0] for b in BAD])
+def test_bad_config_names_the_key(overrides, key, message):
+    """The message names the exact dotted key (message: a regex of the rest)."""
+    with pytest.raises(ConfigError, match=re.escape(key) + ": .*" + message):
+        load_config(overrides=overrides)
+
+
+@pytest.mark.parametrize("data, key", [
+    ({"controler": {}}, "controler"),
+    ({"sim": {"duration": "fast"}}, "sim.duration"),
+    ({"controller": {"rbf": {"sigmaa": 1}}}, "controller.rbf.sigmaa"),
+    ({"disturbance": {"phase": [0.0] * 5}}, "disturbance.phase"),
+    ({"events": {"mass_drop": {"time": -1.0}}}, "events.mass_drop.time"),
+])
+def test_bad_data_names_the_key(data, key):
+    with pytest.raises(ConfigError, match=r"^" + re.escape(key) + ":"):
+        load_config(data=data)
+
+
+def test_typo_without_a_close_match_lists_the_valid_keys():
+    with pytest.raises(ConfigError, match=r"sim\.zzzz: unknown key \(valid keys: .*duration"):
+        load_config(overrides=["sim.zzzz=1"])
+
+
+def test_set_without_equals():
+    with pytest.raises(ConfigError, match=r"--set sim\.duration: expected dotted\.key=value"):
+        parse_overrides(["sim.duration"])
+    with pytest.raises(ConfigError, match=r"sim\.duration"):
+        load_config(overrides=["sim.duration"])
+
+
+def test_empty_key_segment():
+    with pytest.raises(ConfigError, match=r"sim\.\.duration: empty key segment"):
+        load_config(overrides=["sim..duration=1"])
+
+
+def test_bad_yaml_names_file_and_line(tmp_path):
+    p = tmp_path / "bad.yaml"
+    p.write_text("sim:\n  duration: 1.0\n  box_max: [1, 2\nmodel:\n  path: paper_quad\n")
+    with pytest.raises(ConfigError, match=re.escape(str(p)) + r": line \d+: not valid YAML"):
+        load_config(p)
+
+
+def test_yaml_top_level_must_be_a_mapping(tmp_path):
+    p = tmp_path / "list.yaml"
+    p.write_text("- sim\n- model\n")
+    with pytest.raises(ConfigError, match=re.escape(str(p)) + ": the top level must be a mapping"):
+        load_config(p)
+
+
+def test_missing_config_file(tmp_path):
+    p = tmp_path / "missing.yaml"
+    with pytest.raises(ConfigError, match=r"config: no such file '" + re.escape(str(p)) + "'"):
+        load_config(p)
+
+
+def test_errors_from_a_file_are_prefixed_with_the_file(tmp_path):
+    p = tmp_path / "typo.yaml"
+    p.write_text("sim:\n  duraton: 1.0\n")
+    with pytest.raises(ConfigError, match=re.escape(str(p)) + r": sim\.duraton: unknown key \(did you mean 'sim\.duration'\?\)"):
+        load_config(p)
+
+
+def test_empty_file_gives_the_defaults(tmp_path):
+    p = tmp_path / "empty.yaml"
+    p.write_text("")
+    assert load_config(p) == Config()
+
+
+def test_bundled_config_by_name():
+    assert load_config("paper") == load_config()
+    assert load_config("paper.yaml") == load_config()
+
+
+def test_dump_then_load_round_trips(tmp_path):
+    cfg = load_config(overrides=["sim.duration=3.5", "controller.name=gftsm", "controller.rbf.sigma=0.2",
+                                 "model.body=quad", "disturbance.scale=0.5"])
+    text = dump_config(cfg)
+    assert load_config(data=yaml.safe_load(text)) == cfg
+    p = tmp_path / "resolved.yaml"
+    p.write_text(text)
+    back = load_config(p)
+    assert back == cfg
+    assert dump_config(back) == text
+    assert load_config(data=yaml.safe_load(dump_config(load_config()))) == load_config()
