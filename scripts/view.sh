@@ -1,0 +1,7 @@
+#!/usr/bin/env bash
+# Set up (scripts/setup.sh, no browser needed), then fly the paper's scenario in the
+# live viewer: open the printed URL. Extra arguments go to `quad-mj view`.
+set -euo pipefail
+cd "$(dirname "$0")/.."
+WITH_BROWSER=0 bash scripts/setup.sh
+exec .venv/bin/quad-mj view "$@"
