@@ -137,7 +137,7 @@ def cmd_run(args: argparse.Namespace) -> int:
 def cmd_compare(args: argparse.Namespace) -> int:
     from quad_mj.config import load_config
     from quad_mj.figures import comparison_figures
-    from quad_mj.metrics import format_summary, metrics_table
+    from quad_mj.metrics import format_summary
     from quad_mj.results import write_text
 
     base = _load_cfg(args)
@@ -195,16 +195,36 @@ def _report(cfg: Any, metrics: dict[str, Any], logs: dict[str, Any], figs: list[
 
 
 def cmd_models(args: argparse.Namespace) -> int:
+    import os
+
     from quad_mj.airframe import airframe_from_model, load_model
     from quad_mj.paths import bundled_models
 
-    print(f"{'name':<14} {'style':<7} {'rotors':>6} {'mass kg':>8} {'T/W':>5}  file")
+    rows = [("name", "style", "act", "mass kg", "T/W", "hover per thrust actuator", "file")]
     for name, path in bundled_models().items():
         try:
             af = airframe_from_model(load_model(path), str(path))
-            print(f"{name:<14} {af.style:<7} {af.nu:>6} {af.mass:>8.4g} {af.thrust_to_weight:>5.2f}  {path}")
         except QuadMjError as e:
-            print(f"{name:<14} error: {e}")
+            rows.append((name, "error", "", "", "", str(e), ""))
+            continue
+        thrusting = [i for i, r in enumerate(af.rotors) if af.alloc[0, i] != 0]
+        h = af.hover_command[thrusting]
+        frac = 100 * h / af.hi[thrusting]
+        lo_h, hi_h = float(h.min()), float(h.max())
+        hover = (f"{lo_h:.4g} N ({frac.min():.0f} %)" if abs(hi_h - lo_h) < 1e-9 * max(1.0, hi_h)
+                 else f"{lo_h:.4g}-{hi_h:.4g} N ({frac.min():.0f}-{frac.max():.0f} %)")
+        rel = os.path.relpath(path)
+        rows.append((name, af.style, str(af.nu), f"{af.mass:.4g}", f"{af.thrust_to_weight:.2f}", hover,
+                     rel if not rel.startswith("..") else str(path)))
+    widths = [max(len(r[k]) for r in rows if r[1] != "error" or k < 2) for k in range(len(rows[0]))]
+    for r in rows:
+        if r[1] == "error":
+            print(f"{r[0]:<{widths[0]}}  error: {r[5]}")
+            continue
+        cells = (f"{c:<{w}}" if k in (0, 1, 5, 6) else f"{c:>{w}}" for k, (c, w) in enumerate(zip(r, widths)))
+        print("  ".join(cells).rstrip())
+    print("(hover: command of each thrust actuator at hover, and its share of the actuator's limit; "
+          "`quad-mj inspect NAME` for the details and a verdict)")
     return 0
 
 
@@ -216,36 +236,76 @@ def cmd_inspect(args: argparse.Namespace) -> int:
 
     path = resolve_model(args.model, "MODEL")
     af = airframe_from_model(load_model(path), str(path), args.body)
-    np.set_printoptions(precision=5, suppress=True)
-    print(f"model      {path}\nbody       {af.body_name} (free joint), style: {af.style}")
+
+    def fmt(a: np.ndarray) -> str:
+        a = np.array(a, dtype=float)
+        a[np.abs(a) < 1e-12 * np.abs(a).max(initial=0.0)] = 0.0  # rounding dust such as 1e-21
+        return np.array2string(a + 0.0, formatter={"float_kind": lambda v: f"{v:11.5g}"}, max_line_width=200)
+
+    print(f"model      {path}\nbody       {af.body_name} (free joint), style: {af.style}, {af.nu} actuators")
     print(f"mass       {af.mass:.6g} kg   weight {af.weight:.5g} N   gravity {af.gravity:.4g} m/s^2")
-    print(f"inertia    (kg m^2, about the CoM, body axes)\n{af.inertia}")
-    print(f"CoM offset {af.com_offset} m from the body frame")
-    print(f"\n{'actuator':<14} {'x':>8} {'y':>8} {'z':>8} {'yaw/N':>8} {'spin':>5} {'lo':>7} {'hi':>7} {'hover':>7}")
-    for r, h in zip(af.rotors, af.hover_command):
-        x, y, z = r.position
-        spin = {1: "ccw", -1: "cw", 0: "-"}[r.spin]
-        print(f"{r.name:<14} {x:8.4f} {y:8.4f} {z:8.4f} {r.yaw_per_newton:8.5f} {spin:>5} {r.lo:7.3g} {r.hi:7.3g} {h:7.4f}")
-    print(f"\nallocation (wrench = A @ u; rows U_t, tau_x, tau_y, tau_z)\n{af.alloc}")
+    print(f"inertia    (kg m^2, about the CoM, body axes)\n{fmt(af.inertia)}")
+    print(f"CoM offset {fmt(af.com_offset)} m from the body frame")
     hover = af.hover_command
+    w = max(8, *(len(r.name) for r in af.rotors))
+    print(f"\n{'actuator':<{w}} {'x':>8} {'y':>8} {'z':>8} {'yaw/u':>9} {'spin':>5} {'lo':>8} {'hi':>8} "
+          f"{'hover':>8} {'%':>4}")
+    for r, h in zip(af.rotors, hover):
+        x, y, z = r.position
+        spin = {1: "ccw", -1: "cw", 0: "-"}[r.spin] if r.yaw_per_newton != 0 and r.axis.any() else "-"
+        pct = f"{100 * h / r.hi:4.0f}" if r.hi > 0 and r.axis.any() else "   -"
+        print(f"{r.name:<{w}} {x:8.4f} {y:8.4f} {z:8.4f} {r.yaw_per_newton:9.5g} {spin:>5} {r.lo:8.4g} {r.hi:8.4g} "
+              f"{h:8.4g} {pct}")
+    print("(position: of the actuator's site relative to the CoM, m; yaw/u: yaw torque per unit command; "
+          "hover: least-norm hover command)")
+    print(f"\nallocation (wrench = A @ u; rows U_t N, tau_x, tau_y, tau_z N m)\n{fmt(af.alloc)}")
+
+    # authority at hover: the largest torque about each axis the actuators give from the hover
+    # command (along the mixer's pseudo-inverse direction, the other wrench components unchanged)
     head_lo, head_hi = hover - af.lo, af.hi - hover
     pinv = np.linalg.pinv(af.alloc)
-    auth = []
+    auth = {}
     for k, name in ((1, "roll"), (2, "pitch"), (3, "yaw")):
         col = pinv[:, k]
-        with np.errstate(divide="ignore"):
-            lim = np.min(np.where(col > 0, head_hi / col, np.where(col < 0, head_lo / -col, np.inf)))
-        inertia = af.inertia[k - 1, k - 1]
-        auth.append((name, lim, lim / inertia))
-    print(f"\nthrust-to-weight {af.thrust_to_weight:.3f}   max collective thrust {af.max_thrust:.4g} N")
-    for name, lim, acc in auth:
+        with np.errstate(divide="ignore", invalid="ignore"):
+            lim = np.min(np.where(col > 1e-12, head_hi / col, np.where(col < -1e-12, head_lo / -col, np.inf)))
+        auth[name] = (float(lim), float(lim / af.inertia[k - 1, k - 1]))
+    tw = af.thrust_to_weight
+    print(f"\nthrust-to-weight {tw:.3f}   max collective thrust {af.max_thrust:.4g} N")
+    for name, (lim, acc) in auth.items():
         print(f"{name:<6} authority at hover: {lim:.4g} N m ({acc:.4g} rad/s^2)")
-    tilt = np.degrees(np.arccos(min(1.0, 1.0 / af.thrust_to_weight)))
+    tilt = np.degrees(np.arccos(min(1.0, 1.0 / tw)))
     print(f"largest tilt holding altitude: {tilt:.1f} deg")
-    ok = af.thrust_to_weight >= 1.5 and all(a[2] > 10 for a in auth)
-    verdict = "can fly the default scenario" if ok else "unlikely to fly the default scenario"
-    why = "" if ok else " (needs thrust-to-weight >= 1.5 and > 10 rad/s^2 authority per axis)"
-    print(f"verdict: {verdict}{why}")
+
+    # What the default scenario (configs/paper.yaml: helix, the paper's gains, disturbances, mass
+    # drop) needs, from measurements on the bundled airframes and variants of them: with the
+    # paper's gains the start of the helix asks for ~0.45 rad of pitch at once; vehicles with less
+    # than ~75 rad/s^2 of roll/pitch authority at hover saturate long enough that, below 40-65
+    # rad/s^2, the loops can lock into a saturated limit cycle (a hexacopter at 40 rad/s^2 did,
+    # the paper's quad with 52 did not). Yaw: the helix plus the disturbance need ~0.33 rad/s^2,
+    # yaw was lost at 1 rad/s^2 and held at 2. T/W: 35 deg of tilt at 90 % of the maximum thrust
+    # needs 1.36, plus a margin for climbing and the disturbances.
+    rp = min(auth["roll"][1], auth["pitch"][1])
+    checks = [  # (label, ok, marginal, requirement)
+        (f"thrust-to-weight {tw:.2f}", tw >= 1.5, tw >= 1.36,
+         "needs >= 1.5 (1.36 holds 35 deg of tilt at 90 % thrust)"),
+        (f"roll/pitch authority {rp:.3g} rad/s^2", rp >= 75, rp >= 40,
+         "needs >= 75 rad/s^2 for the paper's gains (40-75: may lock into a saturated limit cycle)"),
+        (f"yaw authority {auth['yaw'][1]:.3g} rad/s^2", auth["yaw"][1] >= 3, auth["yaw"][1] >= 1.5,
+         "needs >= 3 rad/s^2 (the scenario peaks at 0.33 rad/s^2; yaw tracking is lost near 1)"),
+    ]
+    print("\nchecks against the default scenario (configs/paper.yaml):")
+    for label, ok, marginal, req in checks:
+        mark = "ok  " if ok else ("warn" if marginal else "FAIL")
+        print(f"  [{mark}] {label}" + ("" if ok else f": {req}"))
+    failed = [c[0] for c in checks if not c[2]]
+    warned = [c[0] for c in checks if c[2] and not c[1]]
+    if failed:
+        print(f"verdict: unlikely to fly the default scenario ({'; '.join(failed)})")
+    elif warned:
+        print(f"verdict: marginal for the default scenario ({'; '.join(warned)}); run it to see")
+    else:
+        print("verdict: can fly the default scenario")
     return 0
 
 

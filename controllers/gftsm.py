@@ -26,10 +26,9 @@ from __future__ import annotations
 import dataclasses
 from typing import Any
 
+from quad_mj.cfgbase import check
 from quad_mj.controllers.base import register
 from quad_mj.controllers.cascade import MODE_MODEL, CascadeGFTSM
-
-from quad_mj.cfgbase import check
 
 
 @dataclasses.dataclass

@@ -34,7 +34,8 @@ class Rotor:
     axis: (3,) thrust direction, body frame (unit, zero for a pure moment actuator).
     yaw_per_newton: reaction torque about body z per unit command, m.
     spin: +1 counter-clockwise seen from above, -1 clockwise, 0 for a moment actuator.
-    lo, hi: command limits (``ctrlrange``), N for a rotor.
+    lo, hi: command limits (``ctrlrange``, narrowed by ``forcerange`` / gain when the
+      actuator is force-limited), N for a rotor.
     """
 
     name: str
@@ -211,6 +212,8 @@ def airframe_from_model(model: mujoco.MjModel, source: str = "<model>", body: st
         if not model.actuator_ctrllimited[a]:
             raise ModelError(f"{where}: has no ctrlrange; thrust limits are required")
         sid = int(model.actuator_trnid[a, 0])
+        if model.actuator_trnid[a, 1] >= 0:  # refsite: gear acts in the refsite's frame (end-effector control)
+            raise ModelError(f"{where}: has a refsite; quad-mj needs a plain site motor or site moment")
         if not _is_descendant(model, int(model.site_bodyid[sid]), bid):
             raise ModelError(f"{where}: its site is not on the free body '{bname}'")
         gain = float(model.actuator_gainprm[a, 0])
@@ -224,6 +227,11 @@ def airframe_from_model(model: mujoco.MjModel, source: str = "<model>", body: st
         if abs(force[0]) > 1e-9 or abs(force[1]) > 1e-9:
             raise ModelError(f"{where}: thrust is not along body z (tilted rotors are not supported)")
         lo, hi = (float(v) for v in model.actuator_ctrlrange[a])
+        if model.actuator_forcelimited[a] and gain != 0:  # force = clamp(gain ctrl, forcerange): the tighter wins
+            f_lo, f_hi = sorted(float(v) / gain for v in model.actuator_forcerange[a])
+            lo, hi = max(lo, f_lo), min(hi, f_hi)
+            if lo > hi:
+                raise ModelError(f"{where}: ctrlrange and forcerange do not overlap")
         fz = float(force[2])
         axis = force / np.linalg.norm(force) if np.linalg.norm(force) > 0 else np.zeros(3)
         ypn = float(moment[2])

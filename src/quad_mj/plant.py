@@ -21,8 +21,7 @@ import math
 
 import numpy as np
 
-from quad_mj.controllers.cascade import O_PITCHD, O_ROLLD, O_TX, O_TY, O_TZ, O_UT, O_YAWD, cascade_step, \
-    workspace_views
+from quad_mj.controllers.cascade import O_PITCHD, O_ROLLD, O_TX, O_TY, O_TZ, O_UT, O_YAWD, cascade_step, workspace_views
 from quad_mj.jit import njit
 from quad_mj.mixer import mix_kernel
 
