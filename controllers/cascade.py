@@ -273,11 +273,8 @@ class CascadeGFTSM(Controller):
     def __init__(self, airframe: Airframe, cfg: ControllerCfg, dt: float) -> None:
         super().__init__(airframe, cfg, dt)
         self.layout = Layout(len(cfg.rbf.centers))
-        self.ws = np.zeros(self.layout.size)
+        self.bind(np.zeros(self.layout.size))
         v = self.layout.views(self.ws)
-        self.CP, self.GP, self.OUT = v["CP"], v["GP"], v["OUT"]
-        self.s, self.u = v["S"], v["U"]
-        self._F = v["F"]
         ix, iy, iz = airframe.inertia_diag.tolist()
         h = airframe.rotor_inertia * airframe.rotor_speed
         lim = cfg.limits
@@ -301,13 +298,27 @@ class CascadeGFTSM(Controller):
             lzk = gg.linear_zone ** (gg.qr - 1.0) if gg.linear_zone > 0 else 0.0
             self.CP[i] = (gg.alpha, gg.beta, gg.qr, gg.lam, gg.delta, gg.eta * dt, gg.linear_zone, lzk, kr[i])
         v["C"][:] = r.centers
-        self.net = RBFNetwork(r, 6, W=v["W"])
-        self.net.H = v["H"]
-        self.f_roll = SecondOrderFilter(cfg.attitude_filter, dt, state=v["F"][0], coef=v["FC"])
-        self.f_pitch = SecondOrderFilter(cfg.attitude_filter, dt, state=v["F"][1], coef=v["FC"])
+        v["FC"][:] = SecondOrderFilter(cfg.attitude_filter, dt).FC
+        self.bind(self.ws)
         self._st = np.zeros(20)
         self._ref = np.zeros(12)
         self.saturated = False
+
+    def bind(self, ws: np.ndarray) -> None:
+        """Run on workspace ``ws`` (Layout.size,) from now on (its content is kept as is);
+        the batched runner binds each vehicle's controller to a row of one stacked array."""
+        self.ws = ws
+        v = self.layout.views(ws)
+        self.CP, self.GP, self.OUT = v["CP"], v["GP"], v["OUT"]
+        self.s, self.u = v["S"], v["U"]
+        self._F = v["F"]
+        self.net = RBFNetwork(self.cfg.rbf, 6, W=v["W"])
+        self.net.H = v["H"]
+        fc = v["FC"]
+        self.f_roll = SecondOrderFilter.__new__(SecondOrderFilter)
+        self.f_roll.F, self.f_roll.FC = v["F"][0], fc
+        self.f_pitch = SecondOrderFilter.__new__(SecondOrderFilter)
+        self.f_pitch.F, self.f_pitch.FC = v["F"][1], fc
 
     def reset(self) -> None:
         self._F[:] = 0.0

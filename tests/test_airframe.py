@@ -8,7 +8,7 @@ import re
 import mujoco
 import numpy as np
 import pytest
-from conftest import G, PAPER_ARM, PAPER_INERTIA, PAPER_MASS, PAPER_YAW_PER_N, quad_mjcf
+from conftest import PAPER_ARM, PAPER_INERTIA, PAPER_MASS, PAPER_YAW_PER_N, G, quad_mjcf
 
 from quad_mj.airframe import airframe_from_model, load_model
 from quad_mj.errors import ModelError

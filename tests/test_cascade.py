@@ -7,7 +7,7 @@ import math
 
 import numpy as np
 import pytest
-from conftest import G, PAPER_MASS
+from conftest import PAPER_MASS, G
 
 from quad_mj.config import load_config
 from quad_mj.controllers.cascade import invert_position
@@ -18,7 +18,8 @@ from quad_mj.types import RefSample, State
 
 def eq_2_4(ut: float, phi: float, theta: float, psi: float, m: float, g: float) -> tuple[float, float, float]:
     """Eq (2.4) in MuJoCo's z-up world (errata): (x'', y'', z'') of thrust U_t at attitude (phi, theta, psi)."""
-    sf, cf, st, ct, sp, cp = math.sin(phi), math.cos(phi), math.sin(theta), math.cos(theta), math.sin(psi), math.cos(psi)
+    sf, cf, st, ct = math.sin(phi), math.cos(phi), math.sin(theta), math.cos(theta)
+    sp, cp = math.sin(psi), math.cos(psi)
     return ((sf * sp + cf * st * cp) * ut / m, (-sf * cp + cf * st * sp) * ut / m, cf * ct * ut / m - g)
 
 
@@ -124,7 +125,8 @@ def test_attitude_errors_give_restoring_torques_in_torque_units(cls, paper_airfr
     c.reset()
     c.update(0.0, _state(roll=0.1, pitch=-0.05, yaw=0.2), _ref())
     assert c.tx < 0 and c.ty > 0 and c.tz < 0
-    assert c.tx == pytest.approx(ix * c.u[3]) and c.ty == pytest.approx(iy * c.u[4]) and c.tz == pytest.approx(iz * c.u[5])
+    assert c.tx == pytest.approx(ix * c.u[3]) and c.ty == pytest.approx(iy * c.u[4])
+    assert c.tz == pytest.approx(iz * c.u[5])
 
 
 def test_gftsm_equivalent_control_stays_finite_as_the_error_crosses_zero(paper_airframe, ccfg):

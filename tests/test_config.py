@@ -69,7 +69,8 @@ BAD = [
     (["controller.rbf.sigma=0"], "controller.rbf.sigma", "must be > 0"),
     (["disturbance.amplitude=[0.2, 0.2]"], "disturbance.amplitude", "needs 6 values"),
     (["disturbance.amplitude=0.2"], "disturbance.amplitude", "expected a list"),
-    (["controller.name=gftsm_rfb"], "controller.name", r"unknown controller 'gftsm_rfb' \(did you mean 'gftsm_rbf'\?\)"),
+    (["controller.name=gftsm_rfb"], "controller.name",
+     r"unknown controller 'gftsm_rfb' \(did you mean 'gftsm_rbf'\?\)"),
     (["sim.integrator=rk5"], "sim.integrator", "'rk5' is not one of euler, rk4"),
     (["sim.control_hz=300"], "sim.control_hz", "integer divisor"),
     (["sim.log_every=1.5"], "sim.log_every", "expected an integer"),
@@ -146,7 +147,8 @@ def test_missing_config_file(tmp_path):
 def test_errors_from_a_file_are_prefixed_with_the_file(tmp_path):
     p = tmp_path / "typo.yaml"
     p.write_text("sim:\n  duraton: 1.0\n")
-    with pytest.raises(ConfigError, match=re.escape(str(p)) + r": sim\.duraton: unknown key \(did you mean 'sim\.duration'\?\)"):
+    msg = r": sim\.duraton: unknown key \(did you mean 'sim\.duration'\?\)"
+    with pytest.raises(ConfigError, match=re.escape(str(p)) + msg):
         load_config(p)
 
 

@@ -6,7 +6,9 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+from quad_mj.airframe import airframe_from_model, load_model
 from quad_mj.mixer import Mixer
+from quad_mj.paths import bundled_models
 
 
 @pytest.fixture
@@ -115,3 +117,35 @@ def test_saturate_agrees_with_mix_and_is_identity_when_feasible(mixer):
     u, clipped = _mix(mixer, w)
     assert not clipped
     np.testing.assert_allclose(mixer.saturate(*w), u, atol=1e-12)
+
+
+@pytest.mark.parametrize("name", sorted(bundled_models()))
+def test_every_bundled_airframe_mixes_within_its_box(name):
+    """Round trip where the least-norm solution is feasible; commands always in [lo, hi];
+    roll/pitch direction kept under saturation."""
+    p = bundled_models()[name]
+    af = airframe_from_model(load_model(p), str(p))
+    mx = Mixer(af)
+    rng = np.random.default_rng(9)
+    out = np.zeros(mx.nu)
+    n_exact = 0
+    for _ in range(300):
+        w = mx.A @ rng.uniform(mx.lo, mx.hi)
+        if not mx.mix(*w, out):
+            n_exact += 1
+            np.testing.assert_allclose(mx.A @ out, w, atol=1e-9 * max(1.0, np.abs(w).max()))
+        assert np.all(out >= mx.lo - 1e-12) and np.all(out <= mx.hi + 1e-12)
+    assert n_exact > 100
+    mag = np.abs(mx.A) @ (mx.hi - mx.lo)  # per-row reach, to build mostly infeasible wrenches
+    n_clipped = 0
+    for _ in range(100):
+        w = rng.uniform(-1, 1, 4) * mag + [af.weight, 0, 0, 0]
+        mx.mix(*w, out)
+        assert np.all(out >= mx.lo - 1e-12) and np.all(out <= mx.hi + 1e-12)
+        _, ax, ay, _ = mx.A @ out
+        n_clipped += mx.clipped
+        if mx.clipped:
+            # never rotated: (ax, ay) is a non-negative multiple of (tx, ty)
+            assert abs(ax * w[2] - ay * w[1]) <= 1e-7 * np.hypot(*w[1:3]) ** 2 + 1e-12
+            assert ax * w[1] + ay * w[2] >= -1e-12
+    assert n_clipped > 50

@@ -9,9 +9,10 @@ import math
 import mujoco
 import numpy as np
 import pytest
-from conftest import G, PAPER_MASS, HoldController, quat_zyx, rot_zyx
+from conftest import PAPER_MASS, G, HoldController, quad_mjcf, quat_zyx, rot_zyx
 
 from quad_mj.config import load_config
+from quad_mj.errors import ConfigError
 from quad_mj.simulation import Simulation
 
 DT = 0.001
@@ -98,6 +99,14 @@ def test_mass_drop_with_inertia_scaling_speeds_up_rotation():
     assert accs[1] == pytest.approx(accs[0] / 0.7, rel=1e-9)
 
 
+@pytest.mark.parametrize("fraction", [1.0, -0.1, 1.5])
+def test_drop_mass_rejects_impossible_fractions(fraction):
+    sim = _sim("disturbance.enabled=false")
+    with pytest.raises(ConfigError, match=r"events\.mass_drop\.fraction: must be in \[0, 1\)"):
+        sim.drop_mass(fraction)
+    assert sim.mass == PAPER_MASS
+
+
 def test_configured_mass_drop_fires_at_its_time():
     cfg = load_config(overrides=["sim.duration=0.3", "events.mass_drop.time=0.1", "controller.name=gftsm_rbf"])
     sim = Simulation(cfg)
@@ -128,7 +137,9 @@ def _check_loads(sim: Simulation, k_target: int, rpy=(0.1, -0.05, 0.7)) -> None:
     d = np.array(sim.disturbance.evaluate(t))
     R = rot_zyx(*rpy)
     thrust = R[:, 2] * sim.data.ctrl.sum() / sim.mass
-    lin = sim.data.qacc[0:3] - thrust + [0.0, 0.0, G]  # what is left after thrust and gravity
+    # the CoM's acceleration (at rest: a_com = a_origin + alpha x r, r the CoM offset in the world frame)
+    a_com = sim.data.qacc[0:3] + np.cross(R @ sim.data.qacc[3:6], R @ sim.airframe.com_offset)
+    lin = a_com - thrust + [0.0, 0.0, G]  # what is left after thrust and gravity
     np.testing.assert_allclose(lin, d[3:6], atol=1e-9, err_msg=f"linear acceleration at t={t}")
     np.testing.assert_allclose(sim.data.qacc[3:6], d[0:3], atol=1e-9, err_msg=f"angular acceleration at t={t}")
 
@@ -201,3 +212,53 @@ def test_gyroscopic_torque_is_minus_omega_cross_rotor_momentum(rpy):
     np.testing.assert_allclose(I @ (qacc["true"] - qacc["false"]), tau, atol=1e-12)
     # without it only the rigid body's own -omega x I omega remains
     np.testing.assert_allclose(I @ qacc["false"], -np.cross(omega, I @ omega), atol=1e-12)
+
+
+def test_disturbance_torque_scales_with_the_true_inertia():
+    """With events.mass_drop.scale_inertia the inertia drops too; d1..d3 must stay angular accelerations."""
+    sim = _sim("plant.gyroscopic=false", "events.mass_drop.scale_inertia=true", *DIST)
+    sim.step(300)
+    sim.drop_mass(0.3)
+    sim.controller.wrench = (sim.mass * G, 0.0, 0.0, 0.0)
+    for k in (301, 800):
+        _check_loads(sim, k)
+
+
+def _multibody_quad(tmp_path) -> str:
+    """The paper's quad with its 0.468 kg split into a 0.388 kg frame and four 0.02 kg rotor bodies."""
+    xml = quad_mjcf(mass=0.388)
+    rotors = "\n".join(
+        f'      <body name="rotor_body{i}" pos="{x} {y} 0.02"><inertial pos="0 0 0" mass="0.02" '
+        f'diaginertia="1e-6 1e-6 2e-6"/></body>'
+        for i, (x, y) in enumerate([(-0.25, 0), (0, -0.25), (0.25, 0), (0, 0.25)]))
+    xml = xml.replace("    </body>\n  </worldbody>", rotors + "\n    </body>\n  </worldbody>")
+    p = tmp_path / "multibody.xml"
+    p.write_text(xml)
+    return str(p)
+
+
+def _multibody_sim(tmp_path, *overrides: str) -> Simulation:
+    path = _multibody_quad(tmp_path)
+    cfg = load_config(overrides=["sim.duration=1", "events.mass_drop.enabled=false", f"model.path={path}",
+                                 *overrides])
+    af = Simulation(cfg).airframe
+    return Simulation(cfg, controller=HoldController(af, cfg.controller, 0.001))
+
+
+def test_plant_mass_is_the_whole_vehicle(tmp_path):
+    sim = _multibody_sim(tmp_path, "plant.gyroscopic=false", *DIST)
+    assert sim.airframe.mass == pytest.approx(PAPER_MASS)
+    assert sim.mass == pytest.approx(PAPER_MASS), f"Simulation.mass {sim.mass} kg"
+    _check_loads(sim, 200)
+
+
+def test_mass_drop_removes_the_fraction_of_the_whole_vehicle(tmp_path):
+    """'The weight was suddenly reduced by 30 %': of the vehicle, also when it has child bodies."""
+    sim = _multibody_sim(tmp_path, "disturbance.enabled=false", "plant.gyroscopic=false")
+    hover = sim.airframe.hover_command.copy()
+    sim.drop_mass(0.3)
+    assert sim.mass == pytest.approx(0.7 * PAPER_MASS, rel=1e-9), f"mass after a 30 % drop: {sim.mass:.5f} kg"
+    _set_pose(sim)
+    sim.data.ctrl[:] = hover
+    mujoco.mj_forward(sim.model, sim.data)
+    assert sim.data.qacc[2] == pytest.approx(0.3 / 0.7 * G, abs=1e-6)

@@ -16,7 +16,7 @@ import tracemalloc
 import mujoco
 import numpy as np
 import pytest
-from conftest import PAPER_MASS, HoldController
+from conftest import PAPER_MASS, HoldController, quad_mjcf, quat_zyx
 
 import quad_mj.simulation as simulation
 from quad_mj.config import load_config
@@ -349,3 +349,46 @@ def test_hot_loop_allocates_nothing_that_persists():
     finally:
         tracemalloc.stop()
     assert growth < 10_000, f"{growth} bytes retained over 2000 steps"
+
+
+# ---------------------------------------------------------------------------- what the controller sees
+class _Recorder(HoldController):
+    def update(self, t, state, ref) -> None:
+        super().update(t, state, ref)
+        self.seen = {k: getattr(state, k) for k in state.__slots__}
+        self.seen_ref = {k: getattr(ref, k) for k in ref.__slots__}
+
+
+def test_controller_sees_com_state_zyx_euler_angles_and_euler_rates(tmp_path):
+    """types.State: CoM position/velocity (world), ZYX angles, Euler rates = W(phi, theta) omega_body."""
+    xml = quad_mjcf().replace('<inertial pos="0 0 0"', '<inertial pos="0.05 -0.02 0.03"')
+    path = tmp_path / "offset.xml"
+    path.write_text(xml)
+    cfg = load_config(overrides=["sim.duration=1", f"model.path={path}", "disturbance.enabled=false"])
+    af, dt = _airframe_and_dt(cfg)
+    ctrl = _Recorder(af, cfg.controller, dt)
+    sim = Simulation(cfg, controller=ctrl)
+    sim.step(10)
+    roll, pitch, yaw = 0.3, -0.2, 2.5
+    omega = np.array([0.5, -0.4, 0.7])
+    b = af.body_id
+    sim.data.qpos[:7] = (0.3, -0.1, 2.0, *quat_zyx(roll, pitch, yaw))
+    sim.data.qvel[:] = (0.1, 0.2, 0.3, *omega)
+    t = sim.data.time
+    sim.step(1)  # the callback saw the state set above (xipos etc. are still from that forward pass)
+    s = ctrl.seen
+    assert s["t"] == pytest.approx(t)
+    np.testing.assert_allclose([s["x"], s["y"], s["z"]], sim.data.xipos[b], atol=1e-12)
+    v = np.zeros(6)
+    mujoco.mj_objectVelocity(sim.model, sim.data, mujoco.mjtObj.mjOBJ_BODY, b, v, 0)
+    np.testing.assert_allclose([s["vx"], s["vy"], s["vz"]], v[3:], atol=1e-12)
+    np.testing.assert_allclose([s["roll"], s["pitch"], s["yaw"]], [roll, pitch, yaw], atol=1e-12)
+    np.testing.assert_allclose([s["p"], s["q"], s["r"]], omega, atol=1e-15)
+    sr, cr, tp, cp = math.sin(roll), math.cos(roll), math.tan(pitch), math.cos(pitch)
+    W = np.array([[1, sr * tp, cr * tp], [0, cr, -sr], [0, sr / cp, cr / cp]])
+    np.testing.assert_allclose([s["droll"], s["dpitch"], s["dyaw"]], W @ omega, atol=1e-12)
+    np.testing.assert_allclose([s["qw"], s["qx"], s["qy"], s["qz"]], quat_zyx(roll, pitch, yaw), atol=1e-15)
+    # and the reference sample of that tick is the helix at t
+    r = ctrl.seen_ref
+    np.testing.assert_allclose([r["x"], r["y"], r["z"]], [math.sin(0.5 * t), 1 - math.cos(0.5 * t), 0.1 * t],
+                               atol=1e-12)

@@ -23,7 +23,7 @@ import numpy as np
 
 from quad_mj.errors import ModelError
 
-__all__ = ["Rotor", "Airframe", "load_model", "airframe_from_model"]
+__all__ = ["Rotor", "Airframe", "load_model", "airframe_from_model", "mass_properties"]
 
 
 @dataclasses.dataclass(frozen=True)
@@ -159,6 +159,28 @@ def _is_descendant(model: mujoco.MjModel, b: int, root: int) -> bool:
     return root == 0
 
 
+def mass_properties(model: mujoco.MjModel, body: int) -> tuple[float, np.ndarray, np.ndarray, mujoco.MjData]:
+    """Mass (kg), inertia about the CoM (3, 3) kg m^2 and CoM offset (3,) m of the subtree of
+    free body ``body``, in its frame placed at the identity pose (also the scratch MjData)."""
+    data = mujoco.MjData(model)
+    data.qpos[:] = model.qpos0
+    qadr = int(model.jnt_qposadr[model.body_jntadr[body]])
+    data.qpos[qadr : qadr + 7] = (0, 0, 0, 1, 0, 0, 0)
+    mujoco.mj_kinematics(model, data)
+    bodies = _subtree(model, body)
+    mass = float(sum(model.body_mass[b] for b in bodies))
+    if mass <= 0:
+        return mass, np.zeros((3, 3)), np.zeros(3), data
+    com = sum(model.body_mass[b] * data.xipos[b] for b in bodies) / mass
+    inertia = np.zeros((3, 3))
+    for b in bodies:
+        R = data.ximat[b].reshape(3, 3)
+        Ib = R @ np.diag(model.body_inertia[b]) @ R.T
+        r = data.xipos[b] - com
+        inertia += Ib + model.body_mass[b] * (r @ r * np.eye(3) - np.outer(r, r))
+    return mass, inertia, com - data.xpos[body], data
+
+
 def airframe_from_model(model: mujoco.MjModel, source: str = "<model>", body: str | None = None) -> Airframe:
     """Derive the :class:`Airframe` of the free-flying vehicle in ``model``.
 
@@ -172,25 +194,11 @@ def airframe_from_model(model: mujoco.MjModel, source: str = "<model>", body: st
     """
     bid, jid = _find_free_body(model, source, body)
     bname = mujoco.mj_id2name(model, mujoco.mjtObj.mjOBJ_BODY, bid) or f"body{bid}"
-    data = mujoco.MjData(model)
     qadr = int(model.jnt_qposadr[jid])
-    data.qpos[:] = model.qpos0
-    data.qpos[qadr : qadr + 7] = (0, 0, 0, 1, 0, 0, 0)
-    mujoco.mj_kinematics(model, data)
-    mujoco.mj_comPos(model, data)
-
-    bodies = _subtree(model, bid)
-    mass = float(sum(model.body_mass[b] for b in bodies))
+    mass, inertia, com_offset, data = mass_properties(model, bid)
     if not mass > 0:
         raise ModelError(f"{source}: body '{bname}': total mass {mass} kg is not positive")
-    origin = data.xpos[bid].copy()
-    com = sum(model.body_mass[b] * data.xipos[b] for b in bodies) / mass
-    inertia = np.zeros((3, 3))
-    for b in bodies:
-        R = data.ximat[b].reshape(3, 3)
-        Ib = R @ np.diag(model.body_inertia[b]) @ R.T
-        r = data.xipos[b] - com
-        inertia += Ib + model.body_mass[b] * (r @ r * np.eye(3) - np.outer(r, r))
+    com = data.xpos[bid] + com_offset
     ev = np.linalg.eigvalsh(inertia)
     if ev.min() <= 0 or ev[0] + ev[1] < ev[2] * (1 - 1e-9):
         raise ModelError(
@@ -253,7 +261,7 @@ def airframe_from_model(model: mujoco.MjModel, source: str = "<model>", body: st
     g = float(np.linalg.norm(model.opt.gravity))
     af = Airframe(
         source=source, body_name=bname, body_id=bid, qpos_adr=qadr, qvel_adr=int(model.jnt_dofadr[jid]),
-        mass=mass, inertia=inertia, com_offset=com - origin, gravity=g, rotors=tuple(rotors), alloc=alloc,
+        mass=mass, inertia=inertia, com_offset=com_offset, gravity=g, rotors=tuple(rotors), alloc=alloc,
         lo=lo, hi=hi, style=style,
         rotor_inertia=_custom_numeric(model, "quad_mj/rotor_inertia", 0.0),
         rotor_speed=_custom_numeric(model, "quad_mj/rotor_speed", 0.0),

@@ -11,8 +11,9 @@ Workspace ``SW`` layout (:func:`sim_views`): ST (20,) state in
 :class:`quad_mj.types.State` slot order; LP (24,) loads [disturbance on, true mass kg,
 Ix, Iy, Iz, gyro h = I_r Omega_r, amplitude (6), omega (6), phase (6)]; COM (4,)
 [offset on, CoM offset in the body frame (3) m]; BOX (6,) [min xyz, max xyz] m;
-FLAGS (2,) [last mixer clip, spare]; then the mixer: P (nu, 4), lo, hi (nu,),
-scratch (2, nu).
+FLAGS (2,) [last mixer clip, spare]; LOFF (4,) [on, r (3)]: the vehicle's CoM relative
+to its free body's own CoM, body frame, m (where the disturbance force must act); then
+the mixer: P (nu, 4), lo, hi (nu,), scratch (2, nu).
 """
 
 from __future__ import annotations
@@ -29,7 +30,7 @@ __all__ = ["sim_size", "sim_views_py", "read_state", "apply_loads", "log_row", "
            "OK", "NONFINITE_STATE", "OUT_OF_BOX", "NONFINITE_OUTPUT"]
 
 OK, NONFINITE_STATE, OUT_OF_BOX, NONFINITE_OUTPUT = 0, 1, 2, 3
-_BASE = 20 + 24 + 4 + 6 + 2
+_BASE = 20 + 24 + 4 + 6 + 2 + 4
 
 
 def sim_size(nu: int) -> int:
@@ -40,7 +41,8 @@ def sim_size(nu: int) -> int:
 def sim_views_py(SW: np.ndarray, nu: int) -> dict[str, np.ndarray]:
     """The named views of the workspace (Python side; same offsets as :func:`sim_views`)."""
     ST, LP, COM, BOX, FLAGS, P, lo, hi, scr = sim_views(SW, nu)
-    return {"ST": ST, "LP": LP, "COM": COM, "BOX": BOX, "FLAGS": FLAGS, "P": P, "lo": lo, "hi": hi, "scratch": scr}
+    return {"ST": ST, "LP": LP, "COM": COM, "BOX": BOX, "FLAGS": FLAGS, "LOFF": SW[56:60], "P": P, "lo": lo,
+            "hi": hi, "scratch": scr}
 
 
 @njit
@@ -50,7 +52,7 @@ def sim_views(SW: np.ndarray, nu: int) -> tuple:
     COM = SW[44:48]
     BOX = SW[48:54]
     FLAGS = SW[54:56]
-    o = 56
+    o = 60
     P = SW[o : o + 4 * nu].reshape((nu, 4))
     o += 4 * nu
     lo = SW[o : o + nu]
@@ -101,10 +103,12 @@ def read_state(t: float, qpos: np.ndarray, qvel: np.ndarray, xmat: np.ndarray, C
 
 
 @njit
-def apply_loads(t: float, qvel: np.ndarray, xmat: np.ndarray, LP: np.ndarray, xfrc: np.ndarray) -> None:
+def apply_loads(t: float, qvel: np.ndarray, xmat: np.ndarray, LP: np.ndarray, LO: np.ndarray,
+                xfrc: np.ndarray) -> None:
     """Write the paper's disturbances and the rotor gyroscopic torque into xfrc (6,).
 
-    Force m_true (d4, d5, d6) in the world frame at the CoM; torque
+    Force m_true (d4, d5, d6) in the world frame at the vehicle's CoM (LO: its offset
+    from the body's own CoM, where MuJoCo applies xfrc_applied); torque
     I (d1, d2, d3) - omega x (0, 0, I_r Omega_r) in the body frame, rotated to world.
     d_k = a_k sin(w_k t + p_k) (scale folded into a_k).
     """
@@ -124,9 +128,19 @@ def apply_loads(t: float, qvel: np.ndarray, xmat: np.ndarray, LP: np.ndarray, xf
         by += LP[3] * d1
         tz = LP[4] * d2
     R = xmat
-    xfrc[3] = R[0] * bx + R[1] * by + R[2] * tz
-    xfrc[4] = R[3] * bx + R[4] * by + R[5] * tz
-    xfrc[5] = R[6] * bx + R[7] * by + R[8] * tz
+    tx = R[0] * bx + R[1] * by + R[2] * tz
+    ty = R[3] * bx + R[4] * by + R[5] * tz
+    tw = R[6] * bx + R[7] * by + R[8] * tz
+    if LP[0] != 0.0 and LO[0] != 0.0:  # the force acts at the vehicle's CoM: add r x F
+        rx = R[0] * LO[1] + R[1] * LO[2] + R[2] * LO[3]
+        ry = R[3] * LO[1] + R[4] * LO[2] + R[5] * LO[3]
+        rz = R[6] * LO[1] + R[7] * LO[2] + R[8] * LO[3]
+        tx += ry * xfrc[2] - rz * xfrc[1]
+        ty += rz * xfrc[0] - rx * xfrc[2]
+        tw += rx * xfrc[1] - ry * xfrc[0]
+    xfrc[3] = tx
+    xfrc[4] = ty
+    xfrc[5] = tw
 
 
 @njit
@@ -175,7 +189,7 @@ def closed_loop_step(tick: bool, t: float, qpos: np.ndarray, qvel: np.ndarray, x
     """
     nu = ctrl.shape[0]
     ST, LP, COM, BOX, FLAGS, P, lo, hi, scr = sim_views(SW, nu)
-    apply_loads(t, qvel, xmat, LP, xfrc)
+    apply_loads(t, qvel, xmat, LP, SW[56:60], xfrc)
     if not tick:
         return OK
     read_state(t, qpos, qvel, xmat, COM, ST)

@@ -36,7 +36,7 @@ import mujoco
 import numpy as np
 
 from quad_mj import plant
-from quad_mj.airframe import Airframe, airframe_from_model, load_model
+from quad_mj.airframe import Airframe, airframe_from_model, load_model, mass_properties
 from quad_mj.config import Config
 from quad_mj.controllers.base import Controller, get_controller
 from quad_mj.controllers.cascade import CascadeGFTSM
@@ -73,6 +73,19 @@ def control_callback(fn: Callable[[mujoco.MjModel, mujoco.MjData], None] | None)
         yield
     finally:
         mujoco.set_mjcb_control(prev)
+
+
+def log_dict(buf: np.ndarray, cols: dict[str, slice], af: Airframe, status: str, controller: str) -> dict[str, Any]:
+    """The documented log dict (copies) from rows ``buf`` (N, n_cols) laid out by ``cols``."""
+    out: dict[str, Any] = {}
+    for name, sl in cols.items():
+        v = buf[:, sl].copy()
+        out[name] = v[:, 0] if name in ("t", "mass") else v
+    out["ctrl_range"] = np.stack([af.lo, af.hi], axis=1)
+    out["actuator_names"] = np.array([r.name for r in af.rotors])
+    out["status"] = status
+    out["controller"] = controller
+    return out
 
 
 def _uses_builtin_tick(c: Controller) -> bool:
@@ -134,12 +147,10 @@ class Simulation:
         self._xfrc = d.xfrc_applied[b]
         self._ctrl = d.ctrl
         # the compiled kernels' workspace: state, loads, CoM offset, box, mixer
-        self._SW = np.zeros(plant.sim_size(af.nu))
+        self._bind_workspace(np.zeros(plant.sim_size(af.nu)))
         v = plant.sim_views_py(self._SW, af.nu)
-        self._ST, self._LP, self._FLAGS = v["ST"], v["LP"], v["FLAGS"]
         v["P"][:] = self.mixer.P
         v["lo"][:], v["hi"][:] = self.mixer.lo, self.mixer.hi
-        self._P, self._lo, self._hi, self._scr = v["P"], v["lo"], v["hi"], v["scratch"]
         dc = cfg.disturbance
         k = dc.scale if dc.enabled else 0.0
         self._LP[0] = 1.0 if self.disturbance.enabled else 0.0
@@ -179,19 +190,22 @@ class Simulation:
         self._drop_step = int(round(md.time * sc.physics_hz)) if md.enabled and md.fraction > 0 else -1
         self.reset()
 
+    def _bind_workspace(self, SW: np.ndarray) -> None:
+        """Run on workspace ``SW`` (plant.sim_size(nu),) from now on (content kept as is)."""
+        self._SW = SW
+        v = plant.sim_views_py(SW, self.airframe.nu)
+        self._ST, self._LP, self._FLAGS, self._LOFF = v["ST"], v["LP"], v["FLAGS"], v["LOFF"]
+        self._P, self._lo, self._hi, self._scr = v["P"], v["lo"], v["hi"], v["scratch"]
+
     # ---- lifecycle ---------------------------------------------------------------------
     def reset(self) -> None:
         """Back to t = 0: initial state, original mass, fresh controller, empty log."""
         m, d = self.model, self.data
-        if m.body_mass[self._body] != self._mass0 or np.any(m.body_inertia[self._body] != self._inertia0):
-            set_body_mass(m, d, self._body, self._mass0, self._inertia0)
+        self._restore_plant()
         mujoco.mj_resetData(m, d)
         x0, y0, z0 = self.cfg.sim.initial_position
         yaw = self.cfg.sim.initial_yaw
         self._qpos[:] = (x0, y0, z0, math.cos(yaw / 2), 0.0, 0.0, math.sin(yaw / 2))
-        self.mass = self._mass0
-        """The plant's true mass now, kg."""
-        self._LP[1] = self._mass0
         self._ST[:] = 0.0
         self.controller.reset()
         self.step_index = 0
@@ -217,17 +231,46 @@ class Simulation:
 
     # ---- events ------------------------------------------------------------------------
     def drop_mass(self, fraction: float | None = None) -> None:
-        """Remove ``fraction`` of the current mass now (default: the configured one)."""
+        """Remove ``fraction`` of the vehicle's current mass now (default: the configured one).
+
+        The mass comes off the free body (a payload at its CoM); with
+        ``events.mass_drop.scale_inertia`` that body's inertia shrinks in proportion.
+
+        Raises:
+          ConfigError: the fraction is outside [0, 1) or more than the free body carries.
+        """
         md = self.cfg.events.mass_drop
         f = md.fraction if fraction is None else fraction
         if not 0 <= f < 1:
             raise ConfigError(f"events.mass_drop.fraction: must be in [0, 1), got {f}")
         b = self._body
-        new_mass = float(self.model.body_mass[b]) * (1.0 - f)
-        inertia = self.model.body_inertia[b] * (1.0 - f) if md.scale_inertia else None
-        set_body_mass(self.model, self.data, b, new_mass, inertia)
-        self.mass = float(self.model.body_subtreemass[b])
-        self._LP[1] = self.mass
+        removed = f * self.mass
+        root = float(self.model.body_mass[b])
+        if removed >= root:
+            raise ConfigError(f"events.mass_drop.fraction: {f:g} of the vehicle ({self.mass:.4g} kg) is more than "
+                              f"its body '{self.airframe.body_name}' carries ({root:.4g} kg)")
+        k = (root - removed) / root
+        inertia = self.model.body_inertia[b] * k if md.scale_inertia else None
+        set_body_mass(self.model, self.data, b, root - removed, inertia)
+        self._update_plant()
+
+    def _restore_plant(self) -> None:
+        """The vehicle body's original mass and inertia (after events), and the constants."""
+        m, b = self.model, self._body
+        if m.body_mass[b] != self._mass0 or np.any(m.body_inertia[b] != self._inertia0):
+            set_body_mass(m, self.data, b, self._mass0, self._inertia0)
+        self._update_plant()
+
+    def _update_plant(self) -> None:
+        """The plant's true mass and inertia (the whole vehicle) into ``mass`` and the loads."""
+        m, b = self.model, self._body
+        mass, inertia, com, _ = mass_properties(m, b)
+        self.mass = mass
+        """The plant's true mass now (the vehicle's subtree), kg."""
+        self._LP[1] = mass
+        self._LP[2:5] = np.diag(inertia)
+        r = com - m.body_ipos[b]  # vehicle CoM relative to the body's own CoM, body frame
+        self._LOFF[:] = (0.0 if np.allclose(r, 0, atol=1e-12) else 1.0, *r)
 
     # ---- the control callback ----------------------------------------------------------
     def _callback(self, m: mujoco.MjModel, d: mujoco.MjData) -> None:
@@ -255,7 +298,7 @@ class Simulation:
 
     def _interpreted_step(self, tick: bool, t: float, li: int) -> int:
         """The lean step's pieces one by one, with the controller's Python ``update``."""
-        plant.apply_loads(t, self._qvel, self._xmat, self._LP, self._xfrc)
+        plant.apply_loads(t, self._qvel, self._xmat, self._LP, self._LOFF, self._xfrc)
         if not tick:
             return plant.OK
         ST = self._ST
@@ -293,20 +336,22 @@ class Simulation:
 
     def _diverge(self, code: int, t: float) -> None:
         if self._divergence is None:
-            ST = self._ST
-            if code == plant.NONFINITE_STATE:
-                what = "non-finite state"
-            elif code == plant.OUT_OF_BOX:
-                bx0, by0, bz0, bx1, by1, bz1 = self._SW[48:54].tolist()
-                what = (f"position ({ST[1]:.3g}, {ST[2]:.3g}, {ST[3]:.3g}) m left the box "
-                        f"[{bx0:g}, {bx1:g}] x [{by0:g}, {by1:g}] x [{bz0:g}, {bz1:g}]")
-            else:
-                c = self.controller
-                if isinstance(c, CascadeGFTSM):
-                    c.read_outputs()
-                what = f"controller output is not finite (U_t={c.ut}, tau=({c.tx}, {c.ty}, {c.tz}))"
-            self._divergence = (what, t)
+            self._divergence = (self.divergence_reason(code), t)
         self._ctrl[:] = 0.0
+
+    def divergence_reason(self, code: int) -> str:
+        """The quantity behind a kernel's divergence code, in words (from the workspace)."""
+        ST = self._ST
+        if code == plant.NONFINITE_STATE:
+            return "non-finite state"
+        if code == plant.OUT_OF_BOX:
+            bx0, by0, bz0, bx1, by1, bz1 = self._SW[48:54].tolist()
+            return (f"position ({ST[1]:.3g}, {ST[2]:.3g}, {ST[3]:.3g}) m left the box "
+                    f"[{bx0:g}, {bx1:g}] x [{by0:g}, {by1:g}] x [{bz0:g}, {bz1:g}]")
+        c = self.controller
+        if isinstance(c, CascadeGFTSM):
+            c.read_outputs()
+        return f"controller output is not finite (U_t={c.ut}, tau=({c.tx}, {c.ty}, {c.tz}))"
 
     def _prepare_refs(self, k0: int, k1: int) -> None:
         """Sample the reference at the control ticks of physics steps [k0, k1)."""
@@ -333,16 +378,21 @@ class Simulation:
         end = min(k + n, self.n_steps)
         mj_step = mujoco.mj_step
         self._prepare_refs(k, end)
-        with control_callback(self._callback):
-            while k < end:
-                if k == drop:
-                    self.drop_mass()
-                self._tick = k % sub == 0
-                self._pending = True
-                mj_step(m, d)
-                k += 1
-                if self._divergence is not None:
-                    break
+        try:
+            with control_callback(self._callback):
+                while k < end:
+                    if k == drop:
+                        self.drop_mass()
+                    self._tick = k % sub == 0
+                    self._pending = True
+                    mj_step(m, d)
+                    k += 1
+                    if self._divergence is not None:
+                        break
+        except Exception as e:
+            self.step_index = k
+            self.status = f"failed at t={k / self.cfg.sim.physics_hz:.4f} s: {type(e).__name__}: {e}"
+            raise
         self.step_index = k
         self._sync_controller()
         self._check_warnings()
@@ -385,17 +435,8 @@ class Simulation:
     # ---- results -----------------------------------------------------------------------
     def log(self) -> dict[str, Any]:
         """The log so far as the documented dict of arrays (copies)."""
-        buf = self._buf[: self.n_logged]
-        out: dict[str, Any] = {}
-        for name, sl in self._cols.items():
-            v = buf[:, sl].copy()
-            out[name] = v[:, 0] if name in ("t", "mass") else v
-        af = self.airframe
-        out["ctrl_range"] = np.stack([af.lo, af.hi], axis=1)
-        out["actuator_names"] = np.array([r.name for r in af.rotors])
-        out["status"] = self.status if self.status != "running" else "incomplete"
-        out["controller"] = self.cfg.controller.name
-        return out
+        return log_dict(self._buf[: self.n_logged], self._cols, self.airframe,
+                        self.status if self.status != "running" else "incomplete", self.cfg.controller.name)
 
     def vehicle_pose(self) -> tuple[np.ndarray, np.ndarray]:
         """((3,) position m, (4,) wxyz quaternion) of the vehicle body now (copies)."""

@@ -1,0 +1,250 @@
+"""Many vehicles at once: groups of runs in one MjModel, one compiled call per step.
+
+:class:`BatchSimulation` flies N configs that share an airframe file and a time base
+(physics and control rates, duration, integrator, log rate, RBF size) as N copies of the
+airframe in one MjModel (built with ``mujoco.MjSpec``). Each vehicle is an ordinary
+:class:`~quad_mj.simulation.Simulation` (a *lane*) whose workspaces are rebound to rows
+of stacked arrays; MuJoCo's control callback then calls :func:`batch_step` once per
+physics step, which runs the single-vehicle kernel
+:func:`quad_mj.plant.closed_loop_step` for every vehicle. Controllers, gains,
+disturbances, mass drops, references and initial states may differ per vehicle.
+
+Measured here (``benchmarks/bench_throughput.py``): a group of a few tens of vehicles
+per model, one process per core, beats one MjData per vehicle. The free bodies do not
+interact, so each vehicle flies as it does alone (``tests/test_batch.py`` compares).
+
+:func:`run_batched` splits any list of configs into compatible groups and runs them on
+worker processes.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+from collections.abc import Callable, Iterator, Sequence
+from concurrent.futures import ProcessPoolExecutor
+from typing import Any
+
+import mujoco
+import numpy as np
+
+from quad_mj import plant
+from quad_mj.config import Config
+from quad_mj.errors import ConfigError
+from quad_mj.jit import njit
+from quad_mj.simulation import Simulation, control_callback
+
+__all__ = ["BatchSimulation", "batch_step", "group_key", "run_batched"]
+
+
+def group_key(cfg: Config) -> tuple:
+    """Configs with equal keys can share one BatchSimulation."""
+    s = cfg.sim
+    return (cfg.model.path, cfg.model.body, s.physics_hz, s.control_hz, s.duration, s.integrator, s.log_every,
+            len(cfg.controller.rbf.centers))
+
+
+@njit
+def batch_step(tick: bool, t: float, qpos: np.ndarray, qvel: np.ndarray, xmat: np.ndarray, xfrc: np.ndarray,
+               ctrl: np.ndarray, adr: np.ndarray, nu: int, SWs: np.ndarray, refs: np.ndarray, ri: int,
+               CWS: np.ndarray, n: int, logs: np.ndarray, li: int, codes: np.ndarray) -> None:
+    """:func:`quad_mj.plant.closed_loop_step` for every live vehicle v.
+
+    adr: (N, 4) int [qpos address, qvel address, body id, first actuator]; SWs, CWS:
+    (N, ...) stacked workspaces; refs: (N, K, 12); logs: (N, n_log, n_cols); codes: (N,)
+    divergence codes (0 = flying; a vehicle with a code is skipped, its ctrl zero).
+    """
+    for v in range(adr.shape[0]):
+        if codes[v] != 0:
+            continue
+        qa, va, b, ca = adr[v, 0], adr[v, 1], adr[v, 2], adr[v, 3]
+        q = qpos[qa : qa + 7]
+        dq = qvel[va : va + 6]
+        u = ctrl[ca : ca + nu]
+        code = plant.closed_loop_step(tick, t, q, dq, xmat[b], xfrc[b], u, SWs[v], refs[v], ri, CWS[v], n,
+                                      logs[v], li)
+        if code != 0:
+            codes[v] = code
+            for i in range(nu):
+                u[i] = 0.0
+            if code == plant.NONFINITE_STATE:  # park it: a NaN would make MuJoCo reset every vehicle
+                for i in range(7):
+                    q[i] = 0.0
+                q[3] = 1.0
+                q[2] = -1e3 - 10.0 * v
+                for i in range(6):
+                    dq[i] = 0.0
+
+
+class BatchSimulation:
+    """N configs flown together in one MjModel (see the module docstring).
+
+    Raises:
+      ConfigError: the configs cannot share a model (different :func:`group_key`), or a
+        controller is not one of the built-in cascade controllers.
+    """
+
+    def __init__(self, cfgs: Sequence[Config]) -> None:
+        if not cfgs:
+            raise ConfigError("batch: no configs")
+        keys = {group_key(c) for c in cfgs}
+        if len(keys) > 1:
+            raise ConfigError("batch: configs differ in airframe or time base (model.path, sim.physics_hz, "
+                              "sim.control_hz, sim.duration, sim.integrator, sim.log_every, rbf size)")
+        self.lanes = [Simulation(c) for c in cfgs]
+        for i, lane in enumerate(self.lanes):
+            if not lane._lean:  # noqa: SLF001
+                raise ConfigError(f"batch: run {i}: controller '{lane.cfg.controller.name}' is not a built-in "
+                                  "cascade controller (run it one by one)")
+        first = self.lanes[0]
+        self.model = _group_model(first, len(self.lanes))
+        m = self.model
+        m.opt.timestep = first.model.opt.timestep
+        m.opt.integrator = first.model.opt.integrator
+        self.data = mujoco.MjData(m)
+        N, af = len(self.lanes), first.airframe
+        self.nu = af.nu
+        self.adr = np.zeros((N, 4), dtype=np.int64)
+        self.SWs = np.stack([lane._SW for lane in self.lanes])  # noqa: SLF001
+        self.CWS = np.stack([lane.controller.ws for lane in self.lanes])
+        self.logs = np.stack([lane._buf for lane in self.lanes])  # noqa: SLF001
+        self.codes = np.zeros(N, dtype=np.int64)
+        for v, lane in enumerate(self.lanes):
+            prefix = "" if v == 0 else f"v{v}/"
+            b = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_BODY, prefix + af.body_name)
+            jnt = int(m.body_jntadr[b])
+            a0 = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_ACTUATOR, prefix + af.rotors[0].name)
+            self.adr[v] = (m.jnt_qposadr[jnt], m.jnt_dofadr[jnt], b, a0)
+            lane._bind_workspace(self.SWs[v])  # noqa: SLF001
+            lane.controller.bind(self.CWS[v])
+            lane._buf = self.logs[v]  # noqa: SLF001
+            lane.model, lane.data, lane._body = m, self.data, b  # noqa: SLF001  (events act on the group)
+        self.substeps = first.substeps
+        self.n_steps = first.n_steps
+        self.n_log = first.n_log
+        self._log_every = first.cfg.sim.log_every
+        self._drops: dict[int, list[int]] = {}
+        for v, lane in enumerate(self.lanes):
+            if lane._drop_step >= 0:  # noqa: SLF001
+                self._drops.setdefault(lane._drop_step, []).append(v)  # noqa: SLF001
+        self.reset()
+
+    def reset(self) -> None:
+        """All vehicles back to t = 0 (initial states, masses, controllers, empty logs)."""
+        m, d = self.model, self.data
+        mujoco.mj_resetData(m, d)
+        for v, lane in enumerate(self.lanes):
+            lane._restore_plant()  # noqa: SLF001
+            x0, y0, z0 = lane.cfg.sim.initial_position
+            yaw = lane.cfg.sim.initial_yaw
+            qa = int(self.adr[v, 0])
+            d.qpos[qa : qa + 7] = (x0, y0, z0, math.cos(yaw / 2), 0.0, 0.0, math.sin(yaw / 2))
+            lane.controller.reset()
+            ca = int(self.adr[v, 3])
+            d.ctrl[ca : ca + self.nu] = lane.airframe.hover_command
+            lane.status = "running"
+            lane.n_logged = 0
+        self.logs[:] = 0.0
+        self.codes[:] = 0
+        self.step_index = 0
+        self.n_logged = 0
+        self._tick_count = 0
+        self._pending = False
+        self._tick = False
+        self._ri = 0
+        self._div_time = np.full(len(self.lanes), np.nan)
+        mujoco.mj_forward(m, d)
+
+    def _callback(self, m: mujoco.MjModel, d: mujoco.MjData) -> None:
+        if not self._pending:
+            return
+        self._pending = False
+        tick = self._tick
+        li = -1
+        if tick:
+            k = self._tick_count
+            self._tick_count = k + 1
+            if k % self._log_every == 0 and self.n_logged < self.n_log:
+                li = self.n_logged
+        batch_step(tick, d.time, d.qpos, d.qvel, d.xmat, d.xfrc_applied, d.ctrl, self.adr, self.nu, self.SWs,
+                   self._refs, self._ri, self.CWS, self.lanes[0]._n_centres, self.logs, li, self.codes)  # noqa: SLF001
+        if tick:
+            self._ri += 1
+            if li >= 0:
+                self.n_logged = li + 1
+            new = np.nonzero((self.codes != 0) & np.isnan(self._div_time))[0]
+            for v in new:  # rare: record when and why, stop that lane's log there
+                self._div_time[v] = d.time
+                lane = self.lanes[v]
+                lane.n_logged = li if li >= 0 else self.n_logged
+                lane.status = f"diverged at t={d.time:.4f} s: {lane.divergence_reason(int(self.codes[v]))}"
+
+    def run(self, progress: Callable[[float], None] | None = None, chunk: int = 2000) -> list[dict[str, Any]]:
+        """Fly every vehicle to the end; return their logs (the documented dicts), in order."""
+        m, d = self.model, self.data
+        sub = self.substeps
+        mj_step = mujoco.mj_step
+        while self.step_index < self.n_steps:
+            k0 = self.step_index
+            k1 = min(k0 + chunk, self.n_steps)
+            first = -(-k0 // sub) * sub
+            t = np.arange(first, k1, sub) * m.opt.timestep
+            self._refs = np.ascontiguousarray(np.stack([lane.reference.sample_array(t) for lane in self.lanes]))
+            self._ri = 0
+            with control_callback(self._callback):
+                for k in range(k0, k1):
+                    if k in self._drops:
+                        for v in self._drops[k]:
+                            if self.codes[v] == 0:
+                                self.lanes[v].drop_mass()
+                    self._tick = k % sub == 0
+                    self._pending = True
+                    mj_step(m, d)
+            self.step_index = k1
+            if progress is not None:
+                progress(k1 / self.n_steps)
+        for lane in self.lanes:
+            if lane.status == "running":
+                lane.status = "completed"
+                lane.n_logged = self.n_logged
+        return [lane.log() for lane in self.lanes]
+
+
+def _group_model(lane: Simulation, n: int) -> mujoco.MjModel:
+    """The lane's MJCF with n copies of its vehicle (copy i's names prefixed ``v{i}/``)."""
+    path = str(lane.model_path)
+    spec = mujoco.MjSpec.from_file(path)
+    for key in list(spec.keys):  # keyframes do not survive a change of nq
+        spec.delete(key)
+    name = lane.airframe.body_name
+    for i in range(1, n):
+        child = mujoco.MjSpec.from_file(path)
+        spec.worldbody.add_frame().attach_body(child.body(name), f"v{i}/", "")
+    return spec.compile()
+
+
+def _run_group(cfgs: list[Config]) -> list[dict[str, Any]]:
+    return BatchSimulation(cfgs).run()
+
+
+def run_batched(cfgs: Sequence[Config], group_size: int = 32, workers: int | None = None) -> Iterator[
+        tuple[int, dict[str, Any]]]:
+    """Run every config in groups of at most ``group_size`` on ``workers`` processes.
+
+    Yields (index into cfgs, log) as groups finish (any order).
+    """
+    groups: dict[tuple, list[int]] = {}
+    for i, c in enumerate(cfgs):
+        groups.setdefault(group_key(c), []).append(i)
+    jobs = [idx[j : j + group_size] for idx in groups.values() for j in range(0, len(idx), group_size)]
+    workers = workers or os.cpu_count() or 1
+    if workers == 1:
+        for job in jobs:
+            yield from zip(job, _run_group([cfgs[i] for i in job]))
+        return
+    with ProcessPoolExecutor(max_workers=workers) as pool:
+        futs = {pool.submit(_run_group, [cfgs[i] for i in job]): job for job in jobs}
+        from concurrent.futures import as_completed
+
+        for f in as_completed(futs):
+            yield from zip(futs[f], f.result())

@@ -1,0 +1,246 @@
+"""Where the runs of a sweep execute: local processes or a Ray cluster.
+
+An executor maps a picklable module-level function over items and yields
+``(item, result)`` pairs as they complete, in completion order; ``result`` is the
+exception instead when the call itself failed (a worker process died, a result could
+not be sent back). At most ``2 * workers`` calls are in flight at a time (chunked
+submission), so a sweep of any size holds only a window of futures.
+
+* :class:`LocalExecutor` uses :class:`concurrent.futures.ProcessPoolExecutor` (forkserver
+  start method where available, so no worker inherits the parent's threads). With
+  ``workers=1`` it calls the function in this process, one item after the other.
+* :class:`RayExecutor` starts a local Ray instance (``address=None``) or connects to a
+  running cluster (``address="auto"`` or ``"ray://host:10001"``). Ray is optional:
+  ``pip install 'quad-mj[ray]'``.
+
+``shared_filesystem`` tells whether the workers see the parent's files (False for a
+remote cluster: per-run logs are then sent back and written by the parent).
+"""
+
+from __future__ import annotations
+
+import concurrent.futures as cf
+import multiprocessing
+import os
+import signal
+from collections.abc import Callable, Iterable, Iterator
+from concurrent.futures.process import BrokenProcessPool
+from typing import Any, Protocol, TypeVar
+
+from quad_mj.errors import QuadMjError
+
+__all__ = ["Executor", "LocalExecutor", "RayExecutor", "make_executor"]
+
+T = TypeVar("T")
+R = TypeVar("R")
+
+
+class Executor(Protocol):
+    """What a sweep needs from an executor."""
+
+    shared_filesystem: bool
+    workers: int
+
+    def imap_unordered(self, fn: Callable[[T], R], items: Iterable[T]) -> Iterator[tuple[T, R | BaseException]]:
+        """Yield ``(item, fn(item))`` (or the exception) as calls complete."""
+        ...
+
+    def close(self) -> None:
+        """Release processes or the Ray connection."""
+        ...
+
+
+def _cpu_count() -> int:
+    return max(1, os.cpu_count() or 1)
+
+
+def _ignore_sigint() -> None:
+    """Worker initializer: Ctrl-C interrupts the parent only, which then shuts the pool down."""
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+
+
+class LocalExecutor:
+    """Runs calls in a pool of local worker processes (``workers=None``: os.cpu_count()).
+
+    Args:
+      workers: number of processes; 1 runs every call in this process.
+      window: calls in flight at once (default ``2 * workers``).
+    """
+
+    shared_filesystem = True
+
+    def __init__(self, workers: int | None = None, window: int | None = None) -> None:
+        self.workers = _cpu_count() if workers is None else int(workers)
+        if self.workers < 1:
+            raise QuadMjError(f"--workers: must be >= 1, got {self.workers}")
+        self.window = max(1, window or 2 * self.workers)
+        self._pool: cf.ProcessPoolExecutor | None = None
+
+    def __enter__(self) -> LocalExecutor:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
+
+    def _new_pool(self) -> cf.ProcessPoolExecutor:
+        methods = multiprocessing.get_all_start_methods()
+        ctx = multiprocessing.get_context("forkserver" if "forkserver" in methods else "spawn")
+        if ctx.get_start_method() == "forkserver":
+            ctx.set_forkserver_preload(["quad_mj.sweep", "quad_mj.simulation"])
+        return cf.ProcessPoolExecutor(max_workers=self.workers, mp_context=ctx, initializer=_ignore_sigint)
+
+    def imap_unordered(self, fn: Callable[[T], R], items: Iterable[T]) -> Iterator[tuple[T, R | BaseException]]:
+        """Yield ``(item, fn(item))`` (or the exception it raised) as calls complete."""
+        if self.workers == 1:
+            for item in items:
+                try:
+                    res: R | BaseException = fn(item)
+                except Exception as e:
+                    res = e
+                yield item, res
+            return
+        it = iter(items)
+        pending: dict[cf.Future[R], T] = {}
+        try:
+            if self._pool is None:
+                self._pool = self._new_pool()
+            exhausted = False
+            while True:
+                while not exhausted and len(pending) < self.window:
+                    try:
+                        item = next(it)
+                    except StopIteration:
+                        exhausted = True
+                        break
+                    pending[self._pool.submit(fn, item)] = item
+                if not pending:
+                    return
+                done, _ = cf.wait(pending, return_when=cf.FIRST_COMPLETED)
+                broken = False
+                for fut in done:
+                    item = pending.pop(fut)
+                    try:
+                        res = fut.result()
+                    except BrokenProcessPool as e:
+                        broken = True
+                        res = BrokenProcessPool(f"a worker process died while this run was in flight ({e})")
+                    except Exception as e:
+                        res = e
+                    yield item, res
+                if broken:  # every call in flight is lost; start a fresh pool for the rest
+                    for fut, item in list(pending.items()):
+                        del pending[fut]
+                        yield item, BrokenProcessPool("a worker process died while this run was in flight")
+                    self._pool.shutdown(wait=False, cancel_futures=True)
+                    self._pool = self._new_pool()
+        finally:
+            if pending and self._pool is not None:  # interrupted: drop what has not started
+                for fut in pending:
+                    fut.cancel()
+
+    def close(self) -> None:
+        """Shut the pool down (cancels calls that have not started)."""
+        if self._pool is not None:
+            self._pool.shutdown(wait=True, cancel_futures=True)
+            self._pool = None
+
+
+class RayExecutor:
+    """Runs calls as Ray tasks (one CPU each).
+
+    Args:
+      address: None starts a local instance with ``workers`` CPUs (default os.cpu_count());
+        otherwise ``ray.init(address=...)`` connects to that cluster.
+      workers: CPUs of a local instance; for a cluster, at most this many tasks in
+        flight (default: twice the cluster's CPUs).
+
+    Raises:
+      QuadMjError: ray is not installed, or the cluster cannot be reached.
+    """
+
+    def __init__(self, address: str | None = None, workers: int | None = None) -> None:
+        try:
+            import ray
+        except ImportError:
+            raise QuadMjError("ray is not installed: pip install 'quad-mj[ray]'") from None
+        self._ray = ray
+        self.address = address
+        self.shared_filesystem = address is None
+        self._started = False
+        if not ray.is_initialized():
+            try:
+                if address is None:
+                    ray.init(num_cpus=workers or _cpu_count(), include_dashboard=False, log_to_driver=False)
+                else:
+                    ray.init(address=address, log_to_driver=False)
+            except Exception as e:
+                where = "start a local Ray instance" if address is None else f"connect to Ray at {address}"
+                raise QuadMjError(f"--executor ray: cannot {where}: {type(e).__name__}: {e}") from None
+            self._started = True
+        cpus = int(ray.cluster_resources().get("CPU", 1)) or 1
+        self.workers = workers or cpus
+        self.window = 2 * self.workers
+        self._remote: dict[Callable[..., Any], Any] = {}
+
+    def __enter__(self) -> RayExecutor:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
+
+    def imap_unordered(self, fn: Callable[[T], R], items: Iterable[T]) -> Iterator[tuple[T, R | BaseException]]:
+        """Yield ``(item, fn(item))`` (or the task's exception) as Ray tasks complete."""
+        ray = self._ray
+        remote = self._remote.get(fn)
+        if remote is None:
+            remote = self._remote[fn] = ray.remote(num_cpus=1, max_retries=0)(fn)
+        it = iter(items)
+        pending: dict[Any, T] = {}
+        exhausted = False
+        try:
+            while True:
+                while not exhausted and len(pending) < self.window:
+                    try:
+                        item = next(it)
+                    except StopIteration:
+                        exhausted = True
+                        break
+                    pending[remote.remote(item)] = item
+                if not pending:
+                    return
+                ready, _ = ray.wait(list(pending), num_returns=1)
+                for ref in ready:
+                    item = pending.pop(ref)
+                    try:
+                        res: R | BaseException = ray.get(ref)
+                    except Exception as e:
+                        cause = getattr(e, "cause", None)
+                        res = cause if isinstance(cause, BaseException) else e
+                    yield item, res
+        finally:
+            for ref in pending:
+                try:
+                    ray.cancel(ref)
+                except Exception:  # noqa: BLE001 (best effort on interrupt)
+                    pass
+
+    def close(self) -> None:
+        """Shut down the Ray instance if this executor started it."""
+        if self._started:
+            self._ray.shutdown()
+            self._started = False
+
+
+def make_executor(kind: str = "local", *, workers: int | None = None, address: str | None = None) -> Executor:
+    """``local`` or ``ray`` (see the classes).
+
+    Raises:
+      QuadMjError: unknown kind, ``address`` with local, ray missing.
+    """
+    if kind == "local":
+        if address is not None:
+            raise QuadMjError("--address: only with --executor ray")
+        return LocalExecutor(workers)
+    if kind == "ray":
+        return RayExecutor(address, workers)
+    raise QuadMjError(f"--executor: unknown executor '{kind}' (local, ray)")

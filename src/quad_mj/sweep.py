@@ -1,0 +1,855 @@
+"""Parameter sweeps and Monte Carlo studies: one YAML spec -> one config per run -> ``results.csv``.
+
+SWEEP.yaml
+----------
+::
+
+    base: paper                  # config name or path (relative to the sweep file, else the cwd); default paper
+    set:                         # fixed overrides, applied to every run
+      sim.duration: 10.0
+    grid:                        # cartesian product of every list (last key varies fastest)
+      disturbance.scale: [0.5, 1.0, 2.0]
+      controller.rbf.sigma: [1.0, 2.0]
+    random:                      # `samples` random draws, each combined with every grid point
+      samples: 100
+      seed: 2023                 # default 0
+      params:
+        events.mass_drop.fraction: {uniform: [0.1, 0.4]}
+        controller.rbf.w_max: {loguniform: [5.0, 50.0]}
+        trajectory.kind: {choice: [helix, hover]}
+        disturbance.phase: {uniform_vector: {size: 6, range: [0.0, 6.283185307179586]}}
+    repeat_over:                 # every run above once per value (cartesian over keys); all
+      controller.name: [gftsm_rbf, gftsm]   # values see the same random draws: paired runs
+
+Keys are the dotted config keys of ``quad-mj run --set`` (``sim.duration``,
+``events.mass_drop.time``, ``disturbance.phase`` ...); a value replaces the whole
+value at that key. A key may appear in only one of ``set``/``grid``/``random``/
+``repeat_over``, and no key may be a prefix of another. Random draws are
+reproducible: draw ``i`` of key ``k`` comes from its own generator seeded with
+``(seed, i, crc32(k))``, so adding samples or parameters never changes earlier draws.
+
+Validation happens up front: :func:`load_sweep` checks the file's structure and
+:func:`expand` builds every run's :class:`~quad_mj.config.Config`; the first problem
+is one :class:`~quad_mj.errors.ConfigError` naming the sweep file, the section and the
+key (with the closest valid key for a typo).
+
+Runs and results
+----------------
+Each run's id is a hash of its resolved overrides (:func:`run_id`: every ``set``,
+grid, random and repeat value, not the base file's content). :func:`execute` streams
+one row per finished run to ``DIR/results.csv`` (appended and flushed by the parent
+process) with the columns of :func:`columns`: ``run_id``, ``sample`` (the random draw's
+index, when there is a ``random`` section), every varied key, ``status``
+(``completed``, ``diverged`` or ``error``), ``message`` (the divergence or the
+exception), every metric of :data:`~quad_mj.metrics.METRIC_DOCS` and
+``wall_time_s``. With ``resume`` the finished ids (completed or diverged) of an
+existing ``results.csv`` are skipped; rows with status ``error`` (an exception may be
+transient: a killed worker, memory) are dropped and run again. The resolved spec is
+written to ``DIR/sweep.yaml``; ``save_logs`` adds ``DIR/runs/<run_id>/`` (log.npz,
+log.csv, metrics.json, config.yaml) per run.
+
+Every run goes through the same pure function :func:`run_one`, whichever executor
+(:mod:`quad_mj.executors`) runs it, so results do not depend on the executor.
+"""
+
+from __future__ import annotations
+
+import csv
+import dataclasses
+import hashlib
+import itertools
+import json
+import math
+import os
+import time
+import zlib
+from collections import Counter
+from collections.abc import Callable, Iterable, Mapping
+from pathlib import Path
+from typing import TYPE_CHECKING, Any
+
+import numpy as np
+import yaml
+
+from quad_mj.cfgbase import closest
+from quad_mj.errors import ConfigError, QuadMjError
+
+if TYPE_CHECKING:
+    from quad_mj.executors import Executor
+
+__all__ = [
+    "DISTRIBUTIONS",
+    "RESULTS_FILE",
+    "SPEC_FILE",
+    "Distribution",
+    "Plan",
+    "RunSpec",
+    "SweepOutcome",
+    "SweepSpec",
+    "columns",
+    "execute",
+    "expand",
+    "load_sweep",
+    "parse_sweep",
+    "plan",
+    "read_results",
+    "run_id",
+    "run_one",
+    "run_sweep",
+]
+
+RESULTS_FILE = "results.csv"
+SPEC_FILE = "sweep.yaml"
+RUNS_DIR = "runs"
+
+TOP_LEVEL = ("base", "set", "grid", "random", "repeat_over")
+RANDOM_KEYS = ("samples", "seed", "params")
+DISTRIBUTIONS = ("uniform", "loguniform", "choice", "uniform_vector")
+#: statuses of a row; "completed" and "diverged" are final, "error" is retried by resume
+STATUSES = ("completed", "diverged", "error")
+_FINAL = ("completed", "diverged")
+_TEXT_COLUMNS = ("run_id", "status", "message")
+
+
+# --------------------------------------------------------------------------- the spec
+
+
+@dataclasses.dataclass(frozen=True)
+class Distribution:
+    """One random parameter: ``kind`` is one of :data:`DISTRIBUTIONS`."""
+
+    kind: str
+    lo: float = 0.0
+    hi: float = 0.0
+    size: int = 0
+    choices: tuple[Any, ...] = ()
+
+    def sample(self, rng: np.random.Generator) -> Any:
+        """One draw, as plain Python data (float, list of floats, or one of ``choices``)."""
+        if self.kind == "uniform":
+            return float(rng.uniform(self.lo, self.hi))
+        if self.kind == "loguniform":
+            return float(math.exp(rng.uniform(math.log(self.lo), math.log(self.hi))))
+        if self.kind == "uniform_vector":
+            return [float(v) for v in rng.uniform(self.lo, self.hi, self.size)]
+        return _copy(self.choices[int(rng.integers(len(self.choices)))])
+
+    def to_data(self) -> dict[str, Any]:
+        """The YAML form, as in a sweep file."""
+        if self.kind in ("uniform", "loguniform"):
+            return {self.kind: [self.lo, self.hi]}
+        if self.kind == "uniform_vector":
+            return {self.kind: {"size": self.size, "range": [self.lo, self.hi]}}
+        return {self.kind: [_copy(c) for c in self.choices]}
+
+
+@dataclasses.dataclass
+class SweepSpec:
+    """A parsed sweep file (see the module docstring)."""
+
+    base: str = "paper"
+    """The base config as written in the sweep file."""
+    base_path: Path | None = None
+    """The resolved base config file."""
+    set: dict[str, Any] = dataclasses.field(default_factory=dict)
+    grid: dict[str, list[Any]] = dataclasses.field(default_factory=dict)
+    samples: int = 0
+    """Random draws (0: no ``random`` section)."""
+    seed: int = 0
+    params: dict[str, Distribution] = dataclasses.field(default_factory=dict)
+    repeat_over: dict[str, list[Any]] = dataclasses.field(default_factory=dict)
+    source: str = "<sweep>"
+    """Where the spec came from (error messages start with it)."""
+
+    @property
+    def varied_keys(self) -> list[str]:
+        """Grid keys, random keys, repeat keys, in file order."""
+        return [*self.grid, *self.params, *self.repeat_over]
+
+    @property
+    def portable_base(self) -> str:
+        """The base as a bundled name if it is one, else the absolute path of the file."""
+        from quad_mj.paths import configs_dir
+
+        if self.base_path is None:
+            return self.base
+        bundled = configs_dir() / self.base_path.name
+        if self.base_path.parent == configs_dir().resolve() and bundled.is_file():
+            return self.base_path.stem
+        return str(self.base_path)
+
+    @property
+    def n_combinations(self) -> int:
+        """Runs before duplicates are collapsed."""
+        n = max(self.samples, 1)
+        for vals in (*self.grid.values(), *self.repeat_over.values()):
+            n *= len(vals)
+        return n
+
+    def to_data(self) -> dict[str, Any]:
+        """The resolved spec as plain data (what ``DIR/sweep.yaml`` holds)."""
+        out: dict[str, Any] = {"base": self.portable_base}
+        if self.set:
+            out["set"] = _copy(self.set)
+        if self.grid:
+            out["grid"] = _copy(self.grid)
+        if self.samples:
+            out["random"] = {"samples": self.samples, "seed": self.seed,
+                             "params": {k: d.to_data() for k, d in self.params.items()}}
+        if self.repeat_over:
+            out["repeat_over"] = _copy(self.repeat_over)
+        return out
+
+
+@dataclasses.dataclass
+class RunSpec:
+    """Everything one run needs, as plain picklable data (the argument of :func:`run_one`)."""
+
+    run_id: str
+    index: int
+    """Position in the expanded sweep."""
+    sample: int | None
+    """Index of the random draw (None without a ``random`` section)."""
+    varied: dict[str, Any]
+    """Varied key -> value of this run."""
+    overrides: list[tuple[str, Any]]
+    """Every override applied to the base config, in order."""
+    config: dict[str, Any]
+    """The resolved config (``Config.to_dict()``)."""
+    log_dir: str | None = None
+    """Write log.npz, log.csv, metrics.json, config.yaml here (in the worker)."""
+    return_log: bool = False
+    """Return the log in the row under ``_log`` (for the parent to write)."""
+
+
+def _copy(d: Any) -> Any:
+    if isinstance(d, dict):
+        return {k: _copy(v) for k, v in d.items()}
+    if isinstance(d, (list, tuple)):
+        return [_copy(v) for v in d]
+    return d
+
+
+def _is_number(v: Any) -> bool:
+    return isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v)
+
+
+def load_sweep(path: str | Path) -> SweepSpec:
+    """Read and check a sweep file (structure and distributions; see :func:`expand` for config keys).
+
+    Raises:
+      ConfigError: one line starting with the file name.
+    """
+    from quad_mj.config import read_yaml
+
+    p = Path(path)
+    return parse_sweep(read_yaml(p), source=str(p), root=p.parent)
+
+
+def parse_sweep(data: Mapping[str, Any], source: str = "<sweep>", root: Path | None = None) -> SweepSpec:
+    """A :class:`SweepSpec` from plain data; ``root``: folder that a relative ``base`` is relative to.
+
+    Raises:
+      ConfigError: unknown top-level key, wrong types, bad distributions, a key in two
+        sections; the message starts with ``source``.
+    """
+
+    def err(where: str, msg: str) -> ConfigError:
+        return ConfigError(f"{source}: {where}: {msg}")
+
+    if not isinstance(data, Mapping):
+        raise ConfigError(f"{source}: the top level must be a mapping")
+    for k in data:
+        if k not in TOP_LEVEL:
+            hint = closest(str(k), list(TOP_LEVEL))
+            extra = f" (did you mean '{hint}'?)" if hint else f" (valid: {', '.join(TOP_LEVEL)})"
+            raise ConfigError(f"{source}: unknown top-level key '{k}'{extra}")
+    spec = SweepSpec(source=source)
+
+    base = data.get("base", "paper")
+    if base is None:
+        base = "paper"
+    if not isinstance(base, str) or not base:
+        raise err("base", f"expected a config name or path, got {base!r}")
+    spec.base = base
+    spec.base_path = _resolve_base(base, root, source)
+
+    def mapping(section: str) -> dict[str, Any]:
+        v = data.get(section)
+        if v is None:
+            return {}
+        if not isinstance(v, Mapping):
+            raise err(section, f"expected a mapping of dotted.key: ..., got {v!r}")
+        for k in v:
+            if not isinstance(k, str) or not k or not all(k.split(".")):
+                raise err(section, f"{k!r} is not a dotted config key")
+        return dict(v)
+
+    spec.set = _copy(mapping("set"))
+    for section in ("grid", "repeat_over"):
+        out: dict[str, list[Any]] = {}
+        for k, vals in mapping(section).items():
+            if not isinstance(vals, list) or not vals:
+                raise err(f"{section}.{k}", f"expected a non-empty list of values, got {vals!r}")
+            seen: list[Any] = []
+            for v in vals:
+                if v in seen:
+                    raise err(f"{section}.{k}", f"duplicate value {v!r}")
+                seen.append(v)
+            out[k] = _copy(vals)
+        setattr(spec, section, out)
+
+    rnd = data.get("random")
+    if rnd is not None:
+        if not isinstance(rnd, Mapping):
+            raise err("random", f"expected a mapping with samples, seed, params; got {rnd!r}")
+        for k in rnd:
+            if k not in RANDOM_KEYS:
+                hint = closest(str(k), list(RANDOM_KEYS))
+                extra = f" (did you mean 'random.{hint}'?)" if hint else f" (valid: {', '.join(RANDOM_KEYS)})"
+                raise err(f"random.{k}", f"unknown key{extra}")
+        n = rnd.get("samples")
+        if isinstance(n, bool) or not isinstance(n, int) or n < 1:
+            raise err("random.samples", f"expected an integer >= 1, got {n!r}")
+        seed = rnd.get("seed", 0)
+        if isinstance(seed, bool) or not isinstance(seed, int) or seed < 0:
+            raise err("random.seed", f"expected an integer >= 0, got {seed!r}")
+        params = rnd.get("params")
+        if not isinstance(params, Mapping) or not params:
+            raise err("random.params", f"expected a non-empty mapping of dotted.key: distribution, got {params!r}")
+        spec.samples, spec.seed = n, seed
+        for k, d in params.items():
+            if not isinstance(k, str) or not k or not all(k.split(".")):
+                raise err("random.params", f"{k!r} is not a dotted config key")
+            spec.params[k] = _parse_distribution(d, f"random.params.{k}", err)
+
+    _check_overlaps(spec, err)
+    return spec
+
+
+def _resolve_base(base: str, root: Path | None, source: str) -> Path:
+    from quad_mj.paths import resolve_config
+
+    if root is not None:
+        p = (root / base).expanduser()
+        if p.is_file():
+            return p.resolve()
+    try:
+        p = resolve_config(base)
+    except ConfigError as e:
+        raise ConfigError(f"{source}: base: {str(e).removeprefix('config: ')}") from None
+    return p.resolve()
+
+
+def _parse_distribution(d: Any, where: str, err: Callable[[str, str], ConfigError]) -> Distribution:
+    if not isinstance(d, Mapping) or len(d) != 1:
+        raise err(where, f"expected one of {{{': ..., '.join(DISTRIBUTIONS)}: ...}}, got {d!r}")
+    ((kind, arg),) = d.items()
+    if kind not in DISTRIBUTIONS:
+        hint = closest(str(kind), list(DISTRIBUTIONS))
+        extra = f" (did you mean '{hint}'?)" if hint else f" (valid: {', '.join(DISTRIBUTIONS)})"
+        raise err(where, f"unknown distribution '{kind}'{extra}")
+
+    def bounds(v: Any, what: str) -> tuple[float, float]:
+        if not (isinstance(v, list) and len(v) == 2 and all(_is_number(x) for x in v)):
+            raise err(where, f"{what}: expected [lo, hi] (two finite numbers), got {v!r}")
+        lo, hi = float(v[0]), float(v[1])
+        if lo > hi:
+            raise err(where, f"{what}: lo {lo:g} > hi {hi:g}")
+        return lo, hi
+
+    if kind == "uniform":
+        lo, hi = bounds(arg, kind)
+        return Distribution(kind, lo, hi)
+    if kind == "loguniform":
+        lo, hi = bounds(arg, kind)
+        if lo <= 0:
+            raise err(where, f"loguniform: bounds must be > 0, got [{lo:g}, {hi:g}]")
+        return Distribution(kind, lo, hi)
+    if kind == "choice":
+        if not isinstance(arg, list) or not arg:
+            raise err(where, f"choice: expected a non-empty list of values, got {arg!r}")
+        return Distribution(kind, choices=tuple(_copy(arg)))
+    if not isinstance(arg, Mapping) or set(arg) != {"size", "range"}:
+        raise err(where, f"uniform_vector: expected {{size: N, range: [lo, hi]}}, got {arg!r}")
+    size = arg["size"]
+    if isinstance(size, bool) or not isinstance(size, int) or size < 1:
+        raise err(where, f"uniform_vector: size must be an integer >= 1, got {size!r}")
+    lo, hi = bounds(arg["range"], "uniform_vector range")
+    return Distribution(kind, lo, hi, size=size)
+
+
+def _check_overlaps(spec: SweepSpec, err: Callable[[str, str], ConfigError]) -> None:
+    owner: dict[str, str] = {}
+    for section, keys in (("set", spec.set), ("grid", spec.grid), ("random.params", spec.params),
+                          ("repeat_over", spec.repeat_over)):
+        for k in keys:
+            for other, where in owner.items():
+                if k == other or k.startswith(other + ".") or other.startswith(k + "."):
+                    what = "also set" if k == other else f"overlaps '{other}'"
+                    raise err(f"{section}.{k}", f"{what} in {where}")
+            owner[k] = section
+
+
+# --------------------------------------------------------------------------- expansion
+
+
+def run_id(overrides: Iterable[tuple[str, Any]]) -> str:
+    """A stable 12-hex-digit id of a run: SHA-256 of its overrides as canonical JSON (sorted by key)."""
+    items = sorted(([k, v] for k, v in overrides), key=lambda kv: kv[0])
+    text = json.dumps(items, sort_keys=True, separators=(",", ":"), allow_nan=True)
+    return hashlib.sha256(text.encode("utf-8")).hexdigest()[:12]
+
+
+def draw(spec: SweepSpec, sample: int) -> dict[str, Any]:
+    """Random draw ``sample`` of every random parameter (see the module docstring for the seeding)."""
+    out = {}
+    for k, dist in spec.params.items():
+        ss = np.random.SeedSequence([spec.seed, sample, zlib.crc32(k.encode("utf-8"))])
+        out[k] = dist.sample(np.random.default_rng(ss))
+    return out
+
+
+def _base_data(spec: SweepSpec) -> dict[str, Any]:
+    from quad_mj.config import load_config, read_yaml
+
+    assert spec.base_path is not None
+    try:
+        load_config(spec.base_path)
+        return read_yaml(spec.base_path)
+    except ConfigError as e:
+        raise ConfigError(f"{spec.source}: base: {e}") from None
+
+
+def _sections(spec: SweepSpec) -> dict[str, str]:
+    out = dict.fromkeys(spec.set, "set")
+    out.update(dict.fromkeys(spec.grid, "grid"))
+    out.update(dict.fromkeys(spec.params, "random.params"))
+    out.update(dict.fromkeys(spec.repeat_over, "repeat_over"))
+    return out
+
+
+def _blame(spec: SweepSpec, e: ConfigError, overrides: list[tuple[str, Any]]) -> ConfigError:
+    """The config error of a run, reworded to name the sweep file and the section of the key."""
+    msg = str(e)
+    for prefix in ("--set: ", "--set "):
+        msg = msg.removeprefix(prefix)
+    path = msg.split(":", 1)[0].strip()
+    sections = _sections(spec)
+    for k, _ in overrides:
+        if path == k or path.startswith((k + ".", k + "[")):
+            return ConfigError(f"{spec.source}: {sections[k]}: {msg}")
+    varied = ", ".join(f"{k}={json.dumps(v)}" for k, v in overrides if k in sections and sections[k] != "set")
+    return ConfigError(f"{spec.source}: {msg}" + (f" (in the run with {varied})" if varied else ""))
+
+
+def expand(spec: SweepSpec) -> list[RunSpec]:
+    """Every run of the sweep, each with its config built and checked.
+
+    Order: grid points (last key fastest) x random samples x repeat values; runs with
+    identical overrides (only possible through ``choice`` draws) are collapsed.
+
+    Raises:
+      ConfigError: the first run whose config is invalid, naming the sweep file, the
+        section and the key.
+    """
+    from quad_mj.config import load_config
+
+    base = _base_data(spec)
+    grid_points = list(itertools.product(*spec.grid.values()))
+    repeats = list(itertools.product(*spec.repeat_over.values()))
+    samples: list[int | None] = list(range(spec.samples)) if spec.samples else [None]
+    draws = {i: draw(spec, i) for i in samples if i is not None}
+    runs: list[RunSpec] = []
+    seen: set[str] = set()
+    for g in grid_points:
+        for i in samples:
+            for r in repeats:
+                overrides: list[tuple[str, Any]] = [(k, _copy(v)) for k, v in spec.set.items()]
+                overrides += [(k, _copy(v)) for k, v in zip(spec.grid, g)]
+                if i is not None:
+                    overrides += [(k, _copy(v)) for k, v in draws[i].items()]
+                overrides += [(k, _copy(v)) for k, v in zip(spec.repeat_over, r)]
+                rid = run_id(overrides)
+                if rid in seen:
+                    continue
+                seen.add(rid)
+                try:
+                    cfg = load_config(data=base, overrides=overrides)
+                except ConfigError as e:
+                    raise _blame(spec, e, overrides) from None
+                varied = {k: v for k, v in overrides if k not in spec.set}
+                runs.append(RunSpec(rid, len(runs), i, varied, overrides, cfg.to_dict()))
+    return runs
+
+
+def columns(spec: SweepSpec) -> list[str]:
+    """The header of ``results.csv`` (see the module docstring)."""
+    from quad_mj.metrics import METRIC_DOCS
+
+    return ["run_id", *(["sample"] if spec.samples else []), *spec.varied_keys, "status", "message",
+            *METRIC_DOCS, "wall_time_s"]
+
+
+# --------------------------------------------------------------------------- one run
+
+
+def _one_line(text: str) -> str:
+    return " ".join(str(text).split())
+
+
+def run_one(spec: RunSpec) -> dict[str, Any]:
+    """Simulate one run and return its row (never raises for a failing run).
+
+    A divergence gives status ``diverged`` (message: the simulation's status, metrics of
+    the log up to then); an exception gives status ``error`` (message: type and text).
+    """
+    t0 = time.perf_counter()
+    row: dict[str, Any] = {"run_id": spec.run_id, "sample": spec.sample, **spec.varied}
+    try:
+        from quad_mj.config import load_config
+        from quad_mj.metrics import compute_metrics
+        from quad_mj.simulation import Simulation
+
+        cfg = load_config(data=spec.config)
+        log = Simulation(cfg).run()
+        md = cfg.events.mass_drop
+        metrics = compute_metrics(log, mass_drop_time=md.time if md.enabled and md.fraction > 0 else None)
+        status = str(log["status"])
+        if status == "completed":
+            row.update(status="completed", message="")
+        elif status.startswith("diverged"):
+            row.update(status="diverged", message=_one_line(status))
+        else:
+            row.update(status="error", message=_one_line(f"run ended with status '{status}'"))
+        row.update(metrics)
+        log["meta"] = {"run_id": spec.run_id, "sample": spec.sample, "varied": spec.varied}
+        if spec.log_dir:
+            write_run_files(Path(spec.log_dir), cfg, log, metrics)
+        if spec.return_log:
+            row["_log"] = log
+    except Exception as e:  # a failing run is a result, not a crash of the sweep
+        row.update(status="error", message=_one_line(f"{type(e).__name__}: {e}"))
+    row["wall_time_s"] = time.perf_counter() - t0
+    return row
+
+
+def write_run_files(folder: Path, cfg: Any, log: Mapping[str, Any], metrics: Mapping[str, Any]) -> None:
+    """``folder/`` log.npz, log.csv, metrics.json, config.yaml (atomic writes)."""
+    from quad_mj.config import dump_config
+    from quad_mj.results import save_log, write_json, write_text
+
+    save_log(log, folder)
+    write_json(folder / "metrics.json", dict(metrics))
+    write_text(folder / "config.yaml", dump_config(cfg))
+
+
+# --------------------------------------------------------------------------- results.csv
+
+
+def _cell(v: Any) -> str:
+    if v is None:
+        return ""
+    if isinstance(v, bool):
+        return "true" if v else "false"
+    if isinstance(v, float):
+        return repr(v) if math.isfinite(v) else ""
+    if isinstance(v, (int, str)):
+        return str(v)
+    return json.dumps(v, separators=(", ", ": "))
+
+
+def parse_cell(s: str) -> Any:
+    """A results.csv cell back as Python data: '' -> None, true/false, int, float, JSON lists, else str."""
+    if s == "":
+        return None
+    if s in ("true", "false"):
+        return s == "true"
+    try:
+        return int(s)
+    except ValueError:
+        pass
+    try:
+        return float(s)
+    except ValueError:
+        pass
+    if s[0] in "[{":
+        try:
+            return json.loads(s)
+        except json.JSONDecodeError:
+            pass
+    return s
+
+
+def _read_csv(path: Path) -> tuple[list[str], list[dict[str, str]], bool]:
+    """(header, complete rows as text, whether something was dropped: a torn last line)."""
+    text = path.read_text(encoding="utf-8")
+    torn = bool(text) and not text.endswith("\n")
+    lines = text.splitlines(keepends=True)
+    if torn:
+        lines = lines[:-1]
+    reader = csv.reader(lines)
+    header = next(reader, [])
+    rows = []
+    for cells in reader:
+        if len(cells) != len(header):
+            torn = True
+            continue
+        rows.append(dict(zip(header, cells)))
+    return header, rows, torn
+
+
+def read_results(path: str | Path) -> list[dict[str, Any]]:
+    """The rows of a ``results.csv``, cells parsed with :func:`parse_cell` (run_id, status, message stay text).
+
+    Raises:
+      QuadMjError: no such file.
+    """
+    p = Path(path)
+    if p.is_dir():
+        p = p / RESULTS_FILE
+    if not p.is_file():
+        raise QuadMjError(f"{p}: no such file (not a sweep folder?)")
+    _, rows, _ = _read_csv(p)
+    return [{k: (v if k in _TEXT_COLUMNS else parse_cell(v)) for k, v in r.items()} for r in rows]
+
+
+# --------------------------------------------------------------------------- running a sweep
+
+
+class _DirLock:
+    """An exclusive flock on the output folder itself (no file is created), held while a sweep writes."""
+
+    def __init__(self, folder: Path) -> None:
+        self.folder = folder
+        self.fd: int | None = None
+
+    def acquire(self) -> None:
+        """Take the lock if the folder exists; QuadMjError if another process holds it."""
+        if self.fd is not None or not self.folder.is_dir():
+            return
+        try:
+            import fcntl
+        except ImportError:  # not on POSIX: no protection
+            return
+        fd = os.open(self.folder, os.O_RDONLY)
+        try:
+            fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except OSError:
+            os.close(fd)
+            raise QuadMjError(f"--out {self.folder}: another quad-mj sweep is writing into this folder") from None
+        self.fd = fd
+
+    def release(self) -> None:
+        if self.fd is not None:
+            os.close(self.fd)
+            self.fd = None
+
+
+@dataclasses.dataclass
+class Plan:
+    """A validated sweep ready to run: its runs, the ones still to do, the output folder."""
+
+    spec: SweepSpec
+    runs: list[RunSpec]
+    todo: list[RunSpec]
+    out: Path
+    columns: list[str]
+    kept: list[dict[str, str]]
+    """Rows of an existing results.csv that stay (resume)."""
+    rewrite: bool
+    """results.csv must be rewritten with ``kept`` first (error rows or a torn line dropped)."""
+    stale: int = 0
+    """Kept rows whose run id is not part of this sweep."""
+    lock: _DirLock | None = None
+    """Held from :func:`plan` (if the folder exists) to the end of :func:`execute`."""
+
+
+@dataclasses.dataclass
+class SweepOutcome:
+    """What :func:`execute` did."""
+
+    out: Path
+    total: int
+    skipped: int
+    ran: int
+    counts: Counter[str]
+    """status -> rows written by this call."""
+    wall_time_s: float
+
+
+def plan(spec: SweepSpec, out: str | Path, *, resume: bool = False) -> Plan:
+    """Expand and validate ``spec`` and check the output folder; writes nothing.
+
+    Raises:
+      ConfigError: the spec (see :func:`expand`).
+      QuadMjError: ``out`` is not empty (without resume), holds another sweep's results, or
+        another process is writing into it (the plan holds a lock on the folder until
+        :func:`execute` ends).
+    """
+    out = Path(out)
+    runs = expand(spec)
+    if out.exists() and not out.is_dir():
+        raise QuadMjError(f"--out {out}: not a folder")
+    lock = _DirLock(out)
+    lock.acquire()
+    try:
+        return _plan(spec, runs, out, resume, lock)
+    except BaseException:
+        lock.release()
+        raise
+
+
+def _plan(spec: SweepSpec, runs: list[RunSpec], out: Path, resume: bool, lock: _DirLock) -> Plan:
+    cols = columns(spec)
+    kept: list[dict[str, str]] = []
+    rewrite = False
+    results = out / RESULTS_FILE
+    if not resume:
+        if out.exists() and any(out.iterdir()):
+            raise QuadMjError(f"--out {out}: folder exists and is not empty (use --resume to continue a sweep)")
+    elif out.exists() and any(out.iterdir()):
+        if not results.is_file():
+            raise QuadMjError(f"--resume: {out} has no {RESULTS_FILE} (not a sweep folder)")
+        header, rows, torn = _read_csv(results)
+        if header and header != cols:
+            raise QuadMjError(f"--resume: {results} has other columns than this sweep "
+                              f"(varied keys differ); use a new --out")
+        _check_base(out, spec)
+        kept = [r for r in rows if r.get("status") in _FINAL]
+        rewrite = torn or len(kept) != len(rows) or not header
+    done = {r["run_id"] for r in kept}
+    todo = [r for r in runs if r.run_id not in done]
+    ids = {r.run_id for r in runs}
+    stale = sum(1 for r in kept if r["run_id"] not in ids)
+    return Plan(spec, runs, todo, out, cols, kept, rewrite, stale, lock)
+
+
+def _check_base(out: Path, spec: SweepSpec) -> None:
+    p = out / SPEC_FILE
+    if not p.is_file():
+        return
+    try:
+        old = yaml.safe_load(p.read_text(encoding="utf-8")) or {}
+    except (OSError, yaml.YAMLError):
+        return
+    if not isinstance(old, dict) or not isinstance(old.get("base"), str):
+        return
+    try:
+        old_path = _resolve_base(old["base"], None, str(p))
+    except ConfigError:
+        old_path = None
+    if old_path != spec.base_path:
+        raise QuadMjError(f"--resume: {p} was run on base {old['base']}, this sweep's base is "
+                          f"{spec.portable_base}; use a new --out")
+
+
+def _write_spec(p: Plan) -> None:
+    from quad_mj.results import write_text
+
+    head = (f"# quad-mj sweep, resolved from {p.spec.source}: {len(p.runs)} runs\n"
+            f"# rerun or continue with: quad-mj sweep {p.out / SPEC_FILE} --out {p.out} --resume\n")
+    write_text(p.out / SPEC_FILE, head + yaml.safe_dump(p.spec.to_data(), sort_keys=False))
+
+
+def execute(p: Plan, executor: Executor, *, save_logs: bool = False,
+            progress: Callable[[int, int], None] | None = None) -> SweepOutcome:
+    """Run ``p.todo`` on ``executor``, streaming one row per finished run to ``results.csv``.
+
+    progress: called as ``progress(done, total)`` after every run of this call.
+
+    Raises:
+      QuadMjError: another process is running a sweep into the same folder.
+    """
+    t0 = time.perf_counter()
+    out = p.out
+    out.mkdir(parents=True, exist_ok=True)
+    lock = p.lock or _DirLock(out)
+    lock.acquire()
+    try:
+        return _execute(p, executor, save_logs, progress, t0)
+    finally:
+        lock.release()
+
+
+def _execute(p: Plan, executor: Executor, save_logs: bool, progress: Callable[[int, int], None] | None,
+             t0: float) -> SweepOutcome:
+    from quad_mj.results import write_text
+
+    out = p.out
+    _write_spec(p)
+    results = out / RESULTS_FILE
+    if p.rewrite or not results.is_file() or results.stat().st_size == 0:
+        text = _csv_text(p.columns, p.kept)
+        write_text(results, text)
+    todo = p.todo
+    shared = getattr(executor, "shared_filesystem", True)
+    if save_logs:
+        for r in todo:
+            if shared:
+                r.log_dir = str((out / RUNS_DIR / r.run_id).resolve())
+            else:
+                r.return_log = True
+    counts: Counter[str] = Counter()
+    by_id = {r.run_id: r for r in todo}
+    with open(results, "a", encoding="utf-8", newline="") as f:
+        w = csv.writer(f, lineterminator="\n")
+        for n, (spec, res) in enumerate(executor.imap_unordered(run_one, todo), start=1):
+            row = res if isinstance(res, dict) else _error_row(spec, res)
+            log = row.pop("_log", None)
+            if log is not None:
+                try:
+                    _write_returned_log(out, by_id[spec.run_id], log, row)
+                except Exception as e:
+                    row.update(status="error", message=_one_line(f"saving the log: {type(e).__name__}: {e}"))
+            w.writerow([_cell(row.get(c)) for c in p.columns])
+            f.flush()
+            counts[str(row.get("status"))] += 1
+            if progress is not None:
+                progress(n, len(todo))
+    return SweepOutcome(out, len(p.runs), len(p.runs) - len(todo), len(todo), counts,
+                        time.perf_counter() - t0)
+
+
+def _error_row(spec: RunSpec, exc: BaseException) -> dict[str, Any]:
+    return {"run_id": spec.run_id, "sample": spec.sample, **spec.varied, "status": "error",
+            "message": _one_line(f"{type(exc).__name__}: {exc}")}
+
+
+def _write_returned_log(out: Path, spec: RunSpec, log: Mapping[str, Any], row: Mapping[str, Any]) -> None:
+    from quad_mj.config import load_config
+    from quad_mj.metrics import METRIC_DOCS
+
+    metrics = {k: row.get(k) for k in METRIC_DOCS}
+    write_run_files(out / RUNS_DIR / spec.run_id, load_config(data=spec.config), log, metrics)
+
+
+def _csv_text(cols: list[str], rows: list[dict[str, str]]) -> str:
+    import io
+
+    buf = io.StringIO()
+    w = csv.writer(buf, lineterminator="\n")
+    w.writerow(cols)
+    for r in rows:
+        w.writerow([r.get(c, "") for c in cols])
+    return buf.getvalue()
+
+
+def run_sweep(sweep: str | Path | SweepSpec, out: str | Path, *, executor: Executor | None = None,
+              resume: bool = False, save_logs: bool = False,
+              progress: Callable[[int, int], None] | None = None) -> SweepOutcome:
+    """Load (if a path), plan and execute a sweep; the default executor runs in this process.
+
+    Raises:
+      ConfigError, QuadMjError: see :func:`plan`; nothing is written then.
+    """
+    from quad_mj.executors import LocalExecutor
+
+    spec = sweep if isinstance(sweep, SweepSpec) else load_sweep(sweep)
+    p = plan(spec, out, resume=resume)
+    ex = executor or LocalExecutor(workers=1)
+    try:
+        return execute(p, ex, save_logs=save_logs, progress=progress)
+    finally:
+        if executor is None:
+            ex.close()
