@@ -49,7 +49,7 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--runs", type=int, default=64)
     ap.add_argument("--duration", type=float, default=5.0)
-    ap.add_argument("--groups", default="8,16,32,64")
+    ap.add_argument("--groups", default="4,8,16,32")
     ap.add_argument("--workers", type=int, default=os.cpu_count())
     args = ap.parse_args()
     cfgs = configs(args.runs, args.duration)
@@ -61,14 +61,14 @@ def main() -> None:
         t = time.perf_counter()
         list(pool.map(_one, cfgs, chunksize=max(1, len(cfgs) // (4 * w))))
         base = steps / (time.perf_counter() - t)
-    print(f"{'one by one':<16} {base:>12,.0f} drone-steps/s   1.00x")
-    for g in (int(x) for x in args.groups.split(",")):
-        _warm(0)
-        t = time.perf_counter()
-        for _ in run_batched(cfgs, group_size=g, workers=w):
-            pass
-        rate = steps / (time.perf_counter() - t)
-        print(f"{'batched G=' + str(g):<16} {rate:>12,.0f} drone-steps/s {rate / base:6.2f}x")
+        print(f"{'one by one':<16} {base:>12,.0f} drone-steps/s   1.00x")
+        for g in (int(x) for x in args.groups.split(",")):
+            list(run_batched(cfgs[: g * w], group_size=g, pool=pool))  # the group model, once per worker
+            t = time.perf_counter()
+            for _ in run_batched(cfgs, group_size=g, pool=pool):
+                pass
+            rate = steps / (time.perf_counter() - t)
+            print(f"{'batched G=' + str(g):<16} {rate:>12,.0f} drone-steps/s {rate / base:6.2f}x")
 
 
 if __name__ == "__main__":

@@ -79,55 +79,42 @@ NOUT = 8
 class Layout:
     """Offsets of the named arrays inside a controller's flat workspace (n RBF centres).
 
-    CP (6, 9) per-channel gains; GP (20,) globals; C (n,) centres; W, H (6, n) RBF
+    CP (6, 9) per-channel gains; GP (21,) globals; C (n,) centres; W, H (6, n) RBF
     weights and last basis; F (2, 4) roll/pitch filter states; FC (8,) filter
-    coefficients; S, U (6,) last surfaces and channel commands; OUT (8,) outputs.
+    coefficients; S, U (6,) last surfaces and channel commands; OUT (8,) outputs. The
+    compiled kernels index the flat array with the same offsets (:func:`offsets`).
     """
 
     def __init__(self, n: int) -> None:
         self.n = n
-        sizes = [("CP", 6 * NCP), ("GP", NGP), ("C", n), ("W", 6 * n), ("H", 6 * n), ("F", 8), ("FC", 8),
-                 ("S", 6), ("U", 6), ("OUT", NOUT)]
-        self.offsets: dict[str, tuple[int, int]] = {}
-        o = 0
-        for name, size in sizes:
-            self.offsets[name] = (o, size)
-            o += size
-        self.size = o
+        o = offsets(n)
+        names = ("GP", "C", "W", "H", "F", "FC", "S", "U", "OUT")
+        self.offsets: dict[str, int] = {"CP": 0, **dict(zip(names, o[:-1]))}
+        self.size = o[-1]
 
     def views(self, ws: np.ndarray) -> dict[str, np.ndarray]:
-        shapes = {"CP": (6, NCP), "W": (6, self.n), "H": (6, self.n), "F": (2, 4)}
-        out = {}
-        for name, (o, size) in self.offsets.items():
-            v = ws[o : o + size]
-            out[name] = v.reshape(shapes[name]) if name in shapes else v
-        return out
+        n, o = self.n, self.offsets
+        return {
+            "CP": ws[0 : 6 * NCP].reshape(6, NCP), "GP": ws[o["GP"] : o["GP"] + NGP], "C": ws[o["C"] : o["C"] + n],
+            "W": ws[o["W"] : o["W"] + 6 * n].reshape(6, n), "H": ws[o["H"] : o["H"] + 6 * n].reshape(6, n),
+            "F": ws[o["F"] : o["F"] + 8].reshape(2, 4), "FC": ws[o["FC"] : o["FC"] + 8],
+            "S": ws[o["S"] : o["S"] + 6], "U": ws[o["U"] : o["U"] + 6], "OUT": ws[o["OUT"] : o["OUT"] + NOUT],
+        }
 
 
 @njit
-def workspace_views(ws: np.ndarray, n: int) -> tuple:
-    """The views of :class:`Layout`, inside compiled code (same offsets)."""
-    o = 0
-    CP = ws[o : o + 6 * NCP].reshape((6, NCP))
-    o += 6 * NCP
-    GP = ws[o : o + NGP]
-    o += NGP
-    C = ws[o : o + n]
-    o += n
-    W = ws[o : o + 6 * n].reshape((6, n))
-    o += 6 * n
-    H = ws[o : o + 6 * n].reshape((6, n))
-    o += 6 * n
-    F = ws[o : o + 8].reshape((2, 4))
-    o += 8
-    FC = ws[o : o + 8]
-    o += 8
-    S = ws[o : o + 6]
-    o += 6
-    U = ws[o : o + 6]
-    o += 6
-    OUT = ws[o : o + NOUT]
-    return CP, GP, C, W, H, F, FC, S, U, OUT
+def offsets(n: int) -> tuple[int, int, int, int, int, int, int, int, int, int]:
+    """(GP, C, W, H, F, FC, S, U, OUT, size) offsets of the workspace for n centres (CP at 0)."""
+    oGP = 6 * NCP
+    oC = oGP + NGP
+    oW = oC + n
+    oH = oW + 6 * n
+    oF = oH + 6 * n
+    oFC = oF + 8
+    oS = oFC + 8
+    oU = oS + 6
+    oOUT = oU + 6
+    return oGP, oC, oW, oH, oF, oFC, oS, oU, oOUT, oOUT + NOUT
 
 
 @dataclasses.dataclass
@@ -161,103 +148,106 @@ def invert_position(u4: float, u5: float, u6: float, psi: float, m: float, g: fl
 
 
 @njit
-def equivalent_control(i: int, e: float, ed: float, s: float, xd: float, acc_d: float, f_model: float,
-                       ws: tuple) -> float:
+def equivalent_control(ws: np.ndarray, wo: int, n: int, i: int, e: float, ed: float, s: float, xd: float,
+                       acc_d: float, f_model: float) -> float:
     """u_eq of channel i (acceleration units), by the controller's mode.
 
-    MODE_RBF: the network's estimate W_i^T h(s, x_kd) (Eq 2.14), then one step of the
-    adaptive law (Eq 2.13). MODE_MODEL: the nominal-model u_eq of Eq (2.12) with the
-    bounded singular term and the robust term -k sign(s) (the baseline).
+    ws[wo:]: the controller's workspace (:class:`Layout`, n centres). MODE_RBF: the
+    network's estimate W_i^T h(s, x_kd) (Eq 2.14), then one step of the adaptive law
+    (Eq 2.13). MODE_MODEL: the nominal-model u_eq of Eq (2.12) with the bounded singular
+    term and the robust term -k sign(s) (the baseline).
     """
-    CP, GP, C, W, H, F, FC, S, U, OUT = ws
-    if GP[G_MODE] == MODE_RBF:
-        return rbf_step(W, H, i, s, xd, C, GP[G_RBFK], GP[G_S1], GP[G_S2], CP[i, ETADT], GP[G_LEAK], GP[G_WMAX2])
-    qr = CP[i, QR]
+    cp = wo + i * NCP
+    gp = wo + 6 * NCP
+    if ws[gp + G_MODE] == MODE_RBF:
+        oGP, oC, oW, oH = offsets(n)[:4]
+        return rbf_step(ws, wo + oW, wo + oH, wo + oC, n, i, s, xd, ws[gp + G_RBFK], ws[gp + G_S1], ws[gp + G_S2],
+                        ws[cp + ETADT], ws[gp + G_LEAK], ws[gp + G_WMAX2])
+    qr = ws[cp + QR]
     ae = abs(e)
-    eps = GP[G_EPS]
-    sing = CP[i, BETA] * qr * (ae if ae > eps else eps) ** (qr - 1.0) * ed
+    eps = ws[gp + G_EPS]
+    sing = ws[cp + BETA] * qr * (ae if ae > eps else eps) ** (qr - 1.0) * ed
     sgn = 1.0 if s > 0.0 else (-1.0 if s < 0.0 else 0.0)
-    return -f_model + acc_d - CP[i, ALPHA] * ed - sing - CP[i, KROB] * sgn
+    return -f_model + acc_d - ws[cp + ALPHA] * ed - sing - ws[cp + KROB] * sgn
 
 
 @njit
-def _equivalent_flat(i: int, e: float, ed: float, s: float, xd: float, acc_d: float, f_model: float,
-                     ws_flat: np.ndarray, n: int) -> float:
-    return equivalent_control(i, e, ed, s, xd, acc_d, f_model, workspace_views(ws_flat, n))
-
-
-@njit
-def _channel(i: int, e: float, ed: float, xd: float, acc_d: float, f_model: float, ws: tuple) -> float:
+def _channel(ws: np.ndarray, wo: int, n: int, i: int, e: float, ed: float, xd: float, acc_d: float,
+             f_model: float, oS: int, oU: int) -> float:
     """One channel of Eqs (2.9), (2.12)/(2.14); u_eq by the controller's mode."""
-    CP, GP, C, W, H, F, FC, S, U, OUT = ws
-    qr = CP[i, QR]
-    lz = CP[i, LZ]
+    cp = wo + i * NCP
+    qr = ws[cp + QR]
+    lz = ws[cp + LZ]
+    lzk = ws[cp + LZK]
     ae = abs(e)
-    sg = CP[i, LZK] * e if ae < lz else math.copysign(ae**qr, e)  # sig(e)^{q/r} (boundary layer lz)
-    s = ed + CP[i, ALPHA] * e + CP[i, BETA] * sg  # Eq (2.9)
-    ueq = equivalent_control(i, e, ed, s, xd, acc_d, f_model, ws)
+    sg = lzk * e if ae < lz else math.copysign(ae**qr, e)  # sig(e)^{q/r} (boundary layer lz)
+    s = ed + ws[cp + ALPHA] * e + ws[cp + BETA] * sg  # Eq (2.9)
+    ueq = equivalent_control(ws, wo, n, i, e, ed, s, xd, acc_d, f_model)
     as_ = abs(s)
-    ss = CP[i, LZK] * s if as_ < lz else math.copysign(as_**qr, s)  # sig(s)^{q/r}
-    u = ueq - CP[i, LAM] * s - CP[i, DELTA] * ss  # Eq (2.12) switching term
-    S[i] = s
-    U[i] = u
+    ss = lzk * s if as_ < lz else math.copysign(as_**qr, s)  # sig(s)^{q/r}
+    u = ueq - ws[cp + LAM] * s - ws[cp + DELTA] * ss  # Eq (2.12) switching term
+    ws[wo + oS + i] = s
+    ws[wo + oU + i] = u
     return u
 
 
 @njit
-def cascade_step(st: np.ndarray, ref: np.ndarray, ws_flat: np.ndarray, n: int) -> None:
+def cascade_step(st: np.ndarray, so: int, ref: np.ndarray, ro: int, ws: np.ndarray, wo: int, n: int) -> None:
     """One control tick of the cascade.
 
-    st: (20,) the state in :class:`quad_mj.types.State` slot order; ref: (12,) the
-    reference in :class:`quad_mj.types.RefSample` slot order; ws_flat: the
-    controller's workspace (:class:`Layout` with n centres). Writes OUT, S, U, W, F.
+    st[so:so+20]: the state in :class:`quad_mj.types.State` slot order; ref[ro:ro+12]:
+    the reference in :class:`quad_mj.types.RefSample` slot order; ws[wo:]: the
+    controller's workspace (:class:`Layout`, n centres). Writes OUT, S, U, W, H, F.
     """
-    ws = workspace_views(ws_flat, n)
-    CP, GP, C, W, H, F, FC, S, U, OUT = ws
-    g = GP[G_G]
+    oGP, oC, oW, oH, oF, oFC, oS, oU, oOUT, _ = offsets(n)
+    gp = wo + oGP
+    g = ws[gp + G_G]
+    x, y, z, vx, vy, vz = st[so + 1], st[so + 2], st[so + 3], st[so + 4], st[so + 5], st[so + 6]
     # ---- position loop: virtual accelerations U4, U5, U6 (Eq 2.4) ----------------------
-    u4 = _channel(0, st[1] - ref[0], st[4] - ref[3], ref[0], ref[6], 0.0, ws)
-    u5 = _channel(1, st[2] - ref[1], st[5] - ref[4], ref[1], ref[7], 0.0, ws)
-    u6 = _channel(2, st[3] - ref[2], st[6] - ref[5], ref[2], ref[8], 0.0, ws)
+    u4 = _channel(ws, wo, n, 0, x - ref[ro], vx - ref[ro + 3], ref[ro], ref[ro + 6], 0.0, oS, oU)
+    u5 = _channel(ws, wo, n, 1, y - ref[ro + 1], vy - ref[ro + 4], ref[ro + 1], ref[ro + 7], 0.0, oS, oU)
+    u6 = _channel(ws, wo, n, 2, z - ref[ro + 2], vz - ref[ro + 5], ref[ro + 2], ref[ro + 8], 0.0, oS, oU)
     # ---- limits, then Eq (2.5) --------------------------------------------------------
     az = u6 + g
     sat = 0.0
-    if az < GP[G_MINAZ]:
-        az = GP[G_MINAZ]
+    if az < ws[gp + G_MINAZ]:
+        az = ws[gp + G_MINAZ]
         sat = 1.0
-    hmax = GP[G_TANTILT] * az
+    hmax = ws[gp + G_TANTILT] * az
     hn = math.sqrt(u4 * u4 + u5 * u5)
     if hn > hmax:
         k = hmax / hn
         u4 *= k
         u5 *= k
         sat = 1.0
-    ut, phi_d, theta_d = invert_position(u4, u5, az - g, st[9], GP[G_M], g)
-    if ut > GP[G_MAXUT]:
-        ut = GP[G_MAXUT]
+    ut, phi_d, theta_d = invert_position(u4, u5, az - g, st[so + 9], ws[gp + G_M], g)
+    if ut > ws[gp + G_MAXUT]:
+        ut = ws[gp + G_MAXUT]
         sat = 1.0
     # ---- attitude reference and its derivatives (SecondOrderFilter) ---------------------
-    filter_step(F[0], phi_d, FC)
-    filter_step(F[1], theta_d, FC)
-    psi_d = ref[9]
+    f0, f1o = wo + oF, wo + oF + 4
+    filter_step(ws, f0, phi_d, ws, wo + oFC)
+    filter_step(ws, f1o, theta_d, ws, wo + oFC)
+    psi_d = ref[ro + 9]
     # ---- attitude loop: Euler-angle accelerations (Eq 2.3 with b_i = 1/I_i) -------------
-    dphi, dth, dpsi = st[10], st[11], st[12]
-    f1 = dth * dpsi * GP[G_A1] - dth * GP[G_GROLL]
-    f2 = dphi * dpsi * GP[G_A3] + dphi * GP[G_GPITCH]
-    f3 = dth * dphi * GP[G_A5]
-    ff = GP[G_ATTFF]  # phi_d'', theta_d'' feed-forward on (1) or off (0)
-    u1 = _channel(3, st[7] - F[0, 0], dphi - F[0, 1], F[0, 0], ff * F[0, 2], f1, ws)
-    u2 = _channel(4, st[8] - F[1, 0], dth - F[1, 1], F[1, 0], ff * F[1, 2], f2, ws)
-    ey = math.pi - (math.pi - (st[9] - psi_d)) % (2.0 * math.pi)  # wrapped to (-pi, pi] (errata)
-    u3 = _channel(5, ey, dpsi - ref[10], psi_d, ref[11], f3, ws)
-    OUT[O_UT] = ut
-    OUT[O_TX] = GP[G_IX] * u1
-    OUT[O_TY] = GP[G_IY] * u2
-    OUT[O_TZ] = GP[G_IZ] * u3
-    OUT[O_ROLLD] = F[0, 0]
-    OUT[O_PITCHD] = F[1, 0]
-    OUT[O_YAWD] = psi_d
-    OUT[O_SAT] = sat
+    dphi, dth, dpsi = st[so + 10], st[so + 11], st[so + 12]
+    f1 = dth * dpsi * ws[gp + G_A1] - dth * ws[gp + G_GROLL]
+    f2 = dphi * dpsi * ws[gp + G_A3] + dphi * ws[gp + G_GPITCH]
+    f3 = dth * dphi * ws[gp + G_A5]
+    ff = ws[gp + G_ATTFF]  # phi_d'', theta_d'' feed-forward on (1) or off (0)
+    u1 = _channel(ws, wo, n, 3, st[so + 7] - ws[f0], dphi - ws[f0 + 1], ws[f0], ff * ws[f0 + 2], f1, oS, oU)
+    u2 = _channel(ws, wo, n, 4, st[so + 8] - ws[f1o], dth - ws[f1o + 1], ws[f1o], ff * ws[f1o + 2], f2, oS, oU)
+    ey = math.pi - (math.pi - (st[so + 9] - psi_d)) % (2.0 * math.pi)  # wrapped to (-pi, pi] (errata)
+    u3 = _channel(ws, wo, n, 5, ey, dpsi - ref[ro + 10], psi_d, ref[ro + 11], f3, oS, oU)
+    out = wo + oOUT
+    ws[out + O_UT] = ut
+    ws[out + O_TX] = ws[gp + G_IX] * u1
+    ws[out + O_TY] = ws[gp + G_IY] * u2
+    ws[out + O_TZ] = ws[gp + G_IZ] * u3
+    ws[out + O_ROLLD] = ws[f0]
+    ws[out + O_PITCHD] = ws[f1o]
+    ws[out + O_YAWD] = psi_d
+    ws[out + O_SAT] = sat
 
 
 class CascadeGFTSM(Controller):
@@ -299,7 +289,6 @@ class CascadeGFTSM(Controller):
             self.CP[i] = (gg.alpha, gg.beta, gg.qr, gg.lam, gg.delta, gg.eta * dt, gg.linear_zone, lzk, kr[i])
         v["C"][:] = r.centers
         v["FC"][:] = SecondOrderFilter(cfg.attitude_filter, dt).FC
-        self.bind(self.ws)
         self._st = np.zeros(20)
         self._ref = np.zeros(12)
         self.saturated = False
@@ -309,16 +298,15 @@ class CascadeGFTSM(Controller):
         the batched runner binds each vehicle's controller to a row of one stacked array."""
         self.ws = ws
         v = self.layout.views(ws)
+        o = self.layout.offsets
         self.CP, self.GP, self.OUT = v["CP"], v["GP"], v["OUT"]
         self.s, self.u = v["S"], v["U"]
         self._F = v["F"]
-        self.net = RBFNetwork(self.cfg.rbf, 6, W=v["W"])
-        self.net.H = v["H"]
-        fc = v["FC"]
-        self.f_roll = SecondOrderFilter.__new__(SecondOrderFilter)
-        self.f_roll.F, self.f_roll.FC = v["F"][0], fc
-        self.f_pitch = SecondOrderFilter.__new__(SecondOrderFilter)
-        self.f_pitch.F, self.f_pitch.FC = v["F"][1], fc
+        keep = ws.copy()
+        self.net = RBFNetwork(self.cfg.rbf, 6, buf=ws, offsets=(o["C"], o["W"], o["H"]))
+        self.f_roll = SecondOrderFilter(self.cfg.attitude_filter, self.dt, buf=ws, o=o["F"], ofc=o["FC"])
+        self.f_pitch = SecondOrderFilter(self.cfg.attitude_filter, self.dt, buf=ws, o=o["F"] + 4, ofc=o["FC"])
+        ws[:] = keep  # the views' constructors write defaults: keep the bound state as it was
 
     def reset(self) -> None:
         self._F[:] = 0.0
@@ -344,11 +332,11 @@ class CascadeGFTSM(Controller):
         RBF input x_kd); acc_d: reference acceleration; f_model: the nominal model's
         drift f_i(x) of Eq (2.3) (0 for positions). For GFTSM-RBF this also adapts.
         """
-        return float(_equivalent_flat(i, e, ed, s, xd, acc_d, f_model, self.ws, self.layout.n))
+        return float(equivalent_control(self.ws, 0, self.layout.n, i, e, ed, s, xd, acc_d, f_model))
 
     def tick(self, st: np.ndarray, ref: np.ndarray) -> None:
         """:meth:`update` on packed arrays: st (20,), ref (12,) in slot order."""
-        cascade_step(st, ref, self.ws, self.layout.n)
+        cascade_step(st, 0, ref, 0, self.ws, 0, self.layout.n)
         self.read_outputs()
 
     def read_outputs(self) -> None:

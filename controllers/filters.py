@@ -63,41 +63,49 @@ def filter_coefficients(cfg: FilterCfg, dt: float) -> np.ndarray:
 
 
 @njit
-def filter_step(F: np.ndarray, u: float, FC: np.ndarray) -> None:
-    """Advance one filter by dt with input u held. F: (4,) [y, y', y'', primed]."""
-    if F[3] == 0.0:  # the first call starts at rest at u
-        F[0] = u
-        F[1] = 0.0
-        F[3] = 1.0
-    y, yd = F[0], F[1]
-    ny = FC[0] * y + FC[1] * yd + FC[2] * u
-    nyd = FC[3] * y + FC[4] * yd + FC[5] * u
-    F[0] = ny
-    F[1] = nyd
-    F[2] = (nyd - yd) * FC[6]  # y'' as the period's mean: the end-of-period value of the filter
-    # state is biased by -omega^2 dt/2 u' for a held input (found by tests/test_filters.py)
+def filter_step(buf: np.ndarray, o: int, u: float, fc: np.ndarray, ofc: int) -> None:
+    """Advance one filter by dt with input u held.
+
+    buf[o:o+4]: the state [y, y', y'', primed]; fc[ofc:ofc+8]: filter_coefficients.
+    """
+    if buf[o + 3] == 0.0:  # the first call starts at rest at u
+        buf[o] = u
+        buf[o + 1] = 0.0
+        buf[o + 3] = 1.0
+    y, yd = buf[o], buf[o + 1]
+    ny = fc[ofc] * y + fc[ofc + 1] * yd + fc[ofc + 2] * u
+    nyd = fc[ofc + 3] * y + fc[ofc + 4] * yd + fc[ofc + 5] * u
+    buf[o] = ny
+    buf[o + 1] = nyd
+    buf[o + 2] = (nyd - yd) * fc[ofc + 6]  # y'' as the period's mean: the end-of-period value of the
+    # filter state is biased by -omega^2 dt/2 u' for a held input (found by tests/test_filters.py)
 
 
 class SecondOrderFilter:
     """Exact ZOH discretization of the filter above.
 
     ``step(u)`` advances one period ``dt``; read ``y`` (the filtered signal), ``yd``
-    (its rate) and ``ydd`` (its second derivative). ``state`` (4,) may be a view into
-    a controller's workspace.
+    (its rate) and ``ydd`` (its second derivative). The state may live in an external
+    flat buffer (``buf`` at offset ``o``, coefficients at ``ofc``: a controller's
+    workspace); ``F`` (4,) and ``FC`` (8,) are views.
     """
 
-    def __init__(self, cfg: FilterCfg, dt: float, state: np.ndarray | None = None,
-                 coef: np.ndarray | None = None) -> None:
-        self.FC = filter_coefficients(cfg, dt) if coef is None else coef
-        if coef is not None:
-            coef[:] = filter_coefficients(cfg, dt)
-        self.F = np.zeros(4) if state is None else state
+    def __init__(self, cfg: FilterCfg, dt: float, buf: np.ndarray | None = None, o: int = 0,
+                 ofc: int | None = None) -> None:
+        if buf is None:
+            buf, o, ofc = np.zeros(12), 0, 4
+        elif ofc is None:
+            raise ValueError("SecondOrderFilter: an external buffer needs the coefficients' offset ofc")
+        self.buf, self.o, self.ofc = buf, o, ofc
+        self.F = buf[o : o + 4]
+        self.FC = buf[ofc : ofc + 8]
+        self.FC[:] = filter_coefficients(cfg, dt)
 
     def reset(self) -> None:
         self.F[:] = 0.0
 
     def step(self, u: float) -> None:
-        filter_step(self.F, u, self.FC)
+        filter_step(self.buf, self.o, u, self.buf, self.ofc)
 
     @property
     def y(self) -> float:

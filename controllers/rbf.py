@@ -64,46 +64,53 @@ class RBFCfg:
         check(self.leakage >= 0, f"{path}.leakage", f"must be >= 0, got {self.leakage}")
 
 
-@njit
-def rbf_eval(W: np.ndarray, H: np.ndarray, i: int, s: float, xd: float, C: np.ndarray,
-             k: float, s1: float, s2: float) -> float:
-    """Channel i's estimate W[i] @ h(s, x_kd); h is stored in H[i].
+# The kernels work on one flat float64 buffer holding the centres C (n,) at oC and the
+# weights W and last basis vectors H (n_channels x n, row-major) at oW and oH: no array
+# views are made per call (numba reference-counts every view, which measured ~200 ns per
+# call of six channels).
 
-    W, H: (n_channels, n); C: (n,) scalar centres; k = -1/sigma^2; s1, s2: input scales.
-    """
+
+@njit
+def rbf_eval(buf: np.ndarray, oW: int, oH: int, oC: int, n: int, i: int, s: float, xd: float, k: float,
+             s1: float, s2: float) -> float:
+    """Channel i's estimate W_i^T h(s, x_kd); stores h in H_i. k = -1/sigma^2; s1, s2: input scales."""
     a, b = s * s1, xd * s2
     out = 0.0
-    for j in range(C.shape[0]):
-        da, db = a - C[j], b - C[j]
+    w0, h0 = oW + i * n, oH + i * n
+    for j in range(n):
+        c = buf[oC + j]
+        da, db = a - c, b - c
         hj = math.exp(k * (da * da + db * db))
-        H[i, j] = hj
-        out += W[i, j] * hj
+        buf[h0 + j] = hj
+        out += buf[w0 + j] * hj
     return out
 
 
 @njit
-def rbf_adapt(W: np.ndarray, H: np.ndarray, i: int, s: float, eta_dt: float, leak: float, wmax2: float) -> None:
-    """One forward-Euler step of W_i' = -eta (s h + leakage W_i) with the stored h, then
-    the projection onto ||W_i||^2 <= wmax2 (0: off)."""
+def rbf_adapt(buf: np.ndarray, oW: int, oH: int, n: int, i: int, s: float, eta_dt: float, leak: float,
+              wmax2: float) -> None:
+    """One forward-Euler step of W_i' = -eta (s h + leakage W_i) with the stored h, then the
+    projection onto ||W_i||^2 <= wmax2 (0: off)."""
     g = -eta_dt * s
     lk = 1.0 - eta_dt * leak
+    w0, h0 = oW + i * n, oH + i * n
     n2 = 0.0
-    for j in range(W.shape[1]):
-        wj = lk * W[i, j] + g * H[i, j]
-        W[i, j] = wj
+    for j in range(n):
+        wj = lk * buf[w0 + j] + g * buf[h0 + j]
+        buf[w0 + j] = wj
         n2 += wj * wj
     if wmax2 > 0.0 and n2 > wmax2:
         f = math.sqrt(wmax2 / n2)
-        for j in range(W.shape[1]):
-            W[i, j] *= f
+        for j in range(n):
+            buf[w0 + j] *= f
 
 
 @njit
-def rbf_step(W: np.ndarray, H: np.ndarray, i: int, s: float, xd: float, C: np.ndarray, k: float, s1: float,
+def rbf_step(buf: np.ndarray, oW: int, oH: int, oC: int, n: int, i: int, s: float, xd: float, k: float, s1: float,
              s2: float, eta_dt: float, leak: float, wmax2: float) -> float:
     """:func:`rbf_eval` then :func:`rbf_adapt`: the estimate before the update (the hot path)."""
-    out = rbf_eval(W, H, i, s, xd, C, k, s1, s2)
-    rbf_adapt(W, H, i, s, eta_dt, leak, wmax2)
+    out = rbf_eval(buf, oW, oH, oC, n, i, s, xd, k, s1, s2)
+    rbf_adapt(buf, oW, oH, n, i, s, eta_dt, leak, wmax2)
     return out
 
 
@@ -113,23 +120,34 @@ class RBFNetwork:
     Weights start at zero. ``output(i, s, xd)`` evaluates channel i and keeps its
     basis vector for the following ``adapt(i, s, eta, dt)``; ``step`` does both. The
     math lives in the compiled kernels :func:`rbf_eval`, :func:`rbf_adapt`,
-    :func:`rbf_step`, which the fused closed loop calls directly on ``W``.
+    :func:`rbf_step`, which the fused closed loop calls directly on the same buffer.
 
-    W: (n_channels, n) weights (may be a view into a controller's workspace).
+    buf, offsets: an external flat buffer (a controller's workspace) holding C, W, H at
+    (oC, oW, oH); by default the network owns one. ``W``, ``H`` (n_channels, n) and
+    ``C`` (n,) are views into it.
     """
 
-    def __init__(self, cfg: RBFCfg, n_channels: int, W: np.ndarray | None = None) -> None:
+    def __init__(self, cfg: RBFCfg, n_channels: int, buf: np.ndarray | None = None,
+                 offsets: tuple[int, int, int] | None = None) -> None:
         self.cfg = cfg
-        self.C = np.array(cfg.centers, dtype=float)
-        self.centers = self.C.tolist()
-        self.n = len(self.centers)
+        self.n = len(cfg.centers)
         self.n_channels = n_channels
+        if buf is None:
+            buf = np.zeros(self.n + 2 * n_channels * self.n)
+            offsets = (0, self.n, self.n + n_channels * self.n)
+        assert offsets is not None
+        self.buf = buf
+        self.oC, self.oW, self.oH = offsets
+        n, m = self.n, n_channels
+        self.C = buf[self.oC : self.oC + n]
+        self.C[:] = cfg.centers
+        self.W = buf[self.oW : self.oW + m * n].reshape(m, n)
+        self.H = buf[self.oH : self.oH + m * n].reshape(m, n)
+        self.centers = self.C.tolist()
         self.k = -1.0 / (cfg.sigma * cfg.sigma)
         self.s1, self.s2 = (float(v) for v in cfg.input_scale)
         self.wmax2 = cfg.w_max * cfg.w_max
         self.leak = cfg.leakage
-        self.W = np.zeros((n_channels, self.n)) if W is None else W
-        self.H = np.zeros((n_channels, self.n))
 
     def reset(self) -> None:
         self.W[:] = 0.0
@@ -150,13 +168,13 @@ class RBFNetwork:
 
     def output(self, i: int, s: float, xd: float) -> float:
         """Channel i's estimate W_i^T h(s, x_kd); stores h for :meth:`adapt`."""
-        return float(rbf_eval(self.W, self.H, i, s, xd, self.C, self.k, self.s1, self.s2))
+        return float(rbf_eval(self.buf, self.oW, self.oH, self.oC, self.n, i, s, xd, self.k, self.s1, self.s2))
 
     def adapt(self, i: int, s: float, eta: float, dt: float) -> None:
         """One forward-Euler step of W_i' = -eta (s h + leakage W_i), then projection."""
-        rbf_adapt(self.W, self.H, i, s, eta * dt, self.leak, self.wmax2)
+        rbf_adapt(self.buf, self.oW, self.oH, self.n, i, s, eta * dt, self.leak, self.wmax2)
 
     def step(self, i: int, s: float, xd: float, eta_dt: float) -> float:
         """:meth:`output` then :meth:`adapt` (the estimate before the update)."""
-        return float(rbf_step(self.W, self.H, i, s, xd, self.C, self.k, self.s1, self.s2, eta_dt, self.leak,
-                              self.wmax2))
+        return float(rbf_step(self.buf, self.oW, self.oH, self.oC, self.n, i, s, xd, self.k, self.s1, self.s2,
+                              eta_dt, self.leak, self.wmax2))

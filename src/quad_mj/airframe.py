@@ -15,6 +15,7 @@ body frame), and is built here from the actuator gears, gains and site poses.
 
 from __future__ import annotations
 
+import copy
 import dataclasses
 from pathlib import Path
 
@@ -105,8 +106,11 @@ class Airframe:
         return self.max_thrust / self.weight
 
 
+_MODELS: dict[tuple[str, float], mujoco.MjModel] = {}
+
+
 def load_model(path: str | Path) -> mujoco.MjModel:
-    """Compile an MJCF file.
+    """Compile an MJCF file (a fresh copy of a per-process cache keyed on path and mtime).
 
     Raises:
       ModelError: the file is missing or MuJoCo cannot load it (MuJoCo's own message).
@@ -114,11 +118,18 @@ def load_model(path: str | Path) -> mujoco.MjModel:
     p = Path(path)
     if not p.is_file():
         raise ModelError(f"{p}: no such MJCF file")
-    try:
-        return mujoco.MjModel.from_xml_path(str(p))
-    except Exception as e:  # MuJoCo raises ValueError with a multi-line message
-        msg = " ".join(str(e).split())
-        raise ModelError(f"{p}: MuJoCo cannot load it: {msg}") from None
+    key = (str(p.resolve()), p.stat().st_mtime)
+    cached = _MODELS.get(key)
+    if cached is None:
+        try:
+            cached = mujoco.MjModel.from_xml_path(str(p))
+        except Exception as e:  # MuJoCo raises ValueError with a multi-line message
+            msg = " ".join(str(e).split())
+            raise ModelError(f"{p}: MuJoCo cannot load it: {msg}") from None
+        if len(_MODELS) > 32:
+            _MODELS.clear()
+        _MODELS[key] = cached
+    return copy.copy(cached)
 
 
 def _custom_numeric(model: mujoco.MjModel, name: str, default: float) -> float:

@@ -19,10 +19,11 @@ worker processes.
 
 from __future__ import annotations
 
+import copy
 import math
 import os
 from collections.abc import Callable, Iterator, Sequence
-from concurrent.futures import ProcessPoolExecutor
+from concurrent.futures import Executor, ProcessPoolExecutor, as_completed
 from typing import Any
 
 import mujoco
@@ -46,34 +47,35 @@ def group_key(cfg: Config) -> tuple:
 
 @njit
 def batch_step(tick: bool, t: float, qpos: np.ndarray, qvel: np.ndarray, xmat: np.ndarray, xfrc: np.ndarray,
-               ctrl: np.ndarray, adr: np.ndarray, nu: int, SWs: np.ndarray, refs: np.ndarray, ri: int,
-               CWS: np.ndarray, n: int, logs: np.ndarray, li: int, codes: np.ndarray) -> None:
-    """:func:`quad_mj.plant.closed_loop_step` for every live vehicle v.
+               ctrl: np.ndarray, adr: np.ndarray, nu: int, SWs: np.ndarray, sws: int, refs: np.ndarray, ri: int,
+               nref: int, CWS: np.ndarray, cs: int, n: int, logs: np.ndarray, li: int, n_log: int, ncols: int,
+               codes: np.ndarray) -> None:
+    """:func:`quad_mj.plant.closed_loop_core` for every live vehicle v (all arrays flat).
 
-    adr: (N, 4) int [qpos address, qvel address, body id, first actuator]; SWs, CWS:
-    (N, ...) stacked workspaces; refs: (N, K, 12); logs: (N, n_log, n_cols); codes: (N,)
-    divergence codes (0 = flying; a vehicle with a code is skipped, its ctrl zero).
+    qpos, qvel, xmat (nbody*9), xfrc (nbody*6), ctrl: the group's MjData arrays; adr:
+    (N, 4) int [qpos address, qvel address, body id, first actuator]; SWs, CWS: stacked
+    workspaces of row lengths sws, cs; refs: (N, nref, 12) flat, tick row ri; logs: (N,
+    n_log, ncols) flat, row li (< 0: no log); codes: (N,) divergence codes (0 = flying; a
+    vehicle with a code is skipped, its ctrl zero).
     """
     for v in range(adr.shape[0]):
         if codes[v] != 0:
             continue
         qa, va, b, ca = adr[v, 0], adr[v, 1], adr[v, 2], adr[v, 3]
-        q = qpos[qa : qa + 7]
-        dq = qvel[va : va + 6]
-        u = ctrl[ca : ca + nu]
-        code = plant.closed_loop_step(tick, t, q, dq, xmat[b], xfrc[b], u, SWs[v], refs[v], ri, CWS[v], n,
-                                      logs[v], li)
+        lo = (v * n_log + li) * ncols if li >= 0 else -1
+        code = plant.closed_loop_core(tick, t, qpos, qa, qvel, va, xmat, 9 * b, xfrc, 6 * b, ctrl, ca, nu, SWs,
+                                      v * sws, refs, (v * nref + ri) * 12, CWS, v * cs, n, logs, lo)
         if code != 0:
             codes[v] = code
             for i in range(nu):
-                u[i] = 0.0
+                ctrl[ca + i] = 0.0
             if code == plant.NONFINITE_STATE:  # park it: a NaN would make MuJoCo reset every vehicle
                 for i in range(7):
-                    q[i] = 0.0
-                q[3] = 1.0
-                q[2] = -1e3 - 10.0 * v
+                    qpos[qa + i] = 0.0
+                qpos[qa + 3] = 1.0
+                qpos[qa + 2] = -1e3 - 10.0 * v
                 for i in range(6):
-                    dq[i] = 0.0
+                    qvel[va + i] = 0.0
 
 
 class BatchSimulation:
@@ -109,6 +111,10 @@ class BatchSimulation:
         self.CWS = np.stack([lane.controller.ws for lane in self.lanes])
         self.logs = np.stack([lane._buf for lane in self.lanes])  # noqa: SLF001
         self.codes = np.zeros(N, dtype=np.int64)
+        self._sw_flat, self._cw_flat, self._logs_flat = self.SWs.reshape(-1), self.CWS.reshape(-1), self.logs.reshape(-1)
+        d = self.data
+        self._flat = (d.qpos, d.qvel, d.xmat.reshape(-1), d.xfrc_applied.reshape(-1))
+        self._n_centres = first._n_centres  # noqa: SLF001
         for v, lane in enumerate(self.lanes):
             prefix = "" if v == 0 else f"v{v}/"
             b = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_BODY, prefix + af.body_name)
@@ -118,6 +124,7 @@ class BatchSimulation:
             lane._bind_workspace(self.SWs[v])  # noqa: SLF001
             lane.controller.bind(self.CWS[v])
             lane._buf = self.logs[v]  # noqa: SLF001
+            lane._log_flat = lane._buf.reshape(-1)  # noqa: SLF001
             lane.model, lane.data, lane._body = m, self.data, b  # noqa: SLF001  (events act on the group)
         self.substeps = first.substeps
         self.n_steps = first.n_steps
@@ -166,8 +173,9 @@ class BatchSimulation:
             self._tick_count = k + 1
             if k % self._log_every == 0 and self.n_logged < self.n_log:
                 li = self.n_logged
-        batch_step(tick, d.time, d.qpos, d.qvel, d.xmat, d.xfrc_applied, d.ctrl, self.adr, self.nu, self.SWs,
-                   self._refs, self._ri, self.CWS, self.lanes[0]._n_centres, self.logs, li, self.codes)  # noqa: SLF001
+        batch_step(tick, d.time, self._flat[0], self._flat[1], self._flat[2], self._flat[3], d.ctrl, self.adr, self.nu,
+                   self._sw_flat, self.SWs.shape[1], self._refs_flat, self._ri, self._nref, self._cw_flat,
+                   self.CWS.shape[1], self._n_centres, self._logs_flat, li, self.n_log, self.logs.shape[2], self.codes)
         if tick:
             self._ri += 1
             if li >= 0:
@@ -190,6 +198,7 @@ class BatchSimulation:
             first = -(-k0 // sub) * sub
             t = np.arange(first, k1, sub) * m.opt.timestep
             self._refs = np.ascontiguousarray(np.stack([lane.reference.sample_array(t) for lane in self.lanes]))
+            self._refs_flat, self._nref = self._refs.reshape(-1), self._refs.shape[1]
             self._ri = 0
             with control_callback(self._callback):
                 for k in range(k0, k1):
@@ -210,8 +219,22 @@ class BatchSimulation:
         return [lane.log() for lane in self.lanes]
 
 
+_GROUPS: dict[tuple[str, float, str, int], mujoco.MjModel] = {}
+
+
 def _group_model(lane: Simulation, n: int) -> mujoco.MjModel:
-    """The lane's MJCF with n copies of its vehicle (copy i's names prefixed ``v{i}/``)."""
+    """The lane's MJCF with n copies of its vehicle (copy i's names prefixed ``v{i}/``);
+    compiled once per process, then copied."""
+    p = lane.model_path
+    key = (str(p), p.stat().st_mtime, lane.airframe.body_name, n)
+    if key not in _GROUPS:
+        if len(_GROUPS) > 8:
+            _GROUPS.clear()
+        _GROUPS[key] = _compile_group(lane, n)
+    return copy.copy(_GROUPS[key])
+
+
+def _compile_group(lane: Simulation, n: int) -> mujoco.MjModel:
     path = str(lane.model_path)
     spec = mujoco.MjSpec.from_file(path)
     for key in list(spec.keys):  # keyframes do not survive a change of nq
@@ -227,9 +250,10 @@ def _run_group(cfgs: list[Config]) -> list[dict[str, Any]]:
     return BatchSimulation(cfgs).run()
 
 
-def run_batched(cfgs: Sequence[Config], group_size: int = 32, workers: int | None = None) -> Iterator[
-        tuple[int, dict[str, Any]]]:
-    """Run every config in groups of at most ``group_size`` on ``workers`` processes.
+def run_batched(cfgs: Sequence[Config], group_size: int = 8, workers: int | None = None,
+                pool: Executor | None = None) -> Iterator[tuple[int, dict[str, Any]]]:
+    """Run every config in groups of at most ``group_size`` on ``workers`` processes
+    (or on ``pool``, an executor kept warm by the caller).
 
     Yields (index into cfgs, log) as groups finish (any order).
     """
@@ -238,13 +262,17 @@ def run_batched(cfgs: Sequence[Config], group_size: int = 32, workers: int | Non
         groups.setdefault(group_key(c), []).append(i)
     jobs = [idx[j : j + group_size] for idx in groups.values() for j in range(0, len(idx), group_size)]
     workers = workers or os.cpu_count() or 1
-    if workers == 1:
+    if pool is None and workers == 1:
         for job in jobs:
             yield from zip(job, _run_group([cfgs[i] for i in job]))
         return
-    with ProcessPoolExecutor(max_workers=workers) as pool:
-        futs = {pool.submit(_run_group, [cfgs[i] for i in job]): job for job in jobs}
-        from concurrent.futures import as_completed
-
+    own = pool is None
+    ex = ProcessPoolExecutor(max_workers=workers) if own else pool
+    assert ex is not None
+    try:
+        futs = {ex.submit(_run_group, [cfgs[i] for i in job]): job for job in jobs}
         for f in as_completed(futs):
             yield from zip(futs[f], f.result())
+    finally:
+        if own:
+            ex.shutdown()

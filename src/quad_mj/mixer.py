@@ -26,18 +26,23 @@ import numpy as np
 from quad_mj.airframe import Airframe
 from quad_mj.jit import njit
 
-__all__ = ["Mixer", "mix_kernel"]
+__all__ = ["Mixer", "mix_kernel", "mixer_size", "fill_mixer"]
+
+
+# The kernels read one flat buffer at offset o: P (nu x 4, row-major: pinv of the
+# allocation), lo (nu,), hi (nu,), then scratch rp, base (nu,) each.
 
 
 @njit
-def _interval(base: np.ndarray, v: np.ndarray, lo: np.ndarray, hi: np.ndarray) -> tuple[float, float]:
-    """The range of scalars k with lo <= base + k v <= hi (a point when it is empty)."""
+def _interval(buf: np.ndarray, o: int, nu: int, ob: int, col: int) -> tuple[float, float]:
+    """The range of k with lo <= base + k P[:, col] <= hi (a point when it is empty)."""
     kmin, kmax = -np.inf, np.inf
-    for i in range(base.shape[0]):
-        vi = v[i]
+    for i in range(nu):
+        vi = buf[o + 4 * i + col]
         if abs(vi) < 1e-12:
             continue
-        k1, k2 = (lo[i] - base[i]) / vi, (hi[i] - base[i]) / vi
+        b = buf[ob + i]
+        k1, k2 = (buf[o + 4 * nu + i] - b) / vi, (buf[o + 5 * nu + i] - b) / vi
         if vi < 0:
             k1, k2 = k2, k1
         kmin, kmax = max(kmin, k1), min(kmax, k2)
@@ -47,17 +52,19 @@ def _interval(base: np.ndarray, v: np.ndarray, lo: np.ndarray, hi: np.ndarray) -
 
 
 @njit
-def _fits(a: float, rp: np.ndarray, vt: np.ndarray, lo: np.ndarray, hi: np.ndarray) -> bool:
-    """Is there a k with lo <= a rp + k vt <= hi?"""
+def _fits(buf: np.ndarray, o: int, nu: int, a: float) -> bool:
+    """Is there a k with lo <= a rp + k P[:, 0] <= hi?"""
+    orp = o + 6 * nu
     kmin, kmax = -np.inf, np.inf
-    for i in range(rp.shape[0]):
-        b = a * rp[i]
-        vi = vt[i]
+    for i in range(nu):
+        b = a * buf[orp + i]
+        vi = buf[o + 4 * i]
+        lo, hi = buf[o + 4 * nu + i], buf[o + 5 * nu + i]
         if abs(vi) < 1e-12:
-            if not (lo[i] - 1e-12 <= b <= hi[i] + 1e-12):
+            if not (lo - 1e-12 <= b <= hi + 1e-12):
                 return False
             continue
-        k1, k2 = (lo[i] - b) / vi, (hi[i] - b) / vi
+        k1, k2 = (lo - b) / vi, (hi - b) / vi
         if vi < 0:
             k1, k2 = k2, k1
         kmin, kmax = max(kmin, k1), min(kmax, k2)
@@ -65,27 +72,29 @@ def _fits(a: float, rp: np.ndarray, vt: np.ndarray, lo: np.ndarray, hi: np.ndarr
 
 
 @njit
-def _max_scale(rp: np.ndarray, vt: np.ndarray, lo: np.ndarray, hi: np.ndarray) -> float:
-    """Largest a in [0, 1] such that a rp + k vt fits the box for some k."""
-    if _fits(1.0, rp, vt, lo, hi):
+def _max_scale(buf: np.ndarray, o: int, nu: int) -> float:
+    """Largest a in [0, 1] such that a rp + k P[:, 0] fits the box for some k."""
+    if _fits(buf, o, nu, 1.0):
         return 1.0
-    nu = rp.shape[0]
+    orp = o + 6 * nu
     positive = True
     for i in range(nu):
-        if vt[i] <= 0.0:
+        if buf[o + 4 * i] <= 0.0:
             positive = False
     if positive:  # every pair: a (rho_j - rho_i) <= H_j - L_i, rho = rp/vt, H = hi/vt, L = lo/vt
         a = 1.0
         for i in range(nu):
+            vi = buf[o + 4 * i]
             for j in range(nu):
-                coef = rp[j] / vt[j] - rp[i] / vt[i]
+                vj = buf[o + 4 * j]
+                coef = buf[orp + j] / vj - buf[orp + i] / vi
                 if coef > 1e-15:
-                    a = min(a, (hi[j] / vt[j] - lo[i] / vt[i]) / coef)
+                    a = min(a, (buf[o + 5 * nu + j] / vj - buf[o + 4 * nu + i] / vi) / coef)
         return max(0.0, a)
     lo_a, hi_a = 0.0, 1.0  # bisection: monotone in a, the box is convex
     for _ in range(50):
         mid = 0.5 * (lo_a + hi_a)
-        if _fits(mid, rp, vt, lo, hi):
+        if _fits(buf, o, nu, mid):
             lo_a = mid
         else:
             hi_a = mid
@@ -93,39 +102,46 @@ def _max_scale(rp: np.ndarray, vt: np.ndarray, lo: np.ndarray, hi: np.ndarray) -
 
 
 @njit
-def mix_kernel(P: np.ndarray, lo: np.ndarray, hi: np.ndarray, ut: float, tx: float, ty: float, tz: float,
-               out: np.ndarray, scratch: np.ndarray) -> bool:
-    """Commands for the wrench into ``out`` (nu,); True when the policy had to act.
-
-    P: (nu, 4) pinv of the allocation; lo, hi: (nu,) limits; scratch: (2, nu).
-    """
-    nu = P.shape[0]
+def mix_kernel(buf: np.ndarray, o: int, nu: int, ut: float, tx: float, ty: float, tz: float, out: np.ndarray,
+               oo: int) -> bool:
+    """Commands for the wrench into out[oo:oo+nu]; True when the policy had to act."""
     ok = True
     for i in range(nu):
-        f = P[i, 0] * ut + P[i, 1] * tx + P[i, 2] * ty + P[i, 3] * tz
-        out[i] = f
-        if f < lo[i] or f > hi[i]:
+        r = o + 4 * i
+        f = buf[r] * ut + buf[r + 1] * tx + buf[r + 2] * ty + buf[r + 3] * tz
+        out[oo + i] = f
+        if f < buf[o + 4 * nu + i] or f > buf[o + 5 * nu + i]:
             ok = False
     if ok:
         return False
-    rp = scratch[0]
-    base = scratch[1]
+    orp, ob = o + 6 * nu, o + 7 * nu
     for i in range(nu):
-        rp[i] = P[i, 1] * tx + P[i, 2] * ty
-    vt = P[:, 0]
-    vy = P[:, 3]
-    a = _max_scale(rp, vt, lo, hi)  # 1. roll and pitch keep their direction
+        buf[orp + i] = buf[o + 4 * i + 1] * tx + buf[o + 4 * i + 2] * ty
+    a = _max_scale(buf, o, nu)  # 1. roll and pitch keep their direction
     for i in range(nu):
-        base[i] = a * rp[i]
-    kmin, kmax = _interval(base, vt, lo, hi)  # 2. then the collective thrust
+        buf[ob + i] = a * buf[orp + i]
+    kmin, kmax = _interval(buf, o, nu, ob, 0)  # 2. then the collective thrust
     k = min(max(ut, kmin), kmax)
     for i in range(nu):
-        base[i] += k * vt[i]
-    cmin, cmax = _interval(base, vy, lo, hi)  # 3. yaw gets what is left
+        buf[ob + i] += k * buf[o + 4 * i]
+    cmin, cmax = _interval(buf, o, nu, ob, 3)  # 3. yaw gets what is left
     c = min(max(tz, cmin), cmax)
     for i in range(nu):
-        out[i] = min(max(base[i] + c * vy[i], lo[i]), hi[i])
+        out[oo + i] = min(max(buf[ob + i] + c * buf[o + 4 * i + 3], buf[o + 4 * nu + i]), buf[o + 5 * nu + i])
     return True
+
+
+def mixer_size(nu: int) -> int:
+    """Length of a mixer buffer for nu actuators."""
+    return 8 * nu
+
+
+def fill_mixer(buf: np.ndarray, o: int, P: np.ndarray, lo: np.ndarray, hi: np.ndarray) -> None:
+    """Write P (nu, 4), lo, hi into buf at offset o (the kernels' layout)."""
+    nu = P.shape[0]
+    buf[o : o + 4 * nu] = P.reshape(-1)
+    buf[o + 4 * nu : o + 5 * nu] = lo
+    buf[o + 5 * nu : o + 6 * nu] = hi
 
 
 class Mixer:
@@ -137,7 +153,8 @@ class Mixer:
         self.lo = airframe.lo.copy()
         self.hi = airframe.hi.copy()
         self.nu = airframe.nu
-        self.scratch = np.zeros((2, self.nu))
+        self.buf = np.zeros(mixer_size(self.nu))
+        fill_mixer(self.buf, 0, self.P, self.lo, self.hi)
         self.clipped = False
         self.clip_count = 0
 
@@ -146,7 +163,7 @@ class Mixer:
 
         Returns True when the saturation policy had to act (also in ``clipped``).
         """
-        c = bool(mix_kernel(self.P, self.lo, self.hi, ut, tx, ty, tz, out, self.scratch))
+        c = bool(mix_kernel(self.buf, 0, self.nu, ut, tx, ty, tz, out, 0))
         self.clipped = c
         self.clip_count += c
         return c

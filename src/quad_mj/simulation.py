@@ -43,7 +43,7 @@ from quad_mj.controllers.cascade import CascadeGFTSM
 from quad_mj.disturbances import Disturbance
 from quad_mj.errors import ConfigError, DivergenceError
 from quad_mj.events import set_body_mass
-from quad_mj.mixer import Mixer, mix_kernel
+from quad_mj.mixer import Mixer, fill_mixer, mix_kernel
 from quad_mj.paths import resolve_model
 from quad_mj.references import Reference, make_reference
 from quad_mj.types import RefSample, State
@@ -149,8 +149,7 @@ class Simulation:
         # the compiled kernels' workspace: state, loads, CoM offset, box, mixer
         self._bind_workspace(np.zeros(plant.sim_size(af.nu)))
         v = plant.sim_views_py(self._SW, af.nu)
-        v["P"][:] = self.mixer.P
-        v["lo"][:], v["hi"][:] = self.mixer.lo, self.mixer.hi
+        fill_mixer(self._SW, plant.MIX, self.mixer.P, self.mixer.lo, self.mixer.hi)
         dc = cfg.disturbance
         k = dc.scale if dc.enabled else 0.0
         self._LP[0] = 1.0 if self.disturbance.enabled else 0.0
@@ -166,6 +165,7 @@ class Simulation:
         self._lean = _uses_builtin_tick(c)
         """True when the fused compiled step serves this controller (see the module docstring)."""
         self._refs = np.zeros((0, 12))
+        self._refs_flat = self._refs.reshape(-1)
         self._ref_t0 = 0
 
         # preallocated log: one row per logged control tick
@@ -176,6 +176,7 @@ class Simulation:
             self._cols[name] = slice(c, c + w)
             c += w
         self._buf = np.zeros((self.n_log, c))
+        self._log_flat = self._buf.reshape(-1)
         self._thrust_cols = self._cols["thrust"]
         self._log_every = sc.log_every
         self._w7 = np.zeros(7)
@@ -195,7 +196,6 @@ class Simulation:
         self._SW = SW
         v = plant.sim_views_py(SW, self.airframe.nu)
         self._ST, self._LP, self._FLAGS, self._LOFF = v["ST"], v["LP"], v["FLAGS"], v["LOFF"]
-        self._P, self._lo, self._hi, self._scr = v["P"], v["lo"], v["hi"], v["scratch"]
 
     # ---- lifecycle ---------------------------------------------------------------------
     def reset(self) -> None:
@@ -286,7 +286,8 @@ class Simulation:
                 li = self.n_logged
         if self._lean:
             code = plant.closed_loop_step(tick, d.time, self._qpos, self._qvel, self._xmat, self._xfrc, self._ctrl,
-                                          self._SW, self._refs, self._ri, self._cws, self._n_centres, self._buf, li)
+                                          self._SW, self._refs_flat, self._ri, self._cws, self._n_centres,
+                                          self._log_flat, li)
         else:
             code = self._interpreted_step(tick, d.time, li)
         if tick:
@@ -298,31 +299,33 @@ class Simulation:
 
     def _interpreted_step(self, tick: bool, t: float, li: int) -> int:
         """The lean step's pieces one by one, with the controller's Python ``update``."""
-        plant.apply_loads(t, self._qvel, self._xmat, self._LP, self._LOFF, self._xfrc)
+        plant.apply_loads(t, self._qvel, 0, self._xmat, 0, self._SW, 0, self._xfrc, 0)
         if not tick:
             return plant.OK
         ST = self._ST
-        plant.read_state(t, self._qpos, self._qvel, self._xmat, self._SW[44:48], ST)
-        code = plant.check_state(ST, self._SW[48:54])
+        plant.read_state(t, self._qpos, 0, self._qvel, 0, self._xmat, 0, self._SW, 0)
+        code = plant.check_state(self._SW, 0)
         if code != plant.OK:
             return code
         st = self.state
         for i, name in enumerate(State.__slots__):
             setattr(st, name, float(ST[i]))
-        row = self._refs[self._ri]
+        ro = self._ri * 12
         ref = self.ref
         for i, name in enumerate(RefSample.__slots__):
-            setattr(ref, name, float(row[i]))
+            setattr(ref, name, float(self._refs_flat[ro + i]))
         c = self.controller
         c.update(t, st, ref)
         w = self._w7
         w[:] = (c.ut, c.tx, c.ty, c.tz, c.roll_d, c.pitch_d, c.yaw_d)
         if not math.isfinite(w[0] + w[1] + w[2] + w[3]):
             return plant.NONFINITE_OUTPUT
-        self._FLAGS[0] = 1.0 if mix_kernel(self._P, self._lo, self._hi, w[0], w[1], w[2], w[3], self._ctrl,
-                                           self._scr) else 0.0
+        nu = self.airframe.nu
+        clipped = mix_kernel(self._SW, plant.MIX, nu, w[0], w[1], w[2], w[3], self._ctrl, 0)
+        self._FLAGS[0] = 1.0 if clipped else 0.0
         if li >= 0:
-            plant.log_row(self._buf[li], ST, row, w, self._ctrl, self.mass)
+            plant.log_row(self._log_flat, li * self._buf.shape[1], self._SW, 0, self._refs_flat, ro, w, 0,
+                          self._ctrl, 0, nu)
         return plant.OK
 
     def _sync_controller(self) -> None:
@@ -345,7 +348,7 @@ class Simulation:
         if code == plant.NONFINITE_STATE:
             return "non-finite state"
         if code == plant.OUT_OF_BOX:
-            bx0, by0, bz0, bx1, by1, bz1 = self._SW[48:54].tolist()
+            bx0, by0, bz0, bx1, by1, bz1 = self._SW[plant.BOX : plant.BOX + 6].tolist()
             return (f"position ({ST[1]:.3g}, {ST[2]:.3g}, {ST[3]:.3g}) m left the box "
                     f"[{bx0:g}, {bx1:g}] x [{by0:g}, {by1:g}] x [{bz0:g}, {bz1:g}]")
         c = self.controller
@@ -359,6 +362,7 @@ class Simulation:
         first = -(-k0 // sub) * sub
         ticks = np.arange(first, k1, sub)
         self._refs = np.ascontiguousarray(self.reference.sample_array(ticks * self.model.opt.timestep))
+        self._refs_flat = self._refs.reshape(-1)
         self._ri = 0
 
     # ---- stepping ----------------------------------------------------------------------

@@ -1,0 +1,63 @@
+"""Many vehicles in one model fly exactly as they fly alone."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from quad_mj.batch import BatchSimulation, group_key, run_batched
+from quad_mj.config import load_config
+from quad_mj.errors import ConfigError
+from quad_mj.simulation import Simulation
+
+
+def _cfgs():
+    runs = [("gftsm_rbf", 1.0, 1.2), ("gftsm", 1.0, 1.2), ("gftsm_rbf", 2.0, 0.6), ("gftsm_rbf", 0.5, 1.9)]
+    return [load_config(overrides=[f"controller.name={c}", f"disturbance.scale={s}", "sim.duration=2",
+                                   f"events.mass_drop.time={t}"]) for c, s, t in runs]
+
+
+def _same(a, b):
+    return all(np.array_equal(a[k], b[k]) for k in a if isinstance(a[k], np.ndarray)) and a["status"] == b["status"]
+
+
+def test_batched_runs_equal_one_by_one_runs_bit_for_bit():
+    """Mixed controllers, disturbance scales and mass-drop times in one model: each log is the solo log."""
+    cfgs = _cfgs()
+    logs = BatchSimulation(cfgs).run()
+    for c, lb in zip(cfgs, logs):
+        assert _same(Simulation(c).run(), lb), c.controller.name
+
+
+def test_a_diverging_vehicle_stops_alone_and_the_others_fly_on():
+    cfgs = _cfgs()[:2]
+    cfgs.append(load_config(overrides=["sim.duration=2", "sim.box_max=[0.05,50,50]"]))  # leaves the box early
+    logs = BatchSimulation(cfgs).run()
+    solo = Simulation(cfgs[2]).run()
+    assert solo["status"].startswith("diverged at t=") and logs[2]["status"] == solo["status"]
+    assert np.array_equal(logs[2]["pos"], solo["pos"])
+    for c, lb in zip(cfgs[:2], logs[:2]):
+        assert _same(Simulation(c).run(), lb)
+
+
+def test_reset_gives_the_same_flight_again():
+    b = BatchSimulation(_cfgs()[:2])
+    first = b.run()
+    b.reset()
+    again = b.run()
+    assert all(_same(x, y) for x, y in zip(first, again))
+
+
+def test_configs_that_cannot_share_a_model_are_refused():
+    a = load_config(overrides=["sim.duration=1"])
+    b = load_config(overrides=["sim.duration=2"])
+    assert group_key(a) != group_key(b)
+    with pytest.raises(ConfigError, match="batch: configs differ"):
+        BatchSimulation([a, b])
+
+
+def test_run_batched_groups_and_returns_every_run_once():
+    cfgs = _cfgs()[:3] + [load_config(overrides=["sim.duration=1"])]
+    out = dict(run_batched(cfgs, group_size=2, workers=1))
+    assert sorted(out) == [0, 1, 2, 3]
+    assert _same(out[3], Simulation(cfgs[3]).run())
