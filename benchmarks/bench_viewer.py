@@ -15,7 +15,7 @@ or Playwright is missing). Targets: viewer RTF >= 0.8 x headless RTF, >= 30 upda
 ``--soak``: 10 minutes of sim time at full speed (the run looping at its end) with a
 client connected, printing the peak RSS and the scene-node count; not run in CI.
 
-    python benchmarks/bench_viewer.py [--config PATH] [--rounds N] [--client both|websocket|browser]
+    python benchmarks/bench_viewer.py [--config PATH] [--duration S] [--rounds N] [--client both|websocket|browser]
     python benchmarks/bench_viewer.py --soak [--soak-minutes 10]
 """
 
@@ -24,8 +24,10 @@ from __future__ import annotations
 import argparse
 import math
 import multiprocessing
+import os
 import resource
 import shutil
+import statistics
 import time
 from collections.abc import Callable
 from pathlib import Path
@@ -164,8 +166,24 @@ def headless_rtf(cfg: Config) -> float:
     return sim.time / (time.perf_counter() - t0)
 
 
-def viewer_rtf(cfg: Config, client: str) -> tuple[float, float, int]:
-    """(RTF, pose updates per wall second received, frames pushed) of one viewer flight at max speed."""
+def children_cpu() -> float:
+    """CPU seconds used so far by this process's child processes (the browser), 0 without psutil."""
+    try:
+        import psutil
+    except ImportError:
+        return 0.0
+    total = 0.0
+    for c in psutil.Process().children(recursive=True):
+        try:
+            t = c.cpu_times()
+            total += t.user + t.system
+        except psutil.Error:
+            continue
+    return total
+
+
+def viewer_rtf(cfg: Config, client: str) -> tuple[float, float, float]:
+    """(RTF, pose updates per wall second received, client CPU cores busy) of one viewer flight at max speed."""
     app = ViewerApp(cfg, port=0, speed=math.inf, paused=True)
     app.start()
     c: WebsocketClient | BrowserClient = WebsocketClient(app.port) if client == "websocket" else BrowserClient(app.port)
@@ -176,45 +194,53 @@ def viewer_rtf(cfg: Config, client: str) -> tuple[float, float, int]:
             pump(0.1)
         pump(0.5)  # initial scene delivered
         app.reset().result(10)
-        p0, w0, f0 = c.counter.pose_frames, time.perf_counter(), app.frames_sent
+        p0, w0, cpu0 = c.counter.pose_frames, time.perf_counter(), children_cpu()
         app.resume().result(10)
         while not app.sims[0].done:
             pump(0.05)
         wall = time.perf_counter() - w0
         rtf = app.sims[0].time / wall
+        cores = (children_cpu() - cpu0) / wall
         pump(0.3)  # frames in flight
         rate = (c.counter.pose_frames - p0) / wall
-        return rtf, rate, app.frames_sent - f0
+        return rtf, rate, cores
     finally:
         c.close()
         app.stop()
 
 
 def bench(cfg: Config, rounds: int, clients: list[str]) -> None:
+    """Rounds of (headless, viewer + each client), in alternating order; the verdict uses the
+    median over rounds of the per-round ratio, robust to the machine's other load drifting."""
     print(f"flight: {cfg.trajectory.kind}, {cfg.controller.name}, {cfg.sim.duration:g} s sim, "
-          f"{cfg.sim.physics_hz:g} Hz physics; {rounds} rounds, best of each")
+          f"{cfg.sim.physics_hz:g} Hz physics; {rounds} rounds")
     headless_rtf(load_config(data=cfg.to_dict(), overrides=[("sim.duration", 0.5)]))  # warm-up (numba, imports)
-    best: dict[str, list[float]] = {"headless": [0.0]}
-    for cl in clients:
-        best[cl] = [0.0, 0.0, 0]
+    res: dict[str, list[tuple[float, float, float, float]]] = {cl: [] for cl in clients}  # (ratio, rtf, rate, cores)
+    heads: list[float] = []
     for r in range(rounds):
-        h = headless_rtf(cfg)
-        best["headless"][0] = max(best["headless"][0], h)
+        order = ["headless", *clients] if r % 2 == 0 else [*clients, "headless"]
+        got: dict[str, tuple[float, float, float]] = {}
+        for what in order:
+            got[what] = (headless_rtf(cfg), 0.0, 0.0) if what == "headless" else viewer_rtf(cfg, what)
+        h = got["headless"][0]
+        heads.append(h)
         line = f"  round {r + 1}: headless RTF {h:6.2f}"
         for cl in clients:
-            v, rate, frames = viewer_rtf(cfg, cl)
-            if v > best[cl][0]:
-                best[cl] = [v, rate, frames]
-            line += f" | viewer+{cl} RTF {v:6.2f}, {rate:5.1f} updates/s"
+            v, rate, cores = got[cl]
+            res[cl].append((v / h, v, rate, cores))
+            line += f" | viewer+{cl} RTF {v:6.2f} ({v / h:4.2f}x), {rate:5.1f} updates/s, client {cores:3.1f} cores"
         print(line, flush=True)
-    h = best["headless"][0]
-    print(f"headless:            RTF {h:7.2f}")
+    print(f"headless:            RTF {statistics.median(heads):7.2f} (median)")
     for cl in clients:
-        v, rate, frames = best[cl]
-        cost = 1.0 - v / h
+        ratio = statistics.median(x[0] for x in res[cl])
+        v = statistics.median(x[1] for x in res[cl])
+        rate = statistics.median(x[2] for x in res[cl])
+        cores = statistics.median(x[3] for x in res[cl])
+        cost = 1.0 - ratio
         ok = "ok" if cost <= 0.20 and rate >= 30 else "MISSED"
-        print(f"viewer + {cl:<10} RTF {v:7.2f}  ratio {v / h:5.3f} (cost {100 * cost:4.1f} %, target <= 20 %)  "
-              f"client receives {rate:5.1f} scene updates/s (target >= 30)  [{ok}]")
+        print(f"viewer + {cl:<10} RTF {v:7.2f}  ratio {ratio:5.3f} (cost {100 * cost:4.1f} %, target <= 20 %)  "
+              f"client receives {rate:5.1f} scene updates/s (target >= 30)  [{ok}]"
+              + (f"  (the client itself kept {cores:.1f} of {os.cpu_count()} cores busy)" if cores > 0.05 else ""))
 
 
 def soak(cfg: Config, minutes: float, client: str) -> None:
@@ -253,12 +279,16 @@ def main() -> None:
     p = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     p.add_argument("--config", default=None, help="config file (default: the paper scenario)")
     p.add_argument("--set", action="append", default=[], metavar="KEY=VALUE")
-    p.add_argument("--rounds", type=int, default=2)
+    p.add_argument("--rounds", type=int, default=5)
+    p.add_argument("--duration", type=float, default=60.0,
+                   help="sim s per measured flight (default 60: ~1 s of wall at max speed; 0: the config's)")
     p.add_argument("--client", choices=("both", "websocket", "browser"), default="both")
     p.add_argument("--soak", action="store_true", help="10 minutes of sim time with a client; peak RSS")
     p.add_argument("--soak-minutes", type=float, default=10.0)
     a = p.parse_args()
     cfg = load_config(a.config, a.set)
+    if a.duration > 0 and not a.soak:
+        cfg = load_config(data=cfg.to_dict(), overrides=[("sim.duration", a.duration)])
     browser = have_browser()
     if a.soak:
         soak(cfg, a.soak_minutes, "browser" if browser and a.client != "websocket" else "websocket")

@@ -111,7 +111,8 @@ class BatchSimulation:
         self.CWS = np.stack([lane.controller.ws for lane in self.lanes])
         self.logs = np.stack([lane._buf for lane in self.lanes])  # noqa: SLF001
         self.codes = np.zeros(N, dtype=np.int64)
-        self._sw_flat, self._cw_flat, self._logs_flat = self.SWs.reshape(-1), self.CWS.reshape(-1), self.logs.reshape(-1)
+        self._sw_flat, self._cw_flat = self.SWs.reshape(-1), self.CWS.reshape(-1)
+        self._logs_flat = self.logs.reshape(-1)
         d = self.data
         self._flat = (d.qpos, d.qvel, d.xmat.reshape(-1), d.xfrc_applied.reshape(-1))
         self._n_centres = first._n_centres  # noqa: SLF001

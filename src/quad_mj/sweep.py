@@ -397,7 +397,7 @@ def _check_overlaps(spec: SweepSpec, err: Callable[[str, str], ConfigError]) -> 
 def run_id(overrides: Iterable[tuple[str, Any]]) -> str:
     """A stable 12-hex-digit id of a run: SHA-256 of its overrides as canonical JSON (sorted by key)."""
     items = sorted(([k, v] for k, v in overrides), key=lambda kv: kv[0])
-    text = json.dumps(items, sort_keys=True, separators=(",", ":"), allow_nan=True)
+    text = json.dumps(items, sort_keys=True, separators=(",", ":"), allow_nan=True, default=str)
     return hashlib.sha256(text.encode("utf-8")).hexdigest()[:12]
 
 
@@ -479,8 +479,22 @@ def expand(spec: SweepSpec) -> list[RunSpec]:
                 except ConfigError as e:
                     raise _blame(spec, e, overrides) from None
                 varied = {k: v for k, v in overrides if k not in spec.set}
-                runs.append(RunSpec(rid, len(runs), i, varied, overrides, cfg.to_dict()))
+                runs.append(RunSpec(rid, len(runs), i, varied, overrides, _absolute_paths(cfg.to_dict())))
     return runs
+
+
+def _absolute_paths(cfg: dict[str, Any]) -> dict[str, Any]:
+    """Relative file paths of the config (model.path, a controller.module .py) made absolute,
+    so that a worker with another working directory finds the same files."""
+    model = cfg.get("model", {})
+    p = model.get("path")
+    if isinstance(p, str) and ("/" in p or p.endswith(".xml")) and Path(p).expanduser().exists():
+        model["path"] = str(Path(p).expanduser().resolve())
+    ctrl = cfg.get("controller", {})
+    m = ctrl.get("module")
+    if isinstance(m, str) and m.endswith(".py") and Path(m).expanduser().is_file():
+        ctrl["module"] = str(Path(m).expanduser().resolve())
+    return cfg
 
 
 def columns(spec: SweepSpec) -> list[str]:
@@ -502,17 +516,20 @@ def run_one(spec: RunSpec) -> dict[str, Any]:
     """Simulate one run and return its row (never raises for a failing run).
 
     A divergence gives status ``diverged`` (message: the simulation's status, metrics of
-    the log up to then); an exception gives status ``error`` (message: type and text).
+    the log up to then); an exception gives status ``error`` (message: type and text,
+    after ``failed at t=... s:`` when it escaped the simulation loop).
     """
     t0 = time.perf_counter()
     row: dict[str, Any] = {"run_id": spec.run_id, "sample": spec.sample, **spec.varied}
+    sim = None
     try:
         from quad_mj.config import load_config
         from quad_mj.metrics import compute_metrics
         from quad_mj.simulation import Simulation
 
         cfg = load_config(data=spec.config)
-        log = Simulation(cfg).run()
+        sim = Simulation(cfg)
+        log = sim.run()
         md = cfg.events.mass_drop
         metrics = compute_metrics(log, mass_drop_time=md.time if md.enabled and md.fraction > 0 else None)
         status = str(log["status"])
@@ -529,7 +546,9 @@ def run_one(spec: RunSpec) -> dict[str, Any]:
         if spec.return_log:
             row["_log"] = log
     except Exception as e:  # a failing run is a result, not a crash of the sweep
-        row.update(status="error", message=_one_line(f"{type(e).__name__}: {e}"))
+        status = str(getattr(sim, "status", ""))
+        text = status if status.startswith("failed at") else f"{type(e).__name__}: {e}"
+        row.update(status="error", message=_one_line(text))
     row["wall_time_s"] = time.perf_counter() - t0
     return row
 
@@ -556,7 +575,7 @@ def _cell(v: Any) -> str:
         return repr(v) if math.isfinite(v) else ""
     if isinstance(v, (int, str)):
         return str(v)
-    return json.dumps(v, separators=(", ", ": "))
+    return json.dumps(v, separators=(", ", ": "), default=str)
 
 
 def parse_cell(s: str) -> Any:

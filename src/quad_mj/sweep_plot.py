@@ -75,9 +75,13 @@ def _meta_columns(rows: Sequence[Row]) -> list[str]:
 
 
 def _base_controller(folder: Path) -> str:
+    """The controller of every run when it is not varied: ``set`` in DIR/sweep.yaml, else the base's."""
     p = folder / SPEC_FILE
     try:
         spec = yaml.safe_load(p.read_text(encoding="utf-8")) or {}
+        fixed = (spec.get("set") or {}).get(GROUP_KEY)
+        if isinstance(fixed, str):
+            return fixed
         from quad_mj.config import load_config
 
         return load_config(spec.get("base")).controller.name
