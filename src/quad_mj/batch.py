@@ -33,7 +33,7 @@ from quad_mj import plant
 from quad_mj.config import Config
 from quad_mj.errors import ConfigError
 from quad_mj.jit import njit
-from quad_mj.simulation import Simulation, control_callback
+from quad_mj.simulation import NOT_PENDING, Simulation, claim_step, control_callback
 
 __all__ = ["BatchSimulation", "batch_step", "group_key", "run_batched"]
 
@@ -164,16 +164,10 @@ class BatchSimulation:
         mujoco.mj_forward(m, d)
 
     def _callback(self, m: mujoco.MjModel, d: mujoco.MjData) -> None:
-        if not self._pending:
+        li = claim_step(self)
+        if li == NOT_PENDING:
             return
-        self._pending = False
         tick = self._tick
-        li = -1
-        if tick:
-            k = self._tick_count
-            self._tick_count = k + 1
-            if k % self._log_every == 0 and self.n_logged < self.n_log:
-                li = self.n_logged
         batch_step(tick, d.time, self._flat[0], self._flat[1], self._flat[2], self._flat[3], d.ctrl, self.adr, self.nu,
                    self._sw_flat, self.SWs.shape[1], self._refs_flat, self._ri, self._nref, self._cw_flat,
                    self.CWS.shape[1], self._n_centres, self._logs_flat, li, self.n_log, self.logs.shape[2], self.codes)

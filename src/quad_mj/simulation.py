@@ -48,7 +48,7 @@ from quad_mj.paths import resolve_model
 from quad_mj.references import Reference, make_reference
 from quad_mj.types import RefSample, State
 
-__all__ = ["Simulation", "control_callback", "LOG_VECTORS"]
+__all__ = ["Simulation", "control_callback", "claim_step", "log_dict", "LOG_VECTORS", "NOT_PENDING"]
 
 _INTEGRATORS = {
     "euler": mujoco.mjtIntegrator.mjINT_EULER,
@@ -73,6 +73,28 @@ def control_callback(fn: Callable[[mujoco.MjModel, mujoco.MjData], None] | None)
         yield
     finally:
         mujoco.set_mjcb_control(prev)
+
+
+NOT_PENDING = -2
+
+
+def claim_step(r: Any) -> int:
+    """The bookkeeping of one control-callback call, for Simulation and BatchSimulation.
+
+    ``r`` has ``_pending`` (set before each mj_step), ``_tick`` (this step is a control
+    tick), ``_tick_count``, ``_log_every``, ``n_logged``, ``n_log``. Returns NOT_PENDING
+    for the later calls of one step (RK4), else the log row of this tick (-1: none).
+    """
+    if not r._pending:
+        return NOT_PENDING
+    r._pending = False
+    if not r._tick:
+        return -1
+    k = r._tick_count
+    r._tick_count = k + 1
+    if k % r._log_every == 0 and r.n_logged < r.n_log:
+        return r.n_logged
+    return -1
 
 
 def log_dict(buf: np.ndarray, cols: dict[str, slice], af: Airframe, status: str, controller: str) -> dict[str, Any]:
@@ -274,16 +296,10 @@ class Simulation:
 
     # ---- the control callback ----------------------------------------------------------
     def _callback(self, m: mujoco.MjModel, d: mujoco.MjData) -> None:
-        if not self._pending:  # RK4's later stages: hold ctrl and loads
+        li = claim_step(self)
+        if li == NOT_PENDING:  # RK4's later stages: hold ctrl and loads
             return
-        self._pending = False
         tick = self._tick
-        li = -1
-        if tick:
-            k = self._tick_count
-            self._tick_count = k + 1
-            if k % self._log_every == 0 and self.n_logged < self.n_log:
-                li = self.n_logged
         if self._lean:
             code = plant.closed_loop_step(tick, d.time, self._qpos, self._qvel, self._xmat, self._xfrc, self._ctrl,
                                           self._SW, self._refs_flat, self._ri, self._cws, self._n_centres,
