@@ -356,6 +356,10 @@ def _parser() -> argparse.ArgumentParser:
     v.add_argument("--host", default="127.0.0.1", help="bind address (0.0.0.0 to view from another machine)")
     v.add_argument("--port", type=int, default=8080)
     v.set_defaults(fn=cmd_view)
+
+    from quad_mj.apps.sweep_cli import add_commands
+
+    add_commands(sub)  # sweep, sweep-plot
     return p
 
 

@@ -20,6 +20,7 @@ remote cluster: per-run logs are then sent back and written by the parent).
 from __future__ import annotations
 
 import concurrent.futures as cf
+import functools
 import multiprocessing
 import os
 import signal
@@ -34,6 +35,17 @@ __all__ = ["Executor", "LocalExecutor", "RayExecutor", "make_executor"]
 T = TypeVar("T")
 R = TypeVar("R")
 
+
+
+def _fill_window(it: Iterator[T], pending: dict[Any, T], window: int, submit: Callable[[T], Any]) -> None:
+    """Submit items from ``it`` until ``window`` calls are in flight (or ``it`` is exhausted);
+    ``pending`` maps each handle (future or Ray object ref) to its item."""
+    while len(pending) < window:
+        try:
+            item = next(it)
+        except StopIteration:
+            return
+        pending[submit(item)] = item
 
 class Executor(Protocol):
     """What a sweep needs from an executor."""
@@ -104,15 +116,9 @@ class LocalExecutor:
         try:
             if self._pool is None:
                 self._pool = self._new_pool()
-            exhausted = False
+            pool = self._pool
             while True:
-                while not exhausted and len(pending) < self.window:
-                    try:
-                        item = next(it)
-                    except StopIteration:
-                        exhausted = True
-                        break
-                    pending[self._pool.submit(fn, item)] = item
+                _fill_window(it, pending, self.window, functools.partial(pool.submit, fn))
                 if not pending:
                     return
                 done, _ = cf.wait(pending, return_when=cf.FIRST_COMPLETED)
@@ -132,7 +138,7 @@ class LocalExecutor:
                         del pending[fut]
                         yield item, BrokenProcessPool("a worker process died while this run was in flight")
                     self._pool.shutdown(wait=False, cancel_futures=True)
-                    self._pool = self._new_pool()
+                    self._pool = pool = self._new_pool()
         finally:
             if pending and self._pool is not None:  # interrupted: drop what has not started
                 for fut in pending:
@@ -196,16 +202,9 @@ class RayExecutor:
             remote = self._remote[fn] = ray.remote(num_cpus=1, max_retries=0)(fn)
         it = iter(items)
         pending: dict[Any, T] = {}
-        exhausted = False
         try:
             while True:
-                while not exhausted and len(pending) < self.window:
-                    try:
-                        item = next(it)
-                    except StopIteration:
-                        exhausted = True
-                        break
-                    pending[remote.remote(item)] = item
+                _fill_window(it, pending, self.window, remote.remote)
                 if not pending:
                     return
                 ready, _ = ray.wait(list(pending), num_returns=1)

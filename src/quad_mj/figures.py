@@ -80,7 +80,8 @@ def _drop_label(logs: Mapping[str, Log], t_drop: float, explicit: str | None) ->
     return "mass drop"
 
 
-def _save(fig: Figure, path: Path) -> Path:
+def save_figure(fig: Figure, path: Path) -> Path:
+    """Render ``fig`` with Agg and write it to ``path`` as PNG (atomically); returns the path."""
     FigureCanvasAgg(fig)
     buf = io.BytesIO()
     fig.savefig(buf, format="png", dpi=DPI)
@@ -171,7 +172,7 @@ def _stacked(
             fontsize="small",
             frameon=False,
         )
-    return _save(fig, path)
+    return save_figure(fig, path)
 
 
 def _reference_log(logs: Mapping[str, Log]) -> Log | None:
@@ -219,7 +220,7 @@ def _fig5(
         axis.set_label_text(f"{name} [m]")
     ax.set_title("Fig. 5 — 3-D trajectory tracking (o: start)")
     ax.legend(loc="upper left", fontsize="small")
-    return _save(fig, path)
+    return save_figure(fig, path)
 
 
 def comparison_figures(

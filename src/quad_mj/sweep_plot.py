@@ -21,7 +21,6 @@ Headless: :class:`matplotlib.figure.Figure` on an Agg canvas, never pyplot.
 
 from __future__ import annotations
 
-import io
 import math
 from collections.abc import Mapping, Sequence
 from pathlib import Path
@@ -31,14 +30,13 @@ import numpy as np
 import yaml
 from matplotlib import colormaps
 from matplotlib.axes import Axes
-from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.colors import to_hex
 from matplotlib.figure import Figure
 
 from quad_mj.errors import QuadMjError
-from quad_mj.figures import CONTROLLER_COLORS, CONTROLLER_LABELS, DPI
+from quad_mj.figures import CONTROLLER_COLORS, CONTROLLER_LABELS, save_figure
 from quad_mj.metrics import METRIC_DOCS
-from quad_mj.results import safe_name, write_bytes
+from quad_mj.results import safe_name
 from quad_mj.sweep import RESULTS_FILE, SPEC_FILE, read_results
 
 __all__ = ["PLOT_METRICS", "SUMMARY_METRICS", "CATEGORICAL_MAX", "RECOVERY_LIMIT", "sweep_plots", "summary_table"]
@@ -228,12 +226,6 @@ def _pairs(rows: Sequence[Row], default: str) -> tuple[str, str, list[tuple[Row,
 # --------------------------------------------------------------------------- figures
 
 
-def _save(fig: Figure, path: Path) -> Path:
-    FigureCanvasAgg(fig)
-    buf = io.BytesIO()
-    fig.savefig(buf, format="png", dpi=DPI)
-    write_bytes(path, buf.getvalue())
-    return path
 
 
 def _grid(n: int, title: str, max_cols: int = 4) -> tuple[Figure, list[Axes]]:
@@ -298,7 +290,7 @@ def _by_controller(rows: Sequence[Row], names: list[str], colors: dict[str, str]
         ax.set_title(_unit(m), fontsize=10)
         _log_scale(ax, allv)
         ax.grid(True, axis="y", alpha=0.3)
-    return _save(fig, path)
+    return save_figure(fig, path)
 
 
 def _vs_key(rows: Sequence[Row], key: str, names: list[str], colors: dict[str, str], default: str,
@@ -337,7 +329,7 @@ def _vs_key(rows: Sequence[Row], key: str, names: list[str], colors: dict[str, s
         ax.grid(True, alpha=0.3)
     handles = [fig.axes[0].scatter([], [], color=colors[n], label=_label(n)) for n in names]
     fig.legend(handles=handles, loc="outside lower center", ncols=len(names), frameon=False)
-    return _save(fig, path)
+    return save_figure(fig, path)
 
 
 def _paired(pairs: tuple[str, str, list[tuple[Row, Row]]], colors: dict[str, str], path: Path) -> Path:
@@ -371,7 +363,7 @@ def _paired(pairs: tuple[str, str, list[tuple[Row, Row]]], colors: dict[str, str
         extra = "".join(f"; defined for {_label(n)} only in {k}" for k, n in ((only_a, a), (only_b, b)) if k)
         ax.set_title(f"{_unit(m)}\n{_label(a)} lower in {below}/{len(pts)}{extra}", fontsize=10)
         ax.grid(True, alpha=0.3)
-    return _save(fig, path)
+    return save_figure(fig, path)
 
 
 def _recovery_cdf(rows: Sequence[Row], names: list[str], colors: dict[str, str], default: str,
@@ -403,7 +395,7 @@ def _recovery_cdf(rows: Sequence[Row], names: list[str], colors: dict[str, str],
     ax.set_title(f"Recovery after the mass drop ({_status_note(rows)})")
     ax.grid(True, alpha=0.3)
     ax.legend(loc="lower right")
-    return _save(fig, path)
+    return save_figure(fig, path)
 
 
 def sweep_plots(folder: str | Path) -> list[Path]:

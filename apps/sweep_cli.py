@@ -1,0 +1,123 @@
+"""``quad-mj sweep`` and ``quad-mj sweep-plot``: parameter sweeps and Monte Carlo studies.
+
+``quad-mj sweep SWEEP.yaml --out DIR`` runs every run of the sweep (format: see
+:mod:`quad_mj.sweep`) and streams one row per run into ``DIR/results.csv``;
+``quad-mj sweep-plot DIR`` draws the summary figures into ``DIR/plots/``. Exit codes:
+0 every run was recorded (diverged runs are results); 1 some run raised an exception
+(status ``error``; ``--resume`` retries those); 2 bad input (one line, nothing written).
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+
+from quad_mj.errors import QuadMjError
+
+__all__ = ["add_commands", "cmd_sweep", "cmd_sweep_plot"]
+
+
+def add_commands(sub: argparse._SubParsersAction) -> None:
+    """Register ``sweep`` and ``sweep-plot`` on the ``quad-mj`` sub-parsers."""
+    s = sub.add_parser("sweep", help="parameter sweep / Monte Carlo: DIR/results.csv, one row per run",
+                       description="Run a parameter sweep or Monte Carlo study (SWEEP.yaml: base, set, grid, "
+                                   "random, repeat_over; see docs/monte_carlo.md).")
+    s.add_argument("sweep", metavar="SWEEP.yaml", help="the sweep file")
+    s.add_argument("--out", required=True, metavar="DIR", help="output folder (must be new or empty, or --resume)")
+    s.add_argument("--resume", action="store_true",
+                   help="continue in DIR: skip runs already in results.csv (rows with status error are rerun)")
+    s.add_argument("--executor", choices=("local", "ray"), default="local",
+                   help="local processes (default) or Ray (pip install 'quad-mj[ray]')")
+    s.add_argument("--address", metavar="ADDR", help="Ray cluster to connect to (default: start a local instance)")
+    s.add_argument("--workers", type=int, metavar="N", help="parallel runs (default: the number of CPUs)")
+    s.add_argument("--save-logs", action="store_true", help="also write DIR/runs/<run_id>/ (log.npz, log.csv, ...)")
+    s.add_argument("--plot", action="store_true", help="draw the summary figures (quad-mj sweep-plot) at the end")
+    s.add_argument("--quiet", action="store_true", help="no progress bar")
+    s.set_defaults(fn=cmd_sweep)
+
+    p = sub.add_parser("sweep-plot", help="summary figures of a sweep folder into DIR/plots/",
+                       description="Summary figures (DIR/plots/*.png) and table (DIR/summary.md) of a sweep.")
+    p.add_argument("dir", metavar="DIR", help="a folder written by quad-mj sweep")
+    p.add_argument("--summary", action="store_true",
+                   help="print the summary table (Markdown; also written to DIR/summary.md) instead of drawing figures")
+    p.set_defaults(fn=cmd_sweep_plot)
+
+
+def _summary(folder: Path) -> str:
+    """The summary table of ``folder``, also written to ``folder/summary.md``."""
+    from quad_mj.results import write_text
+    from quad_mj.sweep_plot import summary_table
+
+    table = summary_table(folder / "results.csv")
+    write_text(folder / "summary.md", table)
+    return table
+
+
+def _plots(folder: Path) -> list[Path]:
+    """The summary figures and table of ``folder``."""
+    from quad_mj.sweep_plot import sweep_plots
+
+    paths = sweep_plots(folder)
+    _summary(folder)
+    return paths
+
+
+def cmd_sweep(args: argparse.Namespace) -> int:
+    """``quad-mj sweep``."""
+    from quad_mj.apps.cli import _Progress
+    from quad_mj.executors import make_executor
+    from quad_mj.sweep import execute, load_sweep, plan
+
+    if args.address is not None and args.executor != "ray":
+        raise QuadMjError("--address: only with --executor ray")
+    if args.workers is not None and args.workers < 1:
+        raise QuadMjError(f"--workers: must be >= 1, got {args.workers}")
+    spec = load_sweep(args.sweep)
+    p = plan(spec, args.out, resume=args.resume)
+    collapsed = spec.n_combinations - len(p.runs)
+    ex = make_executor(args.executor, workers=args.workers, address=args.address)
+    where = f"ray ({args.address or 'local instance'})" if args.executor == "ray" else "local"
+    print(f"sweep {spec.source}: {len(p.runs)} runs"
+          + (f" ({collapsed} duplicate draws collapsed)" if collapsed else "")
+          + (f", {len(p.runs) - len(p.todo)} already done" if args.resume else "")
+          + f"; running {len(p.todo)} on {ex.workers} {where} worker{'s' if ex.workers != 1 else ''}")
+    if p.stale:
+        print(f"note: {p.stale} rows of {p.out / 'results.csv'} are not runs of this sweep (kept)")
+    bar = _Progress("sweep", False if args.quiet else None)
+
+    def progress(done: int, total: int) -> None:
+        bar.label = f"sweep {done}/{total}"
+        bar(done / total)
+
+    try:
+        res = execute(p, ex, save_logs=args.save_logs, progress=progress)
+    except KeyboardInterrupt:
+        bar.close()
+        print(f"quad-mj: the finished runs are in {p.out / 'results.csv'}: "
+              f"continue with --resume", file=sys.stderr)
+        raise
+    finally:
+        ex.close()
+    bar.close()
+    c = res.counts
+    print(f"{res.ran} runs in {res.wall_time_s:.1f} s: {c['completed']} completed, {c['diverged']} diverged, "
+          f"{c['error']} errors" + (f" ({res.skipped} skipped: already done)" if res.skipped else ""))
+    print(f"wrote {p.out}/ (results.csv, sweep.yaml{', runs/' if args.save_logs else ''})")
+    if args.plot:
+        paths = _plots(p.out)
+        print(f"wrote {len(paths)} figures into {p.out / 'plots'}/ and {p.out / 'summary.md'}")
+    return 1 if c["error"] else 0
+
+
+def cmd_sweep_plot(args: argparse.Namespace) -> int:
+    """``quad-mj sweep-plot``."""
+    folder = Path(args.dir)
+    if not (folder / "results.csv").is_file():
+        raise QuadMjError(f"{folder}: no results.csv (not a sweep folder)")
+    if args.summary:
+        print(_summary(folder), end="")
+        return 0
+    paths = _plots(folder)
+    print(f"wrote {len(paths)} figures into {folder / 'plots'}/ and {folder / 'summary.md'}")
+    return 0

@@ -1,0 +1,47 @@
+"""The Ray executor against a local Ray instance gives the rows of the local executor.
+
+Skipped without ray (``pip install 'quad-mj[ray]'``). Starting Ray takes a few seconds.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import pytest
+
+ray = pytest.importorskip("ray")
+
+from quad_mj import sweep as sw  # noqa: E402
+from quad_mj.executors import LocalExecutor, RayExecutor  # noqa: E402
+
+SPEC = {
+    "set": {"sim.duration": 3.0, "events.mass_drop.time": 1.5},
+    "random": {"samples": 2, "seed": 11, "params": {"disturbance.scale": {"uniform": [0.5, 2.0]},
+                                                    "disturbance.phase": {"uniform_vector": {"size": 6,
+                                                                                             "range": [0, 6.28]}}}},
+    "repeat_over": {"controller.name": ["gftsm_rbf", "gftsm"]},
+}
+
+
+def _rows(folder: Path) -> list[dict]:
+    rows = sw.read_results(folder)
+    return sorted(({k: v for k, v in r.items() if k != "wall_time_s"} for r in rows), key=lambda r: r["run_id"])
+
+
+def test_ray_executor_matches_the_local_executor(tmp_path: Path) -> None:
+    spec = sw.parse_sweep(SPEC)
+    sw.run_sweep(spec, tmp_path / "local", executor=LocalExecutor(1))
+    assert not ray.is_initialized()
+    ex = RayExecutor(workers=2)
+    try:
+        assert ex.shared_filesystem and ex.workers == 2
+        res = sw.execute(sw.plan(spec, tmp_path / "ray"), ex, save_logs=True)
+    finally:
+        ex.close()
+    assert not ray.is_initialized()  # the executor shuts down the instance it started
+    assert res.ran == 4
+    local, remote = _rows(tmp_path / "local"), _rows(tmp_path / "ray")
+    assert len(local) == 4 and {r["status"] for r in local} == {"completed"}
+    assert local == remote
+    for r in remote:
+        assert (tmp_path / "ray" / "runs" / r["run_id"] / "log.npz").is_file()

@@ -1,0 +1,369 @@
+"""Parameter sweeps and Monte Carlo: spec parsing, expansion, results.csv, resume, executors, plots.
+
+Runs are short (sim.duration 3 s) so the whole file takes a few seconds.
+"""
+
+from __future__ import annotations
+
+import csv
+import json
+import sys
+from pathlib import Path
+
+import pytest
+import yaml
+
+from quad_mj import sweep as sw
+from quad_mj.errors import ConfigError, QuadMjError
+from quad_mj.executors import LocalExecutor, RayExecutor
+from quad_mj.metrics import METRIC_DOCS
+
+PNG_SIGNATURE = b"\x89PNG\r\n\x1a\n"
+FAST = {"sim.duration": 3.0, "events.mass_drop.time": 1.5}
+
+BOOM = '''
+from quad_mj.controllers.base import Controller, register
+
+
+@register("boom")
+class Boom(Controller):
+    """Flies like nothing for 0.1 s, then raises."""
+
+    def reset(self) -> None:
+        pass
+
+    def update(self, t, state, ref) -> None:
+        if t > 0.1:
+            raise RuntimeError("boom at t > 0.1")
+'''
+
+
+def write_sweep(tmp_path: Path, data: dict, name: str = "sweep.yaml") -> Path:
+    p = tmp_path / name
+    p.write_text(yaml.safe_dump(data, sort_keys=False))
+    return p
+
+
+def strip_time(rows: list[dict]) -> list[dict]:
+    """Rows without the wall time, sorted by run id (for comparing executors)."""
+    return sorted(({k: v for k, v in r.items() if k != "wall_time_s"} for r in rows), key=lambda r: r["run_id"])
+
+
+MC = {
+    "set": FAST,
+    "grid": {"disturbance.scale": [0.5, 1.0], "controller.rbf.sigma": [1.0, 2.0]},
+    "random": {
+        "samples": 3,
+        "seed": 7,
+        "params": {
+            "events.mass_drop.fraction": {"uniform": [0.1, 0.4]},
+            "controller.rbf.w_max": {"loguniform": [5.0, 50.0]},
+            "plant.gyroscopic": {"choice": [True, False]},
+            "disturbance.phase": {"uniform_vector": {"size": 6, "range": [0.0, 6.283185307179586]}},
+        },
+    },
+}
+
+
+# --------------------------------------------------------------------------- expansion
+
+
+def test_grid_and_random_expansion_is_deterministic() -> None:
+    a = sw.expand(sw.parse_sweep(MC))
+    b = sw.expand(sw.parse_sweep(MC))
+    assert len(a) == 2 * 2 * 3
+    assert [r.run_id for r in a] == [r.run_id for r in b]
+    assert [r.varied for r in a] == [r.varied for r in b]
+    assert len({r.run_id for r in a}) == len(a)
+    # grid order: last key fastest, each grid point x every sample
+    assert [(r.varied["disturbance.scale"], r.varied["controller.rbf.sigma"], r.sample) for r in a[:4]] == [
+        (0.5, 1.0, 0), (0.5, 1.0, 1), (0.5, 1.0, 2), (0.5, 2.0, 0)]
+    for r in a:
+        v = r.varied
+        assert 0.1 <= v["events.mass_drop.fraction"] <= 0.4
+        assert 5.0 <= v["controller.rbf.w_max"] <= 50.0
+        assert v["plant.gyroscopic"] in (True, False)
+        assert len(v["disturbance.phase"]) == 6 and all(0 <= p <= 6.3 for p in v["disturbance.phase"])
+        # the config each run gets holds the drawn values
+        assert r.config["events"]["mass_drop"]["fraction"] == v["events.mass_drop.fraction"]
+        assert r.config["disturbance"]["phase"] == v["disturbance.phase"]
+        assert r.config["sim"]["duration"] == 3.0
+    # every grid point sees the same random draws
+    draws = {}
+    for r in a:
+        key = r.sample
+        d = {k: r.varied[k] for k in MC["random"]["params"]}
+        assert draws.setdefault(key, d) == d
+    # another seed draws other values; more samples keep the earlier draws
+    other = sw.expand(sw.parse_sweep({**MC, "random": {**MC["random"], "seed": 8}}))
+    assert other[0].varied["events.mass_drop.fraction"] != a[0].varied["events.mass_drop.fraction"]
+    more = sw.expand(sw.parse_sweep({**MC, "grid": {}, "random": {**MC["random"], "samples": 5}}))
+    assert [sw.draw(sw.parse_sweep(MC), i) for i in range(3)] == [
+        {k: r.varied[k] for k in MC["random"]["params"]} for r in more[:3]]
+
+
+def test_repeat_over_pairs_identical_random_draws() -> None:
+    spec = sw.parse_sweep({
+        "set": {"sim.duration": 1.0},
+        "random": {"samples": 3, "seed": 1, "params": {"disturbance.scale": {"uniform": [0.5, 2.0]},
+                                                       "events.mass_drop.time": {"uniform": [0.2, 0.8]}}},
+        "repeat_over": {"controller.name": ["gftsm_rbf", "gftsm"]},
+    })
+    runs = sw.expand(spec)
+    assert len(runs) == 6 and len({r.run_id for r in runs}) == 6
+    for i in range(3):
+        a, b = (r for r in runs if r.sample == i)
+        assert {a.varied["controller.name"], b.varied["controller.name"]} == {"gftsm_rbf", "gftsm"}
+        for k in ("disturbance.scale", "events.mass_drop.time"):
+            assert a.varied[k] == b.varied[k]
+    assert sw.columns(spec)[:5] == ["run_id", "sample", "disturbance.scale", "events.mass_drop.time",
+                                    "controller.name"]
+
+
+def test_run_id_is_a_stable_hash_of_the_overrides() -> None:
+    rid = sw.run_id([("a.b", 1.5), ("c", [1, 2])])
+    assert rid == sw.run_id([("c", [1, 2]), ("a.b", 1.5)])  # order does not matter
+    assert rid != sw.run_id([("a.b", 1.25), ("c", [1, 2])])
+    assert len(rid) == 12 and int(rid, 16) >= 0
+
+
+# --------------------------------------------------------------------------- running
+
+
+def test_results_csv_has_one_row_per_run_with_the_expected_columns(tmp_path: Path) -> None:
+    path = write_sweep(tmp_path, {"set": FAST, "grid": {"disturbance.scale": [0.5, 1.5]},
+                                  "repeat_over": {"controller.name": ["gftsm_rbf", "gftsm"]}})
+    out = tmp_path / "out"
+    seen = []
+    res = sw.run_sweep(path, out, progress=lambda d, t: seen.append((d, t)))
+    assert res.ran == 4 and res.counts["completed"] == 4
+    assert seen == [(1, 4), (2, 4), (3, 4), (4, 4)]
+    with open(out / "results.csv", newline="") as f:
+        header = next(csv.reader(f))
+    assert header == ["run_id", "disturbance.scale", "controller.name", "status", "message",
+                      *METRIC_DOCS, "wall_time_s"]
+    rows = sw.read_results(out)
+    assert len(rows) == 4 and len({r["run_id"] for r in rows}) == 4
+    for r in rows:
+        assert r["status"] == "completed" and r["message"] == ""
+        assert isinstance(r["rmse_z"], float) and r["samples"] == 3000 and r["diverged"] is False
+        assert r["wall_time_s"] > 0
+    assert {(r["disturbance.scale"], r["controller.name"]) for r in rows} == {
+        (0.5, "gftsm_rbf"), (0.5, "gftsm"), (1.5, "gftsm_rbf"), (1.5, "gftsm")}
+    # the resolved spec: re-parsing it gives the same runs
+    again = sw.expand(sw.load_sweep(out / "sweep.yaml"))
+    assert sorted(r.run_id for r in again) == sorted(r["run_id"] for r in rows)
+    assert yaml.safe_load((out / "sweep.yaml").read_text())["base"] == "paper"
+
+
+def test_diverging_and_failing_runs_are_recorded_and_the_others_still_run(tmp_path: Path) -> None:
+    boom = tmp_path / "boom_ctrl.py"
+    boom.write_text(BOOM)
+    path = write_sweep(tmp_path, {
+        "set": {"sim.duration": 2.0, "controller.module": str(boom)},
+        "grid": {"sim.box_max": [[0.01, 50.0, 50.0], [50.0, 50.0, 50.0]],
+                 "controller.name": ["boom", "gftsm_rbf"]},
+    })
+    res = sw.run_sweep(path, tmp_path / "out")
+    assert res.ran == 4 and res.counts == {"completed": 1, "diverged": 1, "error": 2}
+    rows = {(tuple(r["sim.box_max"]), r["controller.name"]): r for r in sw.read_results(tmp_path / "out")}
+    div = rows[((0.01, 50.0, 50.0), "gftsm_rbf")]
+    assert div["status"] == "diverged" and div["message"].startswith("diverged at t=")
+    assert "left the box" in div["message"] and div["diverged"] is True and div["samples"] > 0
+    for box in ((0.01, 50.0, 50.0), (50.0, 50.0, 50.0)):
+        err = rows[(box, "boom")]
+        assert err["status"] == "error" and err["message"].endswith("RuntimeError: boom at t > 0.1")
+        assert err["rmse_z"] is None
+    assert rows[((50.0, 50.0, 50.0), "gftsm_rbf")]["status"] == "completed"
+
+
+def test_resume_skips_finished_runs_and_retries_errors(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    out = tmp_path / "out"
+    data = {"set": FAST, "grid": {"disturbance.scale": [0.5, 1.0]}}
+    sw.run_sweep(write_sweep(tmp_path, data), out)
+    with pytest.raises(QuadMjError, match="not empty"):
+        sw.run_sweep(write_sweep(tmp_path, data), out)
+
+    calls = []
+    real = sw.run_one
+
+    def counting(spec: sw.RunSpec) -> dict:
+        calls.append(spec.varied["disturbance.scale"])
+        return real(spec)
+
+    monkeypatch.setattr(sw, "run_one", counting)
+    res = sw.run_sweep(write_sweep(tmp_path, data), out, resume=True)
+    assert calls == [] and res.skipped == 2 and res.ran == 0
+    # a third grid value: only the new run executes
+    bigger = {"set": FAST, "grid": {"disturbance.scale": [0.5, 1.0, 2.0]}}
+    res = sw.run_sweep(write_sweep(tmp_path, bigger), out, resume=True)
+    assert calls == [2.0] and res.skipped == 2
+    # an error row is dropped and run again; a torn last line is dropped too
+    text = (out / "results.csv").read_text().splitlines(keepends=True)
+    text[1] = text[1].replace(",completed,", ",error,")
+    (out / "results.csv").write_text("".join(text) + text[2][:20])
+    calls.clear()
+    sw.run_sweep(write_sweep(tmp_path, bigger), out, resume=True)
+    assert len(calls) == 1
+    rows = sw.read_results(out)
+    assert len(rows) == 3 and {r["status"] for r in rows} == {"completed"}
+    assert sorted(r["disturbance.scale"] for r in rows) == [0.5, 1.0, 2.0]
+    # a second sweep cannot write into a folder that a running one holds
+    held = sw.plan(sw.load_sweep(write_sweep(tmp_path, bigger)), out, resume=True)
+    with pytest.raises(QuadMjError, match="another quad-mj sweep is writing into this folder"):
+        sw.plan(sw.load_sweep(write_sweep(tmp_path, bigger)), out, resume=True)
+    held.lock.release()
+    # another set of varied keys cannot resume into the same folder
+    with pytest.raises(QuadMjError, match="other columns"):
+        sw.plan(sw.parse_sweep({"set": FAST, "grid": {"sim.seed": [1]}}), out, resume=True)
+
+
+@pytest.mark.parametrize("shared", [True, False])
+def test_save_logs_writes_one_folder_per_run(tmp_path: Path, shared: bool) -> None:
+    """Workers write the logs; without a shared filesystem (a remote Ray cluster) the parent does."""
+    from quad_mj.results import load_log
+
+    path = write_sweep(tmp_path, {"set": FAST, "grid": {"disturbance.scale": [0.5, 1.0]}})
+    ex = LocalExecutor(1)
+    ex.shared_filesystem = shared
+    sw.run_sweep(path, tmp_path / "out", save_logs=True, executor=ex)
+    rows = sw.read_results(tmp_path / "out")
+    assert len(rows) == 2
+    for r in rows:
+        d = tmp_path / "out" / "runs" / r["run_id"]
+        assert {p.name for p in d.iterdir()} >= {"log.npz", "log.csv", "metrics.json", "config.yaml"}
+        assert load_log(d)["meta"]["run_id"] == r["run_id"]
+        assert json.loads((d / "metrics.json").read_text())["samples"] == r["samples"]
+
+
+def test_two_local_workers_give_the_same_rows_as_one(tmp_path: Path) -> None:
+    spec = sw.parse_sweep({"set": FAST, "grid": {"disturbance.scale": [0.5, 2.0]},
+                           "repeat_over": {"controller.name": ["gftsm_rbf", "gftsm"]}})
+    with LocalExecutor(2) as ex:
+        sw.execute(sw.plan(spec, tmp_path / "two"), ex)
+    sw.run_sweep(spec, tmp_path / "one", executor=LocalExecutor(1))
+    one, two = sw.read_results(tmp_path / "one"), sw.read_results(tmp_path / "two")
+    assert len(one) == 4
+    assert strip_time(one) == strip_time(two)
+
+
+def test_local_executor_yields_exceptions_and_results() -> None:
+    with LocalExecutor(2, window=2) as ex:
+        got = dict(ex.imap_unordered(_invert, [1, 2, 0, 4, 5]))
+    assert got[1] == 1.0 and got[4] == 0.25 and isinstance(got[0], ZeroDivisionError)
+
+
+def _invert(x: int) -> float:
+    return 1 / x
+
+
+def test_ray_missing_is_a_clear_error(monkeypatch: pytest.MonkeyPatch) -> None:
+    monkeypatch.setitem(sys.modules, "ray", None)
+    with pytest.raises(QuadMjError, match=r"ray is not installed: pip install 'quad-mj\[ray\]'"):
+        RayExecutor()
+
+
+# --------------------------------------------------------------------------- bad sweep files
+
+
+@pytest.mark.parametrize(("data", "pieces"), [
+    ({"grd": {"sim.duration": [1]}}, ["unknown top-level key 'grd'", "did you mean 'grid'"]),
+    ({"grid": {"sim.duraton": [1.0]}}, ["grid: sim.duraton: unknown key", "did you mean 'sim.duration'"]),
+    ({"set": {"controller.name": "gftsn_rbf"}}, ["set: controller.name: unknown controller", "gftsm_rbf"]),
+    ({"random": {"samples": 2, "params": {"disturbance.scale": {"uniform": [-2.0, -1.0]}}}},
+     ["random.params: disturbance.scale: must be >= 0"]),
+    ({"random": {"samples": 2, "params": {"disturbance.phase": {"uniform_vector": {"size": 5, "range": [0, 1]}}}}},
+     ["random.params: disturbance.phase: needs 6 values"]),
+    ({"random": {"samples": 2, "params": {"disturbance.scale": {"normal": [0, 1]}}}},
+     ["random.params.disturbance.scale: unknown distribution 'normal'"]),
+    ({"random": {"samples": 2, "params": {"disturbance.scale": {"uniform": [2.0, 1.0]}}}},
+     ["random.params.disturbance.scale: uniform: lo 2 > hi 1"]),
+    ({"random": {"samples": 2, "params": {"x.y": {"loguniform": [0.0, 1.0]}}}}, ["loguniform: bounds must be > 0"]),
+    ({"random": {"samples": 2, "params": {"x.y": {"uniform_vector": {"range": [0, 1]}}}}},
+     ["random.params.x.y: uniform_vector: expected {size: N, range: [lo, hi]}"]),
+    ({"random": {"samples": 0, "params": {"x.y": {"uniform": [0, 1]}}}}, ["random.samples: expected an integer >= 1"]),
+    ({"random": {"samples": 1, "sed": 3, "params": {"x.y": {"uniform": [0, 1]}}}}, ["did you mean 'random.seed'"]),
+    ({"grid": {"sim.duration": []}}, ["grid.sim.duration: expected a non-empty list"]),
+    ({"grid": {"sim.duration": [1.0, 1.0]}}, ["grid.sim.duration: duplicate value 1.0"]),
+    ({"set": {"sim.duration": 1.0}, "grid": {"sim.duration": [2.0]}}, ["grid.sim.duration: also set in set"]),
+    ({"set": {"sim": {"duration": 1.0}}, "grid": {"sim.duration": [2.0]}}, ["grid.sim.duration: overlaps 'sim'"]),
+    ({"base": "no_such_config"}, ["base: no such file 'no_such_config'"]),
+])
+def test_bad_sweep_files_name_the_file_and_the_key(tmp_path: Path, data: dict, pieces: list[str]) -> None:
+    path = write_sweep(tmp_path, data, "bad.yaml")
+    with pytest.raises(ConfigError) as ei:
+        sw.expand(sw.load_sweep(path))
+    msg = str(ei.value)
+    assert msg.startswith(str(path)) and "\n" not in msg
+    for piece in pieces:
+        assert piece in msg
+
+
+def test_cli_bad_sweep_exits_2_and_writes_nothing(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    from quad_mj.apps.cli import main
+
+    path = write_sweep(tmp_path, {"set": FAST, "grid": {"sim.duraton": [1.0]}}, "bad.yaml")
+    out = tmp_path / "out"
+    assert main(["sweep", str(path), "--out", str(out)]) == 2
+    err = capsys.readouterr().err.strip()
+    assert err.startswith("quad-mj: error: ") and "sim.duraton" in err and len(err.splitlines()) == 1
+    assert not out.exists()
+    assert main(["sweep", str(path), "--out", str(out), "--address", "auto"]) == 2
+    assert main(["sweep-plot", str(out)]) == 2
+
+
+# --------------------------------------------------------------------------- plots and the summary
+
+
+def test_cli_sweep_with_plots_and_summary(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    from quad_mj.apps.cli import main
+
+    path = write_sweep(tmp_path, {
+        "set": FAST,
+        "grid": {"trajectory.kind": ["helix", "hover"]},
+        "random": {"samples": 3, "seed": 3, "params": {"disturbance.scale": {"uniform": [0.5, 2.0]}}},
+        "repeat_over": {"controller.name": ["gftsm_rbf", "gftsm"]},
+    })
+    out = tmp_path / "mc"
+    assert main(["sweep", str(path), "--out", str(out), "--plot", "--workers", "1"]) == 0
+    text = capsys.readouterr().out
+    assert "12 runs" in text and "12 completed" in text
+    names = {p.name for p in (out / "plots").iterdir()}
+    assert names == {"metrics_by_controller.png", "vs_trajectory.kind.png", "vs_disturbance.scale.png",
+                     "paired.png", "recovery_cdf.png"}
+    for p in (out / "plots").iterdir():
+        assert p.read_bytes()[:8] == PNG_SIGNATURE
+    assert main(["sweep-plot", str(out), "--summary"]) == 0
+    table = capsys.readouterr().out
+    assert table == (out / "summary.md").read_text()
+    lines = table.splitlines()
+    assert lines[0] == "| | GFTSM-RBF | GFTSM |"
+    assert "| runs | 6 | 6 |" in lines and "| diverged | 0 | 0 |" in lines
+    for m in ("rmse_z", "z_recovery_time", "steady_err_z", "chattering_index"):
+        assert any(line.startswith(f"| {m} median") for line in lines)
+        assert any(line.startswith(f"| {m} p95") for line in lines)
+    assert any(line.startswith("| recovered within 2 s |") for line in lines)
+    assert "Paired over 6 draws" in table
+
+
+def test_summary_table_statistics(tmp_path: Path) -> None:
+    from quad_mj.sweep_plot import summary_table
+
+    cols = ["run_id", "sample", "controller.name", "status", "message", "rmse_z", "z_recovery_time",
+            "steady_err_z", "chattering_index"]
+    rows = [
+        ["a0", "0", "gftsm_rbf", "completed", "", "1.0", "0.5", "0.1", "3"],
+        ["a1", "1", "gftsm_rbf", "completed", "", "2.0", "3.0", "0.2", "4"],
+        ["a2", "2", "gftsm_rbf", "diverged", "diverged at t=1 s: x", "9.0", "", "", ""],
+        ["b0", "0", "gftsm", "completed", "", "4.0", "", "0.3", "5"],
+        ["b1", "1", "gftsm", "completed", "", "1.5", "1.0", "0.4", "6"],
+    ]
+    with open(tmp_path / "results.csv", "w", newline="") as f:
+        csv.writer(f).writerows([cols, *rows])
+    lines = summary_table(tmp_path / "results.csv").splitlines()
+    assert "| diverged | 1 | 0 |" in lines
+    assert "| rmse_z median (m) | 1.5 | 2.75 |" in lines  # completed runs only
+    assert "| z_recovery_time median (s) | 1.75 | not recovered |" in lines  # never recovered = inf
+    assert "| recovered within 2 s | 33.3 % (1/3) | 50.0 % (1/2) |" in lines
+    assert lines[-1].startswith("Paired over 2 draws that both completed (GFTSM-RBF vs GFTSM): "
+                                "GFTSM-RBF lower rmse_z in 1/2")
