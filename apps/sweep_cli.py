@@ -13,7 +13,7 @@ import argparse
 import sys
 from pathlib import Path
 
-from quad_mj.errors import QuadMjError
+from quad_mj.errors import ConfigError, QuadMjError
 
 __all__ = ["add_commands", "cmd_sweep", "cmd_sweep_plot"]
 
@@ -31,6 +31,8 @@ def add_commands(sub: argparse._SubParsersAction) -> None:
                    help="local processes (default) or Ray (pip install 'quad-mj[ray]')")
     s.add_argument("--address", metavar="ADDR", help="Ray cluster to connect to (default: start a local instance)")
     s.add_argument("--workers", type=int, metavar="N", help="parallel runs (default: the number of CPUs)")
+    s.add_argument("--batch", type=int, default=1, metavar="G",
+                   help="fly up to G compatible runs per task in one batched model (same results; default 1)")
     s.add_argument("--save-logs", action="store_true", help="also write DIR/runs/<run_id>/ (log.npz, log.csv, ...)")
     s.add_argument("--plot", action="store_true", help="draw the summary figures (quad-mj sweep-plot) at the end")
     s.add_argument("--quiet", action="store_true", help="no progress bar")
@@ -91,7 +93,9 @@ def cmd_sweep(args: argparse.Namespace) -> int:
         bar(done / total)
 
     try:
-        res = execute(p, ex, save_logs=args.save_logs, progress=progress)
+        if args.batch < 1:
+            raise ConfigError(f"--batch: must be >= 1, got {args.batch}")
+        res = execute(p, ex, save_logs=args.save_logs, progress=progress, batch=args.batch)
     except KeyboardInterrupt:
         bar.close()
         print(f"quad-mj: the finished runs are in {p.out / 'results.csv'}: "

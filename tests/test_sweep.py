@@ -367,3 +367,31 @@ def test_summary_table_statistics(tmp_path: Path) -> None:
     assert "| recovered within 2 s | 33.3 % (1/3) | 50.0 % (1/2) |" in lines
     assert lines[-1].startswith("Paired over 2 draws that both completed (GFTSM-RBF vs GFTSM): "
                                 "GFTSM-RBF lower rmse_z in 1/2")
+
+
+def test_batched_execution_gives_the_same_rows_as_one_by_one(tmp_path):
+    """--batch G flies compatible runs in one model: every metric is the same as one by one."""
+    sweep = tmp_path / "s.yaml"
+    sweep.write_text("set: {sim.duration: 1.0}\ngrid: {disturbance.scale: [0.5, 1.0, 2.0]}\n"
+                     "repeat_over: {controller.name: [gftsm_rbf, gftsm]}\n")
+    from quad_mj.apps.cli import main
+
+    assert main(["sweep", str(sweep), "--out", str(tmp_path / "one"), "--workers", "1", "--quiet"]) == 0
+    assert main(["sweep", str(sweep), "--out", str(tmp_path / "bat"), "--workers", "1", "--batch", "4",
+                 "--quiet"]) == 0
+    one = {r["run_id"]: r for r in sw.read_results(tmp_path / "one")}
+    bat = {r["run_id"]: r for r in sw.read_results(tmp_path / "bat")}
+    assert one.keys() == bat.keys() and len(one) == 6
+    for k, r in one.items():
+        b = bat[k]
+        assert {c: v for c, v in r.items() if c != "wall_time_s"} == {c: v for c, v in b.items() if c != "wall_time_s"}
+
+
+def test_batch_must_be_positive(tmp_path, capsys):
+    sweep = tmp_path / "s.yaml"
+    sweep.write_text("set: {sim.duration: 0.1}\n")
+    from quad_mj.apps.cli import main
+
+    assert main(["sweep", str(sweep), "--out", str(tmp_path / "x"), "--batch", "0", "--quiet"]) == 2
+    assert "--batch: must be >= 1, got 0" in capsys.readouterr().err
+    assert not (tmp_path / "x").exists()

@@ -64,7 +64,7 @@ import os
 import time
 import zlib
 from collections import Counter
-from collections.abc import Callable, Iterable, Mapping
+from collections.abc import Callable, Iterable, Iterator, Mapping
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
@@ -520,36 +520,62 @@ def run_one(spec: RunSpec) -> dict[str, Any]:
     after ``failed at t=... s:`` when it escaped the simulation loop).
     """
     t0 = time.perf_counter()
-    row: dict[str, Any] = {"run_id": spec.run_id, "sample": spec.sample, **spec.varied}
     sim = None
     try:
         from quad_mj.config import load_config
-        from quad_mj.metrics import compute_metrics
         from quad_mj.simulation import Simulation
 
         cfg = load_config(data=spec.config)
         sim = Simulation(cfg)
-        log = sim.run()
-        md = cfg.events.mass_drop
-        metrics = compute_metrics(log, mass_drop_time=md.time if md.enabled and md.fraction > 0 else None)
-        status = str(log["status"])
-        if status == "completed":
-            row.update(status="completed", message="")
-        elif status.startswith("diverged"):
-            row.update(status="diverged", message=_one_line(status))
-        else:
-            row.update(status="error", message=_one_line(f"run ended with status '{status}'"))
-        row.update(metrics)
-        log["meta"] = {"run_id": spec.run_id, "sample": spec.sample, "varied": spec.varied}
-        if spec.log_dir:
-            write_run_files(Path(spec.log_dir), cfg, log, metrics)
-        if spec.return_log:
-            row["_log"] = log
+        return _row(spec, cfg, sim.run(), time.perf_counter() - t0)
     except Exception as e:  # a failing run is a result, not a crash of the sweep
         status = str(getattr(sim, "status", ""))
         text = status if status.startswith("failed at") else f"{type(e).__name__}: {e}"
-        row.update(status="error", message=_one_line(text))
-    row["wall_time_s"] = time.perf_counter() - t0
+        row: dict[str, Any] = {"run_id": spec.run_id, "sample": spec.sample, **spec.varied}
+        row.update(status="error", message=_one_line(text), wall_time_s=time.perf_counter() - t0)
+        return row
+
+
+def run_group(specs: list[RunSpec]) -> list[dict[str, Any]]:
+    """:func:`run_one` for several runs at once, flown as one :class:`quad_mj.batch.BatchSimulation`
+    (bit-identical logs); runs that cannot share a model, or a group that fails, fly one by one.
+    wall_time_s is the group's wall time divided among its runs."""
+    if len(specs) == 1:
+        return [run_one(specs[0])]
+    t0 = time.perf_counter()
+    try:
+        from quad_mj.batch import BatchSimulation
+        from quad_mj.config import load_config
+
+        cfgs = [load_config(data=s.config) for s in specs]
+        logs = BatchSimulation(cfgs).run()
+    except Exception:  # noqa: BLE001 (each run then records its own error, if any)
+        return [run_one(s) for s in specs]
+    wall = (time.perf_counter() - t0) / len(specs)
+    return [_row(s, c, log, wall) for s, c, log in zip(specs, cfgs, logs)]
+
+
+def _row(spec: RunSpec, cfg: Any, log: dict[str, Any], wall: float) -> dict[str, Any]:
+    """The results row of a finished run (and its files, if asked for)."""
+    from quad_mj.metrics import compute_metrics
+
+    row: dict[str, Any] = {"run_id": spec.run_id, "sample": spec.sample, **spec.varied}
+    md = cfg.events.mass_drop
+    metrics = compute_metrics(log, mass_drop_time=md.time if md.enabled and md.fraction > 0 else None)
+    status = str(log["status"])
+    if status == "completed":
+        row.update(status="completed", message="")
+    elif status.startswith("diverged"):
+        row.update(status="diverged", message=_one_line(status))
+    else:
+        row.update(status="error", message=_one_line(f"run ended with status '{status}'"))
+    row.update(metrics)
+    log["meta"] = {"run_id": spec.run_id, "sample": spec.sample, "varied": spec.varied}
+    if spec.log_dir:
+        write_run_files(Path(spec.log_dir), cfg, log, metrics)
+    if spec.return_log:
+        row["_log"] = log
+    row["wall_time_s"] = wall
     return row
 
 
@@ -772,10 +798,12 @@ def _write_spec(p: Plan) -> None:
 
 
 def execute(p: Plan, executor: Executor, *, save_logs: bool = False,
-            progress: Callable[[int, int], None] | None = None) -> SweepOutcome:
+            progress: Callable[[int, int], None] | None = None, batch: int = 1) -> SweepOutcome:
     """Run ``p.todo`` on ``executor``, streaming one row per finished run to ``results.csv``.
 
     progress: called as ``progress(done, total)`` after every run of this call.
+    batch: fly up to this many compatible runs per task as one batched model
+    (:func:`run_group`; same results, more runs per second).
 
     Raises:
       QuadMjError: another process is running a sweep into the same folder.
@@ -786,13 +814,13 @@ def execute(p: Plan, executor: Executor, *, save_logs: bool = False,
     lock = p.lock or _DirLock(out)
     lock.acquire()
     try:
-        return _execute(p, executor, save_logs, progress, t0)
+        return _execute(p, executor, save_logs, progress, t0, batch)
     finally:
         lock.release()
 
 
 def _execute(p: Plan, executor: Executor, save_logs: bool, progress: Callable[[int, int], None] | None,
-             t0: float) -> SweepOutcome:
+             t0: float, batch: int = 1) -> SweepOutcome:
     from quad_mj.results import write_text
 
     out = p.out
@@ -813,7 +841,9 @@ def _execute(p: Plan, executor: Executor, save_logs: bool, progress: Callable[[i
     by_id = {r.run_id: r for r in todo}
     with open(results, "a", encoding="utf-8", newline="") as f:
         w = csv.writer(f, lineterminator="\n")
-        for n, (spec, res) in enumerate(executor.imap_unordered(run_one, todo), start=1):
+        n = 0
+        for spec, res in _results(executor, todo, batch):
+            n += 1
             row = res if isinstance(res, dict) else _error_row(spec, res)
             log = row.pop("_log", None)
             if log is not None:
@@ -828,6 +858,31 @@ def _execute(p: Plan, executor: Executor, save_logs: bool, progress: Callable[[i
                 progress(n, len(todo))
     return SweepOutcome(out, len(p.runs), len(p.runs) - len(todo), len(todo), counts,
                         time.perf_counter() - t0)
+
+
+def _results(executor: Executor, todo: list[RunSpec], batch: int) -> Iterator[tuple[RunSpec, Any]]:
+    """(spec, row or exception) for every run, as they finish: one task per run, or per
+    group of up to ``batch`` runs that can share a batched model."""
+    if batch <= 1:
+        yield from executor.imap_unordered(run_one, todo)
+        return
+    from quad_mj.batch import group_key
+    from quad_mj.config import load_config
+
+    by_key: dict[Any, list[RunSpec]] = {}
+    for r in todo:
+        try:
+            key: Any = group_key(load_config(data=r.config))
+        except Exception:  # noqa: BLE001 (run_one reports it)
+            key = ("single", r.run_id)
+        by_key.setdefault(key, []).append(r)
+    groups = [g[i : i + batch] for g in by_key.values() for i in range(0, len(g), batch)]
+    for group, res in executor.imap_unordered(run_group, groups):
+        if isinstance(res, BaseException):
+            for spec in group:
+                yield spec, res
+        else:
+            yield from zip(group, res)
 
 
 def _error_row(spec: RunSpec, exc: BaseException) -> dict[str, Any]:
