@@ -159,11 +159,12 @@ def have_browser() -> bool:
     return Path(CHROMIUM).exists() or shutil.which("chromium") is not None
 
 
-def headless_rtf(cfg: Config) -> float:
+def headless_rtf(cfg: Config) -> tuple[float, float]:
+    """(sim s per wall s, sim s per CPU s of this process) of ``Simulation(cfg).run()``."""
     sim = Simulation(cfg)
-    t0 = time.perf_counter()
+    t0, c0 = time.perf_counter(), time.process_time()
     sim.run()
-    return sim.time / (time.perf_counter() - t0)
+    return sim.time / (time.perf_counter() - t0), sim.time / (time.process_time() - c0)
 
 
 def children_cpu() -> float:
@@ -182,8 +183,9 @@ def children_cpu() -> float:
     return total
 
 
-def viewer_rtf(cfg: Config, client: str) -> tuple[float, float, float]:
-    """(RTF, pose updates per wall second received, client CPU cores busy) of one viewer flight at max speed."""
+def viewer_rtf(cfg: Config, client: str) -> tuple[float, float, float, float]:
+    """(sim s per wall s, sim s per CPU s of this process (all its threads: sim loop, viser),
+    pose updates per wall second received, client CPU cores busy) of one viewer flight at max speed."""
     app = ViewerApp(cfg, port=0, speed=math.inf, paused=True)
     app.start()
     c: WebsocketClient | BrowserClient = WebsocketClient(app.port) if client == "websocket" else BrowserClient(app.port)
@@ -194,53 +196,60 @@ def viewer_rtf(cfg: Config, client: str) -> tuple[float, float, float]:
             pump(0.1)
         pump(0.5)  # initial scene delivered
         app.reset().result(10)
-        p0, w0, cpu0 = c.counter.pose_frames, time.perf_counter(), children_cpu()
+        p0, w0, cpu0, own0 = c.counter.pose_frames, time.perf_counter(), children_cpu(), time.process_time()
         app.resume().result(10)
         while not app.sims[0].done:
             pump(0.05)
         wall = time.perf_counter() - w0
+        own = time.process_time() - own0
         rtf = app.sims[0].time / wall
         cores = (children_cpu() - cpu0) / wall
         pump(0.3)  # frames in flight
         rate = (c.counter.pose_frames - p0) / wall
-        return rtf, rate, cores
+        return rtf, app.sims[0].time / own, rate, cores
     finally:
         c.close()
         app.stop()
 
 
 def bench(cfg: Config, rounds: int, clients: list[str]) -> None:
-    """Rounds of (headless, viewer + each client), in alternating order; the verdict uses the
-    median over rounds of the per-round ratio, robust to the machine's other load drifting."""
+    """Rounds of (headless, viewer + each client), in alternating order. Reported: medians
+    over rounds of the per-round ratios, of wall-clock RTF (what you see; at the mercy of
+    the machine's other load) and of CPU RTF (sim s per CPU s of this process, all threads:
+    the viewer's own cost, robust to other load)."""
     print(f"flight: {cfg.trajectory.kind}, {cfg.controller.name}, {cfg.sim.duration:g} s sim, "
-          f"{cfg.sim.physics_hz:g} Hz physics; {rounds} rounds")
+          f"{cfg.sim.physics_hz:g} Hz physics; {rounds} rounds; {os.cpu_count()} CPUs, "
+          f"load average {os.getloadavg()[0]:.1f}")
     headless_rtf(load_config(data=cfg.to_dict(), overrides=[("sim.duration", 0.5)]))  # warm-up (numba, imports)
-    res: dict[str, list[tuple[float, float, float, float]]] = {cl: [] for cl in clients}  # (ratio, rtf, rate, cores)
-    heads: list[float] = []
+    res: dict[str, list[tuple[float, ...]]] = {cl: [] for cl in clients}
+    heads: list[tuple[float, float]] = []
     for r in range(rounds):
         order = ["headless", *clients] if r % 2 == 0 else [*clients, "headless"]
-        got: dict[str, tuple[float, float, float]] = {}
+        got: dict[str, tuple[float, ...]] = {}
         for what in order:
-            got[what] = (headless_rtf(cfg), 0.0, 0.0) if what == "headless" else viewer_rtf(cfg, what)
-        h = got["headless"][0]
-        heads.append(h)
-        line = f"  round {r + 1}: headless RTF {h:6.2f}"
+            got[what] = headless_rtf(cfg) if what == "headless" else viewer_rtf(cfg, what)
+        h, hc = got["headless"]
+        heads.append((h, hc))
+        line = f"  round {r + 1}: headless RTF {h:6.1f} (CPU {hc:6.1f})"
         for cl in clients:
-            v, rate, cores = got[cl]
-            res[cl].append((v / h, v, rate, cores))
-            line += f" | viewer+{cl} RTF {v:6.2f} ({v / h:4.2f}x), {rate:5.1f} updates/s, client {cores:3.1f} cores"
+            v, vc, rate, cores = got[cl]
+            res[cl].append((v / h, vc / hc, v, vc, rate, cores))
+            line += (f" | viewer+{cl} RTF {v:6.1f} ({v / h:4.2f}x), CPU {vc:6.1f} ({vc / hc:4.2f}x), "
+                     f"{rate:4.1f} updates/s")
         print(line, flush=True)
-    print(f"headless:            RTF {statistics.median(heads):7.2f} (median)")
+
+    def med(xs: list[tuple[float, ...]], i: int) -> float:
+        return statistics.median(x[i] for x in xs)
+
+    print(f"headless:            RTF {med(heads, 0):7.1f}   CPU RTF {med(heads, 1):7.1f}   (medians)")
     for cl in clients:
-        ratio = statistics.median(x[0] for x in res[cl])
-        v = statistics.median(x[1] for x in res[cl])
-        rate = statistics.median(x[2] for x in res[cl])
-        cores = statistics.median(x[3] for x in res[cl])
-        cost = 1.0 - ratio
-        ok = "ok" if cost <= 0.20 and rate >= 30 else "MISSED"
-        print(f"viewer + {cl:<10} RTF {v:7.2f}  ratio {ratio:5.3f} (cost {100 * cost:4.1f} %, target <= 20 %)  "
-              f"client receives {rate:5.1f} scene updates/s (target >= 30)  [{ok}]"
-              + (f"  (the client itself kept {cores:.1f} of {os.cpu_count()} cores busy)" if cores > 0.05 else ""))
+        xs = res[cl]
+        wall_ratio, cpu_ratio, rate, cores = med(xs, 0), med(xs, 1), med(xs, 4), med(xs, 5)
+        ok = "ok" if 1.0 - cpu_ratio <= 0.20 and rate >= 30 else "MISSED"
+        print(f"viewer + {cl:<10} RTF {med(xs, 2):7.1f}   CPU RTF {med(xs, 3):7.1f}   ratio wall {wall_ratio:5.3f}, "
+              f"CPU {cpu_ratio:5.3f} (cost {100 * (1 - cpu_ratio):4.1f} %, target <= 20 %)   client receives "
+              f"{rate:4.1f} scene updates/s (target >= 30)  [{ok}]"
+              + (f"   (the client itself kept {cores:.1f} of {os.cpu_count()} CPUs busy)" if cores > 0.05 else ""))
 
 
 def soak(cfg: Config, minutes: float, client: str) -> None:

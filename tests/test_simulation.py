@@ -392,3 +392,15 @@ def test_controller_sees_com_state_zyx_euler_angles_and_euler_rates(tmp_path):
     r = ctrl.seen_ref
     np.testing.assert_allclose([r["x"], r["y"], r["z"]], [math.sin(0.5 * t), 1 - math.cos(0.5 * t), 0.1 * t],
                                atol=1e-12)
+
+
+def test_log_rows_are_the_logs_samples_without_a_copy():
+    sim = Simulation(load_config(overrides=["sim.duration=0.2"]))
+    sim.step(150)
+    full = sim.log()
+    part = sim.log_rows(slice(10, 20))
+    assert set(part) == {"t", "pos", "vel", "pos_ref", "vel_ref", "att", "att_ref", "omega", "wrench", "thrust", "mass"}
+    for k, v in part.items():
+        assert np.array_equal(v, full[k][10:20]), k
+    assert np.shares_memory(part["pos"], sim._buf)  # noqa: SLF001  (a view: no copy of the log)
+    assert sim.log_rows(slice(0, 1000), ("t",))["t"].shape == (sim.n_logged,)  # never past what is logged

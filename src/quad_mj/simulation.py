@@ -239,7 +239,7 @@ class Simulation:
         self._divergence: tuple[str, float] | None = None
         self._buf[:] = 0.0
         self._ctrl[:] = self.airframe.hover_command
-        self._warnings0 = [w.number for w in d.warning]
+        self._warnings0 = np.array(d.warning.number)
         mujoco.mj_forward(m, d)
 
     @property
@@ -425,6 +425,9 @@ class Simulation:
 
     def _check_warnings(self) -> None:
         d = self.data
+        nums = d.warning.number
+        if np.array_equal(nums, self._warnings0):  # the common case, cheap (one array compare)
+            return
         for i, w in enumerate(d.warning):
             if w.number != self._warnings0[i]:
                 name = mujoco.mjtWarning(i).name
@@ -453,6 +456,19 @@ class Simulation:
         return self.log()
 
     # ---- results -----------------------------------------------------------------------
+    def log_rows(self, idx: slice | np.ndarray, keys: tuple[str, ...] | None = None) -> dict[str, np.ndarray]:
+        """Logged samples ``idx`` (below ``n_logged``) of the named fields, without copying
+        the whole log (views for a slice): for viewers that poll the log while it grows.
+
+        keys: log field names (default: every per-sample field); shapes as in :meth:`log`.
+        """
+        rows = self._buf[: self.n_logged][idx]
+        out = {}
+        for k in keys or tuple(self._cols):
+            v = rows[:, self._cols[k]]
+            out[k] = v[:, 0] if k in ("t", "mass") else v
+        return out
+
     def log(self) -> dict[str, Any]:
         """The log so far as the documented dict of arrays (copies)."""
         return log_dict(self._buf[: self.n_logged], self._cols, self.airframe,

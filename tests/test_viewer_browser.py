@@ -1,0 +1,176 @@
+"""The live viewer in a real browser (headless Debian chromium driven by Playwright).
+
+One viewer (the paper scenario) and one browser serve the whole module. The flight is
+paused between tests and resumed inside each one, so MuJoCo's process-global control
+callback is never installed while the shared fixtures check for leaks. The last test
+writes ``docs/viewer.png`` from a real flight at ~6 s of sim time.
+"""
+
+from __future__ import annotations
+
+import io
+import re
+import shutil
+import time
+from collections.abc import Callable, Iterator
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from quad_mj.apps.viewer import ViewerApp
+from quad_mj.config import load_config
+
+pytestmark = pytest.mark.browser
+
+CHROMIUM = "/usr/bin/chromium"
+ARGS = ["--no-sandbox", "--disable-gpu", "--use-gl=swiftshader", "--enable-unsafe-swiftshader",
+        "--disable-background-networking", "--disable-component-update", "--disable-sync", "--no-first-run"]
+VIEWPORT = {"width": 960, "height": 600}  # small: swiftshader renders on the CPU
+DOCS_VIEWPORT = {"width": 1280, "height": 800}
+SCENE = {"x": 0, "y": 0, "width": 600, "height": 600}  # the 3-D view, left of the control panel
+HIDE_TOASTS = ".mantine-Notifications-root { display: none !important; }"  # the "software WebGL" toast
+DOCS_PNG = Path(__file__).resolve().parents[1] / "docs" / "viewer.png"
+T = 30.0  # s, generous timeout of an action (applied within a frame; a first use may JIT-compile)
+
+sync_api = pytest.importorskip("playwright.sync_api", reason="playwright (Python) is not installed")
+Image = pytest.importorskip("PIL.Image", reason="PIL is not installed")
+if not Path(CHROMIUM).exists() and shutil.which("chromium") is None:
+    pytest.skip(f"{CHROMIUM} (Debian chromium) is not installed", allow_module_level=True)
+
+
+def wait_until(pred: Callable[[], bool], timeout: float = 30.0, dt: float = 0.05) -> bool:
+    end = time.perf_counter() + timeout
+    while time.perf_counter() < end:
+        if pred():
+            return True
+        time.sleep(dt)
+    return pred()
+
+
+def image(png: bytes) -> np.ndarray:
+    return np.asarray(Image.open(io.BytesIO(png)).convert("RGB"), dtype=float)
+
+
+def open_page(browser, app: ViewerApp):
+    page = browser.new_page(viewport=VIEWPORT)
+    page.goto(f"http://127.0.0.1:{app.port}/")
+    page.wait_for_selector("canvas", timeout=30_000)
+    page.add_style_tag(content=HIDE_TOASTS)
+    page.get_by_role("button", name="Reset", exact=True).wait_for(timeout=30_000)
+    return page
+
+
+def page_time(page) -> float:
+    """The sim time the page's read-out shows, s."""
+    m = re.search(r"t = ([0-9.]+) s", page.inner_text("body"))
+    assert m, "no sim-time read-out in the page"
+    return float(m.group(1))
+
+
+@pytest.fixture(scope="module")
+def app() -> Iterator[ViewerApp]:
+    a = ViewerApp(load_config(), host="127.0.0.1", port=0, paused=True)
+    a.start()
+    yield a
+    a.stop(timeout=60)
+
+
+@pytest.fixture(scope="module")
+def browser() -> Iterator:
+    with sync_api.sync_playwright() as p:
+        b = p.chromium.launch(executable_path=CHROMIUM, args=ARGS, headless=True)
+        yield b
+        b.close()
+
+
+@pytest.fixture(scope="module")
+def page(app, browser):
+    pg = open_page(browser, app)
+    yield pg
+    pg.close()
+
+
+@pytest.fixture
+def flying(app) -> Iterator[ViewerApp]:
+    """The shared app, flying during the test and paused after it."""
+    app.resume().result(T)
+    yield app
+    app.pause().result(T)
+
+
+def test_page_connects_and_renders(flying, page):
+    assert wait_until(lambda: len(flying.server.get_clients()) == 1)
+    img = image(page.screenshot(clip=SCENE))
+    assert img.std() > 8.0, "the 3-D view is blank"
+    # more than the white background: grid, reference path and vehicle are drawn
+    assert (img.mean(axis=2) < 200).mean() > 0.002
+
+
+def test_view_changes_while_the_vehicle_flies(flying, page):
+    assert wait_until(lambda: flying.sim_time > 0.5)
+    a = image(page.screenshot(clip=SCENE))
+    time.sleep(1.0)
+    b = image(page.screenshot(clip=SCENE))
+    assert np.abs(a - b).mean() > 0.01 and (np.abs(a - b).max(axis=2) > 30).sum() > 20
+
+
+def test_controls_are_present_by_label(flying, page):
+    for name in ("Reset", "Drop mass now", "Pause"):
+        assert page.get_by_role("button", name=name, exact=True).count() == 1, name
+    body = page.inner_text("body")
+    for label in ("Controller", "Trajectory", "Speed", "Side by side", "Disturbances", "Drop time (s)",
+                  "Follow camera", "Position error (m)"):
+        assert label in body, label
+
+
+def test_clicking_reset_resets_sim_time(flying, page):
+    assert wait_until(lambda: flying.sim_time > 1.5, 15)
+    before = flying.sim_time
+    page.get_by_role("button", name="Reset", exact=True).click()
+    assert wait_until(lambda: flying.sim_time < before - 1.0, T), (before, flying.sim_time)
+
+
+def test_clicking_drop_mass_changes_the_plant_mass(flying, page):
+    flying.reset().result(T)
+    sim = flying.sims[0]
+    m0 = sim.mass
+    assert m0 == pytest.approx(sim.airframe.mass)
+    page.get_by_role("button", name="Drop mass now", exact=True).click()
+    assert wait_until(lambda: sim.mass < m0, T)
+    assert sim.mass == pytest.approx(m0 * (1 - flying.cfg.events.mass_drop.fraction))
+
+
+def test_a_second_page_sees_the_same_flight(flying, browser, page):
+    second = open_page(browser, flying)
+    try:
+        assert wait_until(lambda: len(flying.server.get_clients()) == 2)
+        assert second.locator("canvas").first.is_visible()
+        assert wait_until(lambda: abs(page_time(second) - flying.sim_time) < 1.0, T)
+        assert abs(page_time(page) - page_time(second)) < 1.0
+    finally:
+        second.close()
+    assert wait_until(lambda: len(flying.server.get_clients()) == 1)
+    t = flying.sim_time  # closing a page changes nothing
+    assert wait_until(lambda: flying.sim_time > t + 0.2, T)
+
+
+def test_docs_screenshot_of_a_real_flight(flying, page):
+    """docs/viewer.png: the paper scenario at ~6 s (2x to get there, then paused for a steady render)."""
+    flying.reset().result(T)
+    flying.set_speed(2.0).result(T)
+    assert wait_until(lambda: flying.sim_time >= 6.0, 15)
+    flying.pause().result(T)
+    flying.set_speed(1.0).result(T)
+    page.set_viewport_size(DOCS_VIEWPORT)
+    try:
+        page.get_by_text("View", exact=True).click()  # fold the settings: show read-outs and plots
+        page.get_by_text("Scenario", exact=True).click()
+        page.evaluate("document.querySelectorAll('*').forEach(e => { if (e.scrollTop) e.scrollTop = 0; })")
+        time.sleep(1.0)  # let the browser lay out, receive and render the last frame and plots
+        png = page.screenshot()
+    finally:
+        page.set_viewport_size(VIEWPORT)
+    assert image(png).std() > 8.0
+    DOCS_PNG.parent.mkdir(exist_ok=True)
+    DOCS_PNG.write_bytes(png)
