@@ -6,7 +6,7 @@ airframe in one MjModel (built with ``mujoco.MjSpec``). Each vehicle is an ordin
 :class:`~quad_mj.simulation.Simulation` (a *lane*) whose workspaces are rebound to rows
 of stacked arrays; MuJoCo's control callback then calls :func:`batch_step` once per
 physics step, which runs the single-vehicle kernel
-:func:`quad_mj.plant.closed_loop_step` for every vehicle. Controllers, gains,
+:func:`quad_mj.plant.closed_loop_core` for every vehicle. Controllers, gains,
 disturbances, mass drops, references and initial states may differ per vehicle.
 
 Measured here (``benchmarks/bench_throughput.py``): a group of a few tens of vehicles

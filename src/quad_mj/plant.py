@@ -206,15 +206,16 @@ def closed_loop_core(tick: bool, t: float, qpos: np.ndarray, qa: int, qvel: np.n
 
 @njit
 def closed_loop_step(tick: bool, t: float, qpos: np.ndarray, qvel: np.ndarray, xmat: np.ndarray,
-                     xfrc: np.ndarray, ctrl: np.ndarray, SW: np.ndarray, refs: np.ndarray, ri: int,
-                     cws: np.ndarray, n: int, log: np.ndarray, li: int) -> int:
-    """:func:`closed_loop_core` for one vehicle whose arrays are its own views.
+                     xfrc: np.ndarray, ctrl: np.ndarray, arena: np.ndarray, co: int, n: int, refs: np.ndarray,
+                     ri: int, lo0: int, li: int) -> int:
+    """:func:`closed_loop_core` for one vehicle whose MjData arrays are its own views.
 
     qpos (7,), qvel (6,), xmat (9,), xfrc (6,), ctrl (nu,): the vehicle's MjData views;
-    refs: flat (K*12,) references of the chunk, row ri; log: flat log buffer, row li
-    (li < 0: no log), rows of 27 + nu columns.
+    arena: [sim workspace at 0 | controller workspace at co (n centres) | log at lo0,
+    rows of 27 + nu]; refs: flat (K*12,) references of the chunk, row ri; li: log row
+    (< 0: no log).
     """
     nu = ctrl.shape[0]
-    lo = li * (27 + nu) if li >= 0 else -1
-    return closed_loop_core(tick, t, qpos, 0, qvel, 0, xmat, 0, xfrc, 0, ctrl, 0, nu, SW, 0, refs, ri * 12, cws, 0, n,
-                            log, lo)
+    lo = lo0 + li * (27 + nu) if li >= 0 else -1
+    return closed_loop_core(tick, t, qpos, 0, qvel, 0, xmat, 0, xfrc, 0, ctrl, 0, nu, arena, 0, refs, ri * 12, arena,
+                            co, n, arena, lo)

@@ -202,12 +202,22 @@ class Simulation:
         self._thrust_cols = self._cols["thrust"]
         self._log_every = sc.log_every
         self._w7 = np.zeros(7)
+        # one arena for the fused kernel: [sim workspace | controller workspace | log] (fewer
+        # arguments per call: numba's dispatch costs ~0.1 us per array argument)
+        ctrl_ws = self.controller.ws if isinstance(self.controller, CascadeGFTSM) else np.zeros(1)
+        S, C = self._SW.size, ctrl_ws.size
+        arena = np.zeros(S + C + self._buf.size)
+        arena[:S], arena[S : S + C] = self._SW, ctrl_ws
+        self._arena, self._co, self._lo0 = arena, S, S + C
+        self._bind_workspace(arena[:S])
+        self._cws = arena[S : S + C]
         if isinstance(self.controller, CascadeGFTSM):
-            self._cws = self.controller.ws
+            self.controller.bind(self._cws)
             self._n_centres = self.controller.layout.n
         else:
-            self._cws = np.zeros(1)
             self._n_centres = 0
+        self._buf = arena[S + C :].reshape(self._buf.shape)
+        self._log_flat = self._buf.reshape(-1)
         self._ri = 0
         md = cfg.events.mass_drop
         self._drop_step = int(round(md.time * sc.physics_hz)) if md.enabled and md.fraction > 0 else -1
@@ -302,8 +312,8 @@ class Simulation:
         tick = self._tick
         if self._lean:
             code = plant.closed_loop_step(tick, d.time, self._qpos, self._qvel, self._xmat, self._xfrc, self._ctrl,
-                                          self._SW, self._refs_flat, self._ri, self._cws, self._n_centres,
-                                          self._log_flat, li)
+                                          self._arena, self._co, self._n_centres, self._refs_flat, self._ri,
+                                          self._lo0, li)
         else:
             code = self._interpreted_step(tick, d.time, li)
         if tick:
