@@ -93,7 +93,8 @@ class BatchSimulation:
         if len(keys) > 1:
             raise ConfigError("batch: configs differ in airframe or time base (model.path, sim.physics_hz, "
                               "sim.control_hz, sim.duration, sim.integrator, sim.log_every, rbf size)")
-        self.lanes = [Simulation(c) for c in cfgs]
+        first = Simulation(cfgs[0])
+        self.lanes = [first] + [Simulation(c, _like=first) for c in cfgs[1:]]
         for i, lane in enumerate(self.lanes):
             if not lane._lean:  # noqa: SLF001
                 raise ConfigError(f"batch: run {i}: controller '{lane.cfg.controller.name}' is not a built-in "

@@ -135,18 +135,22 @@ class Simulation:
       ConfigError, ModelError: bad config or airframe.
     """
 
-    def __init__(self, cfg: Config, controller: Controller | None = None) -> None:
+    def __init__(self, cfg: Config, controller: Controller | None = None, *,
+                 _like: Simulation | None = None) -> None:
         self.cfg = cfg
         sc = cfg.sim
-        path = resolve_model(cfg.model.path)
+        if _like is not None:  # the batched runner's lanes: same airframe file, shared model (read only)
+            path, self.model, self.airframe = _like.model_path, _like.model, _like.airframe
+            m = self.model
+        else:
+            path = resolve_model(cfg.model.path)
+            self.model = m = load_model(path)
+            m.opt.timestep = 1.0 / sc.physics_hz
+            if sc.integrator != "model":
+                m.opt.integrator = _INTEGRATORS[sc.integrator]
+            self.airframe = airframe_from_model(m, str(path), cfg.model.body)
         self.model_path = path
-        self.model = load_model(path)
-        m = self.model
-        m.opt.timestep = 1.0 / sc.physics_hz
-        if sc.integrator != "model":
-            m.opt.integrator = _INTEGRATORS[sc.integrator]
         self.data = mujoco.MjData(m)
-        self.airframe: Airframe = airframe_from_model(m, str(path), cfg.model.body)
         af = self.airframe
         self.mixer = Mixer(af)
         self.reference: Reference = make_reference(cfg.trajectory)
@@ -291,12 +295,16 @@ class Simulation:
         m, b = self.model, self._body
         if m.body_mass[b] != self._mass0 or np.any(m.body_inertia[b] != self._inertia0):
             set_body_mass(m, self.data, b, self._mass0, self._inertia0)
-        self._update_plant()
+        af = self.airframe  # the original vehicle: its mass properties are the airframe's
+        self._set_plant(af.mass, af.inertia, af.com_offset)
 
     def _update_plant(self) -> None:
         """The plant's true mass and inertia (the whole vehicle) into ``mass`` and the loads."""
+        mass, inertia, com, _ = mass_properties(self.model, self._body)
+        self._set_plant(mass, inertia, com)
+
+    def _set_plant(self, mass: float, inertia: np.ndarray, com: np.ndarray) -> None:
         m, b = self.model, self._body
-        mass, inertia, com, _ = mass_properties(m, b)
         self.mass = mass
         """The plant's true mass now (the vehicle's subtree), kg."""
         self._LP[1] = mass
