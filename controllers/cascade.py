@@ -166,7 +166,8 @@ def equivalent_control(ws: np.ndarray, wo: int, n: int, i: int, e: float, ed: fl
     qr = ws[cp + QR]
     ae = abs(e)
     eps = ws[gp + G_EPS]
-    sing = ws[cp + BETA] * qr * (ae if ae > eps else eps) ** (qr - 1.0) * ed
+    beta = ws[cp + BETA]
+    sing = beta * qr * (ae if ae > eps else eps) ** (qr - 1.0) * ed if beta != 0.0 else 0.0
     sgn = 1.0 if s > 0.0 else (-1.0 if s < 0.0 else 0.0)
     return -f_model + acc_d - ws[cp + ALPHA] * ed - sing - ws[cp + KROB] * sgn
 
@@ -179,13 +180,16 @@ def _channel(ws: np.ndarray, wo: int, n: int, i: int, e: float, ed: float, xd: f
     qr = ws[cp + QR]
     lz = ws[cp + LZ]
     lzk = ws[cp + LZK]
-    ae = abs(e)
-    sg = lzk * e if ae < lz else math.copysign(ae**qr, e)  # sig(e)^{q/r} (boundary layer lz)
-    s = ed + ws[cp + ALPHA] * e + ws[cp + BETA] * sg  # Eq (2.9)
+    beta, delta = ws[cp + BETA], ws[cp + DELTA]
+    s = ed + ws[cp + ALPHA] * e  # Eq (2.9); the terminal terms only where their gain is not 0
+    if beta != 0.0:  # (a pow costs more than the rest of the channel)
+        ae = abs(e)
+        s += beta * (lzk * e if ae < lz else math.copysign(ae**qr, e))  # beta sig(e)^{q/r}, boundary layer lz
     ueq = equivalent_control(ws, wo, n, i, e, ed, s, xd, acc_d, f_model)
-    as_ = abs(s)
-    ss = lzk * s if as_ < lz else math.copysign(as_**qr, s)  # sig(s)^{q/r}
-    u = ueq - ws[cp + LAM] * s - ws[cp + DELTA] * ss  # Eq (2.12) switching term
+    u = ueq - ws[cp + LAM] * s  # Eq (2.12) switching term
+    if delta != 0.0:
+        as_ = abs(s)
+        u -= delta * (lzk * s if as_ < lz else math.copysign(as_**qr, s))  # delta sig(s)^{q/r}
     ws[wo + oS + i] = s
     ws[wo + oU + i] = u
     return u

@@ -33,7 +33,7 @@ from quad_mj import plant
 from quad_mj.config import Config
 from quad_mj.errors import ConfigError
 from quad_mj.jit import njit
-from quad_mj.simulation import NOT_PENDING, Simulation, claim_step, control_callback
+from quad_mj.simulation import Simulation, control_callback
 
 __all__ = ["BatchSimulation", "batch_step", "group_key", "run_batched"]
 
@@ -156,32 +156,35 @@ class BatchSimulation:
         self.logs[:] = 0.0
         self.codes[:] = 0
         self.step_index = 0
-        self.n_logged = 0
-        self._tick_count = 0
-        self._pending = False
-        self._tick = False
-        self._ri = 0
+        cps = 4 if m.opt.integrator == mujoco.mjtIntegrator.mjINT_RK4 else 1
+        self._clock = plant.new_clock(self.substeps, self._log_every, self.n_log, cps)
         self._div_time = np.full(len(self.lanes), np.nan)
         mujoco.mj_forward(m, d)
 
     def _callback(self, m: mujoco.MjModel, d: mujoco.MjData) -> None:
-        li = claim_step(self)
-        if li == NOT_PENDING:
+        clock = self._clock
+        li = plant.claim_tick(clock)
+        if li == plant.NOT_PENDING:
             return
-        tick = self._tick
+        tick = li != plant.NO_TICK
+        li = li if tick else -1
         batch_step(tick, d.time, self._flat[0], self._flat[1], self._flat[2], self._flat[3], d.ctrl, self.adr, self.nu,
-                   self._sw_flat, self.SWs.shape[1], self._refs_flat, self._ri, self._nref, self._cw_flat,
-                   self.CWS.shape[1], self._n_centres, self._logs_flat, li, self.n_log, self.logs.shape[2], self.codes)
+                   self._sw_flat, self.SWs.shape[1], self._refs_flat, int(clock[plant.C_RI]), self._nref,
+                   self._cw_flat, self.CWS.shape[1], self._n_centres, self._logs_flat, li, self.n_log,
+                   self.logs.shape[2], self.codes)
         if tick:
-            self._ri += 1
-            if li >= 0:
-                self.n_logged = li + 1
+            plant.end_tick(clock, li, plant.OK)
             new = np.nonzero((self.codes != 0) & np.isnan(self._div_time))[0]
             for v in new:  # rare: record when and why, stop that lane's log there
                 self._div_time[v] = d.time
                 lane = self.lanes[v]
                 lane.n_logged = li if li >= 0 else self.n_logged
                 lane.status = f"diverged at t={d.time:.4f} s: {lane.divergence_reason(int(self.codes[v]))}"
+
+    @property
+    def n_logged(self) -> int:
+        """Log rows written so far (every live vehicle's)."""
+        return int(self._clock[plant.C_NLOGGED])
 
     def run(self, progress: Callable[[float], None] | None = None, chunk: int = 2000) -> list[dict[str, Any]]:
         """Fly every vehicle to the end; return their logs (the documented dicts), in order."""
@@ -195,16 +198,16 @@ class BatchSimulation:
             t = np.arange(first, k1, sub) * m.opt.timestep
             self._refs = np.ascontiguousarray(np.stack([lane.reference.sample_array(t) for lane in self.lanes]))
             self._refs_flat, self._nref = self._refs.reshape(-1), self._refs.shape[1]
-            self._ri = 0
+            self._clock[plant.C_RI] = 0
             with control_callback(self._callback):
-                for k in range(k0, k1):
-                    if k in self._drops:
-                        for v in self._drops[k]:
-                            if self.codes[v] == 0:
-                                self.lanes[v].drop_mass()
-                    self._tick = k % sub == 0
-                    self._pending = True
-                    mj_step(m, d)
+                k = k0
+                while k < k1:
+                    for v in self._drops.get(k, ()):
+                        if self.codes[v] == 0:
+                            self.lanes[v].drop_mass()
+                    stop = min([e for e in self._drops if k < e < k1], default=k1)
+                    mj_step(m, d, stop - k)  # one C call per stretch without events
+                    k = stop
             self.step_index = k1
             if progress is not None:
                 progress(k1 / self.n_steps)

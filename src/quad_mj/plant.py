@@ -31,9 +31,14 @@ from quad_mj.mixer import mix_kernel, mixer_size
 
 __all__ = ["sim_size", "sim_views_py", "read_state", "apply_loads", "check_state", "log_row", "closed_loop_core",
            "closed_loop_step", "OK", "NONFINITE_STATE", "OUT_OF_BOX", "NONFINITE_OUTPUT", "ST", "LP", "COM", "BOX",
-           "FLAGS", "LOFF", "MIX"]
+           "FLAGS", "LOFF", "MIX", "claim_tick", "end_tick", "clocked_step", "new_clock", "reset_clock",
+           "NOT_PENDING", "NO_TICK"]
 
 OK, NONFINITE_STATE, OUT_OF_BOX, NONFINITE_OUTPUT = 0, 1, 2, 3
+# the clock (int64 array): which callback call starts a physics step, which step is a control
+# tick, which tick is logged, and whether the run has diverged (code and step)
+C_CALLS, C_STEP, C_TICKS, C_NLOGGED, C_RI, C_SUB, C_LOGEVERY, C_NLOG, C_CPS, C_CODE, C_DIVSTEP = range(11)
+NOT_PENDING, NO_TICK = -3, -2
 ST, LP, COM, BOX, FLAGS, LOFF, MIX = 0, 20, 44, 48, 54, 56, 60
 
 
@@ -219,3 +224,75 @@ def closed_loop_step(tick: bool, t: float, qpos: np.ndarray, qvel: np.ndarray, x
     lo = lo0 + li * (27 + nu) if li >= 0 else -1
     return closed_loop_core(tick, t, qpos, 0, qvel, 0, xmat, 0, xfrc, 0, ctrl, 0, nu, arena, 0, refs, ri * 12, arena,
                             co, n, arena, lo)
+
+
+def new_clock(substeps: int, log_every: int, n_log: int, calls_per_step: int) -> np.ndarray:
+    """A fresh clock. calls_per_step: MuJoCo's control-callback calls per mj_step (4 for RK4,
+    else 1), so that stretches without events can run as one ``mj_step(m, d, nstep)``."""
+    c = np.zeros(11, dtype=np.int64)
+    c[C_SUB], c[C_LOGEVERY], c[C_NLOG], c[C_CPS] = substeps, log_every, n_log, calls_per_step
+    return c
+
+
+def reset_clock(clock: np.ndarray) -> None:
+    """Back to step 0, nothing logged, not diverged (the configuration entries are kept)."""
+    clock[[C_CALLS, C_STEP, C_TICKS, C_NLOGGED, C_RI, C_CODE, C_DIVSTEP]] = 0
+
+
+@njit
+def claim_tick(clock: np.ndarray) -> int:
+    """The bookkeeping of one control-callback call (every runner uses this one).
+
+    Returns NOT_PENDING for a call that is not the first of its physics step (RK4's later
+    stages) or after a divergence (control held), NO_TICK for a physics step without
+    control, else the log row of this control tick (-1: none).
+    """
+    if clock[C_CODE] != 0:
+        return NOT_PENDING
+    c = clock[C_CALLS]
+    clock[C_CALLS] = c + 1
+    if c % clock[C_CPS] != 0:
+        return NOT_PENDING
+    k = clock[C_STEP]
+    clock[C_STEP] = k + 1
+    if k % clock[C_SUB] != 0:
+        return NO_TICK
+    j = clock[C_TICKS]
+    clock[C_TICKS] = j + 1
+    if j % clock[C_LOGEVERY] == 0 and clock[C_NLOGGED] < clock[C_NLOG]:
+        return clock[C_NLOGGED]
+    return -1
+
+
+@njit
+def end_tick(clock: np.ndarray, li: int, code: int) -> None:
+    """After a control tick's work: the next reference row, the log row kept if it was
+    written, and a divergence recorded (code and step) so that later calls hold control."""
+    clock[C_RI] += 1
+    if code == OK:
+        if li >= 0:
+            clock[C_NLOGGED] = li + 1
+    elif clock[C_CODE] == 0:
+        clock[C_CODE] = code
+        clock[C_DIVSTEP] = clock[C_STEP] - 1
+
+
+@njit
+def clocked_step(t: float, qpos: np.ndarray, qvel: np.ndarray, xmat: np.ndarray, xfrc: np.ndarray,
+                 ctrl: np.ndarray, arena: np.ndarray, co: int, n: int, refs: np.ndarray, lo0: int,
+                 clock: np.ndarray) -> None:
+    """:func:`claim_tick`, :func:`closed_loop_step` and :func:`end_tick`: the whole control
+    callback of the lean path in one compiled call. On a divergence ctrl is zeroed and the
+    time kept in the workspace's FLAGS[1]."""
+    li = claim_tick(clock)
+    if li == NOT_PENDING:
+        return
+    tick = li != NO_TICK
+    code = closed_loop_step(tick, t, qpos, qvel, xmat, xfrc, ctrl, arena, co, n, refs, clock[C_RI], lo0,
+                            li if tick else -1)
+    if tick:
+        end_tick(clock, li, code)
+        if code != OK:
+            for i in range(ctrl.shape[0]):
+                ctrl[i] = 0.0
+            arena[FLAGS + 1] = t

@@ -48,7 +48,7 @@ from quad_mj.paths import resolve_model
 from quad_mj.references import Reference, make_reference
 from quad_mj.types import RefSample, State
 
-__all__ = ["Simulation", "control_callback", "claim_step", "log_dict", "LOG_VECTORS", "NOT_PENDING"]
+__all__ = ["Simulation", "control_callback", "log_dict", "LOG_VECTORS"]
 
 _INTEGRATORS = {
     "euler": mujoco.mjtIntegrator.mjINT_EULER,
@@ -73,28 +73,6 @@ def control_callback(fn: Callable[[mujoco.MjModel, mujoco.MjData], None] | None)
         yield
     finally:
         mujoco.set_mjcb_control(prev)
-
-
-NOT_PENDING = -2
-
-
-def claim_step(r: Any) -> int:
-    """The bookkeeping of one control-callback call, for Simulation and BatchSimulation.
-
-    ``r`` has ``_pending`` (set before each mj_step), ``_tick`` (this step is a control
-    tick), ``_tick_count``, ``_log_every``, ``n_logged``, ``n_log``. Returns NOT_PENDING
-    for the later calls of one step (RK4), else the log row of this tick (-1: none).
-    """
-    if not r._pending:
-        return NOT_PENDING
-    r._pending = False
-    if not r._tick:
-        return -1
-    k = r._tick_count
-    r._tick_count = k + 1
-    if k % r._log_every == 0 and r.n_logged < r.n_log:
-        return r.n_logged
-    return -1
 
 
 def log_dict(buf: np.ndarray, cols: dict[str, slice], af: Airframe, status: str, controller: str) -> dict[str, Any]:
@@ -222,7 +200,8 @@ class Simulation:
             self._n_centres = 0
         self._buf = arena[S + C :].reshape(self._buf.shape)
         self._log_flat = self._buf.reshape(-1)
-        self._ri = 0
+        cps = 4 if m.opt.integrator == mujoco.mjtIntegrator.mjINT_RK4 else 1  # callback calls per mj_step
+        self._clock = plant.new_clock(self.substeps, sc.log_every, self.n_log, cps)
         md = cfg.events.mass_drop
         self._drop_step = int(round(md.time * sc.physics_hz)) if md.enabled and md.fraction > 0 else -1
         self.reset()
@@ -245,11 +224,8 @@ class Simulation:
         self._ST[:] = 0.0
         self.controller.reset()
         self.step_index = 0
-        self.n_logged = 0
+        plant.reset_clock(self._clock)
         self.status = "running"
-        self._tick_count = 0
-        self._pending = False
-        self._tick = False
         self._divergence: tuple[str, float] | None = None
         self._buf[:] = 0.0
         self._ctrl[:] = self.airframe.hover_command
@@ -313,23 +289,29 @@ class Simulation:
         self._LOFF[:] = (0.0 if np.allclose(r, 0, atol=1e-12) else 1.0, *r)
 
     # ---- the control callback ----------------------------------------------------------
+    @property
+    def n_logged(self) -> int:
+        """Log rows written so far."""
+        return int(self._clock[plant.C_NLOGGED])
+
+    @n_logged.setter
+    def n_logged(self, value: int) -> None:
+        self._clock[plant.C_NLOGGED] = value
+
+    def _callback_lean(self, m: mujoco.MjModel, d: mujoco.MjData) -> None:
+        plant.clocked_step(d.time, *self._kargs)  # all of it compiled; a divergence is read after the chunk
+
     def _callback(self, m: mujoco.MjModel, d: mujoco.MjData) -> None:
-        li = claim_step(self)
-        if li == NOT_PENDING:  # RK4's later stages: hold ctrl and loads
+        clock = self._clock
+        li = plant.claim_tick(clock)
+        if li == plant.NOT_PENDING:  # RK4's later stages, or diverged: hold ctrl and loads
             return
-        tick = self._tick
-        if self._lean:
-            code = plant.closed_loop_step(tick, d.time, self._qpos, self._qvel, self._xmat, self._xfrc, self._ctrl,
-                                          self._arena, self._co, self._n_centres, self._refs_flat, self._ri,
-                                          self._lo0, li)
-        else:
-            code = self._interpreted_step(tick, d.time, li)
+        tick = li != plant.NO_TICK
+        code = self._interpreted_step(tick, d.time, li if tick else -1)
         if tick:
-            self._ri += 1
+            plant.end_tick(clock, li, code)
             if code != plant.OK:
                 self._diverge(code, d.time)
-            elif li >= 0:
-                self.n_logged = li + 1
 
     def _interpreted_step(self, tick: bool, t: float, li: int) -> int:
         """The lean step's pieces one by one, with the controller's Python ``update``."""
@@ -344,7 +326,7 @@ class Simulation:
         st = self.state
         for i, name in enumerate(State.__slots__):
             setattr(st, name, float(ST[i]))
-        ro = self._ri * 12
+        ro = int(self._clock[plant.C_RI]) * 12
         ref = self.ref
         for i, name in enumerate(RefSample.__slots__):
             setattr(ref, name, float(self._refs_flat[ro + i]))
@@ -397,7 +379,9 @@ class Simulation:
         ticks = np.arange(first, k1, sub)
         self._refs = np.ascontiguousarray(self.reference.sample_array(ticks * self.model.opt.timestep))
         self._refs_flat = self._refs.reshape(-1)
-        self._ri = 0
+        self._clock[plant.C_RI] = 0
+        self._kargs = (self._qpos, self._qvel, self._xmat, self._xfrc, self._ctrl, self._arena, self._co,
+                       self._n_centres, self._refs_flat, self._lo0, self._clock)
 
     # ---- stepping ----------------------------------------------------------------------
     def step(self, n: int = 1) -> None:
@@ -410,27 +394,30 @@ class Simulation:
         if self.status != "running":
             return
         m, d = self.model, self.data
-        sub = self.substeps
         drop = self._drop_step
         k = self.step_index
         end = min(k + n, self.n_steps)
         mj_step = mujoco.mj_step
         self._prepare_refs(k, end)
+        clock = self._clock
         try:
-            with control_callback(self._callback):
-                while k < end:
+            with control_callback(self._callback_lean if self._lean else self._callback):
+                while k < end and clock[plant.C_CODE] == 0:
                     if k == drop:
                         self.drop_mass()
-                    self._tick = k % sub == 0
-                    self._pending = True
-                    mj_step(m, d)
-                    k += 1
-                    if self._divergence is not None:
-                        break
+                    stop = drop if k < drop < end else end
+                    mj_step(m, d, stop - k)  # one C call for the stretch; the callback runs every step
+                    k = stop
         except Exception as e:
+            k = int(clock[plant.C_STEP])
             self.step_index = k
-            self.status = f"failed at t={k / self.cfg.sim.physics_hz:.4f} s: {type(e).__name__}: {e}"
+            self.status = f"failed at t={max(k - 1, 0) / self.cfg.sim.physics_hz:.4f} s: {type(e).__name__}: {e}"
             raise
+        if clock[plant.C_CODE] != 0:  # diverged in the stretch: the run ends at that step
+            k = int(clock[plant.C_DIVSTEP]) + 1
+            if self._divergence is None:  # the lean path: the reason from the workspace
+                self._divergence = (self.divergence_reason(int(clock[plant.C_CODE])),
+                                    float(self._SW[plant.FLAGS + 1]))
         self.step_index = k
         self._sync_controller()
         self._check_warnings()
