@@ -39,6 +39,10 @@ def _one(cfg: Config) -> int:
     return sim.n_steps
 
 
+def _steps(cfg: Config, log: dict) -> int:  # what travels back from a batched worker (as for _one)
+    return len(log["t"])
+
+
 def _warm(_: int) -> None:  # compile (or load from the cache) in each worker before timing
     c = configs(2, 0.01)
     Simulation(c[0]).run()
@@ -63,9 +67,9 @@ def main() -> None:
         base = steps / (time.perf_counter() - t)
         print(f"{'one by one':<16} {base:>12,.0f} drone-steps/s   1.00x")
         for g in (int(x) for x in args.groups.split(",")):
-            list(run_batched(cfgs[: g * w], group_size=g, pool=pool))  # the group model, once per worker
+            list(run_batched(cfgs[: g * w], group_size=g, pool=pool, reduce=_steps))  # group model, once per worker
             t = time.perf_counter()
-            for _ in run_batched(cfgs, group_size=g, pool=pool):
+            for _ in run_batched(cfgs, group_size=g, pool=pool, reduce=_steps):
                 pass
             rate = steps / (time.perf_counter() - t)
             print(f"{'batched G=' + str(g):<16} {rate:>12,.0f} drone-steps/s {rate / base:6.2f}x")

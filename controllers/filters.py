@@ -16,6 +16,7 @@ last period (the filter state's end-of-period acceleration is biased by
 from __future__ import annotations
 
 import dataclasses
+import functools
 
 import numpy as np
 
@@ -55,8 +56,12 @@ def expm(M: np.ndarray) -> np.ndarray:
 
 
 def filter_coefficients(cfg: FilterCfg, dt: float) -> np.ndarray:
-    """(8,) [Phi00, Phi01, Gam0, Phi10, Phi11, Gam1, 1/dt, 0] for period dt."""
-    w, z = cfg.omega, cfg.zeta
+    """(8,) [Phi00, Phi01, Gam0, Phi10, Phi11, Gam1, 1/dt, 0] for period dt (a copy)."""
+    return _coefficients(cfg.omega, cfg.zeta, dt).copy()
+
+
+@functools.lru_cache(maxsize=64)
+def _coefficients(w: float, z: float, dt: float) -> np.ndarray:
     A = np.array([[0.0, 1.0, 0.0], [-w * w, -2 * z * w, w * w], [0.0, 0.0, 0.0]])
     E = expm(A * dt)
     return np.array([*E[0], *E[1], 1.0 / dt, 0.0])

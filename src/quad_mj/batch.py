@@ -49,14 +49,15 @@ def group_key(cfg: Config) -> tuple:
 def batch_step(tick: bool, t: float, qpos: np.ndarray, qvel: np.ndarray, xmat: np.ndarray, xfrc: np.ndarray,
                ctrl: np.ndarray, adr: np.ndarray, nu: int, SWs: np.ndarray, sws: int, refs: np.ndarray, ri: int,
                nref: int, CWS: np.ndarray, cs: int, n: int, logs: np.ndarray, li: int, n_log: int, ncols: int,
-               codes: np.ndarray) -> None:
+               codes: np.ndarray, div_row: np.ndarray, div_t: np.ndarray, nlogged: int) -> None:
     """:func:`quad_mj.plant.closed_loop_core` for every live vehicle v (all arrays flat).
 
     qpos, qvel, xmat (nbody*9), xfrc (nbody*6), ctrl: the group's MjData arrays; adr:
     (N, 4) int [qpos address, qvel address, body id, first actuator]; SWs, CWS: stacked
     workspaces of row lengths sws, cs; refs: (N, nref, 12) flat, tick row ri; logs: (N,
     n_log, ncols) flat, row li (< 0: no log); codes: (N,) divergence codes (0 = flying; a
-    vehicle with a code is skipped, its ctrl zero).
+    vehicle with a code is skipped, its ctrl zero); div_row, div_t: (N,) its log length and
+    time at the divergence; nlogged: rows logged before this tick.
     """
     for v in range(adr.shape[0]):
         if codes[v] != 0:
@@ -67,6 +68,8 @@ def batch_step(tick: bool, t: float, qpos: np.ndarray, qvel: np.ndarray, xmat: n
                                       v * sws, refs, (v * nref + ri) * 12, CWS, v * cs, n, logs, lo)
         if code != 0:
             codes[v] = code
+            div_row[v] = li if li >= 0 else nlogged
+            div_t[v] = t
             for i in range(nu):
                 ctrl[ca + i] = 0.0
             if code == plant.NONFINITE_STATE:  # park it: a NaN would make MuJoCo reset every vehicle
@@ -76,6 +79,25 @@ def batch_step(tick: bool, t: float, qpos: np.ndarray, qvel: np.ndarray, xmat: n
                 qpos[qa + 2] = -1e3 - 10.0 * v
                 for i in range(6):
                     qvel[va + i] = 0.0
+
+
+@njit
+def batch_clocked_step(t: float, qpos: np.ndarray, qvel: np.ndarray, xmat: np.ndarray, xfrc: np.ndarray,
+                       ctrl: np.ndarray, adr: np.ndarray, nu: int, SWs: np.ndarray, sws: int, refs: np.ndarray,
+                       nref: int, CWS: np.ndarray, cs: int, n: int, logs: np.ndarray, n_log: int, ncols: int,
+                       codes: np.ndarray, div_row: np.ndarray, div_t: np.ndarray, clock: np.ndarray) -> None:
+    """The whole control callback of a batch in one compiled call: :func:`plant.claim_tick`,
+    :func:`batch_step`, :func:`plant.end_tick`."""
+    li = plant.claim_tick(clock)
+    if li == plant.NOT_PENDING:
+        return
+    tick = li != plant.NO_TICK
+    if not tick:
+        li = -1
+    batch_step(tick, t, qpos, qvel, xmat, xfrc, ctrl, adr, nu, SWs, sws, refs, clock[plant.C_RI], nref, CWS, cs, n,
+               logs, li, n_log, ncols, codes, div_row, div_t, clock[plant.C_NLOGGED])
+    if tick:
+        plant.end_tick(clock, li, plant.OK)
 
 
 class BatchSimulation:
@@ -112,6 +134,8 @@ class BatchSimulation:
         self.CWS = np.stack([lane.controller.ws for lane in self.lanes])
         self.logs = np.stack([lane._buf for lane in self.lanes])  # noqa: SLF001
         self.codes = np.zeros(N, dtype=np.int64)
+        self._div_row = np.zeros(N, dtype=np.int64)
+        self._div_t = np.zeros(N)
         self._sw_flat, self._cw_flat = self.SWs.reshape(-1), self.CWS.reshape(-1)
         self._logs_flat = self.logs.reshape(-1)
         d = self.data
@@ -155,31 +179,15 @@ class BatchSimulation:
             lane.n_logged = 0
         self.logs[:] = 0.0
         self.codes[:] = 0
+        self._div_row[:] = 0
+        self._div_t[:] = 0.0
         self.step_index = 0
         cps = 4 if m.opt.integrator == mujoco.mjtIntegrator.mjINT_RK4 else 1
         self._clock = plant.new_clock(self.substeps, self._log_every, self.n_log, cps)
-        self._div_time = np.full(len(self.lanes), np.nan)
         mujoco.mj_forward(m, d)
 
     def _callback(self, m: mujoco.MjModel, d: mujoco.MjData) -> None:
-        clock = self._clock
-        li = plant.claim_tick(clock)
-        if li == plant.NOT_PENDING:
-            return
-        tick = li != plant.NO_TICK
-        li = li if tick else -1
-        batch_step(tick, d.time, self._flat[0], self._flat[1], self._flat[2], self._flat[3], d.ctrl, self.adr, self.nu,
-                   self._sw_flat, self.SWs.shape[1], self._refs_flat, int(clock[plant.C_RI]), self._nref,
-                   self._cw_flat, self.CWS.shape[1], self._n_centres, self._logs_flat, li, self.n_log,
-                   self.logs.shape[2], self.codes)
-        if tick:
-            plant.end_tick(clock, li, plant.OK)
-            new = np.nonzero((self.codes != 0) & np.isnan(self._div_time))[0]
-            for v in new:  # rare: record when and why, stop that lane's log there
-                self._div_time[v] = d.time
-                lane = self.lanes[v]
-                lane.n_logged = li if li >= 0 else self.n_logged
-                lane.status = f"diverged at t={d.time:.4f} s: {lane.divergence_reason(int(self.codes[v]))}"
+        batch_clocked_step(d.time, *self._kargs)  # all of it compiled; divergences are read at the end
 
     @property
     def n_logged(self) -> int:
@@ -199,6 +207,11 @@ class BatchSimulation:
             self._refs = np.ascontiguousarray(np.stack([lane.reference.sample_array(t) for lane in self.lanes]))
             self._refs_flat, self._nref = self._refs.reshape(-1), self._refs.shape[1]
             self._clock[plant.C_RI] = 0
+            qpos, qvel, xmat, xfrc = self._flat
+            self._kargs = (qpos, qvel, xmat, xfrc, d.ctrl, self.adr, self.nu, self._sw_flat, self.SWs.shape[1],
+                           self._refs_flat, self._nref, self._cw_flat, self.CWS.shape[1], self._n_centres,
+                           self._logs_flat, self.n_log, self.logs.shape[2], self.codes, self._div_row, self._div_t,
+                           self._clock)
             with control_callback(self._callback):
                 k = k0
                 while k < k1:
@@ -211,8 +224,12 @@ class BatchSimulation:
             self.step_index = k1
             if progress is not None:
                 progress(k1 / self.n_steps)
-        for lane in self.lanes:
-            if lane.status == "running":
+        for v, lane in enumerate(self.lanes):
+            code = int(self.codes[v])
+            if code:
+                lane.n_logged = int(self._div_row[v])
+                lane.status = f"diverged at t={self._div_t[v]:.4f} s: {lane.divergence_reason(code)}"
+            elif lane.status == "running":
                 lane.status = "completed"
                 lane.n_logged = self.n_logged
         return [lane.log() for lane in self.lanes]
@@ -245,16 +262,20 @@ def _compile_group(lane: Simulation, n: int) -> mujoco.MjModel:
     return spec.compile()
 
 
-def _run_group(cfgs: list[Config]) -> list[dict[str, Any]]:
-    return BatchSimulation(cfgs).run()
+def _run_group(cfgs: list[Config], reduce: Callable[[Config, dict[str, Any]], Any] | None = None) -> list[Any]:
+    logs = BatchSimulation(cfgs).run()
+    return logs if reduce is None else [reduce(c, lg) for c, lg in zip(cfgs, logs)]
 
 
 def run_batched(cfgs: Sequence[Config], group_size: int = 8, workers: int | None = None,
-                pool: Executor | None = None) -> Iterator[tuple[int, dict[str, Any]]]:
+                pool: Executor | None = None,
+                reduce: Callable[[Config, dict[str, Any]], Any] | None = None) -> Iterator[tuple[int, Any]]:
     """Run every config in groups of at most ``group_size`` on ``workers`` processes
     (or on ``pool``, an executor kept warm by the caller).
 
-    Yields (index into cfgs, log) as groups finish (any order).
+    reduce: applied to (config, log) in the worker (e.g. the metrics), so that only its
+    result travels back; a 20 s log at 1 kHz is ~5 MB.
+    Yields (index into cfgs, log or reduce's result) as groups finish (any order).
     """
     groups: dict[tuple, list[int]] = {}
     for i, c in enumerate(cfgs):
@@ -263,13 +284,13 @@ def run_batched(cfgs: Sequence[Config], group_size: int = 8, workers: int | None
     workers = workers or os.cpu_count() or 1
     if pool is None and workers == 1:
         for job in jobs:
-            yield from zip(job, _run_group([cfgs[i] for i in job]))
+            yield from zip(job, _run_group([cfgs[i] for i in job], reduce))
         return
     own = pool is None
     ex = ProcessPoolExecutor(max_workers=workers) if own else pool
     assert ex is not None
     try:
-        futs = {ex.submit(_run_group, [cfgs[i] for i in job]): job for job in jobs}
+        futs = {ex.submit(_run_group, [cfgs[i] for i in job], reduce): job for job in jobs}
         for f in as_completed(futs):
             yield from zip(futs[f], f.result())
     finally:
