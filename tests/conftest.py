@@ -5,6 +5,7 @@ that no test leaves MuJoCo's process-global control callback installed."""
 from __future__ import annotations
 
 import math
+import time
 from collections.abc import Callable
 from pathlib import Path
 
@@ -141,3 +142,13 @@ def quat_zyx(roll: float, pitch: float, yaw: float) -> np.ndarray:
     q = np.empty(4)
     mujoco.mju_mat2Quat(q, rot_zyx(roll, pitch, yaw).ravel())
     return q
+
+
+def wait_until(pred: Callable[[], bool], timeout: float = 30.0, dt: float = 0.02) -> bool:
+    """Poll ``pred`` until it holds or ``timeout`` (s) passes; its last value (for servers and loops)."""
+    end = time.perf_counter() + timeout
+    while time.perf_counter() < end:
+        if pred():
+            return True
+        time.sleep(dt)
+    return pred()

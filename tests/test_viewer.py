@@ -15,6 +15,7 @@ from collections.abc import Callable, Iterator
 import mujoco
 import numpy as np
 import pytest
+from conftest import wait_until
 
 from quad_mj.apps import viewer
 from quad_mj.apps.viewer import ViewerApp, vehicle_meshes
@@ -25,15 +26,6 @@ from quad_mj.simulation import Simulation
 
 T = 30.0  # s, generous timeout of an action (the loop applies one within a frame; a first use may JIT-compile)
 SIDE = ("gftsm_rbf", "gftsm")
-
-
-def wait_until(pred: Callable[[], bool], timeout: float = 30.0, dt: float = 0.02) -> bool:
-    end = time.perf_counter() + timeout
-    while time.perf_counter() < end:
-        if pred():
-            return True
-        time.sleep(dt)
-    return pred()
 
 
 @pytest.fixture

@@ -12,11 +12,12 @@ import io
 import re
 import shutil
 import time
-from collections.abc import Callable, Iterator
+from collections.abc import Iterator
 from pathlib import Path
 
 import numpy as np
 import pytest
+from conftest import wait_until
 
 from quad_mj.apps.viewer import ViewerApp
 from quad_mj.config import load_config
@@ -37,15 +38,6 @@ sync_api = pytest.importorskip("playwright.sync_api", reason="playwright (Python
 Image = pytest.importorskip("PIL.Image", reason="PIL is not installed")
 if not Path(CHROMIUM).exists() and shutil.which("chromium") is None:
     pytest.skip(f"{CHROMIUM} (Debian chromium) is not installed", allow_module_level=True)
-
-
-def wait_until(pred: Callable[[], bool], timeout: float = 30.0, dt: float = 0.05) -> bool:
-    end = time.perf_counter() + timeout
-    while time.perf_counter() < end:
-        if pred():
-            return True
-        time.sleep(dt)
-    return pred()
 
 
 def image(png: bytes) -> np.ndarray:
