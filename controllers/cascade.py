@@ -48,6 +48,7 @@ from quad_mj.cfgbase import check
 from quad_mj.controllers.base import Controller
 from quad_mj.controllers.filters import SecondOrderFilter, filter_step
 from quad_mj.controllers.rbf import RBFNetwork, rbf_step
+from quad_mj.controllers.sliding import sig_lz_k, singular_term
 from quad_mj.jit import njit
 
 if TYPE_CHECKING:
@@ -163,11 +164,8 @@ def equivalent_control(ws: np.ndarray, wo: int, n: int, i: int, e: float, ed: fl
         oGP, oC, oW, oH = offsets(n)[:4]
         return rbf_step(ws, wo + oW, wo + oH, wo + oC, n, i, s, xd, ws[gp + G_RBFK], ws[gp + G_S1], ws[gp + G_S2],
                         ws[cp + ETADT], ws[gp + G_LEAK], ws[gp + G_WMAX2])
-    qr = ws[cp + QR]
-    ae = abs(e)
-    eps = ws[gp + G_EPS]
     beta = ws[cp + BETA]
-    sing = beta * qr * (ae if ae > eps else eps) ** (qr - 1.0) * ed if beta != 0.0 else 0.0
+    sing = singular_term(e, ed, beta, ws[cp + QR], ws[gp + G_EPS]) if beta != 0.0 else 0.0  # Eq (2.10), bounded
     sgn = 1.0 if s > 0.0 else (-1.0 if s < 0.0 else 0.0)
     return -f_model + acc_d - ws[cp + ALPHA] * ed - sing - ws[cp + KROB] * sgn
 
@@ -183,13 +181,11 @@ def _channel(ws: np.ndarray, wo: int, n: int, i: int, e: float, ed: float, xd: f
     beta, delta = ws[cp + BETA], ws[cp + DELTA]
     s = ed + ws[cp + ALPHA] * e  # Eq (2.9); the terminal terms only where their gain is not 0
     if beta != 0.0:  # (a pow costs more than the rest of the channel)
-        ae = abs(e)
-        s += beta * (lzk * e if ae < lz else math.copysign(ae**qr, e))  # beta sig(e)^{q/r}, boundary layer lz
+        s += beta * sig_lz_k(e, qr, lz, lzk)  # beta sig(e)^{q/r}, boundary layer lz
     ueq = equivalent_control(ws, wo, n, i, e, ed, s, xd, acc_d, f_model)
     u = ueq - ws[cp + LAM] * s  # Eq (2.12) switching term
     if delta != 0.0:
-        as_ = abs(s)
-        u -= delta * (lzk * s if as_ < lz else math.copysign(as_**qr, s))  # delta sig(s)^{q/r}
+        u -= delta * sig_lz_k(s, qr, lz, lzk)  # delta sig(s)^{q/r}
     ws[wo + oS + i] = s
     ws[wo + oU + i] = u
     return u

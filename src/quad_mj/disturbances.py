@@ -53,42 +53,28 @@ class DisturbanceCfg:
 
 
 class Disturbance:
-    """Evaluates d(t) and writes the loads in place (no allocation per call)."""
+    """d(t) as configured: ``amplitude`` (scale folded in, 0 when disabled), ``omega`` and
+    ``phase`` (6,) each. The plant applies it in the compiled
+    :func:`quad_mj.plant.apply_loads`, from these very numbers."""
 
-    def __init__(self, cfg: DisturbanceCfg, inertia_diag: np.ndarray) -> None:
+    def __init__(self, cfg: DisturbanceCfg) -> None:
         k = cfg.scale if cfg.enabled else 0.0
         self.enabled = cfg.enabled and k > 0 and any(cfg.amplitude)
-        self._a = [k * a for a in cfg.amplitude]
-        self._w = list(cfg.omega)
-        self._p = list(cfg.phase)
-        self._I = [float(v) for v in inertia_diag]
+        self.amplitude = [k * a for a in cfg.amplitude]
+        self.omega = list(cfg.omega)
+        self.phase = list(cfg.phase)
         self.d = [0.0] * 6
         """The last evaluated d1..d6."""
 
     def evaluate(self, t: float) -> list[float]:
         """d1..d6 at time t (s), into ``self.d``."""
-        d, a, w, p = self.d, self._a, self._w, self._p
+        d, a, w, p = self.d, self.amplitude, self.omega, self.phase
         sin = math.sin
         for k in range(6):
             d[k] = a[k] * sin(w[k] * t + p[k])
         return d
 
-    def apply(self, t: float, mass: float, xmat: np.ndarray, xfrc: np.ndarray) -> None:
-        """Write the loads for time t into ``xfrc`` (6,): world force, world torque.
-
-        mass: current true mass, kg; xmat: (9,) body rotation (body to world).
-        """
-        d = self.evaluate(t)
-        tx, ty, tz = self._I[0] * d[0], self._I[1] * d[1], self._I[2] * d[2]
-        R = xmat
-        xfrc[0] = mass * d[3]
-        xfrc[1] = mass * d[4]
-        xfrc[2] = mass * d[5]
-        xfrc[3] = R[0] * tx + R[1] * ty + R[2] * tz
-        xfrc[4] = R[3] * tx + R[4] * ty + R[5] * tz
-        xfrc[5] = R[6] * tx + R[7] * ty + R[8] * tz
-
     def sample_array(self, t: np.ndarray) -> np.ndarray:
         """(N, 6) d1..d6 at times t (N,)."""
         t = np.asarray(t, dtype=float)[:, None]
-        return np.asarray(self._a) * np.sin(np.asarray(self._w) * t + np.asarray(self._p))
+        return np.asarray(self.amplitude) * np.sin(np.asarray(self.omega) * t + np.asarray(self.phase))

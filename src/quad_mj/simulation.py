@@ -132,7 +132,7 @@ class Simulation:
         af = self.airframe
         self.mixer = Mixer(af)
         self.reference: Reference = make_reference(cfg.trajectory)
-        self.disturbance = Disturbance(cfg.disturbance, af.inertia_diag)
+        self.disturbance = Disturbance(cfg.disturbance)
         self.substeps = sc.substeps
         self.dt_control = self.substeps / sc.physics_hz
         self.controller = controller or get_controller(cfg.controller.name)(af, cfg.controller, self.dt_control)
@@ -154,14 +154,11 @@ class Simulation:
         self._bind_workspace(np.zeros(plant.sim_size(af.nu)))
         v = plant.sim_views_py(self._SW, af.nu)
         fill_mixer(self._SW, plant.MIX, self.mixer.P, self.mixer.lo, self.mixer.hi)
-        dc = cfg.disturbance
-        k = dc.scale if dc.enabled else 0.0
-        self._LP[0] = 1.0 if self.disturbance.enabled else 0.0
+        dist = self.disturbance
+        self._LP[0] = 1.0 if dist.enabled else 0.0
         self._LP[2:5] = af.inertia_diag
         self._LP[5] = af.rotor_inertia * af.rotor_speed if cfg.plant.gyroscopic else 0.0
-        self._LP[6:12] = np.asarray(dc.amplitude) * k
-        self._LP[12:18] = dc.omega
-        self._LP[18:24] = dc.phase
+        self._LP[6:12], self._LP[12:18], self._LP[18:24] = dist.amplitude, dist.omega, dist.phase
         off = af.com_offset
         v["COM"][:] = (0.0 if np.allclose(off, 0) else 1.0, *off)
         v["BOX"][:] = (*sc.box_min, *sc.box_max)
