@@ -3,12 +3,14 @@
 One viewer (the paper scenario) and one browser serve the whole module. The flight is
 paused between tests and resumed inside each one, so MuJoCo's process-global control
 callback is never installed while the shared fixtures check for leaks. The last test
-writes ``docs/viewer.png`` from a real flight at ~6 s of sim time.
+takes the README's screenshot from a real flight at ~6 s of sim time (written to
+``docs/viewer.png`` with ``QUAD_MJ_UPDATE_DOCS=1``).
 """
 
 from __future__ import annotations
 
 import io
+import os
 import re
 import shutil
 import time
@@ -147,8 +149,9 @@ def test_a_second_page_sees_the_same_flight(flying, browser, page):
     assert wait_until(lambda: flying.sim_time > t + 0.2, T)
 
 
-def test_docs_screenshot_of_a_real_flight(flying, page):
-    """docs/viewer.png: the paper scenario at ~6 s (2x to get there, then paused for a steady render)."""
+def test_docs_screenshot_of_a_real_flight(flying, page, tmp_path):
+    """The README's screenshot: the paper scenario at ~6 s (2x to get there, then paused for a steady
+    render). Written to docs/viewer.png only with QUAD_MJ_UPDATE_DOCS=1 (tests do not edit the tree)."""
     flying.reset().result(T)
     flying.set_speed(2.0).result(T)
     assert wait_until(lambda: flying.sim_time >= 6.0, 15)
@@ -164,5 +167,6 @@ def test_docs_screenshot_of_a_real_flight(flying, page):
     finally:
         page.set_viewport_size(VIEWPORT)
     assert image(png).std() > 8.0
-    DOCS_PNG.parent.mkdir(exist_ok=True)
-    DOCS_PNG.write_bytes(png)
+    target = DOCS_PNG if os.environ.get("QUAD_MJ_UPDATE_DOCS") == "1" else tmp_path / "viewer.png"
+    target.parent.mkdir(exist_ok=True)
+    target.write_bytes(png)
