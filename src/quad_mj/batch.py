@@ -132,7 +132,7 @@ class BatchSimulation:
         self.adr = np.zeros((N, 4), dtype=np.int64)
         self.SWs = np.stack([lane._SW for lane in self.lanes])  # noqa: SLF001
         self.CWS = np.stack([lane.controller.ws for lane in self.lanes])
-        self.logs = np.stack([lane._buf for lane in self.lanes])  # noqa: SLF001
+        self.logs = np.zeros((N, *first._buf.shape))  # noqa: SLF001  (rows are written before they are read)
         self.codes = np.zeros(N, dtype=np.int64)
         self._div_row = np.zeros(N, dtype=np.int64)
         self._div_t = np.zeros(N)
@@ -177,7 +177,6 @@ class BatchSimulation:
             d.ctrl[ca : ca + self.nu] = lane.airframe.hover_command
             lane.status = "running"
             lane.n_logged = 0
-        self.logs[:] = 0.0
         self.codes[:] = 0
         self._div_row[:] = 0
         self._div_t[:] = 0.0

@@ -224,7 +224,7 @@ class Simulation:
         plant.reset_clock(self._clock)
         self.status = "running"
         self._divergence: tuple[str, float] | None = None
-        self._buf[:] = 0.0
+        # (the log is not cleared: rows past n_logged are never read, and are written before they are)
         self._ctrl[:] = self.airframe.hover_command
         self._warnings0 = np.array(d.warning.number)
         mujoco.mj_forward(m, d)
