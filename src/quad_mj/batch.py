@@ -82,12 +82,14 @@ def batch_step(tick: bool, t: float, qpos: np.ndarray, qvel: np.ndarray, xmat: n
 
 
 @njit
-def batch_clocked_step(t: float, qpos: np.ndarray, qvel: np.ndarray, xmat: np.ndarray, xfrc: np.ndarray,
+def batch_clocked_step(qpos: np.ndarray, qvel: np.ndarray, xmat: np.ndarray, xfrc: np.ndarray,
                        ctrl: np.ndarray, adr: np.ndarray, nu: int, SWs: np.ndarray, sws: int, refs: np.ndarray,
                        nref: int, CWS: np.ndarray, cs: int, n: int, logs: np.ndarray, n_log: int, ncols: int,
-                       codes: np.ndarray, div_row: np.ndarray, div_t: np.ndarray, clock: np.ndarray) -> None:
+                       codes: np.ndarray, div_row: np.ndarray, div_t: np.ndarray, clock: np.ndarray,
+                       dt: float) -> None:
     """The whole control callback of a batch in one compiled call: :func:`plant.claim_tick`,
-    :func:`batch_step`, :func:`plant.end_tick`."""
+    :func:`batch_step`, :func:`plant.end_tick` (time: :func:`plant.step_time`)."""
+    t = plant.step_time(clock, dt)
     li = plant.claim_tick(clock)
     if li == plant.NOT_PENDING:
         return
@@ -185,8 +187,6 @@ class BatchSimulation:
         self._clock = plant.new_clock(self.substeps, self._log_every, self.n_log, cps)
         mujoco.mj_forward(m, d)
 
-    def _callback(self, m: mujoco.MjModel, d: mujoco.MjData) -> None:
-        batch_clocked_step(d.time, *self._kargs)  # all of it compiled; divergences are read at the end
 
     @property
     def n_logged(self) -> int:
@@ -210,8 +210,13 @@ class BatchSimulation:
             self._kargs = (qpos, qvel, xmat, xfrc, d.ctrl, self.adr, self.nu, self._sw_flat, self.SWs.shape[1],
                            self._refs_flat, self._nref, self._cw_flat, self.CWS.shape[1], self._n_centres,
                            self._logs_flat, self.n_log, self.logs.shape[2], self.codes, self._div_row, self._div_t,
-                           self._clock)
-            with control_callback(self._callback):
+                           self._clock, float(m.opt.timestep))
+            kern, args = batch_clocked_step, self._kargs
+
+            def callback(m_: mujoco.MjModel, d_: mujoco.MjData, kern: Any = kern, args: tuple = args) -> None:
+                kern(*args)  # all of it compiled
+
+            with control_callback(callback):
                 k = k0
                 while k < k1:
                     for v in self._drops.get(k, ()):

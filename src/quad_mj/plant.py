@@ -31,7 +31,7 @@ from quad_mj.mixer import mix_kernel, mixer_size
 
 __all__ = ["sim_size", "sim_views_py", "read_state", "apply_loads", "check_state", "log_row", "closed_loop_core",
            "closed_loop_step", "OK", "NONFINITE_STATE", "OUT_OF_BOX", "NONFINITE_OUTPUT", "ST", "LP", "COM", "BOX",
-           "FLAGS", "LOFF", "MIX", "claim_tick", "end_tick", "clocked_step", "new_clock", "reset_clock",
+           "FLAGS", "LOFF", "MIX", "claim_tick", "end_tick", "clocked_step", "new_clock", "reset_clock", "step_time",
            "NOT_PENDING", "NO_TICK"]
 
 OK, NONFINITE_STATE, OUT_OF_BOX, NONFINITE_OUTPUT = 0, 1, 2, 3
@@ -240,6 +240,15 @@ def reset_clock(clock: np.ndarray) -> None:
 
 
 @njit
+def step_time(clock: np.ndarray, dt: float) -> float:
+    """The time of the physics step the next claim_tick call belongs to, s: ``step * dt``.
+
+    Every runner uses it (not MuJoCo's ``d.time``, a running sum of timesteps), so the
+    controller, the loads and the log see exactly the same times on every path."""
+    return clock[C_STEP] * dt
+
+
+@njit
 def claim_tick(clock: np.ndarray) -> int:
     """The bookkeeping of one control-callback call (every runner uses this one).
 
@@ -278,12 +287,13 @@ def end_tick(clock: np.ndarray, li: int, code: int) -> None:
 
 
 @njit
-def clocked_step(t: float, qpos: np.ndarray, qvel: np.ndarray, xmat: np.ndarray, xfrc: np.ndarray,
-                 ctrl: np.ndarray, arena: np.ndarray, co: int, n: int, refs: np.ndarray, lo0: int,
-                 clock: np.ndarray) -> None:
+def clocked_step(qpos: np.ndarray, qvel: np.ndarray, xmat: np.ndarray, xfrc: np.ndarray, ctrl: np.ndarray,
+                 arena: np.ndarray, co: int, n: int, refs: np.ndarray, lo0: int, clock: np.ndarray,
+                 dt: float) -> None:
     """:func:`claim_tick`, :func:`closed_loop_step` and :func:`end_tick`: the whole control
-    callback of the lean path in one compiled call. On a divergence ctrl is zeroed and the
-    time kept in the workspace's FLAGS[1]."""
+    callback of the lean path in one compiled call. The step's time is ``step * dt`` (see
+    :func:`step_time`). On a divergence ctrl is zeroed and the time kept in FLAGS[1]."""
+    t = step_time(clock, dt)
     li = claim_tick(clock)
     if li == NOT_PENDING:
         return

@@ -199,6 +199,7 @@ class Simulation:
         self._log_flat = self._buf.reshape(-1)
         cps = 4 if m.opt.integrator == mujoco.mjtIntegrator.mjINT_RK4 else 1  # callback calls per mj_step
         self._clock = plant.new_clock(self.substeps, sc.log_every, self.n_log, cps)
+        self._dt = float(m.opt.timestep)
         md = cfg.events.mass_drop
         self._drop_step = int(round(md.time * sc.physics_hz)) if md.enabled and md.fraction > 0 else -1
         self.reset()
@@ -295,20 +296,28 @@ class Simulation:
     def n_logged(self, value: int) -> None:
         self._clock[plant.C_NLOGGED] = value
 
-    def _callback_lean(self, m: mujoco.MjModel, d: mujoco.MjData) -> None:
-        plant.clocked_step(d.time, *self._kargs)  # all of it compiled; a divergence is read after the chunk
+    def _lean_callback(self) -> Callable[[mujoco.MjModel, mujoco.MjData], None]:
+        """The lean path's control callback: one compiled call, no Python work around it (the
+        kernel keeps time and bookkeeping in its clock; a divergence is read after the stretch)."""
+        kern, args = plant.clocked_step, self._kargs
+
+        def callback(m: mujoco.MjModel, d: mujoco.MjData) -> None:
+            kern(*args)
+
+        return callback
 
     def _callback(self, m: mujoco.MjModel, d: mujoco.MjData) -> None:
         clock = self._clock
+        t = float(plant.step_time(clock, self._dt))
         li = plant.claim_tick(clock)
         if li == plant.NOT_PENDING:  # RK4's later stages, or diverged: hold ctrl and loads
             return
         tick = li != plant.NO_TICK
-        code = self._interpreted_step(tick, d.time, li if tick else -1)
+        code = self._interpreted_step(tick, t, li if tick else -1)
         if tick:
             plant.end_tick(clock, li, code)
             if code != plant.OK:
-                self._diverge(code, d.time)
+                self._diverge(code, t)
 
     def _interpreted_step(self, tick: bool, t: float, li: int) -> int:
         """The lean step's pieces one by one, with the controller's Python ``update``."""
@@ -378,7 +387,7 @@ class Simulation:
         self._refs_flat = self._refs.reshape(-1)
         self._clock[plant.C_RI] = 0
         self._kargs = (self._qpos, self._qvel, self._xmat, self._xfrc, self._ctrl, self._arena, self._co,
-                       self._n_centres, self._refs_flat, self._lo0, self._clock)
+                       self._n_centres, self._refs_flat, self._lo0, self._clock, self._dt)
 
     # ---- stepping ----------------------------------------------------------------------
     def step(self, n: int = 1) -> None:
@@ -398,7 +407,7 @@ class Simulation:
         self._prepare_refs(k, end)
         clock = self._clock
         try:
-            with control_callback(self._callback_lean if self._lean else self._callback):
+            with control_callback(self._lean_callback() if self._lean else self._callback):
                 while k < end and clock[plant.C_CODE] == 0:
                     if k == drop:
                         self.drop_mass()
