@@ -196,13 +196,14 @@ class _Settings:
     disturbance_scale: float
     drop_enabled: bool
     drop_time: float
+    drop_fraction: float
     side_by_side: bool
 
     @classmethod
     def of(cls, cfg: Config) -> _Settings:
         md = cfg.events.mass_drop
         return cls(cfg.controller.name, cfg.trajectory.kind, bool(cfg.disturbance.enabled),
-                   float(cfg.disturbance.scale), bool(md.enabled), float(md.time), False)
+                   float(cfg.disturbance.scale), bool(md.enabled), float(md.time), float(md.fraction), False)
 
 
 class _Track:
@@ -414,11 +415,15 @@ class ViewerApp:
             kw["disturbance_scale"] = float(scale)
         return self.enqueue(lambda: self._change(**kw))
 
-    def set_mass_drop(self, enabled: bool, time_s: float | None = None) -> concurrent.futures.Future:
-        """The scheduled mass drop: on/off and its time, s; rebuilds and resets."""
+    def set_mass_drop(self, enabled: bool, time_s: float | None = None,
+                      fraction: float | None = None) -> concurrent.futures.Future:
+        """The mass drop: the scheduled one on/off, its time (s) and the fraction removed (also
+        by "Drop mass now"); rebuilds and resets."""
         kw: dict[str, Any] = {"drop_enabled": bool(enabled)}
         if time_s is not None:
             kw["drop_time"] = float(time_s)
+        if fraction is not None:
+            kw["drop_fraction"] = float(fraction)
         return self.enqueue(lambda: self._change(**kw))
 
     def set_side_by_side(self, on: bool) -> concurrent.futures.Future:
@@ -463,6 +468,8 @@ class ViewerApp:
             g["Scheduled drop"] = gui.add_checkbox("Scheduled drop", s.drop_enabled,
                                                    hint="The timed mass drop of events.mass_drop")
             g["Drop time (s)"] = gui.add_number("Drop time (s)", s.drop_time, min=0.0, step=0.5)
+            g["Drop fraction"] = gui.add_slider("Drop fraction", 0.0, 0.9, 0.05, s.drop_fraction,
+                                                hint="Fraction of the mass removed by a drop (the paper: 0.3)")
         with gui.add_folder("View"):
             g["Follow camera"] = gui.add_checkbox("Follow camera", self.follow)
             g["Body axes"] = gui.add_checkbox("Body axes", self.show_axes)
@@ -483,6 +490,8 @@ class ViewerApp:
             lambda: self._change(disturbance_scale=float(e.target.value))))
         g["Scheduled drop"].on_update(lambda e: self.set_mass_drop(e.target.value))
         g["Drop time (s)"].on_update(lambda e: self.enqueue(lambda: self._change(drop_time=float(e.target.value))))
+        g["Drop fraction"].on_update(lambda e: self.enqueue(
+            lambda: self._change(drop_fraction=float(e.target.value))))
         g["Follow camera"].on_update(lambda e: self.set_view(follow=e.target.value))
         g["Body axes"].on_update(lambda e: self.set_view(axes=e.target.value))
         g["Thrust arrows"].on_update(lambda e: self.set_view(thrust=e.target.value))
@@ -498,6 +507,7 @@ class ViewerApp:
         g["Disturbance scale"].value = s.disturbance_scale
         g["Scheduled drop"].value = s.drop_enabled
         g["Drop time (s)"].value = s.drop_time
+        g["Drop fraction"].value = s.drop_fraction
         g["Pause"].label = "Resume" if self.paused else "Pause"
         g["Pause"].icon = viser.Icon.PLAYER_PLAY if self.paused else viser.Icon.PLAYER_PAUSE
         label = next((k for k, v in SPEEDS.items() if v == self._speed), None)
@@ -575,6 +585,8 @@ class ViewerApp:
             over.append(("events.mass_drop.enabled", s.drop_enabled))
         if s.drop_time != md.time:
             over.append(("events.mass_drop.time", s.drop_time))
+        if s.drop_fraction != md.fraction:
+            over.append(("events.mass_drop.fraction", s.drop_fraction))
         if s.side_by_side:
             names = [n for n in SIDE_BY_SIDE if n in controllers.registered()] or [s.controller]
         else:

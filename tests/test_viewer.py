@@ -145,6 +145,11 @@ def test_actions_take_effect(make_app):
     assert not app.sims[0].cfg.disturbance.enabled and app.sims[0].cfg.disturbance.scale == 0.5
     app.set_mass_drop(True, 3.0).result(T)
     assert app.sims[0].cfg.events.mass_drop.time == 3.0
+    app.set_mass_drop(True, 3.0, fraction=0.5).result(T)  # the fraction, also for "Drop mass now"
+    assert app.sims[0].cfg.events.mass_drop.fraction == 0.5 and app.gui["Drop fraction"].value == 0.5
+    m0 = app.sims[0].mass
+    app.drop_mass_now().result(T)
+    assert app.sims[0].mass == pytest.approx(0.5 * m0)
 
     # a bad setting is refused, reported, and changes nothing
     sim = app.sims[0]
