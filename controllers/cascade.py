@@ -264,7 +264,6 @@ class CascadeGFTSM(Controller):
         super().__init__(airframe, cfg, dt)
         self.layout = Layout(len(cfg.rbf.centers))
         self.bind(np.zeros(self.layout.size))
-        v = self.layout.views(self.ws)
         ix, iy, iz = airframe.inertia_diag.tolist()
         h = airframe.rotor_inertia * airframe.rotor_speed
         lim = cfg.limits
@@ -287,26 +286,24 @@ class CascadeGFTSM(Controller):
         for i, gg in enumerate([cfg.position] * 3 + [cfg.attitude] * 3):
             lzk = gg.linear_zone ** (gg.qr - 1.0) if gg.linear_zone > 0 else 0.0
             self.CP[i] = (gg.alpha, gg.beta, gg.qr, gg.lam, gg.delta, gg.eta * dt, gg.linear_zone, lzk, kr[i])
-        v["C"][:] = r.centers
-        v["FC"][:] = SecondOrderFilter(cfg.attitude_filter, dt).FC
         self._st = np.zeros(20)
         self._ref = np.zeros(12)
         self.saturated = False
 
     def bind(self, ws: np.ndarray) -> None:
-        """Run on workspace ``ws`` (Layout.size,) from now on (its content is kept as is);
-        the batched runner binds each vehicle's controller to a row of one stacked array."""
+        """Run on workspace ``ws`` (Layout.size,) from now on (its state is kept; the centres and
+        filter coefficients are rewritten, from the config); the batched runner binds each
+        vehicle's controller to a row of one stacked array."""
         self.ws = ws
         v = self.layout.views(ws)
         o = self.layout.offsets
         self.CP, self.GP, self.OUT = v["CP"], v["GP"], v["OUT"]
         self.s, self.u = v["S"], v["U"]
         self._F = v["F"]
-        keep = ws.copy()
+        # these write only constants of the config into ws (the centres, the filter coefficients)
         self.net = RBFNetwork(self.cfg.rbf, 6, buf=ws, offsets=(o["C"], o["W"], o["H"]))
         self.f_roll = SecondOrderFilter(self.cfg.attitude_filter, self.dt, buf=ws, o=o["F"], ofc=o["FC"])
         self.f_pitch = SecondOrderFilter(self.cfg.attitude_filter, self.dt, buf=ws, o=o["F"] + 4, ofc=o["FC"])
-        ws[:] = keep  # the views' constructors write defaults: keep the bound state as it was
 
     def reset(self) -> None:
         self._F[:] = 0.0

@@ -123,7 +123,6 @@ class BatchSimulation:
             if not lane._lean:  # noqa: SLF001
                 raise ConfigError(f"batch: run {i}: controller '{lane.cfg.controller.name}' is not a built-in "
                                   "cascade controller (run it one by one)")
-        first = self.lanes[0]
         self.model = _group_model(first, len(self.lanes))
         m = self.model
         m.opt.timestep = first.model.opt.timestep

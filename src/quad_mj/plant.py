@@ -29,7 +29,8 @@ from quad_mj.controllers.cascade import O_TX, O_TY, O_TZ, O_UT, cascade_step, of
 from quad_mj.jit import njit
 from quad_mj.mixer import mix_kernel, mixer_size
 
-__all__ = ["sim_size", "sim_views_py", "read_state", "apply_loads", "check_state", "log_row", "closed_loop_core",
+__all__ = ["LOG_VECTORS", "LOG_FIXED", "log_columns",
+           "sim_size", "sim_views_py", "read_state", "apply_loads", "check_state", "log_row", "closed_loop_core",
            "closed_loop_step", "OK", "NONFINITE_STATE", "OUT_OF_BOX", "NONFINITE_OUTPUT", "ST", "LP", "COM", "BOX",
            "FLAGS", "LOFF", "MIX", "claim_tick", "end_tick", "clocked_step", "new_clock", "reset_clock", "step_time",
            "NOT_PENDING", "NO_TICK"]
@@ -158,6 +159,27 @@ def check_state(SW: np.ndarray, so: int) -> int:
     return OK
 
 
+# the log's columns as log_row writes them: name -> width (thrust, n_actuators wide, goes
+# before mass); one definition, which the Simulation's named log fields are built from
+LOG_VECTORS: tuple[tuple[str, int], ...] = (
+    ("t", 1), ("pos", 3), ("vel", 3), ("pos_ref", 3), ("vel_ref", 3), ("att", 3), ("att_ref", 3),
+    ("omega", 3), ("wrench", 4), ("mass", 1),
+)
+LOG_FIXED = sum(w for _, w in LOG_VECTORS)
+"""Log columns besides the thrusts: a row is LOG_FIXED + nu wide."""
+assert LOG_FIXED == 27  # the offsets in log_row below
+
+
+def log_columns(nu: int) -> dict[str, slice]:
+    """Each log field's columns in a row, for nu actuators."""
+    cols: dict[str, slice] = {}
+    c = 0
+    for name, w in (*LOG_VECTORS[:-1], ("thrust", nu), LOG_VECTORS[-1]):
+        cols[name] = slice(c, c + w)
+        c += w
+    return cols
+
+
 @njit
 def log_row(log: np.ndarray, lo: int, SW: np.ndarray, so: int, ref: np.ndarray, ro: int, w7: np.ndarray,
             wo: int, ctrl: np.ndarray, ca: int, nu: int) -> None:
@@ -217,11 +239,11 @@ def closed_loop_step(tick: bool, t: float, qpos: np.ndarray, qvel: np.ndarray, x
 
     qpos (7,), qvel (6,), xmat (9,), xfrc (6,), ctrl (nu,): the vehicle's MjData views;
     arena: [sim workspace at 0 | controller workspace at co (n centres) | log at lo0,
-    rows of 27 + nu]; refs: flat (K*12,) references of the chunk, row ri; li: log row
+    rows of LOG_FIXED + nu]; refs: flat (K*12,) references of the chunk, row ri; li: log row
     (< 0: no log).
     """
     nu = ctrl.shape[0]
-    lo = lo0 + li * (27 + nu) if li >= 0 else -1
+    lo = lo0 + li * (LOG_FIXED + nu) if li >= 0 else -1
     return closed_loop_core(tick, t, qpos, 0, qvel, 0, xmat, 0, xfrc, 0, ctrl, 0, nu, arena, 0, refs, ri * 12, arena,
                             co, n, arena, lo)
 

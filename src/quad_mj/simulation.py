@@ -57,11 +57,7 @@ _INTEGRATORS = {
     "implicitfast": mujoco.mjtIntegrator.mjINT_IMPLICITFAST,
 }
 
-# log columns: name -> width (thrust is n_actuators wide and added per model)
-LOG_VECTORS: tuple[tuple[str, int], ...] = (
-    ("t", 1), ("pos", 3), ("vel", 3), ("pos_ref", 3), ("vel_ref", 3), ("att", 3), ("att_ref", 3),
-    ("omega", 3), ("wrench", 4), ("mass", 1),
-)
+LOG_VECTORS = plant.LOG_VECTORS  # the log's columns (defined beside the kernel that writes them)
 
 
 @contextlib.contextmanager
@@ -150,8 +146,28 @@ class Simulation:
         self._xmat = d.xmat[b]
         self._xfrc = d.xfrc_applied[b]
         self._ctrl = d.ctrl
-        # the compiled kernels' workspace: state, loads, CoM offset, box, mixer
-        self._bind_workspace(np.zeros(plant.sim_size(af.nu)))
+        # preallocated log: one row per logged control tick
+        self.n_log = (self.n_steps // self.substeps) // sc.log_every + 1
+        self._cols = plant.log_columns(af.nu)
+        ncols = plant.LOG_FIXED + af.nu
+        self._log_every = sc.log_every
+        self._w7 = np.zeros(7)
+        # one arena for the fused kernel: [sim workspace | controller workspace | log] (fewer
+        # arguments per call: numba's dispatch costs ~0.1 us per array argument)
+        c = self.controller
+        builtin = isinstance(c, CascadeGFTSM)
+        S, C = plant.sim_size(af.nu), c.ws.size if builtin else 1
+        arena = np.zeros(S + C + self.n_log * ncols)
+        self._arena, self._co, self._lo0 = arena, S, S + C
+        self._cws = arena[S : S + C]
+        if builtin:
+            self._cws[:] = c.ws
+            c.bind(self._cws)
+        self._n_centres = c.layout.n if builtin else 0
+        self._buf = arena[S + C :].reshape(self.n_log, ncols)
+        self._log_flat = self._buf.reshape(-1)
+        # the sim workspace: state, loads, CoM offset, box, mixer
+        self._bind_workspace(arena[:S])
         v = plant.sim_views_py(self._SW, af.nu)
         fill_mixer(self._SW, plant.MIX, self.mixer.P, self.mixer.lo, self.mixer.hi)
         dist = self.disturbance
@@ -162,41 +178,10 @@ class Simulation:
         off = af.com_offset
         v["COM"][:] = (0.0 if np.allclose(off, 0) else 1.0, *off)
         v["BOX"][:] = (*sc.box_min, *sc.box_max)
-        c = self.controller
         self._lean = _uses_builtin_tick(c)
         """True when the fused compiled step serves this controller (see the module docstring)."""
         self._refs = np.zeros((0, 12))
         self._refs_flat = self._refs.reshape(-1)
-        self._ref_t0 = 0
-
-        # preallocated log: one row per logged control tick
-        self.n_log = (self.n_steps // self.substeps) // sc.log_every + 1
-        self._cols: dict[str, slice] = {}
-        c = 0
-        for name, w in (*LOG_VECTORS[:-1], ("thrust", af.nu), LOG_VECTORS[-1]):
-            self._cols[name] = slice(c, c + w)
-            c += w
-        self._buf = np.zeros((self.n_log, c))
-        self._log_flat = self._buf.reshape(-1)
-        self._thrust_cols = self._cols["thrust"]
-        self._log_every = sc.log_every
-        self._w7 = np.zeros(7)
-        # one arena for the fused kernel: [sim workspace | controller workspace | log] (fewer
-        # arguments per call: numba's dispatch costs ~0.1 us per array argument)
-        ctrl_ws = self.controller.ws if isinstance(self.controller, CascadeGFTSM) else np.zeros(1)
-        S, C = self._SW.size, ctrl_ws.size
-        arena = np.zeros(S + C + self._buf.size)
-        arena[:S], arena[S : S + C] = self._SW, ctrl_ws
-        self._arena, self._co, self._lo0 = arena, S, S + C
-        self._bind_workspace(arena[:S])
-        self._cws = arena[S : S + C]
-        if isinstance(self.controller, CascadeGFTSM):
-            self.controller.bind(self._cws)
-            self._n_centres = self.controller.layout.n
-        else:
-            self._n_centres = 0
-        self._buf = arena[S + C :].reshape(self._buf.shape)
-        self._log_flat = self._buf.reshape(-1)
         cps = 4 if m.opt.integrator == mujoco.mjtIntegrator.mjINT_RK4 else 1  # callback calls per mj_step
         self._clock = plant.new_clock(self.substeps, sc.log_every, self.n_log, cps)
         self._dt = float(m.opt.timestep)
