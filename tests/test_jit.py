@@ -1,0 +1,62 @@
+"""numba without side effects: quad-mj caches its kernels in its own folder and leaves
+numba's process-wide cache settings, and so other libraries' caching, as they were."""
+
+from __future__ import annotations
+
+import json
+import os
+import subprocess
+import sys
+import textwrap
+from pathlib import Path
+
+import pytest
+
+from quad_mj import jit
+
+pytestmark = pytest.mark.skipif(not jit.JIT, reason="QUAD_MJ_NO_JIT is set")
+
+_PROBE = textwrap.dedent(
+    """
+    import json, os, sys
+    sys.path.insert(0, sys.argv[1])
+    import numba
+    from quad_mj import jit
+    from quad_mj.controllers.sliding import sig  # a quad-mj kernel: compiled and cached on first call
+    import userlib
+    sig(-0.5, 0.5)
+    userlib.twice(2.0)
+    quad_mj_files = sorted(str(p) for p in __import__("pathlib").Path(jit.cache_dir()).rglob("*.nbi"))
+    print(json.dumps({"env": os.environ.get("NUMBA_CACHE_DIR"), "config": numba.config.CACHE_DIR,
+                      "quad_mj_dir": jit.cache_dir(), "quad_mj_files": quad_mj_files}))
+    """
+)
+
+
+def _probe(tmp_path: Path, env_extra: dict[str, str]) -> dict:
+    lib = tmp_path / "lib"
+    lib.mkdir()
+    (lib / "userlib.py").write_text("import numba\n\n@numba.njit(cache=True)\ndef twice(x):\n    return 2.0 * x\n")
+    env = {k: v for k, v in os.environ.items() if k != "NUMBA_CACHE_DIR"}
+    env.update(QUAD_MJ_CACHE_DIR=str(tmp_path / "qm"), **env_extra)
+    out = subprocess.run([sys.executable, "-c", _PROBE, str(lib)], env=env, capture_output=True, text=True,
+                         timeout=300, check=True)
+    return json.loads(out.stdout.strip().splitlines()[-1])
+
+
+def test_other_numba_code_caches_where_numba_puts_it(tmp_path: Path) -> None:
+    r = _probe(tmp_path, {})
+    assert r["env"] is None and r["config"] == "", "quad-mj changed numba's process-wide cache setting"
+    assert list((tmp_path / "lib" / "__pycache__").glob("userlib.twice-*.nbi")), "user function not cached in-tree"
+    assert not any("userlib" in f for f in r["quad_mj_files"]), "user function cached in quad-mj's folder"
+    assert r["quad_mj_dir"].startswith(str(tmp_path / "qm"))
+    assert any(Path(f).name.startswith("sliding.sig-") for f in r["quad_mj_files"]), "quad-mj kernel not cached"
+
+
+def test_a_user_numba_cache_dir_is_respected_and_quad_mj_keeps_its_own(tmp_path: Path) -> None:
+    user_cache = tmp_path / "usercache"
+    r = _probe(tmp_path, {"NUMBA_CACHE_DIR": str(user_cache)})
+    assert r["env"] == str(user_cache) and r["config"] == str(user_cache)
+    assert list(user_cache.rglob("userlib.twice-*.nbi")), "user function not cached in NUMBA_CACHE_DIR"
+    assert not list(user_cache.rglob("sliding.*.nbi")), "quad-mj kernel cached in the user's folder"
+    assert any(Path(f).name.startswith("sliding.sig-") for f in r["quad_mj_files"]), "quad-mj kernel not cached"
