@@ -48,7 +48,7 @@ from quad_mj.cfgbase import check
 from quad_mj.controllers.base import Controller
 from quad_mj.controllers.filters import SecondOrderFilter, filter_step
 from quad_mj.controllers.rbf import RBFNetwork, rbf_step
-from quad_mj.controllers.sliding import sig_lz_k, singular_term
+from quad_mj.controllers.sliding import ChannelGains, sig_lz_k, singular_term
 from quad_mj.jit import njit
 
 if TYPE_CHECKING:
@@ -56,7 +56,7 @@ if TYPE_CHECKING:
     from quad_mj.config import ControllerCfg
     from quad_mj.types import RefSample, State
 
-__all__ = ["LimitsCfg", "CascadeGFTSM", "invert_position", "cascade_step", "Layout", "CHANNELS",
+__all__ = ["LimitsCfg", "CascadeGFTSM", "authority_tilt_limit", "surface_decel", "invert_position", "cascade_step", "Layout", "CHANNELS",
            "MODE_RBF", "MODE_MODEL"]
 
 CHANNELS = ("x", "y", "z", "roll", "pitch", "yaw")
@@ -128,6 +128,9 @@ class LimitsCfg:
     """Lower bound on U6 + g as a fraction of g (no free-fall commands)."""
     max_thrust_frac: float = 0.9
     """U_t is capped at this fraction of the airframe's maximum collective thrust."""
+    authority_tilt: bool = True
+    """Lower the tilt limit to what the airframe's roll/pitch authority can follow
+    (:func:`authority_tilt_limit`); never raises it above max_tilt_deg."""
 
     def validate(self, path: str) -> None:
         check(0 < self.max_tilt_deg < 90, f"{path}.max_tilt_deg", f"must be in (0, 90), got {self.max_tilt_deg}")
@@ -135,6 +138,44 @@ class LimitsCfg:
               f"must be in (0, 1], got {self.min_vertical_accel}")
         check(0 < self.max_thrust_frac <= 1, f"{path}.max_thrust_frac",
               f"must be in (0, 1], got {self.max_thrust_frac}")
+
+
+def surface_decel(e: float, alpha: float, beta: float, qr: float) -> float:
+    """Angular acceleration needed to stay on the surface s = 0 of Eq (2.9) at error e > 0, rad/s^2.
+
+    On s = 0, e' = -c(e) with c(e) = alpha e + beta e^{q/r}, so e'' = c'(e) c(e).
+    """
+    c = alpha * e + beta * e**qr
+    dc = alpha + beta * qr * e ** (qr - 1.0)
+    return c * dc
+
+
+def authority_tilt_limit(airframe: Airframe, gains: ChannelGains, max_tilt_deg: float) -> float:
+    """The tilt limit the attitude loop can follow on this airframe, degrees (<= max_tilt_deg).
+
+    The rule (README, "Swapping the airframe"): a commanded tilt step of theta asks the
+    attitude loop for surface_decel(theta) to slide along its surface (Eq 2.9). The airframe
+    gives A = min(roll, pitch) angular acceleration about hover (:meth:`Airframe.authority`);
+    a demand beyond A is met by the mixer driving rotors to opposite limits, which moves the
+    collective towards the mid-range thrust (a factor L = max(1, mid-range lift / weight)
+    of the weight) behind the altitude loop's back. So the limit is the largest theta with
+    surface_decel(theta) <= A / L. The default paper quad (A 76.5 rad/s^2, L 1.09) keeps its
+    35 deg; the Skydio X2 (63.8 rad/s^2, L 2.0) gets 11.8 deg.
+    """
+    au = airframe.authority()
+    budget = au.roll_pitch / au.lift_factor
+    top = math.radians(max_tilt_deg)
+    a, b, qr = gains.alpha, gains.beta, gains.qr
+    if surface_decel(top, a, b, qr) <= budget:
+        return max_tilt_deg
+    lo, hi = 0.0, top  # surface_decel is increasing in e > 0: bisection
+    for _ in range(60):
+        mid = 0.5 * (lo + hi)
+        if surface_decel(mid, a, b, qr) <= budget:
+            lo = mid
+        else:
+            hi = mid
+    return math.degrees(max(lo, math.radians(1.0)))
 
 
 @njit
@@ -274,7 +315,10 @@ class CascadeGFTSM(Controller):
         # Eq (2.1) constants of the nominal model; gyroscopic coefficients a2 Omega_r, a4 Omega_r
         gp[G_A1], gp[G_A3], gp[G_A5] = (iy - iz) / ix, (iz - ix) / iy, (ix - iy) / iz
         gp[G_GROLL], gp[G_GPITCH] = h / ix, h / iy
-        gp[G_TANTILT] = math.tan(math.radians(lim.max_tilt_deg))
+        self.max_tilt_deg = (authority_tilt_limit(airframe, cfg.attitude, lim.max_tilt_deg) if lim.authority_tilt
+                             else lim.max_tilt_deg)
+        """The tilt limit in force, degrees (the config's, or lower from the airframe's authority)."""
+        gp[G_TANTILT] = math.tan(math.radians(self.max_tilt_deg))
         gp[G_MINAZ] = lim.min_vertical_accel * airframe.gravity
         gp[G_MAXUT] = lim.max_thrust_frac * airframe.max_thrust
         gp[G_EPS] = cfg.gftsm.eps

@@ -17,6 +17,7 @@ from __future__ import annotations
 
 import copy
 import dataclasses
+import math
 from pathlib import Path
 
 import mujoco
@@ -24,7 +25,42 @@ import numpy as np
 
 from quad_mj.errors import ModelError
 
-__all__ = ["Rotor", "Airframe", "load_model", "airframe_from_model", "mass_properties"]
+__all__ = ["Rotor", "Airframe", "Authority", "load_model", "airframe_from_model", "mass_properties",
+           "rank_diagnosis"]
+
+
+@dataclasses.dataclass(frozen=True)
+class Authority:
+    """What the actuators can do about hover (all from the allocation and the limits).
+
+    torque: (3,) largest roll, pitch, yaw torque from the hover command along the mixer's
+      pseudo-inverse direction, the other wrench components unchanged, N m (the smaller of
+      the two signs). accel: (3,) the same as angular accelerations torque / I_ii, rad/s^2.
+    headroom_up, headroom_down: smallest per-actuator room above / below its hover command
+      over the actuators that carry thrust, command units (N for rotors).
+    thrust_to_weight: largest collective thrust over the weight.
+    midrange_lift: thrust of the mid-range command (lo + hi) / 2 of the actuators that make
+      roll/pitch torque, over the weight: where the mixer's collective goes when it meets a
+      roll/pitch demand beyond ``accel`` by driving rotors to opposite limits (0 for a
+      net-wrench model, whose moment actuators carry no thrust).
+    """
+
+    torque: np.ndarray
+    accel: np.ndarray
+    headroom_up: float
+    headroom_down: float
+    thrust_to_weight: float
+    midrange_lift: float
+
+    @property
+    def roll_pitch(self) -> float:
+        """min(roll, pitch) angular acceleration at hover, rad/s^2."""
+        return float(min(self.accel[0], self.accel[1]))
+
+    @property
+    def lift_factor(self) -> float:
+        """max(1, midrange_lift): by how much a saturating roll/pitch demand can lift the vehicle."""
+        return max(1.0, self.midrange_lift)
 
 
 @dataclasses.dataclass(frozen=True)
@@ -104,6 +140,28 @@ class Airframe:
     @property
     def thrust_to_weight(self) -> float:
         return self.max_thrust / self.weight
+
+    def authority(self) -> Authority:
+        """The actuators' authority about the hover command (see :class:`Authority`)."""
+        hover = self.hover_command
+        head_lo, head_hi = hover - self.lo, self.hi - hover
+        pinv = np.linalg.pinv(self.alloc)
+        torque = np.zeros(3)
+        for k in (1, 2, 3):
+            col = pinv[:, k]
+            pos, neg = np.abs(np.where(col > 1e-12, col, 0.0)), np.abs(np.where(col < -1e-12, col, 0.0))
+            with np.errstate(divide="ignore"):
+                plus = min(np.min(np.where(pos > 0, head_hi / pos, np.inf)), np.min(np.where(neg > 0, head_lo / neg, np.inf)))
+                minus = min(np.min(np.where(pos > 0, head_lo / pos, np.inf)), np.min(np.where(neg > 0, head_hi / neg, np.inf)))
+            torque[k - 1] = min(float(plus), float(minus))  # both signs: the smaller
+        accel = torque / np.diag(self.inertia)
+        thr = np.abs(self.alloc[0]) > 0
+        tilt = np.any(np.abs(self.alloc[1:3]) > 1e-12, axis=0)
+        mid = 0.5 * (self.lo + self.hi)
+        lift = float(self.alloc[0, thr & tilt] @ mid[thr & tilt]) / self.weight if np.any(thr & tilt) else 0.0
+        return Authority(torque=torque, accel=accel, headroom_up=float(np.min(head_hi[thr])),
+                         headroom_down=float(np.min(head_lo[thr])), thrust_to_weight=self.thrust_to_weight,
+                         midrange_lift=lift)
 
 
 _MODELS: dict[tuple[str, float], mujoco.MjModel] = {}
@@ -192,6 +250,47 @@ def mass_properties(model: mujoco.MjModel, body: int) -> tuple[float, np.ndarray
     return mass, inertia, com - data.xpos[body], data
 
 
+_ROWS = ("thrust", "roll", "pitch", "yaw")
+
+
+def rank_diagnosis(alloc: np.ndarray, rotors: list[Rotor] | tuple[Rotor, ...]) -> str:
+    """Why a (4, nu) allocation is rank-deficient: the dependent rows and, for site motors whose
+    yaw gears follow a side of the frame instead of alternating around it, which rotors share a
+    side and spin and what the gear signs should be (one line)."""
+    rank = int(np.linalg.matrix_rank(alloc, tol=1e-9 * np.abs(alloc).max()))
+    scale = np.linalg.norm(alloc, axis=1, keepdims=True)
+    u, sv, vt = np.linalg.svd((alloc / np.where(scale > 0, scale, 1.0)).T, full_matrices=True)
+    y = vt[-1] / np.where(scale[:, 0] > 0, scale[:, 0], 1.0)  # y @ alloc = 0: the rows' dependence
+    y[np.abs(y) < 1e-9 * np.abs(y).max()] = 0.0
+    k = 3 if y[3] != 0 else int(np.argmax(np.abs(y) * scale[:, 0]))  # yaw is the usual culprit
+    terms = [f"{-y[j] / y[k]:.4g} x {_ROWS[j]}" for j in range(4) if j != k and y[j] != 0]
+    msg = (f"allocation matrix is rank-deficient (rank {rank} < 4): the {_ROWS[k]} row = "
+           f"{' + '.join(terms) if terms else '0'}, so the actuators cannot produce independent thrust, "
+           "roll, pitch and yaw")
+    spinning = [r for r in rotors if r.spin != 0 and r.axis.any()]
+    if k == 3 or (y[3] != 0 and len(spinning) == len(rotors) and len(rotors) % 2 == 0):
+        for axis, name, sides in ((1, "y", ("y < 0", "y > 0")), (0, "x", ("x < 0", "x > 0"))):
+            for side, label in ((-1, sides[0]), (1, sides[1])):
+                grp = [r for r in spinning if np.sign(r.position[axis]) == side]
+                for spin in (-1, 1):
+                    same = [r.name for r in grp if r.spin == spin]
+                    if len(grp) >= 2 and len(same) == len(grp):
+                        az = sorted(spinning, key=lambda r: math.atan2(r.position[1], r.position[0]))
+                        first = az[0].yaw_per_newton
+                        mag = abs(first)
+                        plan = [(r.name, (1 if (i % 2 == 0) == (first > 0) else -1) * mag) for i, r in enumerate(az)]
+                        order = {r.name: i for i, r in enumerate(rotors)}
+                        plan.sort(key=lambda p: order[p[0]])
+                        neg = ", ".join(n for n, g in plan if g < 0)
+                        pos = ", ".join(n for n, g in plan if g > 0)
+                        return (f"{msg}: rotors {', '.join(same)} spin the same way "
+                                f"({'cw' if spin < 0 else 'ccw'}) on the same side of the frame ({label}), so "
+                                f"yaw torque also {'rolls' if axis == 1 else 'pitches'} the vehicle; spins must "
+                                f"alternate around the frame (diagonal rotors share a spin): gear[5] = -{mag:.4g} "
+                                f"for {neg} and +{mag:.4g} for {pos}")
+    return msg
+
+
 def airframe_from_model(model: mujoco.MjModel, source: str = "<model>", body: str | None = None) -> Airframe:
     """Derive the :class:`Airframe` of the free-flying vehicle in ``model``.
 
@@ -265,8 +364,7 @@ def airframe_from_model(model: mujoco.MjModel, source: str = "<model>", body: st
         if np.allclose(alloc[row], 0):
             raise ModelError(f"{source}: actuators: no {name} authority (allocation row {row} is zero)")
     if np.linalg.matrix_rank(alloc, tol=1e-9 * np.abs(alloc).max()) < 4:
-        raise ModelError(f"{source}: actuators: allocation matrix is rank-deficient (rank < 4): "
-                         "the rotors cannot produce independent thrust, roll, pitch and yaw")
+        raise ModelError(f"{source}: actuators: {rank_diagnosis(alloc, rotors)}")
     lo = np.array([r.lo for r in rotors])
     hi = np.array([r.hi for r in rotors])
     g = float(np.linalg.norm(model.opt.gravity))
