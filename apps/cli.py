@@ -101,6 +101,23 @@ def _simulate(cfg: Any, label: str, progress: bool) -> tuple[dict[str, Any], dic
     return log, metrics
 
 
+def _check_flyable(cfg: Any, args: argparse.Namespace) -> None:
+    """Stop before simulating an airframe ``inspect`` judges unable to fly the scenario
+    (unless --force or model.force)."""
+    if getattr(args, "force", False) or cfg.model.force:
+        return
+    from quad_mj.airframe import airframe_from_model, load_model, scale_model
+    from quad_mj.flyability import judge
+    from quad_mj.paths import resolve_model
+
+    path = resolve_model(cfg.model.path)
+    m = load_model(path)
+    scale_model(m, cfg.model.thrust_scale, cfg.model.inertia_scale)
+    v = judge(airframe_from_model(m, str(path), cfg.model.body))
+    if v.level == "unable":
+        raise QuadMjError(f"{path}: {v.summary()}; not flown (--force or model.force=true flies it anyway)")
+
+
 def _write_run(folder: Path, cfg: Any, log: dict[str, Any], metrics: dict[str, Any]) -> None:
     from quad_mj.config import dump_config
     from quad_mj.results import save_log, write_json, write_text
@@ -115,6 +132,7 @@ def cmd_run(args: argparse.Namespace) -> int:
     from quad_mj.metrics import format_summary
 
     cfg = _load_cfg(args)
+    _check_flyable(cfg, args)
     out = _out_dir(args.out, cfg.controller.name)
     stage = _Staging(out)
     try:
@@ -235,7 +253,8 @@ def cmd_inspect(args: argparse.Namespace) -> int:
     from quad_mj.paths import resolve_model
 
     path = resolve_model(args.model, "MODEL")
-    af = airframe_from_model(load_model(path), str(path), args.body)
+    model = load_model(path)
+    af = airframe_from_model(model, str(path), args.body)
 
     def fmt(a: np.ndarray) -> str:
         a = np.array(a, dtype=float)
@@ -260,53 +279,48 @@ def cmd_inspect(args: argparse.Namespace) -> int:
           "hover: least-norm hover command)")
     print(f"\nallocation (wrench = A @ u; rows U_t N, tau_x, tau_y, tau_z N m)\n{fmt(af.alloc)}")
 
-    # authority at hover: the largest torque about each axis the actuators give from the hover
-    # command (along the mixer's pseudo-inverse direction, the other wrench components unchanged)
-    head_lo, head_hi = hover - af.lo, af.hi - hover
-    pinv = np.linalg.pinv(af.alloc)
-    auth = {}
-    for k, name in ((1, "roll"), (2, "pitch"), (3, "yaw")):
-        col = pinv[:, k]
-        with np.errstate(divide="ignore", invalid="ignore"):
-            lim = np.min(np.where(col > 1e-12, head_hi / col, np.where(col < -1e-12, head_lo / -col, np.inf)))
-        auth[name] = (float(lim), float(lim / af.inertia[k - 1, k - 1]))
-    tw = af.thrust_to_weight
+    au = af.authority()
+    tw = au.thrust_to_weight
     print(f"\nthrust-to-weight {tw:.3f}   max collective thrust {af.max_thrust:.4g} N")
-    for name, (lim, acc) in auth.items():
-        print(f"{name:<6} authority at hover: {lim:.4g} N m ({acc:.4g} rad/s^2)")
+    for k, name in enumerate(("roll", "pitch", "yaw")):
+        print(f"{name:<6} authority at hover: {au.torque[k]:.4g} N m ({au.accel[k]:.4g} rad/s^2)")
+    print(f"headroom per thrust actuator from hover: +{au.headroom_up:.4g} / -{au.headroom_down:.4g}; "
+          f"mid-range lift {au.midrange_lift:.3g} x weight")
     tilt = np.degrees(np.arccos(min(1.0, 1.0 / tw)))
     print(f"largest tilt holding altitude: {tilt:.1f} deg")
+    from quad_mj.config import load_config
+    from quad_mj.controllers.cascade import authority_tilt_limit
 
-    # What the default scenario (configs/paper.yaml: helix, the paper's gains, disturbances, mass
-    # drop) needs, from measurements on the bundled airframes and variants of them: with the
-    # paper's gains the start of the helix asks for ~0.45 rad of pitch at once; vehicles with less
-    # than ~75 rad/s^2 of roll/pitch authority at hover saturate long enough that, below 40-65
-    # rad/s^2, the loops can lock into a saturated limit cycle (a hexacopter at 40 rad/s^2 did,
-    # the paper's quad with 52 did not). Yaw: the helix plus the disturbance need ~0.33 rad/s^2,
-    # yaw was lost at 1 rad/s^2 and held at 2. T/W: 35 deg of tilt at 90 % of the maximum thrust
-    # needs 1.36, plus a margin for climbing and the disturbances.
-    rp = min(auth["roll"][1], auth["pitch"][1])
-    checks = [  # (label, ok, marginal, requirement)
-        (f"thrust-to-weight {tw:.2f}", tw >= 1.5, tw >= 1.36,
-         "needs >= 1.5 (1.36 holds 35 deg of tilt at 90 % thrust)"),
-        (f"roll/pitch authority {rp:.3g} rad/s^2", rp >= 75, rp >= 40,
-         "needs >= 75 rad/s^2 for the paper's gains (40-75: may lock into a saturated limit cycle)"),
-        (f"yaw authority {auth['yaw'][1]:.3g} rad/s^2", auth["yaw"][1] >= 3, auth["yaw"][1] >= 1.5,
-         "needs >= 3 rad/s^2 (the scenario peaks at 0.33 rad/s^2; yaw tracking is lost near 1)"),
-    ]
-    print("\nchecks against the default scenario (configs/paper.yaml):")
-    for label, ok, marginal, req in checks:
-        mark = "ok  " if ok else ("warn" if marginal else "FAIL")
-        print(f"  [{mark}] {label}" + ("" if ok else f": {req}"))
-    failed = [c[0] for c in checks if not c[2]]
-    warned = [c[0] for c in checks if c[2] and not c[1]]
-    if failed:
-        print(f"verdict: unlikely to fly the default scenario ({'; '.join(failed)})")
-    elif warned:
-        print(f"verdict: marginal for the default scenario ({'; '.join(warned)}); run it to see")
-    else:
-        print("verdict: can fly the default scenario")
+    ccfg = load_config().controller
+    lim = authority_tilt_limit(af, ccfg.attitude, ccfg.limits.max_tilt_deg)
+    print(f"tilt limit the cascade will use: {lim:.1f} deg (config {ccfg.limits.max_tilt_deg:g}; "
+          "from the roll/pitch authority, README 'Swapping the airframe')")
+    _print_options(model)
+
+    from quad_mj.flyability import judge
+
+    v = judge(af)
+    print("\nchecks against the default scenario (configs/paper.yaml; thresholds: docs/airframes.md):")
+    for c in v.checks:
+        mark = {"ok": "ok  ", "warn": "warn", "fail": "FAIL"}[c.level]
+        print(f"  [{mark}] {c.label}" + ("" if c.level == "ok" else f": {c.requirement}"))
+    print(f"verdict: {v.summary()}" + ("; run it to see" if v.level == "marginal" else ""))
     return 0
+
+
+def _print_options(model: Any) -> None:
+    """The MJCF's <option> values: which quad-mj overrides and which it keeps (README)."""
+    import mujoco
+
+    o = model.opt
+    integ = mujoco.mjtIntegrator(int(o.integrator)).name.removeprefix("mjINT_").lower()
+    print("\nthe model's <option> (quad-mj overrides the first two, keeps the rest):")
+    print(f"  timestep   {o.timestep:g} s    -> replaced by 1 / sim.physics_hz")
+    print(f"  integrator {integ:<10} -> replaced by sim.integrator (unless 'model')")
+    print(f"  gravity    {' '.join(f'{v:g}' for v in o.gravity)} m/s^2 (kept)")
+    print(f"  density    {o.density:g} kg/m^3, viscosity {o.viscosity:g} Pa s (kept: MuJoCo's fluid drag"
+          + (" acts on this vehicle)" if o.density > 0 or o.viscosity > 0 else ", off here)"))
+    print(f"  wind       {' '.join(f'{v:g}' for v in o.wind)} m/s (kept)")
 
 
 def cmd_view(args: argparse.Namespace) -> int:
@@ -333,6 +347,8 @@ def _parser() -> argparse.ArgumentParser:
     r.add_argument("--out", help="output folder (default: runs/<timestamp>-<controller>)")
     r.add_argument("--figures", action="store_true", help="also write the single-run figures")
     r.add_argument("--quiet", action="store_true", help="no progress bar")
+    r.add_argument("--force", action="store_true",
+                   help="fly even an airframe inspect judges unable to fly the scenario (same as model.force)")
     r.set_defaults(fn=cmd_run)
 
     c = sub.add_parser("compare", help="both controllers on one scenario: the paper's Figures 5-10 and report.md")

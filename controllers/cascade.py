@@ -56,8 +56,8 @@ if TYPE_CHECKING:
     from quad_mj.config import ControllerCfg
     from quad_mj.types import RefSample, State
 
-__all__ = ["LimitsCfg", "CascadeGFTSM", "authority_tilt_limit", "surface_decel", "invert_position", "cascade_step", "Layout", "CHANNELS",
-           "MODE_RBF", "MODE_MODEL"]
+__all__ = ["LimitsCfg", "CascadeGFTSM", "authority_tilt_limit", "surface_decel", "invert_position", "cascade_step",
+           "Layout", "CHANNELS", "MODE_RBF", "MODE_MODEL"]
 
 CHANNELS = ("x", "y", "z", "roll", "pitch", "yaw")
 MODE_RBF = 0.0

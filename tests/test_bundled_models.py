@@ -126,7 +126,22 @@ def _hex_x() -> dict:
                 lo=[0.0] * 6, hi=[8.54858e-06 * 838**2] * 6, style="rotors", hi_rtol=1e-6)
 
 
-EXPECTED = {"paper_quad": _paper_quad, "x250": _x250, "cf2": _cf2, "hex_x": _hex_x}
+def _ellipsoid(m: float, a: float, b: float, c: float) -> np.ndarray:
+    """Solid ellipsoid of semi-axes a, b, c about its centre."""
+    return m / 5 * np.diag([b * b + c * c, a * a + c * c, a * a + b * b])
+
+
+def _x2() -> dict:
+    sites = [(-0.14, -0.18, 0.05), (-0.14, 0.18, 0.05), (0.14, 0.18, 0.08), (0.14, -0.18, 0.08)]  # README
+    parts = [(0.325, (0, 0, 0.02), _ellipsoid(0.325, 0.16, 0.04, 0.02))]
+    parts += [(0.25, s, _ellipsoid(0.25, 0.13, 0.13, 0.01)) for s in sites]
+    mass, com, inertia = _combine(parts)
+    k = 0.0201  # diagonal pairs share a spin: 1, 3 ccw (-k), 2, 4 cw (+k)
+    return dict(mass=mass, com=com, inertia=inertia, alloc=_rotor_alloc(sites, [-k, k, -k, k], com),
+                lo=[0.0] * 4, hi=[13.0] * 4, style="rotors")
+
+
+EXPECTED = {"paper_quad": _paper_quad, "x250": _x250, "cf2": _cf2, "hex_x": _hex_x, "x2": _x2}
 
 
 def _airframe(name: str) -> tuple[mujoco.MjModel, Airframe]:
@@ -138,7 +153,7 @@ def _airframe(name: str) -> tuple[mujoco.MjModel, Airframe]:
 def test_the_bundled_set():
     """The three airframes of the issue are bundled next to the paper's, each with a README;
     every bundled model has its numbers written down in this file."""
-    assert {"paper_quad", "x250", "cf2", "hex_x"} <= set(NAMES)
+    assert {"paper_quad", "x250", "cf2", "hex_x", "x2"} <= set(NAMES)
     assert set(NAMES) == set(EXPECTED), "a new bundled model needs its expected numbers in EXPECTED"
     for name, scene in MODELS.items():
         assert scene.name == "scene.xml"

@@ -25,7 +25,7 @@ import numpy as np
 
 from quad_mj.errors import ModelError
 
-__all__ = ["Rotor", "Airframe", "Authority", "load_model", "airframe_from_model", "mass_properties",
+__all__ = ["Rotor", "Airframe", "Authority", "load_model", "scale_model", "airframe_from_model", "mass_properties",
            "rank_diagnosis"]
 
 
@@ -151,8 +151,11 @@ class Airframe:
             col = pinv[:, k]
             pos, neg = np.abs(np.where(col > 1e-12, col, 0.0)), np.abs(np.where(col < -1e-12, col, 0.0))
             with np.errstate(divide="ignore"):
-                plus = min(np.min(np.where(pos > 0, head_hi / pos, np.inf)), np.min(np.where(neg > 0, head_lo / neg, np.inf)))
-                minus = min(np.min(np.where(pos > 0, head_lo / pos, np.inf)), np.min(np.where(neg > 0, head_hi / neg, np.inf)))
+                hp, hn = np.where(pos > 0, pos, 1.0), np.where(neg > 0, neg, 1.0)
+                plus = min(np.min(np.where(pos > 0, head_hi / hp, np.inf)),
+                           np.min(np.where(neg > 0, head_lo / hn, np.inf)))
+                minus = min(np.min(np.where(pos > 0, head_lo / hp, np.inf)),
+                            np.min(np.where(neg > 0, head_hi / hn, np.inf)))
             torque[k - 1] = min(float(plus), float(minus))  # both signs: the smaller
         accel = torque / np.diag(self.inertia)
         thr = np.abs(self.alloc[0]) > 0
@@ -250,6 +253,18 @@ def mass_properties(model: mujoco.MjModel, body: int) -> tuple[float, np.ndarray
     return mass, inertia, com - data.xpos[body], data
 
 
+def scale_model(model: mujoco.MjModel, thrust_scale: float = 1.0, inertia_scale: float = 1.0) -> None:
+    """In place: thrust-carrying actuators' ctrlrange (and forcerange) times thrust_scale, every
+    body's own inertia times inertia_scale (``model.thrust_scale``, ``model.inertia_scale``)."""
+    if thrust_scale != 1.0:
+        for a in range(model.nu):
+            if np.any(model.actuator_gear[a, :3] != 0):
+                model.actuator_ctrlrange[a] *= thrust_scale
+                model.actuator_forcerange[a] *= thrust_scale
+    if inertia_scale != 1.0:
+        model.body_inertia[1:] *= inertia_scale
+
+
 _ROWS = ("thrust", "roll", "pitch", "yaw")
 
 
@@ -269,7 +284,7 @@ def rank_diagnosis(alloc: np.ndarray, rotors: list[Rotor] | tuple[Rotor, ...]) -
            "roll, pitch and yaw")
     spinning = [r for r in rotors if r.spin != 0 and r.axis.any()]
     if k == 3 or (y[3] != 0 and len(spinning) == len(rotors) and len(rotors) % 2 == 0):
-        for axis, name, sides in ((1, "y", ("y < 0", "y > 0")), (0, "x", ("x < 0", "x > 0"))):
+        for axis, sides in ((1, ("y < 0", "y > 0")), (0, ("x < 0", "x > 0"))):
             for side, label in ((-1, sides[0]), (1, sides[1])):
                 grp = [r for r in spinning if np.sign(r.position[axis]) == side]
                 for spin in (-1, 1):

@@ -30,6 +30,7 @@ import mujoco
 import numpy as np
 
 from quad_mj import plant
+from quad_mj.airframe import scale_model
 from quad_mj.config import Config
 from quad_mj.errors import ConfigError
 from quad_mj.jit import njit
@@ -41,8 +42,8 @@ __all__ = ["BatchSimulation", "batch_step", "group_key", "run_batched"]
 def group_key(cfg: Config) -> tuple:
     """Configs with equal keys can share one BatchSimulation."""
     s = cfg.sim
-    return (cfg.model.path, cfg.model.body, s.physics_hz, s.control_hz, s.duration, s.integrator, s.log_every,
-            len(cfg.controller.rbf.centers))
+    return (cfg.model.path, cfg.model.body, cfg.model.thrust_scale, cfg.model.inertia_scale, s.physics_hz,
+            s.control_hz, s.duration, s.integrator, s.log_every, len(cfg.controller.rbf.centers))
 
 
 @njit
@@ -124,6 +125,7 @@ class BatchSimulation:
                 raise ConfigError(f"batch: run {i}: controller '{lane.cfg.controller.name}' is not a built-in "
                                   "cascade controller (run it one by one)")
         self.model = _group_model(first, len(self.lanes))
+        scale_model(self.model, first.cfg.model.thrust_scale, first.cfg.model.inertia_scale)
         m = self.model
         m.opt.timestep = first.model.opt.timestep
         m.opt.integrator = first.model.opt.integrator

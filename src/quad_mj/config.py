@@ -84,6 +84,19 @@ class ModelCfg:
     """A bundled airframe name (``quad-mj models``) or a path to an MJCF file."""
     body: str | None = None
     """Name of the free-jointed vehicle body (found automatically when there is one)."""
+    thrust_scale: float = 1.0
+    """Multiplies the command limits of every thrust-carrying actuator (rotor ctrlrange and
+    forcerange): scales the thrust-to-weight ratio and the headroom above hover (authority studies)."""
+    inertia_scale: float = 1.0
+    """Multiplies every body's own inertia (``body_inertia``): the roll/pitch/yaw authority
+    scales by 1/inertia_scale for a single-body vehicle (authority studies)."""
+    force: bool = False
+    """Fly even when ``quad-mj inspect`` judges the airframe unable to fly the scenario."""
+
+    def validate(self, path: str) -> None:
+        for k in ("thrust_scale", "inertia_scale"):
+            v = getattr(self, k)
+            check(0 < v <= 100, f"{path}.{k}", f"must be in (0, 100], got {v}")
 
 
 @dataclasses.dataclass

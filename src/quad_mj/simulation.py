@@ -36,7 +36,7 @@ import mujoco
 import numpy as np
 
 from quad_mj import plant
-from quad_mj.airframe import Airframe, airframe_from_model, load_model, mass_properties
+from quad_mj.airframe import Airframe, airframe_from_model, load_model, mass_properties, scale_model
 from quad_mj.config import Config
 from quad_mj.controllers.base import Controller, get_controller
 from quad_mj.controllers.cascade import CascadeGFTSM
@@ -122,6 +122,7 @@ class Simulation:
             m.opt.timestep = 1.0 / sc.physics_hz
             if sc.integrator != "model":
                 m.opt.integrator = _INTEGRATORS[sc.integrator]
+            scale_model(m, cfg.model.thrust_scale, cfg.model.inertia_scale)
             self.airframe = airframe_from_model(m, str(path), cfg.model.body)
         self.model_path = path
         self.data = mujoco.MjData(m)
