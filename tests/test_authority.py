@@ -1,0 +1,237 @@
+"""Airframes from the wild: the authority-aware cascade, and the truth before the flight.
+
+* a rank-deficient allocation names its dependent rows and, for the wrong-spin case (the
+  Skydio X2 as Menagerie shipped it before PR #220), the rotors and the gear signs;
+* ``quad-mj run`` stops before simulating an airframe ``inspect`` judges unable to fly
+  (Menagerie's Crazyflie 2 with 1e-5 N m moment actuators), unless ``--force``;
+* ``inspect`` prints the model's ``<option>`` values quad-mj overrides and keeps;
+* the cascade's tilt limit follows the airframe's roll/pitch authority and leaves the
+  ample-authority airframes at the configured limit;
+* the bundled X2 flies the paper's scenario with the default config.
+"""
+
+from __future__ import annotations
+
+import math
+import re
+
+import numpy as np
+import pytest
+
+from quad_mj.airframe import airframe_from_model, load_model
+from quad_mj.apps.cli import main
+from quad_mj.config import load_config
+from quad_mj.controllers.cascade import authority_tilt_limit, surface_decel
+from quad_mj.errors import ConfigError, ModelError
+from quad_mj.flyability import judge
+from quad_mj.metrics import compute_metrics
+from quad_mj.paths import bundled_models, models_dir
+from quad_mj.simulation import Simulation
+
+MODELS = bundled_models()
+
+
+def _x2_prefix(tmp_path):
+    """The bundled X2 with Menagerie's pre-fix gears: rotors 1 and 4 (both at y < 0) share a spin."""
+    text = (models_dir() / "x2" / "x2.xml").read_text()
+    text = text.replace('site="thrust3" gear="0 0 1 0 0 -0.0201"', 'site="thrust3" gear="0 0 1 0 0 0.0201"')
+    text = text.replace('site="thrust4" gear="0 0 1 0 0 0.0201"', 'site="thrust4" gear="0 0 1 0 0 -0.0201"')
+    p = tmp_path / "x2_prefix.xml"
+    p.write_text(text)
+    return p
+
+
+MENAGERIE_CF2 = """<mujoco model="cf2_menagerie_limits">
+  <option timestep="0.004" density="1.225" viscosity="1.8e-5"/>
+  <worldbody>
+    <body name="cf2" pos="0 0 0.1">
+      <freejoint/>
+      <inertial pos="0 0 0" mass="0.027" diaginertia="2.3951e-5 2.3951e-5 3.2347e-5"/>
+      <geom type="box" size="0.04 0.04 0.01" mass="0" contype="0" conaffinity="0"/>
+      <site name="actuation"/>
+    </body>
+  </worldbody>
+  <actuator>
+    <motor class="main" name="body_thrust" ctrlrange="0 0.35" gear="0 0 1 0 0 0" site="actuation"/>
+    <motor name="x_moment" ctrlrange="-1 1" gear="0 0 0 -0.00001 0 0" site="actuation"/>
+    <motor name="y_moment" ctrlrange="-1 1" gear="0 0 0 0 -0.00001 0" site="actuation"/>
+    <motor name="z_moment" ctrlrange="-1 1" gear="0 0 0 0 0 -0.00001" site="actuation"/>
+  </actuator>
+</mujoco>
+""".replace(' class="main"', "")
+
+
+# ------------------------------------------------------------------ rank deficiency, named
+def test_wrong_spin_x2_is_refused_naming_the_rotors_and_the_fix(tmp_path):
+    p = _x2_prefix(tmp_path)
+    with pytest.raises(ModelError) as e:
+        airframe_from_model(load_model(p), str(p))
+    msg = str(e.value)
+    assert msg.startswith(f"{p}: actuators: allocation matrix is rank-deficient (rank 3 < 4): ")
+    assert "the yaw row = 0.1117 x roll" in msg  # 0.0201 / 0.18
+    assert "rotors thrust1, thrust4 spin the same way (ccw) on the same side of the frame (y < 0)" in msg
+    assert "gear[5] = -0.0201 for thrust1, thrust3 and +0.0201 for thrust2, thrust4" in msg
+    assert "\n" not in msg
+
+
+def test_the_suggested_gears_give_a_full_rank_allocation(tmp_path):
+    """Applying the message's fix to the pre-fix file gives the bundled X2's allocation."""
+    p = _x2_prefix(tmp_path)
+    with pytest.raises(ModelError) as e:
+        airframe_from_model(load_model(p), str(p))
+    m = re.search(r"gear\[5\] = (-[\d.]+) for (.+) and \+([\d.]+) for (.+)$", str(e.value))
+    text = p.read_text()
+    for sign, names in ((m.group(1), m.group(2)), (m.group(3), m.group(4))):
+        for n in names.split(", "):
+            text = re.sub(rf'(site="{n}" gear="0 0 1 0 0 )[-\d.]+"', rf'\g<1>{sign}"', text)
+    p.write_text(text)
+    fixed = airframe_from_model(load_model(p), str(p))
+    bundled = airframe_from_model(load_model(MODELS["x2"]), str(MODELS["x2"]))
+    np.testing.assert_allclose(fixed.alloc, bundled.alloc, atol=1e-15)
+
+
+def test_any_dependence_names_its_rows(write_mjcf):
+    """Every rotor spinning the same way: yaw follows thrust."""
+    from conftest import quad_mjcf
+
+    p = write_mjcf(quad_mjcf(yaw_gear=[-0.03826] * 4), "same_spin.xml")
+    with pytest.raises(ModelError, match=re.escape(f"{p}: actuators: allocation matrix is rank-deficient (rank 3 < 4): "
+                                                   "the yaw row = -0.03826 x thrust, so the actuators")):
+        airframe_from_model(load_model(p), str(p))
+
+
+# ------------------------------------------------------------------ the verdict before the flight
+def test_menagerie_crazyflie_is_judged_unable(write_mjcf):
+    p = write_mjcf(MENAGERIE_CF2, "cf2_menagerie.xml")
+    v = judge(airframe_from_model(load_model(p), str(p)))
+    assert v.level == "unable"
+    assert "roll/pitch authority 0.418 rad/s^2" in v.summary()
+    assert "yaw authority 0.309 rad/s^2" in v.summary()
+    assert "thrust-to-weight 1.32" in v.summary()
+
+
+def test_run_refuses_an_unable_airframe_before_flying(write_mjcf, tmp_path, capsys):
+    p = write_mjcf(MENAGERIE_CF2, "cf2_menagerie.xml")
+    out = tmp_path / "out"
+    rc = main(["run", "--model", str(p), "--out", str(out), "--quiet"])
+    err = capsys.readouterr().err.strip()
+    assert rc == 2
+    assert err.startswith(f"quad-mj: error: {p}: unable to fly the default scenario (")
+    assert "roll/pitch authority 0.418 rad/s^2" in err and "--force" in err and "\n" not in err
+    assert not out.exists() and not list(tmp_path.glob(".out.*"))
+
+
+@pytest.mark.parametrize("how", [["--force"], ["--set", "model.force=true"]])
+def test_force_flies_it_anyway(write_mjcf, tmp_path, how):
+    p = write_mjcf(MENAGERIE_CF2, "cf2_menagerie.xml")
+    out = tmp_path / "out"
+    rc = main(["run", "--model", str(p), "--out", str(out), "--quiet", "--set", "sim.duration=0.2", *how])
+    assert rc in (0, 1)
+    assert (out / "log.npz").is_file()
+
+
+def test_run_does_not_refuse_the_bundled_airframes():
+    for name, path in MODELS.items():
+        assert judge(airframe_from_model(load_model(path), str(path))).level != "unable", name
+
+
+def test_inspect_prints_the_options_it_overrides_and_keeps(capsys):
+    assert main(["inspect", "x2"]) == 0
+    out = capsys.readouterr().out
+    assert re.search(r"timestep +0\.001 s +-> replaced by 1 / sim\.physics_hz", out)
+    assert re.search(r"integrator euler +-> replaced by sim\.integrator", out)
+    assert "gravity    0 0 -9.81 m/s^2 (kept)" in out
+    assert "density    1.225 kg/m^3, viscosity 1.8e-05 Pa s (kept: MuJoCo's fluid drag acts on this vehicle)" in out
+    assert "wind       0 0 0 m/s (kept)" in out
+    assert "tilt limit the cascade will use: 12.1 deg" in out
+    assert "verdict: can fly the default scenario" in out
+
+
+def test_inspect_of_the_wrong_spin_model_exits_2_with_the_rotors(tmp_path, capsys):
+    p = _x2_prefix(tmp_path)
+    assert main(["inspect", str(p)]) == 2
+    err = capsys.readouterr().err
+    assert "rotors thrust1, thrust4 spin the same way" in err
+
+
+# ------------------------------------------------------------------ the authority and the tilt rule
+def test_x2_authority_from_its_allocation_and_limits():
+    af = airframe_from_model(load_model(MODELS["x2"]), str(MODELS["x2"]))
+    au = af.authority()
+    hover = 1.325 * 9.81 / 4
+    assert au.headroom_down == pytest.approx(hover) and au.headroom_up == pytest.approx(13 - hover)
+    # roll: the two rotors of each side move by their hover share: 4 x 0.18 x hover
+    assert au.torque[0] == pytest.approx(4 * 0.18 * hover)
+    assert au.torque[1] == pytest.approx(4 * 0.14 * hover)
+    assert au.accel[0] == pytest.approx(au.torque[0] / af.inertia[0, 0])
+    assert au.midrange_lift == pytest.approx(4 * 6.5 / af.weight)
+    assert au.thrust_to_weight == pytest.approx(52 / af.weight)
+
+
+def test_surface_decel_is_the_acceleration_along_the_surface():
+    """On s = 0, e' = -c(e); integrating e'' = -c'(e) e' by finite differences gives c c'."""
+    a, b, qr = 8.2, 2.5, 3.5 / 7.5
+    for e in (0.05, 0.3, 0.6):
+        h = 1e-6
+        c = lambda x: a * x + b * x**qr  # noqa: E731
+        num = c(e) * (c(e + h) - c(e - h)) / (2 * h)
+        assert surface_decel(e, a, b, qr) == pytest.approx(num, rel=1e-6)
+
+
+def test_the_tilt_rule_keeps_ample_airframes_and_limits_the_x2():
+    gains = load_config().controller.attitude
+    for name in ("paper_quad", "x250", "cf2", "hex_x"):
+        af = airframe_from_model(load_model(MODELS[name]), str(MODELS[name]))
+        assert authority_tilt_limit(af, gains, 35.0) == 35.0, name
+    af = airframe_from_model(load_model(MODELS["x2"]), str(MODELS["x2"]))
+    au = af.authority()
+    lim = authority_tilt_limit(af, gains, 35.0)
+    assert 5 < lim < 35
+    budget = au.roll_pitch / au.lift_factor
+    assert surface_decel(math.radians(lim), gains.alpha, gains.beta, gains.qr) == pytest.approx(budget, rel=1e-9)
+    assert authority_tilt_limit(af, gains, 10.0) == 10.0  # never raises a lower configured limit
+
+
+def test_the_controller_uses_the_rule_unless_switched_off():
+    from quad_mj.controllers.base import get_controller
+
+    af = airframe_from_model(load_model(MODELS["x2"]), str(MODELS["x2"]))
+    on = load_config(None, ["model.path=x2"]).controller
+    off = load_config(None, ["model.path=x2", "controller.limits.authority_tilt=false"]).controller
+    c_on, c_off = (get_controller("gftsm_rbf")(af, c, 0.001) for c in (on, off))
+    assert c_on.max_tilt_deg == pytest.approx(authority_tilt_limit(af, on.attitude, 35.0))
+    assert c_off.max_tilt_deg == 35.0
+
+
+# ------------------------------------------------------------------ the scaling keys
+def test_scale_keys_scale_the_airframe():
+    base = Simulation(load_config(None, ["model.path=x2", "sim.duration=0.01"])).airframe
+    sc = Simulation(load_config(None, ["model.path=x2", "sim.duration=0.01", "model.thrust_scale=0.5",
+                                       "model.inertia_scale=2"])).airframe
+    np.testing.assert_allclose(sc.hi, 0.5 * base.hi)
+    np.testing.assert_allclose(sc.inertia, 2 * base.inertia, rtol=1e-12)
+    assert sc.mass == base.mass
+    assert sc.authority().accel[0] == pytest.approx(base.authority().accel[0] / 2)
+
+
+@pytest.mark.parametrize("key", ["model.thrust_scale", "model.inertia_scale"])
+@pytest.mark.parametrize("value", [0, -1, 1000])
+def test_scale_keys_are_validated(key, value):
+    with pytest.raises(ConfigError, match=re.escape(f"--set: {key}: must be in (0, 100], got {value}")):
+        load_config(None, [f"{key}={value}"])
+
+
+# ------------------------------------------------------------------ the X2 flies
+@pytest.mark.slow
+def test_x2_flies_the_paper_scenario_with_the_default_config():
+    """Targets of the issue: GFTSM-RBF RMSE < 5 cm per axis after 2 s, z back within 2 s of the
+    30 % drop; GFTSM completes without divergence."""
+    cfg = load_config(None, ["model.path=x2"])
+    log = Simulation(cfg).run()
+    met = compute_metrics(log, mass_drop_time=cfg.events.mass_drop.time)
+    assert log["status"] == "completed"
+    for axis in "xyz":
+        assert met[f"rmse_{axis}"] < 0.05, (axis, met[f"rmse_{axis}"])
+    assert met["z_recovery_time"] is not None and met["z_recovery_time"] <= 2.0
+    log = Simulation(load_config(None, ["model.path=x2", "controller.name=gftsm"])).run()
+    assert log["status"] == "completed"
