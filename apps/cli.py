@@ -295,6 +295,12 @@ def cmd_inspect(args: argparse.Namespace) -> int:
     lim = authority_tilt_limit(af, ccfg.attitude, ccfg.limits.max_tilt_deg)
     print(f"tilt limit the cascade will use: {lim:.1f} deg (config {ccfg.limits.max_tilt_deg:g}; "
           "from the roll/pitch authority, README 'Swapping the airframe')")
+    from quad_mj.mixer import HOLD_LIFT, holds_collective
+
+    print("mixer: " + (f"holds the collective (mid-range lift {au.midrange_lift:.3g} >= {HOLD_LIFT:g} weights)"
+                       if holds_collective(af) else
+                       f"may raise the collective for roll/pitch (mid-range lift {au.midrange_lift:.3g} "
+                       f"< {HOLD_LIFT:g})"))
     _print_options(model)
 
     from quad_mj.flyability import judge

@@ -162,8 +162,10 @@ def authority_tilt_limit(airframe: Airframe, gains: ChannelGains, max_tilt_deg: 
     surface_decel(theta) <= A / L. The default paper quad (A 76.5 rad/s^2, L 1.09) keeps its
     35 deg; the Skydio X2 (63.8 rad/s^2, L 2.0) gets 11.8 deg.
     """
+    from quad_mj.mixer import holds_collective
+
     au = airframe.authority()
-    budget = au.roll_pitch / au.lift_factor
+    budget = au.roll_pitch / (1.0 if holds_collective(airframe) else au.lift_factor)
     top = math.radians(max_tilt_deg)
     a, b, qr = gains.alpha, gains.beta, gains.qr
     if surface_decel(top, a, b, qr) <= budget:

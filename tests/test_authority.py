@@ -25,6 +25,7 @@ from quad_mj.controllers.cascade import authority_tilt_limit, surface_decel
 from quad_mj.errors import ConfigError, ModelError
 from quad_mj.flyability import judge
 from quad_mj.metrics import compute_metrics
+from quad_mj.mixer import HOLD_LIFT, Mixer, holds_collective
 from quad_mj.paths import bundled_models, models_dir
 from quad_mj.simulation import Simulation
 
@@ -143,7 +144,8 @@ def test_inspect_prints_the_options_it_overrides_and_keeps(capsys):
     assert "gravity    0 0 -9.81 m/s^2 (kept)" in out
     assert "density    1.225 kg/m^3, viscosity 1.8e-05 Pa s (kept: MuJoCo's fluid drag acts on this vehicle)" in out
     assert "wind       0 0 0 m/s (kept)" in out
-    assert "tilt limit the cascade will use: 12.1 deg" in out
+    assert "tilt limit the cascade will use: 32.2 deg" in out
+    assert "mixer: holds the collective (mid-range lift 2 >= 1.5 weights)" in out
     assert "verdict: can fly the default scenario" in out
 
 
@@ -187,7 +189,8 @@ def test_the_tilt_rule_keeps_ample_airframes_and_limits_the_x2():
     au = af.authority()
     lim = authority_tilt_limit(af, gains, 35.0)
     assert 5 < lim < 35
-    budget = au.roll_pitch / au.lift_factor
+    assert holds_collective(af)  # so the budget is the authority itself
+    budget = au.roll_pitch
     assert surface_decel(math.radians(lim), gains.alpha, gains.beta, gains.qr) == pytest.approx(budget, rel=1e-9)
     assert authority_tilt_limit(af, gains, 10.0) == 10.0  # never raises a lower configured limit
 
@@ -199,8 +202,36 @@ def test_the_controller_uses_the_rule_unless_switched_off():
     on = load_config(None, ["model.path=x2"]).controller
     off = load_config(None, ["model.path=x2", "controller.limits.authority_tilt=false"]).controller
     c_on, c_off = (get_controller("gftsm_rbf")(af, c, 0.001) for c in (on, off))
-    assert c_on.max_tilt_deg == pytest.approx(authority_tilt_limit(af, on.attitude, 35.0))
+    assert c_on.max_tilt_deg == pytest.approx(authority_tilt_limit(af, on.attitude, 35.0)) and c_on.max_tilt_deg < 35
     assert c_off.max_tilt_deg == 35.0
+
+
+def test_the_mixer_holds_the_collective_only_where_saturation_would_lift_the_vehicle():
+    held = {n for n, p in MODELS.items() if holds_collective(airframe_from_model(load_model(p), str(p)))}
+    assert held == {"x2", "x250"}  # mid-range lift 2.0 and 1.8; paper_quad 1.09, hex_x 1.2, cf2 0 stay free
+    for n, p in MODELS.items():
+        af = airframe_from_model(load_model(p), str(p))
+        assert (af.authority().midrange_lift >= HOLD_LIFT) == (n in held)
+
+
+def test_a_held_collective_is_never_raised_to_make_room_for_torque():
+    """The X2 asked for more pitch torque than its hover authority: free, the mixer raises the
+    collective (both rear rotors high, both front at 0); held, it scales the torque instead."""
+    af = airframe_from_model(load_model(MODELS["x2"]), str(MODELS["x2"]))
+    held = Mixer(af)
+    free = Mixer(af)
+    free.hold = False
+    from quad_mj.mixer import fill_mixer
+
+    fill_mixer(free.buf, 0, free.P, free.lo, free.hi, False)
+    ut, ty = af.weight, 3.0  # 3 N m of pitch; the hover authority is 1.82 N m
+    uh, uf = np.zeros(4), np.zeros(4)
+    assert held.mix(ut, 0.0, ty, 0.0, uh) and free.mix(ut, 0.0, ty, 0.0, uf)
+    wh, wf = af.alloc @ uh, af.alloc @ uf
+    assert wf[0] > 1.5 * ut and wf[2] == pytest.approx(ty)  # free: full torque, lifted by 0.6 weights
+    assert wh[0] == pytest.approx(ut) and 0 < wh[2] < ty  # held: the commanded collective, less torque
+    assert wh[2] == pytest.approx(af.authority().torque[1])
+    assert np.all(uh >= af.lo - 1e-12) and np.all(uh <= af.hi + 1e-12)
 
 
 # ------------------------------------------------------------------ the scaling keys

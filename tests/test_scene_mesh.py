@@ -18,7 +18,8 @@ _OBJ_F = [(1, 3, 4), (1, 4, 2), (5, 6, 8), (5, 8, 7), (1, 2, 6), (1, 6, 5),
 
 def _write(tmp_path, geom_attr: str) -> mujoco.MjModel:
     obj = tmp_path / "part.obj"
-    obj.write_text("".join(f"v {x} {y} {z}\n" for x, y, z in _OBJ_V) + "".join(f"f {a} {b} {c}\n" for a, b, c in _OBJ_F))
+    obj.write_text("".join(f"v {x} {y} {z}\n" for x, y, z in _OBJ_V)
+                   + "".join(f"f {a} {b} {c}\n" for a, b, c in _OBJ_F))
     xml = tmp_path / "m.xml"
     xml.write_text(f"""<mujoco>
   <asset><mesh name="part" file="{obj.name}"/></asset>

@@ -7,7 +7,10 @@ least-norm solution for more).
 Saturation policy, when ``pinv(A) @ wrench`` leaves ``[lo, hi]``:
 
 1. roll and pitch torque keep their direction and are scaled by the largest factor
-   a in [0, 1] for which *some* collective thrust keeps every command in range;
+   a in [0, 1] for which *some* collective thrust keeps every command in range (when the
+   mixer *holds the collective*, some collective not above the commanded one: an airframe
+   whose rotors have far more room above hover than below would otherwise be lifted by
+   its own attitude saturation, see :func:`holds_collective`);
 2. the collective thrust is then clipped to what remains;
 3. the yaw torque gets what is left.
 
@@ -26,11 +29,11 @@ import numpy as np
 from quad_mj.airframe import Airframe
 from quad_mj.jit import njit
 
-__all__ = ["Mixer", "mix_kernel", "mixer_size", "fill_mixer"]
+__all__ = ["Mixer", "mix_kernel", "mixer_size", "fill_mixer", "holds_collective", "HOLD_LIFT"]
 
 
 # The kernels read one flat buffer at offset o: P (nu x 4, row-major: pinv of the
-# allocation), lo (nu,), hi (nu,), then scratch rp, base (nu,) each.
+# allocation), lo (nu,), hi (nu,), then scratch rp, base (nu,) each, then the hold flag.
 
 
 @njit
@@ -52,10 +55,10 @@ def _interval(buf: np.ndarray, o: int, nu: int, ob: int, col: int) -> tuple[floa
 
 
 @njit
-def _fits(buf: np.ndarray, o: int, nu: int, a: float) -> bool:
-    """Is there a k with lo <= a rp + k P[:, 0] <= hi?"""
+def _fits(buf: np.ndarray, o: int, nu: int, a: float, kcap: float) -> bool:
+    """Is there a k <= kcap with lo <= a rp + k P[:, 0] <= hi?"""
     orp = o + 6 * nu
-    kmin, kmax = -np.inf, np.inf
+    kmin, kmax = -np.inf, kcap
     for i in range(nu):
         b = a * buf[orp + i]
         vi = buf[o + 4 * i]
@@ -72,9 +75,9 @@ def _fits(buf: np.ndarray, o: int, nu: int, a: float) -> bool:
 
 
 @njit
-def _max_scale(buf: np.ndarray, o: int, nu: int) -> float:
-    """Largest a in [0, 1] such that a rp + k P[:, 0] fits the box for some k."""
-    if _fits(buf, o, nu, 1.0):
+def _max_scale(buf: np.ndarray, o: int, nu: int, kcap: float) -> float:
+    """Largest a in [0, 1] such that a rp + k P[:, 0] fits the box for some k <= kcap."""
+    if _fits(buf, o, nu, 1.0, kcap):
         return 1.0
     orp = o + 6 * nu
     positive = True
@@ -85,16 +88,19 @@ def _max_scale(buf: np.ndarray, o: int, nu: int) -> float:
         a = 1.0
         for i in range(nu):
             vi = buf[o + 4 * i]
+            ri, li = buf[orp + i] / vi, buf[o + 4 * nu + i] / vi
+            if ri < -1e-15 and kcap < np.inf:  # and the cap: L_i - a rho_i <= kcap
+                a = min(a, (kcap - li) / -ri)
             for j in range(nu):
                 vj = buf[o + 4 * j]
-                coef = buf[orp + j] / vj - buf[orp + i] / vi
+                coef = buf[orp + j] / vj - ri
                 if coef > 1e-15:
-                    a = min(a, (buf[o + 5 * nu + j] / vj - buf[o + 4 * nu + i] / vi) / coef)
+                    a = min(a, (buf[o + 5 * nu + j] / vj - li) / coef)
         return max(0.0, a)
     lo_a, hi_a = 0.0, 1.0  # bisection: monotone in a, the box is convex
     for _ in range(50):
         mid = 0.5 * (lo_a + hi_a)
-        if _fits(buf, o, nu, mid):
+        if _fits(buf, o, nu, mid, kcap):
             lo_a = mid
         else:
             hi_a = mid
@@ -117,7 +123,8 @@ def mix_kernel(buf: np.ndarray, o: int, nu: int, ut: float, tx: float, ty: float
     orp, ob = o + 6 * nu, o + 7 * nu
     for i in range(nu):
         buf[orp + i] = buf[o + 4 * i + 1] * tx + buf[o + 4 * i + 2] * ty
-    a = _max_scale(buf, o, nu)  # 1. roll and pitch keep their direction
+    kcap = ut if buf[o + 8 * nu] != 0.0 else np.inf  # holding the collective: no k above the command
+    a = _max_scale(buf, o, nu, kcap)  # 1. roll and pitch keep their direction
     for i in range(nu):
         buf[ob + i] = a * buf[orp + i]
     kmin, kmax = _interval(buf, o, nu, ob, 0)  # 2. then the collective thrust
@@ -133,15 +140,27 @@ def mix_kernel(buf: np.ndarray, o: int, nu: int, ut: float, tx: float, ty: float
 
 def mixer_size(nu: int) -> int:
     """Length of a mixer buffer for nu actuators."""
-    return 8 * nu
+    return 8 * nu + 1
 
 
-def fill_mixer(buf: np.ndarray, o: int, P: np.ndarray, lo: np.ndarray, hi: np.ndarray) -> None:
-    """Write P (nu, 4), lo, hi into buf at offset o (the kernels' layout)."""
+def fill_mixer(buf: np.ndarray, o: int, P: np.ndarray, lo: np.ndarray, hi: np.ndarray, hold: bool = False) -> None:
+    """Write P (nu, 4), lo, hi and the hold flag into buf at offset o (the kernels' layout)."""
     nu = P.shape[0]
     buf[o : o + 4 * nu] = P.reshape(-1)
     buf[o + 4 * nu : o + 5 * nu] = lo
     buf[o + 5 * nu : o + 6 * nu] = hi
+    buf[o + 8 * nu] = 1.0 if hold else 0.0
+
+
+HOLD_LIFT = 1.5
+"""The mixer holds the collective when the airframe's mid-range lift (:class:`Authority`) is at
+least this many weights: a saturating roll/pitch demand would otherwise lift it by half its
+weight or more (README, "Swapping the airframe")."""
+
+
+def holds_collective(airframe: Airframe) -> bool:
+    """Does the mixer hold the collective for this airframe (mid-range lift >= HOLD_LIFT)?"""
+    return airframe.authority().midrange_lift >= HOLD_LIFT
 
 
 class Mixer:
@@ -153,8 +172,10 @@ class Mixer:
         self.lo = airframe.lo.copy()
         self.hi = airframe.hi.copy()
         self.nu = airframe.nu
+        self.hold = holds_collective(airframe)
+        """Never raise the collective above the command to make room for roll/pitch torque."""
         self.buf = np.zeros(mixer_size(self.nu))
-        fill_mixer(self.buf, 0, self.P, self.lo, self.hi)
+        fill_mixer(self.buf, 0, self.P, self.lo, self.hi, self.hold)
         self.clipped = False
         self.clip_count = 0
 

@@ -170,7 +170,7 @@ class Simulation:
         # the sim workspace: state, loads, CoM offset, box, mixer
         self._bind_workspace(arena[:S])
         v = plant.sim_views_py(self._SW, af.nu)
-        fill_mixer(self._SW, plant.MIX, self.mixer.P, self.mixer.lo, self.mixer.hi)
+        fill_mixer(self._SW, plant.MIX, self.mixer.P, self.mixer.lo, self.mixer.hi, self.mixer.hold)
         dist = self.disturbance
         self._LP[0] = 1.0 if dist.enabled else 0.0
         self._LP[2:5] = af.inertia_diag
