@@ -17,8 +17,9 @@ __all__ = ["Check", "Verdict", "judge", "TW_OK", "TW_FAIL", "RP_OK", "RP_FAIL", 
 
 TW_OK, TW_FAIL = 1.5, 1.36
 """Thrust-to-weight: >= TW_OK flies; below TW_FAIL 35 deg of tilt at 90 % thrust cannot hold altitude."""
-RP_OK, RP_FAIL = 40.0, 20.0
-"""Roll/pitch angular acceleration at hover, rad/s^2 (docs/airframes.md)."""
+RP_OK, RP_FAIL = 30.0, 20.0
+"""Roll/pitch angular acceleration at hover, rad/s^2: GFTSM-RBF flew the scenario at every point of the
+map with >= 31.9 and at none with <= 20 (docs/airframes.md)."""
 YAW_OK, YAW_FAIL = 3.0, 1.5
 """Yaw angular acceleration at hover, rad/s^2 (the scenario peaks at 0.33; yaw was lost at 1, held at 2)."""
 
