@@ -292,7 +292,7 @@ def cmd_inspect(args: argparse.Namespace) -> int:
     from quad_mj.controllers.cascade import authority_tilt_limit
 
     ccfg = load_config().controller
-    lim = authority_tilt_limit(af, ccfg.attitude, ccfg.limits.max_tilt_deg)
+    lim = authority_tilt_limit(af, ccfg.attitude, ccfg.limits.max_tilt_deg, ccfg.limits.hold_collective)
     print(f"tilt limit the cascade will use: {lim:.1f} deg (config {ccfg.limits.max_tilt_deg:g}; "
           "from the roll/pitch authority, README 'Swapping the airframe')")
     from quad_mj.mixer import HOLD_LIFT, holds_collective

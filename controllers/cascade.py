@@ -40,7 +40,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Literal
 
 import numpy as np
 
@@ -131,6 +131,10 @@ class LimitsCfg:
     authority_tilt: bool = True
     """Lower the tilt limit to what the airframe's roll/pitch authority can follow
     (:func:`authority_tilt_limit`); never raises it above max_tilt_deg."""
+    hold_collective: Literal["auto", "always", "never"] = "auto"
+    """Whether the mixer may raise the collective above the command to make room for roll/pitch
+    torque: 'auto' holds it when the airframe's mid-range lift is >= 1.5 weights
+    (:func:`quad_mj.mixer.holds_collective`), 'always' or 'never'."""
 
     def validate(self, path: str) -> None:
         check(0 < self.max_tilt_deg < 90, f"{path}.max_tilt_deg", f"must be in (0, 90), got {self.max_tilt_deg}")
@@ -150,7 +154,8 @@ def surface_decel(e: float, alpha: float, beta: float, qr: float) -> float:
     return c * dc
 
 
-def authority_tilt_limit(airframe: Airframe, gains: ChannelGains, max_tilt_deg: float) -> float:
+def authority_tilt_limit(airframe: Airframe, gains: ChannelGains, max_tilt_deg: float,
+                         hold: str = "auto") -> float:
     """The tilt limit the attitude loop can follow on this airframe, degrees (<= max_tilt_deg).
 
     The rule (README, "Swapping the airframe"): a commanded tilt step of theta asks the
@@ -158,14 +163,17 @@ def authority_tilt_limit(airframe: Airframe, gains: ChannelGains, max_tilt_deg: 
     gives A = min(roll, pitch) angular acceleration about hover (:meth:`Airframe.authority`);
     a demand beyond A is met by the mixer driving rotors to opposite limits, which moves the
     collective towards the mid-range thrust (a factor L = max(1, mid-range lift / weight)
-    of the weight) behind the altitude loop's back. So the limit is the largest theta with
-    surface_decel(theta) <= A / L. The default paper quad (A 76.5 rad/s^2, L 1.09) keeps its
-    35 deg; the Skydio X2 (63.8 rad/s^2, L 2.0) gets 11.8 deg.
+    of the weight) behind the altitude loop's back, unless the mixer holds the collective
+    (``hold``: as ``LimitsCfg.hold_collective``). So the limit is the largest theta with
+    surface_decel(theta) <= A / L (A when the collective is held). The paper's quad
+    (A 76.5 rad/s^2, L 1.09, not held) keeps its 35 deg; the Skydio X2 (63.8 rad/s^2, held)
+    gets 32.2 deg.
     """
     from quad_mj.mixer import holds_collective
 
     au = airframe.authority()
-    budget = au.roll_pitch / (1.0 if holds_collective(airframe) else au.lift_factor)
+    held = holds_collective(airframe) if hold == "auto" else hold == "always"
+    budget = au.roll_pitch / (1.0 if held else au.lift_factor)
     top = math.radians(max_tilt_deg)
     a, b, qr = gains.alpha, gains.beta, gains.qr
     if surface_decel(top, a, b, qr) <= budget:
@@ -317,8 +325,9 @@ class CascadeGFTSM(Controller):
         # Eq (2.1) constants of the nominal model; gyroscopic coefficients a2 Omega_r, a4 Omega_r
         gp[G_A1], gp[G_A3], gp[G_A5] = (iy - iz) / ix, (iz - ix) / iy, (ix - iy) / iz
         gp[G_GROLL], gp[G_GPITCH] = h / ix, h / iy
-        self.max_tilt_deg = (authority_tilt_limit(airframe, cfg.attitude, lim.max_tilt_deg) if lim.authority_tilt
-                             else lim.max_tilt_deg)
+        self.max_tilt_deg = lim.max_tilt_deg
+        if lim.authority_tilt:
+            self.max_tilt_deg = authority_tilt_limit(airframe, cfg.attitude, lim.max_tilt_deg, lim.hold_collective)
         """The tilt limit in force, degrees (the config's, or lower from the airframe's authority)."""
         gp[G_TANTILT] = math.tan(math.radians(self.max_tilt_deg))
         gp[G_MINAZ] = lim.min_vertical_accel * airframe.gravity

@@ -166,13 +166,13 @@ def holds_collective(airframe: Airframe) -> bool:
 class Mixer:
     """Wrench-to-command allocation with prioritized saturation for one airframe."""
 
-    def __init__(self, airframe: Airframe) -> None:
+    def __init__(self, airframe: Airframe, hold: str = "auto") -> None:
         self.A = airframe.alloc.copy()  # (4, nu)
         self.P = np.ascontiguousarray(np.linalg.pinv(self.A))  # (nu, 4)
         self.lo = airframe.lo.copy()
         self.hi = airframe.hi.copy()
         self.nu = airframe.nu
-        self.hold = holds_collective(airframe)
+        self.hold = holds_collective(airframe) if hold == "auto" else hold == "always"
         """Never raise the collective above the command to make room for roll/pitch torque."""
         self.buf = np.zeros(mixer_size(self.nu))
         fill_mixer(self.buf, 0, self.P, self.lo, self.hi, self.hold)

@@ -127,7 +127,7 @@ class Simulation:
         self.model_path = path
         self.data = mujoco.MjData(m)
         af = self.airframe
-        self.mixer = Mixer(af)
+        self.mixer = Mixer(af, cfg.controller.limits.hold_collective)
         self.reference: Reference = make_reference(cfg.trajectory)
         self.disturbance = Disturbance(cfg.disturbance)
         self.substeps = sc.substeps
