@@ -266,3 +266,14 @@ def test_x2_flies_the_paper_scenario_with_the_default_config():
     assert met["z_recovery_time"] is not None and met["z_recovery_time"] <= 2.0
     log = Simulation(load_config(None, ["model.path=x2", "controller.name=gftsm"])).run()
     assert log["status"] == "completed"
+
+
+@pytest.mark.slow
+def test_holding_the_collective_leaves_an_ample_airframe_bit_identical():
+    """x250 (mid-range lift 1.81) holds its collective but never needs to: its flight is the
+    same, bit for bit, as with the old policy."""
+    a = Simulation(load_config(None, ["model.path=x250"])).run()
+    b = Simulation(load_config(None, ["model.path=x250", "controller.limits.hold_collective=never"])).run()
+    assert Simulation(load_config(None, ["model.path=x250", "sim.duration=0.01"])).mixer.hold
+    for k in ("pos", "att", "thrust", "wrench"):
+        np.testing.assert_array_equal(a[k], b[k])
