@@ -269,6 +269,21 @@ def test_x2_flies_the_paper_scenario_with_the_default_config():
 
 
 @pytest.mark.slow
+def test_an_x2_with_half_its_authority_flies_too():
+    """model.inertia_scale=2: 31.9 rad/s^2 of roll authority, the same thrust: the same targets."""
+    cfg = load_config(None, ["model.path=x2", "model.inertia_scale=2"])
+    sim = Simulation(cfg)
+    assert sim.airframe.authority().roll_pitch == pytest.approx(63.84 / 2, rel=1e-3)
+    log = sim.run()
+    met = compute_metrics(log, mass_drop_time=cfg.events.mass_drop.time)
+    assert log["status"] == "completed"
+    assert max(met[f"rmse_{a}"] for a in "xyz") < 0.05
+    assert met["z_recovery_time"] is not None and met["z_recovery_time"] <= 2.0
+    log = Simulation(load_config(None, ["model.path=x2", "model.inertia_scale=2", "controller.name=gftsm"])).run()
+    assert log["status"] == "completed"
+
+
+@pytest.mark.slow
 def test_holding_the_collective_leaves_an_ample_airframe_bit_identical():
     """x250 (mid-range lift 1.81) holds its collective but never needs to: its flight is the
     same, bit for bit, as with the old policy."""
