@@ -252,6 +252,14 @@ def test_scale_keys_are_validated(key, value):
         load_config(None, [f"{key}={value}"])
 
 
+@pytest.mark.parametrize("value, shown", [("off", "False"), ("sometimes", "'sometimes'")])
+def test_hold_collective_takes_only_its_three_words(value, shown):
+    """YAML reads a bare off/on as a boolean: the error says what it read."""
+    with pytest.raises(ConfigError, match=re.escape(f"--set: controller.limits.hold_collective: {shown} is not one of "
+                                                    "auto, always, never")):
+        load_config(None, [f"controller.limits.hold_collective={value}"])
+
+
 # ------------------------------------------------------------------ the X2 flies
 @pytest.mark.slow
 def test_x2_flies_the_paper_scenario_with_the_default_config():
