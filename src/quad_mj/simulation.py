@@ -36,7 +36,7 @@ import mujoco
 import numpy as np
 
 from quad_mj import plant
-from quad_mj.airframe import Airframe, airframe_from_model, load_model, mass_properties
+from quad_mj.airframe import Airframe, airframe_from_model, load_model, mass_properties, scale_model
 from quad_mj.config import Config
 from quad_mj.controllers.base import Controller, get_controller
 from quad_mj.controllers.cascade import CascadeGFTSM
@@ -122,11 +122,12 @@ class Simulation:
             m.opt.timestep = 1.0 / sc.physics_hz
             if sc.integrator != "model":
                 m.opt.integrator = _INTEGRATORS[sc.integrator]
+            scale_model(m, cfg.model.thrust_scale, cfg.model.inertia_scale)
             self.airframe = airframe_from_model(m, str(path), cfg.model.body)
         self.model_path = path
         self.data = mujoco.MjData(m)
         af = self.airframe
-        self.mixer = Mixer(af)
+        self.mixer = Mixer(af, cfg.controller.limits.hold_collective)
         self.reference: Reference = make_reference(cfg.trajectory)
         self.disturbance = Disturbance(cfg.disturbance)
         self.substeps = sc.substeps
@@ -169,7 +170,7 @@ class Simulation:
         # the sim workspace: state, loads, CoM offset, box, mixer
         self._bind_workspace(arena[:S])
         v = plant.sim_views_py(self._SW, af.nu)
-        fill_mixer(self._SW, plant.MIX, self.mixer.P, self.mixer.lo, self.mixer.hi)
+        fill_mixer(self._SW, plant.MIX, self.mixer.P, self.mixer.lo, self.mixer.hi, self.mixer.hold)
         dist = self.disturbance
         self._LP[0] = 1.0 if dist.enabled else 0.0
         self._LP[2:5] = af.inertia_diag
