@@ -1076,6 +1076,9 @@ class ViewerApp:
                   "|---|" + "---|" * len(self._tracks)]
         rows = [
             ("RMSE x/y/z (mm)", lambda tr: "/".join(mm(tr.metrics.get(f"rmse_{a}")) for a in "xyz")),
+            ("att. within 1° after r/p/y (s)", lambda tr: "/".join(
+                "–" if tr.metrics.get(f"att_settle_1deg_{a}") is None else f"{tr.metrics[f'att_settle_1deg_{a}']:.2f}"
+                for a in ("roll", "pitch", "yaw"))),
             ("saturated (%)", lambda tr: "–" if tr.metrics.get("saturation_fraction") is None
              else f"{100.0 * tr.metrics['saturation_fraction']:.1f}"),
             ("at a limit now", lambda tr: "yes" if self._saturated(tr.sim) else "no"),
@@ -1086,7 +1089,7 @@ class ViewerApp:
             lines.append(f"| {name} | " + " | ".join(fn(tr) for tr in self._tracks) + " |")
         if self.message:
             lines += ["", f"⚠ {self.message}"]
-        lines += ["", "RMSE over t ≥ 2 s, as `quad-mj run`."]
+        lines += ["", "RMSE over t ≥ 2 s, settling before the drop, as `quad-mj run`."]
         return "\n".join(lines)
 
 

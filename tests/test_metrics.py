@@ -174,3 +174,44 @@ def test_every_metric_is_documented_and_tables_render() -> None:
     assert lines[3] == "| diverged | - | no | no |"
     text = format_summary({"gftsm_rbf": m, "gftsm": m})
     assert len(text.splitlines()) == len(METRIC_DOCS) + 2
+
+
+def _att_log(roll: np.ndarray, pitch: np.ndarray, yaw_ref: np.ndarray) -> dict:
+    n = times().size
+    att = np.column_stack([roll, pitch, np.zeros(n)])
+    att_ref = np.column_stack([np.zeros(n), np.zeros(n), yaw_ref])
+    return make_log(att=att, att_ref=att_ref)
+
+
+def test_attitude_settling_times_of_exponential_decays_against_their_analytic_values() -> None:
+    """roll error 5 deg e^{-t/0.5}: within 1 deg after 0.5 ln 5 s, within 0.1 deg after 0.5 ln 50 s."""
+    t = times()
+    d5 = math.radians(5.0)
+    roll = d5 * np.exp(-t / 0.5)
+    # pitch: the same decay restarted at the drop (7 s) on top of a settled error
+    pitch = np.where(t < 7.0, 0.0, d5 * np.exp(-(t - 7.0) / 0.25))
+    m = compute_metrics(_att_log(roll, pitch, np.zeros(t.size)), mass_drop_time=7.0)
+    assert m["att_settle_1deg_roll"] == pytest.approx(0.5 * math.log(5.0), abs=DT)
+    assert m["att_settle_01deg_roll"] == pytest.approx(0.5 * math.log(50.0), abs=DT)
+    assert m["att_settle_1deg_pitch"] == 0.0 and m["att_settle_01deg_pitch"] == 0.0
+    assert m["att_settle_1deg_drop_pitch"] == pytest.approx(0.25 * math.log(5.0), abs=DT)
+    assert m["att_settle_01deg_drop_pitch"] == pytest.approx(0.25 * math.log(50.0), abs=DT)
+    assert m["att_peak_drop_pitch"] == pytest.approx(d5, rel=1e-12)
+    assert m["att_settle_1deg_drop_roll"] == 0.0  # roll already inside at the drop
+    # RMS of a e^{-t/tau} over [0, T): a sqrt(tau (1 - e^{-2T/tau}) / (2 T))
+    assert m["att_rms_start_roll"] == pytest.approx(d5 * math.sqrt(0.5 * (1 - math.exp(-8.0)) / 4.0), rel=2e-3)
+    assert m["att_peak_start_roll"] == pytest.approx(d5, rel=1e-12)
+    assert m["att_rms_drop_pitch"] == pytest.approx(d5 * math.sqrt(0.25 * (1 - math.exp(-16.0)) / 4.0), rel=5e-3)
+
+
+def test_attitude_settling_is_none_when_the_error_is_outside_at_the_drop_or_the_end() -> None:
+    """A yaw error oscillating at 2 deg never settles to 1 deg, before the drop or after it."""
+    t = times()
+    yaw_ref = math.radians(2.0) * np.sin(3.0 * t)  # att yaw = 0: the error is -yaw_ref
+    m = compute_metrics(_att_log(np.zeros(t.size), np.zeros(t.size), yaw_ref), mass_drop_time=7.0)
+    assert m["att_settle_1deg_yaw"] is None and m["att_settle_1deg_drop_yaw"] is None
+    assert m["att_peak_start_yaw"] == pytest.approx(math.radians(2.0), rel=1e-5)
+    assert m["att_settle_1deg_roll"] == 0.0
+    no_drop = compute_metrics(_att_log(np.zeros(t.size), np.zeros(t.size), yaw_ref), mass_drop_time=None)
+    assert no_drop["att_settle_1deg_drop_roll"] is None and no_drop["att_rms_drop_roll"] is None
+    assert no_drop["att_settle_1deg_roll"] == 0.0  # without a drop: the whole run

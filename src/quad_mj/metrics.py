@@ -2,8 +2,10 @@
 
 Every metric is documented in :data:`METRIC_DOCS` (unit, definition). Position errors
 are ``e = pos - pos_ref`` (world frame, m); attitude errors ``att - att_ref`` wrapped to
-(-pi, pi] (rad). A metric that is undefined for a log (too few samples, no mass drop,
-never recovering) is ``None``; no metric is ever NaN or inf.
+(-pi, pi] (rad); ``att_ref`` holds the commanded roll and pitch (the position loop's
+Eq 2.5 output after the attitude filter) and the reference yaw. A metric that is
+undefined for a log (too few samples, no mass drop, never recovering) is ``None``; no
+metric is ever NaN or inf.
 """
 
 from __future__ import annotations
@@ -20,6 +22,7 @@ __all__ = ["METRIC_DOCS", "compute_metrics", "format_summary", "metrics_table", 
 
 _AXES = ("x", "y", "z")
 _ANGLES = ("roll", "pitch", "yaw")
+_ATT_BANDS = (("1deg", 1.0, "1 deg"), ("01deg", 0.1, "0.1 deg"))
 _WRENCH = ("Ut", "tau_x", "tau_y", "tau_z")
 _WRENCH_UNITS = ("N/s", "N m/s", "N m/s", "N m/s")
 
@@ -36,6 +39,44 @@ METRIC_DOCS: dict[str, tuple[str, str]] = {
             "rad",
             f"RMS of the {a} error att - att_ref, wrapped to (-pi, pi], over t >= warmup.",
         )
+        for a in _ANGLES
+    },
+    **{
+        f"att_settle_{b}_{a}": (
+            "s",
+            (
+                f"Settling time of the {a} error: time from t = 0 until |att - att_ref| stays within {txt} "
+                "for good, before the mass drop (over the whole run without one); undefined if still outside."
+            ),
+        )
+        for b, _, txt in _ATT_BANDS
+        for a in _ANGLES
+    },
+    **{
+        f"att_rms_start_{a}": ("rad", f"RMS of the {a} error over the first transient_window seconds (0 <= t < 2 s).")
+        for a in _ANGLES
+    },
+    **{
+        f"att_peak_start_{a}": ("rad", f"Maximum |{a} error| over the first transient_window seconds.")
+        for a in _ANGLES
+    },
+    **{
+        f"att_settle_{b}_drop_{a}": (
+            "s",
+            (
+                f"Time from the mass drop until the {a} error stays within {txt} for good (0 if it never "
+                "leaves; undefined if still outside at the end or without a drop)."
+            ),
+        )
+        for b, _, txt in _ATT_BANDS
+        for a in _ANGLES
+    },
+    **{
+        f"att_rms_drop_{a}": ("rad", f"RMS of the {a} error over transient_window seconds from the mass drop.")
+        for a in _ANGLES
+    },
+    **{
+        f"att_peak_drop_{a}": ("rad", f"Maximum |{a} error| from the mass drop to the end of the run.")
         for a in _ANGLES
     },
     "z_recovery_time": (
@@ -88,9 +129,14 @@ def _rms(e: np.ndarray) -> float | None:
     return _num(np.sqrt(np.mean(np.square(e)))) if e.size else None
 
 
-def _recovery(t: np.ndarray, ez: np.ndarray, t_drop: float, band: float) -> tuple[float | None, float | None]:
-    """(recovery time s, peak |e_z| m) after ``t_drop``; see METRIC_DOCS."""
-    after = t >= t_drop
+def _recovery(t: np.ndarray, ez: np.ndarray, t_drop: float, band: float,
+              t_end: float = math.inf) -> tuple[float | None, float | None]:
+    """(time s from ``t_drop`` until |ez| < band for good, peak |ez|) over t_drop <= t < t_end.
+
+    The settling time is 0 if |ez| never leaves the band, None if it is outside at the
+    window's last sample (or the window is empty); the band crossing is interpolated.
+    """
+    after = (t >= t_drop) & (t < t_end)
     if not after.any():
         return None, None
     ta, ea = t[after], np.abs(ez[after])
@@ -120,6 +166,7 @@ def compute_metrics(
     *,
     mass_drop_time: float | None,
     warmup: float = 2.0,
+    transient_window: float = 2.0,
     recovery_band: float = 0.02,
     steady_window: float = 5.0,
     sat_tol: float = 1e-6,
@@ -127,7 +174,8 @@ def compute_metrics(
     """Scalar metrics of one run ``log`` (see :data:`METRIC_DOCS` for each key).
 
     mass_drop_time: s, or None without a mass change. warmup: s; errors are measured over
-    ``t >= warmup``. recovery_band: m, for z_recovery_time. steady_window: s, the tail
+    ``t >= warmup``. transient_window: s, the windows of att_rms_start_*, att_peak_start_*
+    (from t = 0) and att_rms_drop_* (from the drop). recovery_band: m, for z_recovery_time. steady_window: s, the tail
     used for steady_err_*. sat_tol: command units, distance to a limit counted as saturated.
     Values are floats or None (``samples`` an int, ``diverged`` a bool); never NaN.
     """
@@ -159,9 +207,23 @@ def compute_metrics(
 
     att, att_ref = samples_2d(log, "att", n), samples_2d(log, "att_ref", n)
     if att is not None and att_ref is not None and n:
-        ea = wrap_angle(att - att_ref)[t >= warmup]
+        err = wrap_angle(att - att_ref)
+        ea = err[t >= warmup]
+        t_first = float(mass_drop_time) if mass_drop_time is not None else math.inf
+        start = t < t[0] + transient_window
         for i, a in enumerate(_ANGLES):
             out[f"att_rmse_{a}"] = _rms(ea[:, i])
+            out[f"att_rms_start_{a}"] = _rms(err[start, i])
+            out[f"att_peak_start_{a}"] = _num(np.abs(err[start, i]).max())
+            for b, deg, _ in _ATT_BANDS:
+                out[f"att_settle_{b}_{a}"] = _recovery(t, err[:, i], float(t[0]), math.radians(deg), t_first)[0]
+            if mass_drop_time is not None:
+                td = float(mass_drop_time)
+                for b, deg, _ in _ATT_BANDS:
+                    out[f"att_settle_{b}_drop_{a}"], peak = _recovery(t, err[:, i], td, math.radians(deg))
+                out[f"att_peak_drop_{a}"] = peak
+                win = (t >= td) & (t < td + transient_window)
+                out[f"att_rms_drop_{a}"] = _rms(err[win, i])
 
     u = samples_2d(log, "thrust", n)
     out["chattering_index"] = _total_variation(u, duration)
