@@ -79,8 +79,9 @@ controller:
     input_scale: [1.0, 1.0] # network input (s, x_kd)
     w_max: 20.0             # weight projection radius
     leakage: 0.0
+    eta_scale: 1.0          # multiplies eta_1, eta_2 (the sensitivity sweep varies it)
   gftsm:                    # the baseline's robust term (errata: the paper's ref. [19] is not reproduced)
-    k_position: 0.1         # >= |d4..d6| = 0.06 m/s^2
+    k_position: 0.06        # = |d4..d6|, the paper's bound (0.1: configs/paper_baseline_margin.yaml, README)
     k_attitude: 0.3         # >= |d1..d3| = 0.2 rad/s^2
     eps: 0.01               # bound of the singular term's |e|
     attitude_feedforward: false  # phi_d'', theta_d'' in u_eq: off, see controllers/gftsm.py

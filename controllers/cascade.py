@@ -285,7 +285,8 @@ class CascadeGFTSM(Controller):
         kr = [cfg.gftsm.k_position] * 3 + [cfg.gftsm.k_attitude] * 3
         for i, gg in enumerate([cfg.position] * 3 + [cfg.attitude] * 3):
             lzk = gg.linear_zone ** (gg.qr - 1.0) if gg.linear_zone > 0 else 0.0
-            self.CP[i] = (gg.alpha, gg.beta, gg.qr, gg.lam, gg.delta, gg.eta * dt, gg.linear_zone, lzk, kr[i])
+            eta_dt = gg.eta * r.eta_scale * dt  # Eq (2.13)'s eta, per tick
+            self.CP[i] = (gg.alpha, gg.beta, gg.qr, gg.lam, gg.delta, eta_dt, gg.linear_zone, lzk, kr[i])
         self._st = np.zeros(20)
         self._ref = np.zeros(12)
         self.saturated = False

@@ -12,6 +12,14 @@ The singular term is bounded by clamping |e| at ``eps`` (errata, Eq 2.10); k is 
 assumed disturbance bound (``controller.gftsm.k_position``, ``k_attitude``). The sign
 term is the source of the chattering the paper reports.
 
+k_position defaults to 0.06 m/s^2, the paper's own bound of d4..d6 (the smallest k the
+sliding condition allows). Measured on the paper scenario, the post-drop behaviour has a
+threshold in k: up to 0.08 the baseline keeps tracking with the steady z offset the
+paper's Figs 5-6 show (6.4 cm) and its attitude tracked (roll within 1.3 deg, Fig 9);
+from 0.1 on, the sign term's chatter, whose lateral effect the nominal-mass thrust raises
+by 1/0.7 after the drop, starts a saturated limit cycle (roll +-51 deg). The earlier
+default 0.1 is kept as ``configs/paper_baseline_margin.yaml`` (README, claims table).
+
 The roll and pitch references' second derivatives x_1d'', x_3d'' are not available
 analytically (phi_d, theta_d come out of Eq 2.5); differentiating the position loop's
 discontinuous output twice is ill-posed. Measured on the paper scenario, feeding the
@@ -35,8 +43,8 @@ from quad_mj.controllers.cascade import MODE_MODEL, CascadeGFTSM
 class GFTSMCfg:
     """The baseline's robust term and singular-term bound."""
 
-    k_position: float = 0.1
-    """Assumed bound of d4..d6, m/s^2 (the paper's are 0.06)."""
+    k_position: float = 0.06
+    """Assumed bound of d4..d6, m/s^2 (the paper's: 0.06; see the module docstring)."""
     k_attitude: float = 0.3
     """Assumed bound of d1..d3, rad/s^2 (the paper's are 0.2)."""
     eps: float = 0.01

@@ -55,6 +55,8 @@ class RBFCfg:
     """Projection radius of each channel's weight vector (0 disables projection)."""
     leakage: float = 0.0
     """sigma-modification gain: W' = -eta (s h + leakage W)."""
+    eta_scale: float = 1.0
+    """Multiplies every channel's adaptation rate eta (both loops; for sensitivity studies)."""
 
     def validate(self, path: str) -> None:
         check(len(self.centers) >= 1, f"{path}.centers", "needs at least one centre")
@@ -62,6 +64,7 @@ class RBFCfg:
         check(len(self.input_scale) == 2, f"{path}.input_scale", f"needs 2 values, got {len(self.input_scale)}")
         check(self.w_max >= 0, f"{path}.w_max", f"must be >= 0, got {self.w_max}")
         check(self.leakage >= 0, f"{path}.leakage", f"must be >= 0, got {self.leakage}")
+        check(self.eta_scale > 0, f"{path}.eta_scale", f"must be > 0, got {self.eta_scale}")
 
 
 # The kernels work on one flat float64 buffer holding the centres C (n,) at oC and the

@@ -1,15 +1,19 @@
-"""The paper's claims (Ma, Han, Ding 2023, Section 3) on its scenario as quad-mj runs it
-by default (configs/paper.yaml: 20 s helix, disturbances d1..d6, 30 % mass drop at 7 s):
+"""The paper's claims (Ma, Han, Ding 2023, abstract and Section 3) on its scenario as quad-mj
+runs it by default (configs/paper.yaml: 20 s helix, disturbances d1..d6, 30 % mass drop at 7 s):
 GFTSM-RBF tracks accurately, recovers quickly from the mass drop, removes the
-baseline's steady-state error and chatters far less than conventional GFTSM.
+baseline's steady-state error and chatters far less than conventional GFTSM. The
+attitude claim of Figs 8-9 ("faster tracking speed and smoother yaw") is tested as the
+measurements split it: what holds and what does not, each test named for what it shows.
+The README's claims table names the test of every row.
 
-Each controller runs once per session (module-scoped fixture); every assertion
+Each configuration runs once per session (module-scoped fixtures); every assertion
 message carries the measured numbers."""
 
 from __future__ import annotations
 
 import math
 
+import numpy as np
 import pytest
 
 from quad_mj.config import load_config
@@ -19,6 +23,7 @@ from quad_mj.simulation import Simulation
 pytestmark = pytest.mark.slow
 
 MASS_DROP_T = 7.0
+DEG = math.pi / 180.0
 
 
 @pytest.fixture(scope="module")
@@ -29,6 +34,14 @@ def runs() -> dict[str, tuple[dict, dict]]:
         log = Simulation(load_config(overrides=[f"controller.name={name}"])).run()
         out[name] = (log, compute_metrics(log, mass_drop_time=MASS_DROP_T, warmup=2.0))
     return out
+
+
+@pytest.fixture(scope="module")
+def margin() -> dict:
+    """Metrics of the baseline with the robust gain k_position = 0.1 (configs/paper_baseline_margin.yaml)."""
+    log = Simulation(load_config("paper_baseline_margin")).run()
+    assert log["controller"] == "gftsm"
+    return compute_metrics(log, mass_drop_time=MASS_DROP_T)
 
 
 @pytest.fixture(scope="module")
@@ -95,3 +108,113 @@ def test_saturation_fractions_are_reported(runs):
     for name, (_, m) in runs.items():
         f = m["saturation_fraction"]
         assert f is not None and math.isfinite(f) and 0.0 <= f <= 1.0, f"{name}: saturation_fraction {f!r}"
+
+
+# --------------------------------------------------------------------------- Fig 7: position errors
+
+
+def test_gftsm_rbf_tracks_z_better_but_gftsm_tracks_x_and_y_as_well(rbf, base, runs):
+    """Fig 7's "better position tracking" holds on z (the drop); on x and y both are sub-millimetre
+    and the baseline is not worse."""
+    assert rbf["rmse_z"] < 0.5 * base["rmse_z"], _table(runs)
+    for a in "xy":
+        assert base[f"rmse_{a}"] < 0.002 and base[f"rmse_{a}"] <= 1.5 * rbf[f"rmse_{a}"], (
+            f"rmse_{a}: GFTSM {base[f'rmse_{a}']:.4g} m, GFTSM-RBF {rbf[f'rmse_{a}']:.4g} m{_table(runs)}")
+
+
+# --------------------------------------------------------------------------- Figs 8-9: attitude
+
+
+def _att(m: dict, keys: list[str]) -> str:
+    return ", ".join(f"{k} = {m[k]!r}" for k in keys)
+
+
+def test_gftsm_rbf_settles_roll_and_pitch_to_0p1_deg_before_the_drop_and_gftsm_does_not(rbf, base):
+    """Holds: GFTSM-RBF's roll and pitch stay within 0.1 deg of the command after ~1-1.6 s; the
+    baseline's chattering keeps them outside it until the drop."""
+    for a in ("roll", "pitch"):
+        k = f"att_settle_01deg_{a}"
+        assert rbf[k] is not None and rbf[k] < 2.0, f"GFTSM-RBF {k} = {rbf[k]!r} s"
+        assert base[k] is None or base[k] > 2 * rbf[k], f"GFTSM {k} = {base[k]!r} s vs {rbf[k]:.3f} s"
+
+
+def test_gftsm_rbf_yaw_is_smoother_in_total_variation_of_tau_z(rbf, base):
+    """Holds: the commanded yaw torque varies at most a third as much (Fig 8 vs 9's "smoother yaw")."""
+    a, b = rbf["chattering_index_wrench_tau_z"], base["chattering_index_wrench_tau_z"]
+    assert a <= b / 3, f"TV of tau_z: GFTSM-RBF {a:.4g} N m/s, GFTSM {b:.4g} N m/s"
+
+
+def test_gftsm_settles_every_attitude_axis_to_1_deg_faster_before_the_drop(rbf, base):
+    """Does not hold (the paper: GFTSM-RBF has "a faster tracking speed"): to 1 deg, the
+    model-based baseline settles roll, pitch and yaw sooner."""
+    for a in ("roll", "pitch", "yaw"):
+        k = f"att_settle_1deg_{a}"
+        assert base[k] is not None and rbf[k] is not None and base[k] < rbf[k], (
+            f"{k}: GFTSM {base[k]!r} s, GFTSM-RBF {rbf[k]!r} s")
+
+
+def test_gftsm_yaw_error_over_the_first_2_s_is_smaller(rbf, base):
+    """Does not hold for yaw: GFTSM's yaw error over the first 2 s is a fraction of GFTSM-RBF's,
+    whose network starts from zero weights."""
+    for k in ("att_rms_start_yaw", "att_peak_start_yaw"):
+        assert base[k] < 0.5 * rbf[k], f"{k}: GFTSM {base[k] / DEG:.3g} deg, GFTSM-RBF {rbf[k] / DEG:.3g} deg"
+
+
+def test_both_controllers_track_the_attitude_after_the_drop_gftsm_rbf_within_0p01_deg(rbf, base):
+    """Holds ("both ... track the attitude references accurately"): after the drop GFTSM-RBF stays
+    within 0.01 deg on every axis, the baseline within 2 deg."""
+    for a in ("roll", "pitch", "yaw"):
+        k = f"att_peak_drop_{a}"
+        assert rbf[k] < 0.01 * DEG, f"GFTSM-RBF {k} = {rbf[k] / DEG:.3g} deg"
+        assert base[k] < 2.0 * DEG, f"GFTSM {k} = {base[k] / DEG:.3g} deg"
+
+
+def test_with_the_margin_robust_gain_the_baseline_limit_cycles_after_the_drop(rbf, margin):
+    """The earlier baseline (k_position = 0.1): its roll never settles after the drop and swings
+    past the 35 deg tilt limit, where GFTSM-RBF's stays within 0.01 deg."""
+    assert margin["att_settle_1deg_drop_roll"] is None, margin["att_settle_1deg_drop_roll"]
+    assert margin["att_peak_drop_roll"] > 30 * DEG, f"{margin['att_peak_drop_roll'] / DEG:.3g} deg"
+    assert margin["z_recovery_time"] is None
+
+
+def test_against_the_margin_baseline_gftsm_rbf_settles_roll_to_1_deg_faster(rbf, margin):
+    """With k_position = 0.1 the baseline's roll chatters outside 1 deg for seconds (the paper's
+    "faster tracking speed" holds against this baseline on roll)."""
+    a, b = rbf["att_settle_1deg_roll"], margin["att_settle_1deg_roll"]
+    assert b is not None and a < b / 3, f"att_settle_1deg_roll: GFTSM-RBF {a!r} s, margin GFTSM {b!r} s"
+
+
+# --------------------------------------------------------------------------- finite time, robustness
+
+
+def _hover(beta1: float) -> dict:
+    """Hover at the origin, no disturbance, no drop, 5 s, the position loop's beta = beta1."""
+    return Simulation(load_config(overrides=[
+        "trajectory.kind=hover", "trajectory.hover.position=[0,0,0]", "disturbance.enabled=false",
+        "events.mass_drop.enabled=false", "sim.duration=5", f"controller.position.beta={beta1}"])).run()
+
+
+def test_the_printed_beta_1_is_unstable_in_hover_and_0p05_is_not():
+    """beta_1 = 1.4 on the position loop grows from round-off to decimetres (a small-signal
+    instability: the terminal term's gain is unbounded at e = 0); beta_1 = 0.05 stays below 0.1 mm."""
+    peaks = {}
+    for b in (1.4, 0.05):
+        log = _hover(b)
+        peaks[b] = float(np.abs(log["pos"] - log["pos_ref"]).max())
+    assert peaks[1.4] > 0.1 and peaks[0.05] < 1e-4, f"peak |e| (m) by beta_1: {peaks}"
+
+
+def test_the_terminal_position_loop_tracks_and_recovers():
+    """configs/paper_terminal.yaml (beta_1 = 0.05: finite-time on the position surfaces too)
+    keeps the claims: < 5 cm per axis and z back within 2 cm in <= 2 s after the drop."""
+    log = Simulation(load_config("paper_terminal")).run()
+    m = compute_metrics(log, mass_drop_time=MASS_DROP_T)
+    assert all(m[f"rmse_{a}"] < 0.05 for a in "xyz"), format_summary({"paper_terminal": m})
+    assert m["z_recovery_time"] is not None and m["z_recovery_time"] <= 2.0, m["z_recovery_time"]
+
+
+def test_gftsm_rbf_keeps_the_claims_under_twice_the_disturbances():
+    log = Simulation(load_config(overrides=["disturbance.scale=2"])).run()
+    m = compute_metrics(log, mass_drop_time=MASS_DROP_T)
+    assert all(m[f"rmse_{a}"] < 0.05 for a in "xyz"), format_summary({"2x": m})
+    assert m["z_recovery_time"] is not None and m["z_recovery_time"] <= 2.0, m["z_recovery_time"]
