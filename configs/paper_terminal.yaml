@@ -1,7 +1,9 @@
-# A genuinely terminal position loop: configs/paper.yaml with beta_1 = 0.05 (the paper prints 1.4,
-# the default uses 0), delta_1 = 0 and no boundary layer. beta_1 = 1.4 is unstable in hover from
-# round-off; 0.2 keeps a small limit cycle; 0.05 was the best of the values measured (README errata).
-# Run: quad-mj compare paper_terminal --out runs/terminal
+# A genuinely terminal position loop: configs/paper.yaml with beta_1 = 0.02 (the paper prints 1.4,
+# the default uses 0), delta_1 = 0 and no boundary layer, so s = e' + alpha e + beta sig(e)^{3/7}
+# on x, y, z. beta_1 = 1.4 is unstable in hover from round-off; 0.2 keeps a small limit cycle;
+# 0.05 tracks the paper scenario but failed 3 of the 100 Monte Carlo draws; 0.02 failed none
+# (README errata). Run: quad-mj compare paper_terminal --out runs/terminal
+#      quad-mj sweep configs/sweeps/monte_carlo_terminal.yaml --out runs/mc_terminal --batch 8
 sim:
   duration: 20.0
   physics_hz: 1000.0
@@ -128,7 +130,7 @@ controller:
   module: null
   position:
     alpha: 4.5
-    beta: 0.05
+    beta: 0.02
     q: 3.0
     r: 7.0
     lam: 10.0

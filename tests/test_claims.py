@@ -194,18 +194,18 @@ def _hover(beta1: float) -> dict:
         "events.mass_drop.enabled=false", "sim.duration=5", f"controller.position.beta={beta1}"])).run()
 
 
-def test_the_printed_beta_1_is_unstable_in_hover_and_0p05_is_not():
+def test_the_printed_beta_1_is_unstable_in_hover_and_0p02_is_not():
     """beta_1 = 1.4 on the position loop grows from round-off to decimetres (a small-signal
-    instability: the terminal term's gain is unbounded at e = 0); beta_1 = 0.05 stays below 0.1 mm."""
+    instability: the terminal term's gain is unbounded at e = 0); beta_1 = 0.02 stays below 0.1 mm."""
     peaks = {}
-    for b in (1.4, 0.05):
+    for b in (1.4, 0.02):
         log = _hover(b)
         peaks[b] = float(np.abs(log["pos"] - log["pos_ref"]).max())
-    assert peaks[1.4] > 0.1 and peaks[0.05] < 1e-4, f"peak |e| (m) by beta_1: {peaks}"
+    assert peaks[1.4] > 0.1 and peaks[0.02] < 1e-4, f"peak |e| (m) by beta_1: {peaks}"
 
 
 def test_the_terminal_position_loop_tracks_and_recovers():
-    """configs/paper_terminal.yaml (beta_1 = 0.05: finite-time on the position surfaces too)
+    """configs/paper_terminal.yaml (beta_1 = 0.02: finite-time on the position surfaces too)
     keeps the claims: < 5 cm per axis and z back within 2 cm in <= 2 s after the drop."""
     log = Simulation(load_config("paper_terminal")).run()
     m = compute_metrics(log, mass_drop_time=MASS_DROP_T)
@@ -218,3 +218,17 @@ def test_gftsm_rbf_keeps_the_claims_under_twice_the_disturbances():
     m = compute_metrics(log, mass_drop_time=MASS_DROP_T)
     assert all(m[f"rmse_{a}"] < 0.05 for a in "xyz"), format_summary({"2x": m})
     assert m["z_recovery_time"] is not None and m["z_recovery_time"] <= 2.0, m["z_recovery_time"]
+
+
+def test_the_z_network_learns_the_lost_weight():
+    """The abstract's "the external disturbances ... are estimated": 13 s after the 30 % drop the z
+    network's equivalent control u_eq = u + lambda s (delta_1 = 0) is within 20 % of -0.3 g, the
+    acceleration the nominal-mass thrust must give up to hold the lighter vehicle."""
+    cfg = load_config()
+    sim = Simulation(cfg)
+    sim.run()
+    c = sim.controller
+    u_eq = c.u[2] + cfg.controller.position.lam * c.s[2]
+    target = -0.3 * 9.81
+    assert cfg.controller.position.delta == 0.0
+    assert 0.8 < u_eq / target < 1.2, f"z network u_eq = {u_eq:.4g} m/s^2, -0.3 g = {target:.4g} m/s^2"
