@@ -39,9 +39,12 @@ class ChannelGains:
     delta: float = 2.0
     eta: float = 10.5
     linear_zone: float = 0.0
-    """Boundary layer eps, m or rad: inside |e| < eps, sig(e)^{q/r} is replaced by
-    eps^{q/r-1} e (continuous at eps), capping the terminal term's gain near e = 0.
-    0 keeps the paper's pure form (see the README on why the cascade needs it)."""
+    """Boundary layer eps (m or rad for e; the same number, in the units of s, for s):
+    inside |x| < eps, sig(x)^{q/r} is replaced by eps^{q/r-1} x (continuous at eps),
+    capping the terminal terms' gain near 0. It applies to both terminal terms of the
+    channel: beta sig(e)^{q/r} in the surface (Eq 2.9) and delta sig(s)^{q/r} in the
+    switching term (Eq 2.12). 0 keeps the paper's pure form (README errata: what a layer
+    does and does not cure on the position loop)."""
 
     def validate(self, path: str) -> None:
         for k in ("alpha", "lam", "eta"):
