@@ -6,8 +6,8 @@ For each network setting (sigma, number of centres, eta scale, w_max) one column
 the metric against that setting with the other three at quad-mj's defaults (sigma 2, 5
 centres, eta x1, w_max 20; solid, one line per disturbance scale) and the median over all
 other settings (dashed). Prints a Markdown table: the default row, the best row per
-disturbance scale (lowest worst-axis RMSE among runs that recover within 2 s) and every
-one-at-a-time row, with its numbers.
+disturbance scale (lowest worst-axis RMSE among the runs that recover within 2 s) and
+every one-at-a-time row ("one sigma": only sigma differs from the default).
 """
 
 from __future__ import annotations
@@ -83,9 +83,9 @@ def figure(rows: list[dict[str, Any]], out: Path) -> None:
     fig.savefig(out, dpi=90)
 
 
-def _row(r: dict[str, Any]) -> str:
+def _row(r: dict[str, Any], what: str = "") -> str:
     rec = r.get("z_recovery_time")
-    cells = [f"{_value(r, 'controller.rbf.sigma'):g}", f"{_value(r, 'controller.rbf.centers'):g}",
+    cells = [what, f"{_value(r, 'controller.rbf.sigma'):g}", f"{_value(r, 'controller.rbf.centers'):g}",
              f"{_value(r, 'controller.rbf.eta_scale'):g}", f"{_value(r, 'controller.rbf.w_max'):g}",
              f"{float(r[SCALE]):g}x",
              " / ".join(f"{100 * float(r[f'rmse_{a}']):.3g}" if r.get(f"rmse_{a}") is not None else "—" for a in "xyz"),
@@ -95,23 +95,23 @@ def _row(r: dict[str, Any]) -> str:
 
 
 def table(rows: list[dict[str, Any]]) -> str:
-    head = ("| sigma | centres | eta x | w_max | disturbance | RMSE x / y / z (cm) | z recovery (s) "
-            "| chattering (N/s) | status |\n|" + "---|" * 9)
+    head = ("| row | sigma | centres | eta x | w_max | disturbance | RMSE x / y / z (cm) | z recovery (s) "
+            "| chattering (N/s) | status |\n|" + "---|" * 10)
     lines = [head]
+    notes = []
     for sc in sorted({float(r[SCALE]) for r in rows}):
         mine = [r for r in rows if float(r[SCALE]) == sc]
         d = [r for r in mine if _is_default(r)]
         ok = [r for r in mine if r["status"] == "completed" and r.get("z_recovery_time") is not None
               and float(r["z_recovery_time"]) <= 2.0]
         best = min(ok, key=lambda r: max(float(r[f"rmse_{a}"]) for a in "xyz")) if ok else None
-        lines += [_row(r) + " default" for r in d]
+        lines += [_row(r, "default") for r in d]
         if best is not None:
-            lines.append(_row(best) + " best")
+            lines.append(_row(best, "best"))
         for k in KEYS:
-            lines += [_row(r) for r in mine if _is_default(r, k) and not _is_default(r)]
-        n_rec = len(ok)
-        lines.append(f"| {sc:g}x: {n_rec} of {len(mine)} settings recover within 2 s | | | | | | | | |")
-    return "\n".join(lines) + "\n"
+            lines += [_row(r, f"one {LABELS[k]}") for r in mine if _is_default(r, k) and not _is_default(r)]
+        notes.append(f"{sc:g}x disturbance: {len(ok)} of {len(mine)} settings recover within 2 s")
+    return "\n".join(lines) + "\n\n" + "; ".join(notes) + ".\n"
 
 
 def main(argv: list[str] | None = None) -> int:
