@@ -177,7 +177,7 @@ def test_fused_step_equals_output_then_adapt():
 
 @pytest.mark.parametrize("kw, key", [
     ({"sigma": 0.0}, "rbf.sigma"), ({"centers": []}, "rbf.centers"), ({"input_scale": [1.0]}, "rbf.input_scale"),
-    ({"w_max": -1.0}, "rbf.w_max"), ({"leakage": -0.1}, "rbf.leakage"),
+    ({"w_max": -1.0}, "rbf.w_max"), ({"leakage": -0.1}, "rbf.leakage"), ({"eta_scale": 0.0}, "rbf.eta_scale"),
 ])
 def test_rbf_cfg_validate(kw, key):
     with pytest.raises(ConfigError, match=key.replace(".", r"\.")):
