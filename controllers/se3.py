@@ -1,0 +1,261 @@
+"""The geometric tracking controller on SE(3) (``controller.name: se3``), a standard baseline.
+
+Reference: T. Lee, M. Leok, N. H. McClamroch, "Geometric tracking control of a quadrotor
+UAV on SE(3)", 49th IEEE Conference on Decision and Control (CDC), 2010, pp. 5420-5425,
+doi 10.1109/CDC.2010.5717652 (its Eqs 15-16 and 10-11 in the numbering below).
+
+Position (world frame, z up; e3 = (0, 0, 1)); every gain is in acceleration units, so the
+nominal mass m and inertia J (the airframe's) scale them and one set flies every airframe::
+
+    e_x = x - x_d,  e_v = v - v_d
+    a   = -k_x e_x - k_v e_v + x_d'' + g e3                     (desired force / m, Lee Eq 15)
+    U_t = m a . R e3                                           (thrust along the body z axis)
+
+Before the desired attitude is formed, ``a`` gets the limits the paper's cascade uses
+(``controller.limits``, :class:`~quad_mj.controllers.cascade.LimitsCfg`): ``a_z >=
+min_vertical_accel g`` and ``|(a_x, a_y)| <= tan(max_tilt) a_z``; afterwards ``0 <= U_t <=
+max_thrust_frac`` of the airframe's maximum. Desired attitude R_d = [b1d, b2d, b3d]::
+
+    b3d = a / |a|,  b1c = (cos psi_d, sin psi_d, 0),  b2d = b3d x b1c / |b3d x b1c|,  b1d = b2d x b3d
+
+Attitude error on SO(3), not Euler angles (Lee Eqs 10-11)::
+
+    e_R = 1/2 vee(R_d^T R - R^T R_d),   e_Omega = Omega - R^T R_d Omega_d
+    tau = J (-k_R e_R - k_Omega e_Omega - Omega x R^T R_d Omega_d + R^T R_d Omega_d') + Omega x J Omega
+
+(Lee Eq 16 with the gains scaled by J). Omega (body frame) is the state's (p, q, r). The
+reference gives position, velocity, acceleration, yaw and its two derivatives but no jerk
+or snap, so the desired angular velocity is the reference yaw rate about the world z axis:
+``Omega_d = psi_d' R_d^T e3``, ``Omega_d' = psi_d'' R_d^T e3`` (the exact Omega_d when the
+thrust direction is constant; the tilt rates of R_d are left to the feedback).
+
+Default gains are RotorPy 3.0.0's ``SE3Control`` (position k_x = (6.5, 6.5, 15) 1/s^2,
+k_v = (4, 4, 9) 1/s; attitude k_R = 310 1/s^2, k_Omega = 57 1/s, which RotorPy also
+multiplies by its mass and inertia). With zero reference yaw rate and inactive limits the
+wrench equals RotorPy's to rounding (``tests/test_se3.py``, which runs RotorPy's own code
+when it is installed; ``examples/rotorpy_se3.py`` flies it in quad-mj). RotorPy's
+``w_des = (0, 0, psi_d')`` in the body frame is where the two differ otherwise.
+
+The tick is the compiled kernel :func:`se3_step` on the controller's flat workspace
+(offsets below); :class:`SE3` owns the workspace and fills it once from the config.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from typing import TYPE_CHECKING, Any
+
+import numpy as np
+
+from quad_mj.cfgbase import check, from_dict
+from quad_mj.controllers.base import Controller, register
+from quad_mj.jit import njit
+
+if TYPE_CHECKING:
+    from quad_mj.airframe import Airframe
+    from quad_mj.config import ControllerCfg
+    from quad_mj.types import RefSample, State
+
+__all__ = ["SE3", "SE3Params", "se3_step", "attitude_error", "desired_rotation", "WS_SIZE"]
+
+# workspace offsets: gains (3 each), nominal model, limits, outputs, diagnostics
+KX, KV, KR, KW = 0, 3, 6, 9
+W_M, W_G = 12, 13
+W_J = 14  # (3, 3) inertia about the CoM, row major, kg m^2
+W_TANTILT, W_MINAZ, W_MAXUT = 23, 24, 25
+OUT = 26  # U_t, tau_x, tau_y, tau_z, roll_d, pitch_d, yaw_d, saturated
+O_UT, O_TX, O_TY, O_TZ, O_ROLLD, O_PITCHD, O_YAWD, O_SAT = range(8)
+W_ER, W_EW = 34, 37  # last e_R, e_Omega (3 each)
+WS_SIZE = 40
+
+
+def _vec3(path: str, v: list[float]) -> None:
+    check(len(v) == 3, path, f"needs 3 values (x, y, z), got {len(v)}")
+    check(all(math.isfinite(x) and x > 0 for x in v), path, f"every gain must be > 0, got {v}")
+
+
+@dataclasses.dataclass
+class SE3Params:
+    """Gains of :mod:`~quad_mj.controllers.se3` (``controller.params``), acceleration units."""
+
+    k_x: list[float] = dataclasses.field(default_factory=lambda: [6.5, 6.5, 15.0])
+    """Position gain per world axis x, y, z, 1/s^2 (times m: N/m)."""
+    k_v: list[float] = dataclasses.field(default_factory=lambda: [4.0, 4.0, 9.0])
+    """Velocity gain per world axis, 1/s."""
+    k_R: list[float] = dataclasses.field(default_factory=lambda: [310.0, 310.0, 310.0])
+    """Attitude gain per body axis, 1/s^2 (times J: N m/rad)."""
+    k_Omega: list[float] = dataclasses.field(default_factory=lambda: [57.0, 57.0, 57.0])
+    """Angular-velocity gain per body axis, 1/s."""
+
+    def validate(self, path: str) -> None:
+        for k in ("k_x", "k_v", "k_R", "k_Omega"):
+            _vec3(f"{path}.{k}", getattr(self, k))
+
+
+@njit
+def desired_rotation(ax: float, ay: float, az: float, psi: float) -> tuple[float, float, float, float, float,
+                                                                           float, float, float, float]:
+    """R_d = [b1d b2d b3d] (columns) from the desired force direction (ax, ay, az) and yaw psi
+    (rad): b3d along a, b2d = b3d x b1c normalised, b1d = b2d x b3d. Returns R_d row major."""
+    n = math.sqrt(ax * ax + ay * ay + az * az)
+    b3x, b3y, b3z = ax / n, ay / n, az / n
+    c1x, c1y = math.cos(psi), math.sin(psi)
+    # b3d x b1c with b1c = (c1x, c1y, 0)
+    b2x, b2y, b2z = -b3z * c1y, b3z * c1x, b3x * c1y - b3y * c1x
+    n2 = math.sqrt(b2x * b2x + b2y * b2y + b2z * b2z)
+    b2x, b2y, b2z = b2x / n2, b2y / n2, b2z / n2
+    b1x, b1y, b1z = b2y * b3z - b2z * b3y, b2z * b3x - b2x * b3z, b2x * b3y - b2y * b3x
+    return b1x, b2x, b3x, b1y, b2y, b3y, b1z, b2z, b3z
+
+
+@njit
+def quat_to_rot(qw: float, qx: float, qy: float, qz: float) -> tuple[float, float, float, float, float, float,
+                                                                     float, float, float]:
+    """Rotation matrix (body to world, row major) of a unit quaternion (MuJoCo's wxyz)."""
+    return (1.0 - 2.0 * (qy * qy + qz * qz), 2.0 * (qx * qy - qw * qz), 2.0 * (qx * qz + qw * qy),
+            2.0 * (qx * qy + qw * qz), 1.0 - 2.0 * (qx * qx + qz * qz), 2.0 * (qy * qz - qw * qx),
+            2.0 * (qx * qz - qw * qy), 2.0 * (qy * qz + qw * qx), 1.0 - 2.0 * (qx * qx + qy * qy))
+
+
+@njit
+def attitude_error(r00: float, r01: float, r02: float, r10: float, r11: float, r12: float, r20: float,
+                   r21: float, r22: float, d00: float, d01: float, d02: float, d10: float, d11: float,
+                   d12: float, d20: float, d21: float, d22: float) -> tuple[float, float, float]:
+    """e_R = 1/2 vee(R_d^T R - R^T R_d) (Lee Eq 10) for R (r..) and R_d (d..), row major.
+
+    With M = R_d^T R (M_ij = column i of R_d . column j of R) the skew part's vee is
+    ((M_21 - M_12)/2, (M_02 - M_20)/2, (M_10 - M_01)/2).
+    """
+    m01 = d00 * r01 + d10 * r11 + d20 * r21
+    m02 = d00 * r02 + d10 * r12 + d20 * r22
+    m10 = d01 * r00 + d11 * r10 + d21 * r20
+    m12 = d01 * r02 + d11 * r12 + d21 * r22
+    m20 = d02 * r00 + d12 * r10 + d22 * r20
+    m21 = d02 * r01 + d12 * r11 + d22 * r21
+    return 0.5 * (m21 - m12), 0.5 * (m02 - m20), 0.5 * (m10 - m01)
+
+
+@njit
+def se3_step(st: np.ndarray, so: int, ref: np.ndarray, ro: int, ws: np.ndarray, wo: int) -> None:
+    """One control tick of the SE(3) controller (the module docstring's equations).
+
+    st[so:so+20]: the state in :class:`quad_mj.types.State` slot order; ref[ro:ro+12]: the
+    reference in :class:`quad_mj.types.RefSample` slot order; ws[wo:wo+WS_SIZE]: the
+    controller's workspace (gains, m, g, J, limits). Writes the wrench [U_t N, tau N m (body)],
+    the logged attitude reference and e_R, e_Omega into ws; allocates nothing.
+    """
+    g = ws[wo + W_G]
+    # ---- translational error and desired force per unit mass (Lee Eq 15) -------------------
+    ax = -ws[wo + KX] * (st[so + 1] - ref[ro]) - ws[wo + KV] * (st[so + 4] - ref[ro + 3]) + ref[ro + 6]
+    ay = -ws[wo + KX + 1] * (st[so + 2] - ref[ro + 1]) - ws[wo + KV + 1] * (st[so + 5] - ref[ro + 4]) + ref[ro + 7]
+    az = -ws[wo + KX + 2] * (st[so + 3] - ref[ro + 2]) - ws[wo + KV + 2] * (st[so + 6] - ref[ro + 5]) + ref[ro + 8] + g
+    # ---- the cascade's limits (LimitsCfg): no free fall, tilt of the thrust axis ---------------
+    sat = 0.0
+    if az < ws[wo + W_MINAZ]:
+        az = ws[wo + W_MINAZ]
+        sat = 1.0
+    hmax = ws[wo + W_TANTILT] * az
+    hn = math.sqrt(ax * ax + ay * ay)
+    if hn > hmax:
+        k = hmax / hn
+        ax *= k
+        ay *= k
+        sat = 1.0
+    # ---- thrust: the desired force projected on the body z axis ---------------------------------
+    r00, r01, r02, r10, r11, r12, r20, r21, r22 = quat_to_rot(st[so + 16], st[so + 17], st[so + 18], st[so + 19])
+    m = ws[wo + W_M]
+    ut = m * (ax * r02 + ay * r12 + az * r22)
+    if ut < 0.0:
+        ut = 0.0
+        sat = 1.0
+    if ut > ws[wo + W_MAXUT]:
+        ut = ws[wo + W_MAXUT]
+        sat = 1.0
+    # ---- desired attitude and the errors on SO(3) (Lee Eqs 10-11) ------------------------------
+    psi_d = ref[ro + 9]
+    d00, d01, d02, d10, d11, d12, d20, d21, d22 = desired_rotation(ax, ay, az, psi_d)
+    erx, ery, erz = attitude_error(r00, r01, r02, r10, r11, r12, r20, r21, r22,
+                                   d00, d01, d02, d10, d11, d12, d20, d21, d22)
+    # R^T R_d Omega_d = psi_d' R^T e3 (Omega_d = psi_d' R_d^T e3), same for Omega_d'
+    wdx, wdy, wdz = ref[ro + 10] * r20, ref[ro + 10] * r21, ref[ro + 10] * r22
+    p, q, r = st[so + 13], st[so + 14], st[so + 15]
+    ewx, ewy, ewz = p - wdx, q - wdy, r - wdz
+    ya = ref[ro + 11]
+    # angular acceleration command (Lee Eq 16 / J), then tau = J alpha + Omega x J Omega
+    alx = -ws[wo + KR] * erx - ws[wo + KW] * ewx - (q * wdz - r * wdy) + ya * r20
+    aly = -ws[wo + KR + 1] * ery - ws[wo + KW + 1] * ewy - (r * wdx - p * wdz) + ya * r21
+    alz = -ws[wo + KR + 2] * erz - ws[wo + KW + 2] * ewz - (p * wdy - q * wdx) + ya * r22
+    j = wo + W_J
+    jwx = ws[j] * p + ws[j + 1] * q + ws[j + 2] * r
+    jwy = ws[j + 3] * p + ws[j + 4] * q + ws[j + 5] * r
+    jwz = ws[j + 6] * p + ws[j + 7] * q + ws[j + 8] * r
+    out = wo + OUT
+    ws[out + O_UT] = ut
+    ws[out + O_TX] = ws[j] * alx + ws[j + 1] * aly + ws[j + 2] * alz + (q * jwz - r * jwy)
+    ws[out + O_TY] = ws[j + 3] * alx + ws[j + 4] * aly + ws[j + 5] * alz + (r * jwx - p * jwz)
+    ws[out + O_TZ] = ws[j + 6] * alx + ws[j + 7] * aly + ws[j + 8] * alz + (p * jwy - q * jwx)
+    # logged attitude reference: R_d's ZYX roll and pitch, the reference yaw
+    ws[out + O_ROLLD] = math.atan2(d21, d22)
+    ws[out + O_PITCHD] = -math.asin(max(-1.0, min(1.0, d20)))
+    ws[out + O_YAWD] = psi_d
+    ws[out + O_SAT] = sat
+    ws[wo + W_ER], ws[wo + W_ER + 1], ws[wo + W_ER + 2] = erx, ery, erz
+    ws[wo + W_EW], ws[wo + W_EW + 1], ws[wo + W_EW + 2] = ewx, ewy, ewz
+
+
+@register("se3")
+class SE3(Controller):
+    """Lee, Leok & McClamroch's geometric controller; the tick is :func:`se3_step`.
+
+    ``ws`` (WS_SIZE,) is the workspace the kernel runs on (filled once here from the airframe,
+    ``controller.limits`` and ``controller.params``); ``e_R``, ``e_Omega`` (3,) are views of
+    the last attitude errors (rad, rad/s, body frame).
+    """
+
+    Params = SE3Params
+
+    def __init__(self, airframe: Airframe, cfg: ControllerCfg, dt: float) -> None:
+        super().__init__(airframe, cfg, dt)
+        self.params: SE3Params = from_dict(SE3Params, cfg.params, "controller.params")  # parsed once
+        p, lim = self.params, cfg.limits
+        ws = self.ws = np.zeros(WS_SIZE)
+        ws[KX : KX + 3], ws[KV : KV + 3] = p.k_x, p.k_v
+        ws[KR : KR + 3], ws[KW : KW + 3] = p.k_R, p.k_Omega
+        ws[W_M], ws[W_G] = airframe.mass, airframe.gravity
+        ws[W_J : W_J + 9] = np.asarray(airframe.inertia, dtype=float).reshape(9)
+        ws[W_TANTILT] = math.tan(math.radians(lim.max_tilt_deg))
+        ws[W_MINAZ] = lim.min_vertical_accel * airframe.gravity
+        ws[W_MAXUT] = lim.max_thrust_frac * airframe.max_thrust
+        self.OUT = ws[OUT : OUT + 8]
+        self.e_R, self.e_Omega = ws[W_ER : W_ER + 3], ws[W_EW : W_EW + 3]
+        self._st = np.zeros(20)
+        self._ref = np.zeros(12)
+        self.saturated = False
+
+    def reset(self) -> None:
+        self.OUT[:] = 0.0
+        self.e_R[:] = 0.0
+        self.e_Omega[:] = 0.0
+        self.ut, self.tx, self.ty, self.tz = self.airframe.weight, 0.0, 0.0, 0.0
+        self.saturated = False
+
+    def update(self, t: float, state: State, ref: RefSample) -> None:
+        st = self._st
+        for i, k in enumerate(state.__slots__):
+            st[i] = getattr(state, k)
+        rf = self._ref
+        for i, k in enumerate(ref.__slots__):
+            rf[i] = getattr(ref, k)
+        self.tick(st, rf)
+
+    def tick(self, st: np.ndarray, ref: np.ndarray) -> None:
+        """:meth:`update` on packed arrays: st (20,), ref (12,) in slot order."""
+        se3_step(st, 0, ref, 0, self.ws, 0)
+        o = self.OUT
+        self.ut, self.tx, self.ty, self.tz = float(o[0]), float(o[1]), float(o[2]), float(o[3])
+        self.roll_d, self.pitch_d, self.yaw_d = float(o[4]), float(o[5]), float(o[6])
+        self.saturated = o[7] != 0.0
+
+    def diagnostics(self) -> dict[str, Any]:
+        return {"e_R": self.e_R.tolist(), "e_Omega": self.e_Omega.tolist()}
