@@ -219,9 +219,12 @@ _WIDE = ["controller.limits.max_tilt_deg=89", "controller.limits.min_vertical_ac
          "controller.limits.max_thrust_frac=1.0"]
 
 
+_OTHER_GAINS = ["controller.params.k_x=[3, 4, 5]", "controller.params.k_v=[2, 3, 4]",
+                "controller.params.k_R=[200, 250, 100]", "controller.params.k_Omega=[30, 40, 20]"]
+
+
 @pytest.mark.parametrize("model", ["paper_quad", "x250"])
-@pytest.mark.parametrize("gains", [[], ["controller.params.k_x=[3, 4, 5]", "controller.params.k_v=[2, 3, 4]",
-                                        "controller.params.k_R=[200, 250, 100]", "controller.params.k_Omega=[30, 40, 20]"]])
+@pytest.mark.parametrize("gains", [[], _OTHER_GAINS])
 def test_wrench_equals_rotorpys_se3control(model, gains):
     """Same states, references and gains: quad-mj's se3 and RotorPy 3.0.0's SE3Control (through
     examples/rotorpy_se3.py) give the same thrust and torques, when the reference yaw rate is 0
