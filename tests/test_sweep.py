@@ -387,6 +387,28 @@ def test_batched_execution_gives_the_same_rows_as_one_by_one(tmp_path):
         assert {c: v for c, v in r.items() if c != "wall_time_s"} == {c: v for c, v in b.items() if c != "wall_time_s"}
 
 
+def test_repeat_over_takes_every_registered_controller_solo_and_batched(tmp_path):
+    """The paper's pair and the standard baselines in one sweep: pid and se3 fly one by one
+    (only the cascade is batched), every run completes, and --batch changes no metric."""
+    names = ["gftsm_rbf", "gftsm", "pid", "se3"]
+    sweep = tmp_path / "s.yaml"
+    sweep.write_text("set: {sim.duration: 1.0, events.mass_drop.time: 0.5}\ngrid: {disturbance.scale: [0.5, 2.0]}\n"
+                     f"repeat_over: {{controller.name: [{', '.join(names)}]}}\n")
+    from quad_mj.apps.cli import main
+
+    assert main(["sweep", str(sweep), "--out", str(tmp_path / "one"), "--workers", "1", "--quiet"]) == 0
+    assert main(["sweep", str(sweep), "--out", str(tmp_path / "bat"), "--workers", "1", "--batch", "8",
+                 "--quiet"]) == 0
+    one = {r["run_id"]: r for r in sw.read_results(tmp_path / "one")}
+    bat = {r["run_id"]: r for r in sw.read_results(tmp_path / "bat")}
+    assert sorted(r["controller.name"] for r in one.values()) == sorted(names * 2)
+    assert all(r["status"] == "completed" for r in one.values())
+    assert one.keys() == bat.keys()
+    for k, r in one.items():
+        assert {c: v for c, v in r.items() if c != "wall_time_s"} == {
+            c: v for c, v in bat[k].items() if c != "wall_time_s"}
+
+
 def test_batch_must_be_positive(tmp_path, capsys):
     sweep = tmp_path / "s.yaml"
     sweep.write_text("set: {sim.duration: 0.1}\n")

@@ -27,8 +27,9 @@ from quad_mj.results import actuator_names, safe_name, samples_2d, write_bytes
 
 __all__ = ["CONTROLLER_COLORS", "CONTROLLER_LABELS", "DPI", "comparison_figures", "single_run_figures"]
 
-CONTROLLER_COLORS: dict[str, str] = {"gftsm_rbf": "#1f77b4", "gftsm": "#d62728", "reference": "#222222"}
-CONTROLLER_LABELS: dict[str, str] = {"gftsm_rbf": "GFTSM-RBF", "gftsm": "GFTSM"}
+CONTROLLER_COLORS: dict[str, str] = {"gftsm_rbf": "#1f77b4", "gftsm": "#d62728", "pid": "#2ca02c", "se3": "#9467bd",
+                                     "reference": "#222222"}
+CONTROLLER_LABELS: dict[str, str] = {"gftsm_rbf": "GFTSM-RBF", "gftsm": "GFTSM", "pid": "PID", "se3": "SE(3)"}
 DPI = 120
 
 Log = Mapping[str, Any]
