@@ -54,7 +54,7 @@ from viser import uplot
 
 from quad_mj import controllers
 from quad_mj.config import Config, load_config
-from quad_mj.errors import DivergenceError, QuadMjError
+from quad_mj.errors import ConfigError, DivergenceError, QuadMjError
 from quad_mj.figures import CONTROLLER_COLORS, CONTROLLER_LABELS
 from quad_mj.metrics import compute_metrics
 from quad_mj.references import REFERENCE_KINDS
@@ -66,8 +66,8 @@ __all__ = ["ViewerApp", "serve", "vehicle_meshes", "SPEEDS", "SIDE_BY_SIDE"]
 SPEEDS: dict[str, float] = {
     "0.1x": 0.1, "0.25x": 0.25, "0.5x": 0.5, "1x": 1.0, "2x": 2.0, "5x": 5.0, "10x": 10.0, "max": math.inf,
 }
-#: The two controllers flown at once in side-by-side mode (those registered).
-SIDE_BY_SIDE: tuple[str, ...] = ("gftsm_rbf", "gftsm")
+#: The two controllers flown at once in side-by-side mode by default (any two registered ones can be chosen).
+SIDE_BY_SIDE: tuple[str, str] = ("gftsm_rbf", "gftsm")
 
 SAMPLE_DT = 0.02
 """Sim time between trail and plot samples, s (50 Hz of sim time at any speed)."""
@@ -198,6 +198,8 @@ class _Settings:
     drop_time: float
     drop_fraction: float
     side_by_side: bool
+    pair: tuple[str, str] = SIDE_BY_SIDE
+    """The two controllers of side-by-side mode."""
 
     @classmethod
     def of(cls, cfg: Config) -> _Settings:
@@ -426,9 +428,13 @@ class ViewerApp:
             kw["drop_fraction"] = float(fraction)
         return self.enqueue(lambda: self._change(**kw))
 
-    def set_side_by_side(self, on: bool) -> concurrent.futures.Future:
-        """Fly GFTSM-RBF and GFTSM at once from the same start; rebuilds and resets."""
-        return self.enqueue(lambda: self._change(side_by_side=bool(on)))
+    def set_side_by_side(self, on: bool, pair: Sequence[str] | None = None) -> concurrent.futures.Future:
+        """Fly two controllers at once from the same start (``pair``: two different registered
+        names, default the last pair, first GFTSM-RBF and GFTSM); rebuilds and resets when on."""
+        kw: dict[str, Any] = {"side_by_side": bool(on)}
+        if pair is not None:
+            kw["pair"] = tuple(pair)
+        return self.enqueue(lambda: self._change(**kw))
 
     def set_speed(self, x: float | str) -> concurrent.futures.Future:
         """Speed factor: a number in [0.1, 10] or ``"max"``/``math.inf`` (takes effect without a reset)."""
@@ -462,7 +468,9 @@ class ViewerApp:
             g["Controller"] = gui.add_dropdown("Controller", names, initial_value=s.controller)
             g["Trajectory"] = gui.add_dropdown("Trajectory", REFERENCE_KINDS, initial_value=s.trajectory)
             g["Side by side"] = gui.add_checkbox(
-                "Side by side", False, hint="Fly GFTSM-RBF (blue) and GFTSM (red) at once from the same start")
+                "Side by side", False, hint="Fly the two controllers below at once from the same start")
+            g["Side A"] = gui.add_dropdown("Side A", names, initial_value=s.pair[0])
+            g["Side B"] = gui.add_dropdown("Side B", names, initial_value=s.pair[1])
             g["Disturbances"] = gui.add_checkbox("Disturbances", s.disturbance, hint="The paper's d1..d6")
             g["Disturbance scale"] = gui.add_slider("Disturbance scale", 0.0, 3.0, 0.1, s.disturbance_scale)
             g["Scheduled drop"] = gui.add_checkbox("Scheduled drop", s.drop_enabled,
@@ -485,6 +493,8 @@ class ViewerApp:
         g["Controller"].on_update(lambda e: self.set_controller(e.target.value))
         g["Trajectory"].on_update(lambda e: self.set_trajectory(e.target.value))
         g["Side by side"].on_update(lambda e: self.set_side_by_side(e.target.value))
+        g["Side A"].on_update(lambda e: self.enqueue(lambda: self._set_side(0, e.target.value)))
+        g["Side B"].on_update(lambda e: self.enqueue(lambda: self._set_side(1, e.target.value)))
         g["Disturbances"].on_update(lambda e: self.set_disturbance(e.target.value))
         g["Disturbance scale"].on_update(lambda e: self.enqueue(
             lambda: self._change(disturbance_scale=float(e.target.value))))
@@ -503,6 +513,7 @@ class ViewerApp:
         g["Controller"].disabled = s.side_by_side
         g["Trajectory"].value = s.trajectory
         g["Side by side"].value = s.side_by_side
+        g["Side A"].value, g["Side B"].value = s.pair
         g["Disturbances"].value = s.disturbance
         g["Disturbance scale"].value = s.disturbance_scale
         g["Scheduled drop"].value = s.drop_enabled
@@ -552,8 +563,21 @@ class ViewerApp:
         new = dataclasses.replace(self._settings, **kw)
         if new == self._settings:
             return
+        if new.pair != self._settings.pair:
+            try:
+                if len(new.pair) != 2 or new.pair[0] == new.pair[1]:
+                    raise ConfigError(f"side by side: pick two different controllers, got {list(new.pair)}")
+                for n in new.pair:
+                    controllers.get_controller(n, "side by side")
+            except ConfigError as e:
+                self.message = str(e)
+                self._sync_gui()
+                raise
         old = self._settings
         self._settings = new
+        if not new.side_by_side and not old.side_by_side and dataclasses.replace(old, pair=new.pair) == new:
+            self._sync_gui()  # only the (unused) pair changed: nothing to rebuild
+            return
         try:
             self._rebuild()
         except (QuadMjError, ValueError) as e:
@@ -562,6 +586,11 @@ class ViewerApp:
             self._sync_gui()
             raise
         self.message = ""
+
+    def _set_side(self, i: int, name: str) -> None:
+        pair = list(self._settings.pair)
+        pair[i] = name
+        self._change(pair=(pair[0], pair[1]))
 
     def _do_reset(self) -> None:
         for tr in self._tracks:
@@ -588,7 +617,7 @@ class ViewerApp:
         if s.drop_fraction != md.fraction:
             over.append(("events.mass_drop.fraction", s.drop_fraction))
         if s.side_by_side:
-            names = [n for n in SIDE_BY_SIDE if n in controllers.registered()] or [s.controller]
+            names = list(s.pair)
         else:
             names = [s.controller]
         out = []

@@ -195,6 +195,29 @@ def test_side_by_side_flies_both_controllers_from_the_same_start(make_app):
     assert len(app.sims) == 1 and "/vehicles/1" not in app.nodes and "/trails/1/head" not in app.nodes
 
 
+def test_side_by_side_takes_any_two_registered_controllers(make_app):
+    app = make_app(paused=True, speed=math.inf)
+    app.start()
+    app.set_side_by_side(True, ("pid", "se3")).result(T)
+    assert [s.controller.name for s in app.sims] == ["pid", "se3"]
+    assert (app.gui["Side A"].value, app.gui["Side B"].value) == ("pid", "se3")
+    heads = [np.asarray(app.nodes[f"/trails/{i}/head"].colors).reshape(-1, 3)[0] for i in (0, 1)]
+    assert [tuple(int(c) for c in h) for h in heads] == [viewer._rgb(CONTROLLER_COLORS[n]) for n in ("pid", "se3")]
+    app.resume().result(T)
+    assert wait_until(lambda: app.sim_time >= 1.0)
+    app.pause().result(T)
+    assert all(s.status == "running" for s in app.sims)
+    # bad pairs are refused, reported, and change nothing
+    sims = list(app.sims)
+    for bad, msg in ((("pid", "pid"), "two different controllers"), (("pid", "nope"), "unknown controller 'nope'")):
+        with pytest.raises(ConfigError, match=msg):
+            app.set_side_by_side(True, bad).result(T)
+        assert app.sims == sims and msg in app.message
+    # the GUI's dropdown picks side B
+    app.gui["Side B"].value = "gftsm"
+    assert wait_until(lambda: [s.controller.name for s in app.sims] == ["pid", "gftsm"], T)
+
+
 def test_trail_is_bounded_and_sent_in_chunks(make_app, monkeypatch):
     monkeypatch.setattr(viewer, "TRAIL_POINTS", 100)
     app = make_app(speed=math.inf)
