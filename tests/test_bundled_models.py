@@ -236,6 +236,28 @@ def test_tracks_the_paper_helix(name):
         assert met[f"rmse_{axis}"] < 0.10, (name, axis, met[f"rmse_{axis}"])
 
 
+@pytest.mark.parametrize("controller", ["pid", "se3"])
+@pytest.mark.parametrize("name", NAMES)
+def test_the_standard_baselines_fly_the_paper_scenario(name, controller):
+    """configs/paper.yaml up to 3 s after the drop (10 s: helix, disturbances, the 30 % drop at
+    7 s) with the PID and SE(3) baselines and their default gains (acceleration units) on every
+    airframe: no divergence, the helix tracked to centimetres in x, y, and in z what each design
+    predicts over the last second: pid's integrator has removed the drop's offset, se3 (no
+    integrator) holds f g / k_x,z = 0.2 m. (tests/test_pid.py, test_se3.py fly the full 20 s.)"""
+    cfg = load_config(None, [f"model.path={name}", f"controller.name={controller}", "sim.duration=10"])
+    log = Simulation(cfg).run()
+    assert log["status"] == "completed", (name, controller, log["status"])
+    met = compute_metrics(log, mass_drop_time=cfg.events.mass_drop.time, steady_window=1.0)
+    assert met["rmse_x"] < 0.02 and met["rmse_y"] < 0.02, (name, controller, met["rmse_x"], met["rmse_y"])
+    if controller == "pid":
+        assert met["steady_err_z"] < 0.02, (name, met["steady_err_z"])
+    else:
+        from quad_mj.controllers.se3 import SE3Params
+
+        expected = cfg.events.mass_drop.fraction * G / SE3Params().k_x[2]
+        assert met["steady_err_z"] == pytest.approx(expected, rel=0.05), (name, met["steady_err_z"])
+
+
 # ------------------------------------------------------------------ one vehicle, two actuation styles
 def _paper_as_net_wrench(paper: Airframe) -> str:
     """The paper's quad (Table 1) written like Menagerie's cf2: one thrust actuator and three
