@@ -141,7 +141,7 @@ def cmd_compare(args: argparse.Namespace) -> int:
     from quad_mj.results import write_text
 
     base = _load_cfg(args)
-    names = args.controllers.split(",")
+    names = _controller_names(args.controllers)
     cfgs = {n: load_config(data=base.to_dict(), overrides=[f"controller.name={n}"]) for n in names}
     out = _out_dir(args.out, "compare")
     stage = _Staging(out)
@@ -163,6 +163,26 @@ def cmd_compare(args: argparse.Namespace) -> int:
     print(format_summary(metrics))
     print(f"wrote {out}/ (report.md, {len(figs)} figures, one folder per controller)")
     return 0 if all(lg["status"] == "completed" for lg in logs.values()) else 1
+
+
+def _controller_names(arg: str) -> list[str]:
+    """The names of ``--controllers a,b,...``, each registered (after ``controller.module`` loaded).
+
+    Raises:
+      ConfigError: an empty or repeated name, or one no controller is registered as.
+    """
+    from quad_mj.controllers.base import get_controller
+    from quad_mj.errors import ConfigError
+
+    names = [n.strip() for n in arg.split(",")]
+    if not all(names):
+        raise ConfigError(f"--controllers: empty name in '{arg}' (expected names separated by commas: gftsm_rbf,pid)")
+    dup = sorted({n for n in names if names.count(n) > 1})
+    if dup:
+        raise ConfigError(f"--controllers: '{dup[0]}' is listed twice")
+    for n in names:
+        get_controller(n, "--controllers")
+    return names
 
 
 def _report(cfg: Any, metrics: dict[str, Any], logs: dict[str, Any], figs: list[Path],
@@ -329,15 +349,16 @@ def _parser() -> argparse.ArgumentParser:
 
     r = sub.add_parser("run", help="one headless run: log.npz, log.csv, metrics.json, config.yaml")
     common(r)
-    r.add_argument("--controller", help="controller name (gftsm_rbf, gftsm, or your own)")
+    r.add_argument("--controller", help="controller name (gftsm_rbf, gftsm, pid, se3, or your own)")
     r.add_argument("--out", help="output folder (default: runs/<timestamp>-<controller>)")
     r.add_argument("--figures", action="store_true", help="also write the single-run figures")
     r.add_argument("--quiet", action="store_true", help="no progress bar")
     r.set_defaults(fn=cmd_run)
 
-    c = sub.add_parser("compare", help="both controllers on one scenario: the paper's Figures 5-10 and report.md")
+    c = sub.add_parser("compare", help="controllers on one scenario: the paper's Figures 5-10 and report.md")
     common(c)
-    c.add_argument("--controllers", default="gftsm_rbf,gftsm", help="comma-separated (default: gftsm_rbf,gftsm)")
+    c.add_argument("--controllers", default="gftsm_rbf,gftsm",
+                   help="comma-separated registered names, e.g. gftsm_rbf,gftsm,pid,se3 (default: gftsm_rbf,gftsm)")
     c.add_argument("--out", help="output folder (default: runs/<timestamp>-compare)")
     c.add_argument("--quiet", action="store_true")
     c.set_defaults(fn=cmd_compare, controller=None)
