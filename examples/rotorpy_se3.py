@@ -12,6 +12,7 @@ with ``se3`` state by state.
 import numpy as np
 from rotorpy.controllers.quadrotor_control import SE3Control
 from rotorpy.vehicles.crazyflie_params import quad_params
+from scipy.spatial.transform import Rotation
 
 from quad_mj.cfgbase import from_dict
 from quad_mj.controllers import Controller, register
@@ -44,4 +45,5 @@ class RotorPySE3(Controller):
         u = self.rp.update(t, state, flat)
         self.ut = float(u["cmd_thrust"])
         self.tx, self.ty, self.tz = (float(v) for v in u["cmd_moment"])
+        yaw, self.pitch_d, self.roll_d = Rotation.from_quat(u["cmd_q"]).as_euler("ZYX")  # logged reference
         self.yaw_d = r.yaw
