@@ -42,7 +42,8 @@ roll/pitch, 5.6 yaw, without I and D), rate I and D in PX4's default ratios to P
 and velocity designed for omega_n = sqrt(K_p K_v) = 3.2 rad/s, zeta = K_v / (2 omega_n)
 = 0.79 (x, y: K_p = 2, K_v = 5) and 3.5 rad/s, 0.87 (z: K_p = 2, K_v = 6), faster than
 PX4's defaults (MPC_XY_P 0.95, MPC_XY_VEL_P_ACC 1.8: 1.3 rad/s), comparable with the
-paper's position loop.
+paper's position loop; velocity I 1 / 1 / 10 1/s^2 (z fast enough to integrate the 30 % mass
+drop's 4.2 m/s^2 away in about 2 s), velocity D 0.1 / 0.1 / 0 (PX4: 0.2 / 0.2 / 0).
 
 The tick is the compiled kernel :func:`pid_step` on the controller's flat workspace
 (offsets below); :class:`PID` owns the workspace and fills it once from the config.
