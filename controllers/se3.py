@@ -2,7 +2,9 @@
 
 Reference: T. Lee, M. Leok, N. H. McClamroch, "Geometric tracking control of a quadrotor
 UAV on SE(3)", 49th IEEE Conference on Decision and Control (CDC), 2010, pp. 5420-5425,
-doi 10.1109/CDC.2010.5717652 (its Eqs 15-16 and 10-11 in the numbering below).
+doi 10.1109/CDC.2010.5717652 (arXiv:1003.2005); the equation numbers below are that paper's.
+Lee writes the world and body z axes down (thrust -f R e3, gravity +m g e3); quad-mj is z up
+(MuJoCo's frames), so gravity and the thrust change sign and nothing else.
 
 Position (world frame, z up; e3 = (0, 0, 1)); every gain is in acceleration units, so the
 nominal mass m and inertia J (the airframe's) scale them and one set flies every airframe::
