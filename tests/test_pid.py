@@ -190,3 +190,24 @@ def test_paper_scenario_integral_action_removes_the_drop_offset():
     assert met["steady_err_z"] < 0.01
     assert max(met["rmse_x"], met["rmse_y"]) < 0.02
     assert met["z_recovery_time"] is not None
+
+
+@pytest.mark.parametrize("module", ["pid", "se3"])
+def test_params_are_parsed_once_not_per_tick(module, monkeypatch):
+    """controller.params become the controller's Params dataclass in __init__; the ticks only
+    read the workspace (a run of 200 ticks parses them exactly once)."""
+    import importlib
+
+    mod = importlib.import_module(f"quad_mj.controllers.{module}")
+    calls = []
+    real = mod.from_dict
+
+    def counting(*a, **kw):
+        calls.append(a[0])
+        return real(*a, **kw)
+
+    monkeypatch.setattr(mod, "from_dict", counting)
+    cfg = load_config(None, [f"controller.name={module}", "sim.duration=0.2"])
+    log = Simulation(cfg).run()
+    assert log["status"] == "completed" and len(log["t"]) >= 200
+    assert len(calls) == 1
