@@ -99,7 +99,8 @@ class ControllerCfg:
     """The controller and its gains (the paper's Section 3 values by default)."""
 
     name: str = "gftsm_rbf"
-    """A registered controller: gftsm_rbf (the paper's) or gftsm (the baseline), or your own."""
+    """A registered controller: gftsm_rbf (the paper's), gftsm (its baseline), pid or se3 (standard
+    baselines, gains in ``params``), or your own."""
     module: str | None = None
     """Import this module (dotted name or .py path) first, so a user controller can register."""
     position: ChannelGains = dataclasses.field(default_factory=ChannelGains)
