@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import dataclasses
 import difflib
+import math
 import types
 import typing
 from typing import Any, TypeVar, Union, get_args, get_origin, get_type_hints
@@ -96,14 +97,22 @@ def _convert(value: Any, tp: Any, path: str) -> Any:
         return value
     if tp is int:
         if isinstance(value, bool) or not isinstance(value, int):
-            if isinstance(value, float) and value.is_integer():
-                return int(value)
-            raise ConfigError(f"{path}: expected an integer, got {value!r}")
+            if not (isinstance(value, float) and value.is_integer()):
+                raise ConfigError(f"{path}: expected an integer, got {value!r}")
+            value = int(value)
+        if abs(value) > 2**53:
+            raise ConfigError(f"{path}: {value} is too large (at most 2**53)")
         return value
     if tp is float:
         if isinstance(value, bool) or not isinstance(value, (int, float)):
             raise ConfigError(f"{path}: expected a number, got {value!r}")
-        return float(value)
+        try:
+            x = float(value)
+        except OverflowError:
+            raise ConfigError(f"{path}: {value} is too large") from None
+        if not math.isfinite(x):
+            raise ConfigError(f"{path}: must be a finite number, got {x}")
+        return x
     if tp is str:
         if not isinstance(value, str):
             raise ConfigError(f"{path}: expected a string, got {value!r}")

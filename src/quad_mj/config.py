@@ -10,6 +10,8 @@ for a typo). ``dump_config`` writes the resolved config next to every result.
 from __future__ import annotations
 
 import dataclasses
+import math
+import re
 from pathlib import Path
 from typing import Any, Literal
 
@@ -28,7 +30,52 @@ from quad_mj.paths import resolve_config
 from quad_mj.references import TrajectoryCfg
 
 __all__ = ["Config", "SimCfg", "ModelCfg", "PlantCfg", "ControllerCfg", "load_config", "dump_config",
-           "parse_overrides"]
+           "parse_overrides", "yaml_load", "MAX_PHYSICS_HZ", "MIN_CONTROL_HZ", "MAX_STEPS"]
+
+MAX_PHYSICS_HZ = 1e6
+"""Highest physics rate accepted, Hz (a 1 us step; MuJoCo's own step costs ~3 us)."""
+MIN_CONTROL_HZ = 50.0
+"""Lowest control (and physics) rate accepted, Hz: a sampled-data floor for the paper's gains
+(at 50 Hz the paper's scenario still tracks to ~1 cm; at 1 Hz it "completes" 30 m off)."""
+MAX_STEPS = 10**9
+"""Most physics steps in one run (about two hours of wall time at 7 us per step)."""
+
+
+class _Loader(yaml.SafeLoader):
+    """YAML 1.1 safe loading with two fixes: floats in every common form (``1e-3``, ``2e0``,
+    ``1E6``, not only ``1.0e+3``) and duplicate keys refused (instead of the last one winning)."""
+
+    def construct_mapping(self, node: yaml.MappingNode, deep: bool = False) -> dict[Any, Any]:
+        seen: set[Any] = set()
+        for key_node, _ in node.value:
+            key = self.construct_object(key_node, deep=True)
+            try:
+                dup = key in seen
+            except TypeError:  # an unhashable key: the base class reports it
+                break
+            if dup:
+                raise yaml.constructor.ConstructorError(
+                    "while constructing a mapping", node.start_mark,
+                    f"duplicate key {key!r}", key_node.start_mark)
+            seen.add(key)
+        return super().construct_mapping(node, deep=deep)
+
+
+_Loader.add_implicit_resolver(
+    "tag:yaml.org,2002:float",
+    re.compile(r"""^(?:[-+]?(?:[0-9][0-9_]*)(?:\.[0-9_]*)?[eE][-+]?[0-9]+
+                  |[-+]?\.[0-9_]+[eE][-+]?[0-9]+)$""", re.X),
+    list("-+0123456789."),
+)
+
+
+def yaml_load(text: str) -> Any:
+    """Parse YAML text as quad-mj does everywhere (see :class:`_Loader`).
+
+    Raises:
+      yaml.YAMLError: not valid YAML, or a duplicate key.
+    """
+    return yaml.load(text, Loader=_Loader)  # noqa: S506 (a SafeLoader subclass)
 
 
 @dataclasses.dataclass
@@ -57,18 +104,34 @@ class SimCfg:
 
     def validate(self, path: str) -> None:
         check(self.duration > 0, f"{path}.duration", f"must be > 0, got {self.duration}")
-        check(self.physics_hz > 0, f"{path}.physics_hz", f"must be > 0, got {self.physics_hz}")
-        check(self.control_hz > 0, f"{path}.control_hz", f"must be > 0, got {self.control_hz}")
+        check(MIN_CONTROL_HZ <= self.physics_hz <= MAX_PHYSICS_HZ, f"{path}.physics_hz",
+              f"must be in [{MIN_CONTROL_HZ:g}, {MAX_PHYSICS_HZ:g}] Hz, got {self.physics_hz:g}")
+        check(self.control_hz >= MIN_CONTROL_HZ, f"{path}.control_hz",
+              f"must be >= {MIN_CONTROL_HZ:g} Hz (slower control does not fly the vehicle), got {self.control_hz:g}")
         ratio = self.physics_hz / self.control_hz
         check(abs(ratio - round(ratio)) < 1e-9 and round(ratio) >= 1, f"{path}.control_hz",
               f"must be an integer divisor of sim.physics_hz ({self.physics_hz:g} Hz), got {self.control_hz:g} Hz")
+        steps = self.duration * self.physics_hz
+        check(steps <= MAX_STEPS, f"{path}.duration",
+              f"{self.duration:g} s at {self.physics_hz:g} Hz is {steps:.3g} physics steps, more than the "
+              f"{MAX_STEPS:.0e} one run may take")
+        check(round(steps) >= 1, f"{path}.duration", f"{self.duration:g} s is less than one physics step")
+        ticks = int(round(steps)) // self.substeps
         check(self.log_every >= 1, f"{path}.log_every", f"must be >= 1, got {self.log_every}")
+        check(self.log_every <= max(ticks, 1), f"{path}.log_every",
+              f"{self.log_every} is more than the run's {ticks} control ticks (the log would hold one sample)")
         for k in ("initial_position", "box_min", "box_max"):
             check(len(getattr(self, k)) == 3, f"{path}.{k}", f"needs 3 values, got {len(getattr(self, k))}")
         check(all(a < b for a, b in zip(self.box_min, self.box_max)), f"{path}.box_max",
               "must exceed sim.box_min on every axis")
         check(all(a < p < b for a, p, b in zip(self.box_min, self.initial_position, self.box_max)),
               f"{path}.initial_position", "must lie inside the divergence box")
+        check(abs(self.initial_yaw) <= 1e3, f"{path}.initial_yaw", f"must be within +-1000 rad, got {self.initial_yaw:g}")
+
+    @property
+    def n_log(self) -> int:
+        """Log rows of a run (one per ``log_every`` control ticks, plus the start)."""
+        return (int(round(self.duration * self.physics_hz)) // self.substeps) // self.log_every + 1
 
     @property
     def substeps(self) -> int:
@@ -142,6 +205,17 @@ class Config:
     def to_dict(self) -> dict[str, Any]:
         return to_dict(self)
 
+    def check_events(self) -> None:
+        """Refuse a mass drop outside the run's time span.
+
+        Raises:
+          ConfigError: naming events.mass_drop.time.
+        """
+        md = self.events.mass_drop
+        if md.enabled and md.fraction > 0:
+            check(md.time < self.sim.duration, "events.mass_drop.time",
+                  f"{md.time:g} s is not inside the run (sim.duration = {self.sim.duration:g} s)")
+
 
 def parse_overrides(items: list[str]) -> list[tuple[str, Any]]:
     """``["a.b=1", ...]`` -> ``[("a.b", 1), ...]``; values parsed as YAML scalars.
@@ -155,7 +229,7 @@ def parse_overrides(items: list[str]) -> list[tuple[str, Any]]:
             raise ConfigError(f"--set {it}: expected dotted.key=value")
         k, v = it.split("=", 1)
         try:
-            val = yaml.safe_load(v) if v.strip() else ""
+            val = yaml_load(v) if v.strip() else ""
         except yaml.YAMLError:
             val = v
         out.append((k.strip(), val))
@@ -169,17 +243,23 @@ def read_yaml(path: Path) -> dict[str, Any]:
       ConfigError: unreadable, not YAML, or not a mapping (names the file).
     """
     try:
-        text = path.read_text()
+        raw = path.read_bytes()
     except OSError as e:
         raise ConfigError(f"{path}: cannot read: {e.strerror}") from None
     try:
-        data = yaml.safe_load(text)
+        text = raw.decode("utf-8")
+    except UnicodeDecodeError as e:
+        raise ConfigError(f"{path}: not a text file (byte {e.start} is not UTF-8)") from None
+    if "\x00" in text:
+        raise ConfigError(f"{path}: not a text file (it holds NUL bytes)")
+    try:
+        data = yaml_load(text)
     except yaml.YAMLError as e:
         mark = getattr(e, "problem_mark", None)
         where = f" line {mark.line + 1}" if mark is not None else ""
         raise ConfigError(f"{path}:{where}: not valid YAML ({getattr(e, 'problem', e)})") from None
     if data is None:
-        return {}
+        raise ConfigError(f"{path}: the file is empty (write at least one section, e.g. 'sim: {{}}')")
     if not isinstance(data, dict):
         raise ConfigError(f"{path}: the top level must be a mapping of sections")
     return data
@@ -200,6 +280,9 @@ def load_config(path: str | Path | None = None, overrides: list[str] | list[tupl
     else:
         src = "<dict>"
     pairs = parse_overrides(overrides) if overrides and isinstance(overrides[0], str) else (overrides or [])
+    # A mass drop asked for by an override (`--set events.mass_drop.*`, or a sweep varying it)
+    # must happen inside the run; a drop left after the end by shortening sim.duration (or in a
+    # file: a resolved config.yaml of such a run) is not refused, it simply does not happen.
     try:
         cfg = from_dict(Config, _deepcopy(data), "")
     except ConfigError as e:
@@ -212,7 +295,10 @@ def load_config(path: str | Path | None = None, overrides: list[str] | list[tupl
     for k, v in pairs:  # type: ignore[misc]
         set_dotted(data, k, v)
     try:
-        return from_dict(Config, data, "")
+        cfg = from_dict(Config, data, "")
+        if any(k == "events" or k.startswith("events.mass_drop") for k, _ in pairs):  # type: ignore[misc]
+            cfg.check_events()
+        return cfg
     except ConfigError as e:  # the file was fine: an override is to blame
         raise ConfigError(f"--set: {e}") from None
 
