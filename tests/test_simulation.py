@@ -52,14 +52,14 @@ def count_callbacks(monkeypatch):
     rec = {"calls": 0, "ctrl": [], "xfrc": []}
     orig = simulation.control_callback
 
-    def wrapped(fn):
+    def wrapped(fn, *rest):
         def cb(m, d):
             fn(m, d)
             rec["calls"] += 1
             rec["ctrl"].append(d.ctrl.copy())
             rec["xfrc"].append(d.xfrc_applied.copy())
 
-        return orig(cb)
+        return orig(cb, *rest)
 
     monkeypatch.setattr(simulation, "control_callback", wrapped)
     return rec
@@ -254,7 +254,8 @@ def test_leaving_the_box_stops_the_run_with_a_named_time_and_quantity():
         sim.step(sim.n_steps)
     err = ei.value
     assert re.fullmatch(r"diverged at t=\d+\.\d{4} s: position \(0\.05\d*, .*\) m left the box "
-                        r"\[-50, 0\.05\] x \[-50, 50\] x \[-50, 50\]", sim.status), sim.status
+                        r"\[-50, 0\.05\] x \[-50, 50\] x \[-50, 50\] \(the log ends at t=\d+\.\d{4} s\)",
+                        sim.status), sim.status
     assert str(err) == sim.status
     assert 0.1 < err.time < 0.4
     assert f"t={err.time:.4f} s" in sim.status
@@ -284,14 +285,15 @@ def test_non_finite_controller_output_stops_the_run():
 
 
 def test_non_finite_state_stops_the_run(tmp_path, monkeypatch):
-    monkeypatch.chdir(tmp_path)  # MuJoCo appends its warning to ./MUJOCO_LOG.TXT
+    monkeypatch.chdir(tmp_path)  # MuJoCo would append its warning to ./MUJOCO_LOG.TXT
     sim = Simulation(load_config(overrides=["sim.duration=0.2"]))
     sim.step(20)
     sim.data.qvel[0] = math.nan
-    with pytest.raises(DivergenceError, match=r"diverged at t=\d\.\d{4} s: .*(non-finite|BADQVEL)"):
+    with pytest.raises(DivergenceError, match=r"diverged at t=0\.0200 s: MuJoCo: Nan, Inf or huge value in QVEL"):
         sim.step(20)
     assert sim.status.startswith("diverged")
     assert np.all(np.isfinite(sim.log()["pos"]))
+    assert not (tmp_path / "MUJOCO_LOG.TXT").exists()
 
 
 # ---------------------------------------------------------------------------- the log

@@ -31,9 +31,9 @@ import numpy as np
 
 from quad_mj import plant
 from quad_mj.config import Config
-from quad_mj.errors import ConfigError
+from quad_mj.errors import ConfigError, QuadMjError
 from quad_mj.jit import njit
-from quad_mj.simulation import Simulation, control_callback
+from quad_mj.simulation import Simulation, check_memory, control_callback
 
 __all__ = ["BatchSimulation", "batch_step", "group_key", "run_batched"]
 
@@ -118,6 +118,7 @@ class BatchSimulation:
             raise ConfigError("batch: configs differ in airframe or time base (model.path, sim.physics_hz, "
                               "sim.control_hz, sim.duration, sim.integrator, sim.log_every, rbf size)")
         first = Simulation(cfgs[0])
+        check_memory(first.n_log, first._buf.shape[1], 2 * len(cfgs))  # noqa: SLF001  (lanes' arenas + the group's logs)
         self.lanes = [first] + [Simulation(c, _like=first) for c in cfgs[1:]]
         for i, lane in enumerate(self.lanes):
             if not lane._lean:  # noqa: SLF001
@@ -215,7 +216,14 @@ class BatchSimulation:
             def callback(m_: mujoco.MjModel, d_: mujoco.MjData, kern: Any = kern, args: tuple = args) -> None:
                 kern(*args)  # all of it compiled
 
-            with control_callback(callback):
+            warned: list[str] = []
+
+            def on_warning(msg: str, warned: list[str] = warned) -> None:
+                # MuJoCo resets the whole group's state after a bad value: every vehicle is lost
+                warned.append(msg)
+                self._clock[plant.C_CODE] = plant.MUJOCO_WARNING  # hold every vehicle from now on
+
+            with control_callback(callback, on_warning):
                 k = k0
                 while k < k1:
                     for v in self._drops.get(k, ()):
@@ -224,6 +232,9 @@ class BatchSimulation:
                     stop = min([e for e in self._drops if k < e < k1], default=k1)
                     mj_step(m, d, stop - k)  # one C call per stretch without events
                     k = stop
+            if warned:
+                raise QuadMjError(f"batch: MuJoCo warned in the group ({warned[0]}); it resets every vehicle "
+                                  "of the model, so the group's runs must fly one by one")
             self.step_index = k1
             if progress is not None:
                 progress(k1 / self.n_steps)
@@ -231,7 +242,7 @@ class BatchSimulation:
             code = int(self.codes[v])
             if code:
                 lane.n_logged = int(self._div_row[v])
-                lane.status = f"diverged at t={self._div_t[v]:.4f} s: {lane.divergence_reason(code)}"
+                lane.status = lane._status(lane.divergence_reason(code), float(self._div_t[v]))  # noqa: SLF001
             elif lane.status == "running":
                 lane.status = "completed"
                 lane.n_logged = self.n_logged

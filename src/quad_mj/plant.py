@@ -31,11 +31,11 @@ from quad_mj.mixer import mix_kernel, mixer_size
 
 __all__ = ["LOG_VECTORS", "LOG_FIXED", "log_columns",
            "sim_size", "sim_views_py", "read_state", "apply_loads", "check_state", "log_row", "closed_loop_core",
-           "closed_loop_step", "OK", "NONFINITE_STATE", "OUT_OF_BOX", "NONFINITE_OUTPUT", "ST", "LP", "COM", "BOX",
+           "closed_loop_step", "OK", "NONFINITE_STATE", "MUJOCO_WARNING", "OUT_OF_BOX", "NONFINITE_OUTPUT", "ST", "LP", "COM", "BOX",
            "FLAGS", "LOFF", "MIX", "claim_tick", "end_tick", "clocked_step", "new_clock", "reset_clock", "step_time",
            "NOT_PENDING", "NO_TICK"]
 
-OK, NONFINITE_STATE, OUT_OF_BOX, NONFINITE_OUTPUT = 0, 1, 2, 3
+OK, NONFINITE_STATE, OUT_OF_BOX, NONFINITE_OUTPUT, MUJOCO_WARNING = 0, 1, 2, 3, 4
 # the clock (int64 array): which callback call starts a physics step, which step is a control
 # tick, which tick is logged, and whether the run has diverged (code and step)
 C_CALLS, C_STEP, C_TICKS, C_NLOGGED, C_RI, C_SUB, C_LOGEVERY, C_NLOG, C_CPS, C_CODE, C_DIVSTEP = range(11)

@@ -48,7 +48,7 @@ from quad_mj.paths import resolve_model
 from quad_mj.references import Reference, make_reference
 from quad_mj.types import RefSample, State
 
-__all__ = ["Simulation", "control_callback", "log_dict", "LOG_VECTORS"]
+__all__ = ["Simulation", "control_callback", "log_dict", "LOG_VECTORS", "check_memory", "available_memory"]
 
 _INTEGRATORS = {
     "euler": mujoco.mjtIntegrator.mjINT_EULER,
@@ -60,15 +60,60 @@ _INTEGRATORS = {
 LOG_VECTORS = plant.LOG_VECTORS  # the log's columns (defined beside the kernel that writes them)
 
 
+def _count_warning(msg: str) -> None:
+    """The warning handler when no simulation listens: MuJoCo's text is dropped (not printed
+    and not appended to ./MUJOCO_LOG.TXT); the runs that step see their own warnings."""
+
+
 @contextlib.contextmanager
-def control_callback(fn: Callable[[mujoco.MjModel, mujoco.MjData], None] | None) -> Iterator[None]:
-    """Install ``fn`` as MuJoCo's global control callback; restore the previous one on exit."""
+def control_callback(fn: Callable[[mujoco.MjModel, mujoco.MjData], None] | None,
+                     warning: Callable[[str], None] | None = None) -> Iterator[None]:
+    """Install ``fn`` as MuJoCo's global control callback and ``warning`` as its warning
+    handler (``mju_user_warning``: MuJoCo then neither prints nor writes MUJOCO_LOG.TXT);
+    restore the previous ones on exit."""
     prev = mujoco.get_mjcb_control()
+    prev_w = mujoco.get_mju_user_warning()
     mujoco.set_mjcb_control(fn)
+    mujoco.set_mju_user_warning(warning or _count_warning)
     try:
         yield
     finally:
         mujoco.set_mjcb_control(prev)
+        mujoco.set_mju_user_warning(prev_w)
+
+
+def available_memory() -> int | None:
+    """Bytes the kernel says can be allocated without swapping (``MemAvailable`` of
+    /proc/meminfo); None where that is not known."""
+    try:
+        with open("/proc/meminfo", encoding="ascii") as f:
+            for line in f:
+                if line.startswith("MemAvailable:"):
+                    return int(line.split()[1]) * 1024
+    except (OSError, ValueError, IndexError):
+        return None
+    return None
+
+
+#: a run holds its log once in the arena, once more as the log dict, and the CSV text
+#: (~17 characters per value) while it is written: about 4x the log's float64 bytes
+LOG_MEMORY_FACTOR = 4
+
+
+def check_memory(n_rows: int, n_cols: int, copies: int = 1) -> None:
+    """Refuse a log of ``n_rows`` x ``n_cols`` float64 (times ``copies`` runs) that the
+    machine cannot hold (see :data:`LOG_MEMORY_FACTOR`), before anything is allocated.
+
+    Raises:
+      ConfigError: naming sim.duration, with the size needed and the size available.
+    """
+    need = LOG_MEMORY_FACTOR * 8 * n_rows * n_cols * copies
+    avail = available_memory()
+    if avail is not None and need > avail:
+        raise ConfigError(f"sim.duration: the log ({n_rows} samples x {n_cols} columns"
+                          + (f" x {copies} runs" if copies > 1 else "")
+                          + f") needs about {need / 2**30:.3g} GiB, more than the {avail / 2**30:.3g} GiB "
+                          "available; shorten sim.duration, lower sim.physics_hz or raise sim.log_every")
 
 
 def log_dict(buf: np.ndarray, cols: dict[str, slice], af: Airframe, status: str, controller: str) -> dict[str, Any]:
@@ -150,6 +195,8 @@ class Simulation:
         self.n_log = (self.n_steps // self.substeps) // sc.log_every + 1
         self._cols = plant.log_columns(af.nu)
         ncols = plant.LOG_FIXED + af.nu
+        if _like is None:
+            check_memory(self.n_log, ncols)
         self._log_every = sc.log_every
         self._w7 = np.zeros(7)
         # one arena for the fused kernel: [sim workspace | controller workspace | log] (fewer
@@ -210,9 +257,10 @@ class Simulation:
         plant.reset_clock(self._clock)
         self.status = "running"
         self._divergence: tuple[str, float] | None = None
+        self.mj_warnings = 0
+        """MuJoCo warnings raised while this run stepped (the first one ends the run)."""
         # (the log is not cleared: rows past n_logged are never read, and are written before they are)
         self._ctrl[:] = self.airframe.hover_command
-        self._warnings0 = np.array(d.warning.number)
         mujoco.mj_forward(m, d)
 
     @property
@@ -353,6 +401,9 @@ class Simulation:
         """The quantity behind a kernel's divergence code, in words (from the workspace)."""
         ST = self._ST
         if code == plant.NONFINITE_STATE:
+            for i, name in enumerate(State.__slots__[1:], start=1):
+                if not math.isfinite(ST[i]):
+                    return f"non-finite state: {name} = {ST[i]}"
             return "non-finite state"
         if code == plant.OUT_OF_BOX:
             bx0, by0, bz0, bx1, by1, bz1 = self._SW[plant.BOX : plant.BOX + 6].tolist()
@@ -362,6 +413,29 @@ class Simulation:
         if isinstance(c, CascadeGFTSM):
             c.read_outputs()
         return f"controller output is not finite (U_t={c.ut}, tau=({c.tx}, {c.ty}, {c.tz}))"
+
+    def _on_mj_warning(self, msg: str) -> None:
+        """MuJoCo's warning handler while this run steps: count the warning; the first one
+        ends the run at the step it belongs to (MuJoCo then resets the state and runs
+        ``mj_forward`` again: the clock's divergence code makes the callback hold from then
+        on, so no later sample is logged and no tick is counted twice)."""
+        self.mj_warnings += 1
+        clock = self._clock
+        if clock[plant.C_CODE] != 0:
+            return
+        # QACC is checked after the step's forward pass (the tick is claimed), QPOS/QVEL before it
+        step = max(int(clock[plant.C_STEP]) - (1 if "QACC" in msg else 0), 0)
+        clock[plant.C_CODE] = plant.MUJOCO_WARNING
+        clock[plant.C_DIVSTEP] = step
+        text = msg.split(" The simulation is unstable")[0].rstrip(".")
+        self._divergence = (f"MuJoCo: {text}", step * self._dt)
+
+    def _status(self, what: str, t: float) -> str:
+        """The status of a run that diverged at ``t`` (s) because of ``what``."""
+        n = self.n_logged
+        end = f"the log ends at t={self._buf[n - 1, 0]:.4f} s" if n else "nothing was logged"
+        warn = f", {self.mj_warnings} MuJoCo warning{'s' if self.mj_warnings != 1 else ''}" if self.mj_warnings else ""
+        return f"diverged at t={t:.4f} s: {what} ({end}{warn})"
 
     def _prepare_refs(self, k0: int, k1: int) -> None:
         """Sample the reference at the control ticks of physics steps [k0, k1)."""
@@ -392,7 +466,7 @@ class Simulation:
         self._prepare_refs(k, end)
         clock = self._clock
         try:
-            with control_callback(self._lean_callback() if self._lean else self._callback):
+            with control_callback(self._lean_callback() if self._lean else self._callback, self._on_mj_warning):
                 while k < end and clock[plant.C_CODE] == 0:
                     if k == drop:
                         self.drop_mass()
@@ -411,31 +485,12 @@ class Simulation:
                                     float(self._SW[plant.FLAGS + 1]))
         self.step_index = k
         self._sync_controller()
-        self._check_warnings()
         if self._divergence is not None:
             what, t = self._divergence
-            self.status = f"diverged at t={t:.4f} s: {what}"
+            self.status = self._status(what, t)
             raise DivergenceError(self.status, t)
         if k >= self.n_steps:
             self.status = "completed"
-
-    def _check_warnings(self) -> None:
-        d = self.data
-        nums = d.warning.number
-        if np.array_equal(nums, self._warnings0):  # the common case, cheap (one array compare)
-            return
-        for i, w in enumerate(d.warning):
-            if w.number != self._warnings0[i]:
-                name = mujoco.mjtWarning(i).name
-                # MuJoCo resets the state after a bad qacc; the first sample that went back in time marks it
-                t = self._buf[: self.n_logged, 0]
-                back = np.nonzero(np.diff(t) <= 0)[0]
-                if back.size:
-                    self.n_logged = int(back[0]) + 1
-                when = float(t[self.n_logged - 1]) if self.n_logged else 0.0
-                if self._divergence is None:
-                    self._divergence = (f"MuJoCo warning {name} (time index {w.lastinfo})", when)
-                self._warnings0[i] = w.number
 
     def run(self, progress: Callable[[float], None] | None = None, chunk: int = 2000) -> dict[str, Any]:
         """Run to the configured duration (or divergence); return the log.
