@@ -7,10 +7,8 @@ line on stderr naming what was wrong and where, nothing written).
 from __future__ import annotations
 
 import argparse
-import datetime as _dt
-import shutil
+import signal
 import sys
-import tempfile
 import time
 from pathlib import Path
 from typing import Any
@@ -57,35 +55,6 @@ def _load_cfg(args: argparse.Namespace) -> Any:
     return load_config(args.config, overrides)
 
 
-def _out_dir(arg: str | None, tag: str) -> Path:
-    if arg:
-        return Path(arg)
-    stamp = _dt.datetime.now().strftime("%Y%m%d-%H%M%S")
-    return Path("runs") / f"{stamp}-{tag}"
-
-
-class _Staging:
-    """Write results into a temporary sibling folder, then move it into place.
-
-    An interrupted or failed command leaves nothing half-written at ``final``.
-    """
-
-    def __init__(self, final: Path) -> None:
-        self.final = final
-        if final.exists() and any(final.iterdir()):
-            raise QuadMjError(f"--out {final}: folder exists and is not empty")
-        final.parent.mkdir(parents=True, exist_ok=True)
-        self.tmp = Path(tempfile.mkdtemp(prefix=f".{final.name}.", dir=final.parent))
-
-    def commit(self) -> None:
-        if self.final.exists():
-            self.final.rmdir()
-        self.tmp.rename(self.final)
-
-    def abort(self) -> None:
-        shutil.rmtree(self.tmp, ignore_errors=True)
-
-
 def _simulate(cfg: Any, label: str, progress: bool) -> tuple[dict[str, Any], dict[str, Any]]:
     from quad_mj.metrics import compute_metrics
     from quad_mj.simulation import Simulation
@@ -113,19 +82,19 @@ def _write_run(folder: Path, cfg: Any, log: dict[str, Any], metrics: dict[str, A
 
 def cmd_run(args: argparse.Namespace) -> int:
     from quad_mj.metrics import format_summary
+    from quad_mj.results import RunFolder
 
     cfg = _load_cfg(args)
-    out = _out_dir(args.out, cfg.controller.name)
-    stage = _Staging(out)
+    stage = RunFolder(args.out, cfg.controller.name)
     try:
         log, metrics = _simulate(cfg, cfg.controller.name, not args.quiet)
-        _write_run(stage.tmp, cfg, log, metrics)
+        _write_run(stage.stage(), cfg, log, metrics)
         if args.figures:
             from quad_mj.figures import single_run_figures
 
             md = cfg.events.mass_drop
-            single_run_figures(log, stage.tmp, md.time if md.enabled else None)
-        stage.commit()
+            single_run_figures(log, stage.stage(), md.time if md.enabled else None)
+        out = stage.commit()
     except BaseException:
         stage.abort()
         raise
@@ -138,25 +107,26 @@ def cmd_compare(args: argparse.Namespace) -> int:
     from quad_mj.config import load_config
     from quad_mj.figures import comparison_figures
     from quad_mj.metrics import format_summary
-    from quad_mj.results import write_text
+    from quad_mj.results import RunFolder, write_text
 
     base = _load_cfg(args)
     names = args.controllers.split(",")
     cfgs = {n: load_config(data=base.to_dict(), overrides=[f"controller.name={n}"]) for n in names}
-    out = _out_dir(args.out, "compare")
-    stage = _Staging(out)
+    stage = RunFolder(args.out, "compare")
     try:
         logs, metrics = {}, {}
         for n, cfg in cfgs.items():
             logs[n], metrics[n] = _simulate(cfg, n, not args.quiet)
-            _write_run(stage.tmp / n, cfg, logs[n], metrics[n])
+        tmp = stage.stage()
+        for n, cfg in cfgs.items():
+            _write_run(tmp / n, cfg, logs[n], metrics[n])
         md = base.events.mass_drop
         drop = md.time if md.enabled and md.fraction > 0 else None
         label = f"mass −{100 * md.fraction:.0f} %" if drop is not None else None
-        figs = comparison_figures(logs, stage.tmp, drop, mass_drop_label=label)
+        figs = comparison_figures(logs, tmp, drop, mass_drop_label=label)
         report = _report(base, metrics, logs, figs, args)
-        write_text(stage.tmp / "report.md", report)
-        stage.commit()
+        write_text(tmp / "report.md", report)
+        out = stage.commit()
     except BaseException:
         stage.abort()
         raise
@@ -363,16 +333,36 @@ def _parser() -> argparse.ArgumentParser:
     return p
 
 
+class Terminated(KeyboardInterrupt):
+    """SIGTERM, raised in the main thread like Ctrl-C so that the same clean-up runs."""
+
+
+def _on_sigterm(signum: int, frame: Any) -> None:
+    raise Terminated()
+
+
 def main(argv: list[str] | None = None) -> int:
+    """The ``quad-mj`` command; returns the exit code (SIGTERM: 143, Ctrl-C: 130, one line each)."""
     args = _parser().parse_args(argv)
+    prev = None
+    try:
+        prev = signal.signal(signal.SIGTERM, _on_sigterm)
+    except ValueError:  # not the main thread (tests calling main from a thread)
+        pass
     try:
         return int(args.fn(args))
     except QuadMjError as e:
         print(f"quad-mj: error: {e}", file=sys.stderr)
         return 2
+    except Terminated:
+        print("quad-mj: terminated (SIGTERM)", file=sys.stderr)
+        return 128 + signal.SIGTERM
     except KeyboardInterrupt:
         print("quad-mj: interrupted", file=sys.stderr)
         return 130
+    finally:
+        if prev is not None:
+            signal.signal(signal.SIGTERM, prev)
 
 
 if __name__ == "__main__":

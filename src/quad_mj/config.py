@@ -10,7 +10,6 @@ for a typo). ``dump_config`` writes the resolved config next to every result.
 from __future__ import annotations
 
 import dataclasses
-import math
 import re
 from pathlib import Path
 from typing import Any, Literal
@@ -126,7 +125,8 @@ class SimCfg:
               "must exceed sim.box_min on every axis")
         check(all(a < p < b for a, p, b in zip(self.box_min, self.initial_position, self.box_max)),
               f"{path}.initial_position", "must lie inside the divergence box")
-        check(abs(self.initial_yaw) <= 1e3, f"{path}.initial_yaw", f"must be within +-1000 rad, got {self.initial_yaw:g}")
+        check(abs(self.initial_yaw) <= 1e3, f"{path}.initial_yaw",
+              f"must be within +-1000 rad, got {self.initial_yaw:g}")
 
     @property
     def n_log(self) -> int:

@@ -31,7 +31,8 @@ from quad_mj.mixer import mix_kernel, mixer_size
 
 __all__ = ["LOG_VECTORS", "LOG_FIXED", "log_columns",
            "sim_size", "sim_views_py", "read_state", "apply_loads", "check_state", "log_row", "closed_loop_core",
-           "closed_loop_step", "OK", "NONFINITE_STATE", "MUJOCO_WARNING", "OUT_OF_BOX", "NONFINITE_OUTPUT", "ST", "LP", "COM", "BOX",
+           "closed_loop_step", "OK", "NONFINITE_STATE", "MUJOCO_WARNING", "OUT_OF_BOX", "NONFINITE_OUTPUT", "ST", "LP",
+           "COM", "BOX",
            "FLAGS", "LOFF", "MIX", "claim_tick", "end_tick", "clocked_step", "new_clock", "reset_clock", "step_time",
            "NOT_PENDING", "NO_TICK"]
 

@@ -9,12 +9,17 @@ leaves a half-written file behind.
 from __future__ import annotations
 
 import contextlib
+import ctypes
+import ctypes.util
+import datetime as _dt
+import errno
 import io
 import json
 import math
 import os
 import re
 import secrets
+import shutil
 import zipfile
 from collections.abc import Callable, Mapping
 from pathlib import Path
@@ -28,6 +33,8 @@ __all__ = [
     "CSV_FILE",
     "LOG_FIELDS",
     "LOG_FILE",
+    "RunFolder",
+    "rename_noreplace",
     "actuator_names",
     "csv_columns",
     "load_log",
@@ -281,3 +288,199 @@ def load_log(path: Path) -> dict[str, Any]:
         else:
             log[key] = arr
     return log
+
+
+# --------------------------------------------------------------------------- run folders
+
+_RENAME_NOREPLACE = 1  # linux/fs.h
+_AT_FDCWD = -100
+_renameat2: Any = None
+
+
+def _libc_renameat2() -> Any:
+    global _renameat2
+    if _renameat2 is None:
+        try:
+            libc = ctypes.CDLL(ctypes.util.find_library("c") or "libc.so.6", use_errno=True)
+            fn = libc.renameat2
+            fn.argtypes = [ctypes.c_int, ctypes.c_char_p, ctypes.c_int, ctypes.c_char_p, ctypes.c_uint]
+            fn.restype = ctypes.c_int
+            _renameat2 = fn
+        except (OSError, AttributeError):
+            _renameat2 = False
+    return _renameat2
+
+
+def rename_noreplace(src: Path, dst: Path) -> None:
+    """Move ``src`` to ``dst`` atomically, never replacing or merging into anything at ``dst``
+    (renameat2 with RENAME_NOREPLACE; where that is missing: claim ``dst`` with an exclusive
+    mkdir, then rename onto that empty folder of our own).
+
+    Raises:
+      FileExistsError: ``dst`` exists (a file, a folder, even an empty one).
+      OSError: any other failure of the move.
+    """
+    fn = _libc_renameat2()
+    if fn:
+        if fn(_AT_FDCWD, os.fsencode(src), _AT_FDCWD, os.fsencode(dst), _RENAME_NOREPLACE) == 0:
+            return
+        err = ctypes.get_errno()
+        if err not in (errno.ENOSYS, errno.EINVAL, errno.ENOTSUP):
+            raise (FileExistsError if err == errno.EEXIST else OSError)(err, os.strerror(err), str(dst))
+    os.mkdir(dst)  # FileExistsError if anything is there
+    try:
+        os.rename(src, dst)
+    except BaseException:
+        with contextlib.suppress(OSError):
+            os.rmdir(dst)
+        raise
+
+
+def _pid_alive(pid: int) -> bool:
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except PermissionError:
+        return True
+    return True
+
+
+class RunFolder:
+    """Where one command's results go: staged in a hidden sibling folder, moved into place at the end.
+
+    ``out`` given (``--out``): it must be a new or empty folder; it is claimed now (created,
+    and locked with flock), so a second command with the same ``--out`` is refused before it
+    simulates anything. ``out`` None: ``runs/<YYYYmmdd-HHMMSS>-<tag>``, or ``-2``, ``-3``, ...
+    if that exists when the results are moved (so runs started in the same second, in any
+    processes, all keep their folders). The move never replaces or merges into an existing
+    folder (:func:`rename_noreplace`). The staging folder ``.<name>.staging-<pid>-<hex>``
+    exists only while the results are written (after the simulation); one left by a killed
+    process is removed by the next command writing into the same parent folder.
+
+    Raises:
+      QuadMjError: a bad ``--out``: empty, an existing file, a non-empty folder, a folder
+        another quad-mj command is writing, or a place where no folder can be made (one line).
+    """
+
+    def __init__(self, out: str | Path | None, tag: str, root: Path = Path("runs")) -> None:
+        self.explicit = out is not None
+        self._lock_fd: int | None = None
+        self._created = False
+        self.tmp: Path | None = None
+        if out is not None:
+            if str(out).strip() == "":
+                raise QuadMjError("--out: empty path")
+            self.final = Path(out)
+            self.parent = self.final.parent
+            self._make_parent(self.final)
+            self._claim()
+        else:
+            stamp = _dt.datetime.now().strftime("%Y%m%d-%H%M%S")
+            self.final = root / f"{stamp}-{safe_name(tag)}"
+            self.parent = root
+            self._make_parent(self.final)
+        self._clean_stale()
+
+    def _make_parent(self, final: Path) -> None:
+        where = f"--out {final}" if self.explicit else str(final)
+        if final.exists() and not final.is_dir():
+            raise QuadMjError(f"{where}: exists and is not a folder")
+        for up in (self.parent, *self.parent.parents):  # the nearest existing ancestor must be a folder
+            if up.exists() or up.is_symlink():
+                if not up.is_dir():
+                    raise QuadMjError(f"{where}: {up} is not a folder")
+                break
+        try:
+            self.parent.mkdir(parents=True, exist_ok=True)
+        except OSError as e:
+            raise QuadMjError(f"{where}: cannot create the folder {self.parent}: {e.strerror}") from None
+        if not self.parent.is_dir():
+            raise QuadMjError(f"{where}: {self.parent} is not a folder")
+        if not os.access(self.parent, os.W_OK | os.X_OK):
+            raise QuadMjError(f"{where}: cannot write into {self.parent} (permission denied)")
+
+    def _claim(self) -> None:
+        """Create (or take, if empty) the --out folder and hold an exclusive lock on it."""
+        import fcntl
+
+        final = self.final
+        try:
+            os.mkdir(final)
+            self._created = True
+        except FileExistsError:
+            if not final.is_dir():
+                raise QuadMjError(f"--out {final}: exists and is not a folder") from None
+        except OSError as e:
+            raise QuadMjError(f"--out {final}: cannot create the folder: {e.strerror}") from None
+        fd = os.open(final, os.O_RDONLY | os.O_DIRECTORY)
+        try:
+            fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except OSError:
+            os.close(fd)
+            raise QuadMjError(f"--out {final}: another quad-mj command is writing into this folder") from None
+        self._lock_fd = fd
+        if any(final.iterdir()):  # checked under the lock: a finished run may just have moved in
+            self.release()
+            raise QuadMjError(f"--out {final}: folder exists and is not empty")
+
+    def _clean_stale(self) -> None:
+        """Remove staging folders of processes that no longer exist (a killed run's)."""
+        pat = re.compile(r"^\..+\.staging-(\d+)-[0-9a-f]{8}$")
+        with contextlib.suppress(OSError):
+            for p in self.parent.iterdir():
+                m = pat.match(p.name)
+                if m and int(m.group(1)) != os.getpid() and not _pid_alive(int(m.group(1))) and p.is_dir():
+                    shutil.rmtree(p, ignore_errors=True)
+
+    def stage(self) -> Path:
+        """The staging folder (created on the first call): write the results here."""
+        if self.tmp is None:
+            name = f".{self.final.name}.staging-{os.getpid()}-{secrets.token_hex(4)}"
+            tmp = self.parent / name
+            try:
+                tmp.mkdir()
+            except OSError as e:
+                raise QuadMjError(f"{self.final}: cannot create a folder in {self.parent}: {e.strerror}") from None
+            self.tmp = tmp
+        return self.tmp
+
+    def commit(self) -> Path:
+        """Move the staged results into place; returns the folder they are in now."""
+        tmp = self.stage()
+        if self.explicit:
+            try:
+                os.rename(tmp, self.final)  # onto the empty folder claimed (and locked) above
+                self.tmp = None
+                return self.final
+            except OSError as e:
+                if e.errno not in (errno.ENOTEMPTY, errno.EEXIST):
+                    raise
+            finally:
+                self.release()
+        base = self.final
+        for n in range(1, 10_000):
+            dst = base if n == 1 else base.with_name(f"{base.name}-{n}")
+            try:
+                rename_noreplace(tmp, dst)
+            except FileExistsError:
+                continue
+            self.tmp, self.final = None, dst
+            return dst
+        raise QuadMjError(f"{base}: no free folder name")  # pragma: no cover
+
+    def release(self) -> None:
+        """Drop the lock on the --out folder."""
+        if self._lock_fd is not None:
+            os.close(self._lock_fd)
+            self._lock_fd = None
+
+    def abort(self) -> None:
+        """Remove the staged results (and the --out folder if this command created it, still empty)."""
+        if self.tmp is not None:
+            shutil.rmtree(self.tmp, ignore_errors=True)
+            self.tmp = None
+        if self._created:
+            with contextlib.suppress(OSError):
+                os.rmdir(self.final)
+        self.release()
