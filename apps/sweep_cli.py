@@ -27,6 +27,9 @@ def add_commands(sub: argparse._SubParsersAction) -> None:
     s.add_argument("--out", required=True, metavar="DIR", help="output folder (must be new or empty, or --resume)")
     s.add_argument("--resume", action="store_true",
                    help="continue in DIR: skip runs already in results.csv (rows with status error are rerun)")
+    s.add_argument("--force", action="store_true",
+                   help="with --resume: continue even if SWEEP.yaml differs from the spec DIR was started with "
+                        "(the old spec is kept as DIR/sweep.<hash>.yaml)")
     s.add_argument("--executor", choices=("local", "ray"), default="local",
                    help="local processes (default) or Ray (pip install 'quad-mj[ray]')")
     s.add_argument("--address", metavar="ADDR", help="Ray cluster to connect to (default: start a local instance)")
@@ -76,7 +79,9 @@ def cmd_sweep(args: argparse.Namespace) -> int:
     if args.workers is not None and args.workers < 1:
         raise QuadMjError(f"--workers: must be >= 1, got {args.workers}")
     spec = load_sweep(args.sweep)
-    p = plan(spec, args.out, resume=args.resume)
+    if args.force and not args.resume:
+        raise QuadMjError("--force: only with --resume")
+    p = plan(spec, args.out, resume=args.resume, force=args.force)
     collapsed = spec.n_combinations - len(p.runs)
     ex = make_executor(args.executor, workers=args.workers, address=args.address)
     where = f"ray ({args.address or 'local instance'})" if args.executor == "ray" else "local"

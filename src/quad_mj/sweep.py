@@ -96,6 +96,7 @@ __all__ = [
     "run_id",
     "run_one",
     "run_sweep",
+    "spec_hash",
 ]
 
 RESULTS_FILE = "results.csv"
@@ -628,7 +629,14 @@ def parse_cell(s: str) -> Any:
 
 def _read_csv(path: Path) -> tuple[list[str], list[dict[str, str]], bool]:
     """(header, complete rows as text, whether something was dropped: a torn last line)."""
-    text = path.read_text(encoding="utf-8")
+    try:
+        text = path.read_bytes().decode("utf-8")
+    except UnicodeDecodeError as e:
+        raise QuadMjError(f"{path}: not a results file (byte {e.start} is not UTF-8 text)") from None
+    except OSError as e:
+        raise QuadMjError(f"{path}: cannot read: {e.strerror}") from None
+    if "\x00" in text:
+        raise QuadMjError(f"{path}: not a results file (it holds NUL bytes)")
     torn = bool(text) and not text.endswith("\n")
     lines = text.splitlines(keepends=True)
     if torn:
@@ -723,15 +731,18 @@ class SweepOutcome:
     wall_time_s: float
 
 
-def plan(spec: SweepSpec, out: str | Path, *, resume: bool = False) -> Plan:
+def plan(spec: SweepSpec, out: str | Path, *, resume: bool = False, force: bool = False) -> Plan:
     """Expand and validate ``spec`` and check the output folder; writes nothing.
 
     Raises:
       ConfigError: the spec (see :func:`expand`).
-      QuadMjError: ``out`` is not empty (without resume), holds another sweep's results, or
-        another process is writing into it (the plan holds a lock on the folder until
-        :func:`execute` ends).
+      QuadMjError: ``out`` is not empty (without resume), holds another sweep's results
+        (other columns, another base, or, unless ``force``, another spec: the first differing
+        key is named), or another process is writing into it (the plan holds a lock on the
+        folder until :func:`execute` ends).
     """
+    if str(out).strip() == "":
+        raise QuadMjError("--out: empty path")
     out = Path(out)
     runs = expand(spec)
     if out.exists() and not out.is_dir():
@@ -739,13 +750,14 @@ def plan(spec: SweepSpec, out: str | Path, *, resume: bool = False) -> Plan:
     lock = _DirLock(out)
     lock.acquire()
     try:
-        return _plan(spec, runs, out, resume, lock)
+        return _plan(spec, runs, out, resume, lock, force)
     except BaseException:
         lock.release()
         raise
 
 
-def _plan(spec: SweepSpec, runs: list[RunSpec], out: Path, resume: bool, lock: _DirLock) -> Plan:
+def _plan(spec: SweepSpec, runs: list[RunSpec], out: Path, resume: bool, lock: _DirLock,
+          force: bool = False) -> Plan:
     cols = columns(spec)
     kept: list[dict[str, str]] = []
     rewrite = False
@@ -761,7 +773,13 @@ def _plan(spec: SweepSpec, runs: list[RunSpec], out: Path, resume: bool, lock: _
             raise QuadMjError(f"--resume: {results} has other columns than this sweep "
                               f"(varied keys differ); use a new --out")
         _check_base(out, spec)
-        kept = [r for r in rows if r.get("status") in _FINAL]
+        if not force:
+            _check_spec(out, spec)
+        kept, ids_kept = [], set()
+        for r in rows:  # final rows only, each run once (the first row of a run id wins)
+            if r.get("status") in _FINAL and r["run_id"] not in ids_kept:
+                kept.append(r)
+                ids_kept.add(r["run_id"])
         rewrite = torn or len(kept) != len(rows) or not header
     done = {r["run_id"] for r in kept}
     todo = [r for r in runs if r.run_id not in done]
@@ -789,12 +807,99 @@ def _check_base(out: Path, spec: SweepSpec) -> None:
                           f"{spec.portable_base}; use a new --out")
 
 
+def spec_hash(spec: SweepSpec) -> str:
+    """SHA-256 (hex) of the resolved spec (:meth:`SweepSpec.to_data` as canonical JSON) and of
+    the base config file's bytes: two sweeps with equal hashes run the same study."""
+    text = json.dumps(spec.to_data(), sort_keys=True, separators=(",", ":"), allow_nan=True, default=str)
+    h = hashlib.sha256(text.encode("utf-8"))
+    if spec.base_path is not None:
+        h.update(b"\0base\0")
+        h.update(_base_digest(spec).encode("ascii"))
+    return h.hexdigest()
+
+
+def _base_digest(spec: SweepSpec) -> str:
+    try:
+        return hashlib.sha256(Path(spec.base_path or "").read_bytes()).hexdigest()
+    except OSError:
+        return ""
+
+
+_HASH_LINE = "# spec sha256: "
+_BASE_LINE = "# base sha256: "
+
+
+def _first_difference(old: Any, new: Any, where: str = "") -> tuple[str, Any, Any] | None:
+    """The first dotted key (in ``new``'s order, then ``old``'s) where two plain-data specs differ."""
+    if isinstance(old, Mapping) and isinstance(new, Mapping):
+        for k in [*new, *(k for k in old if k not in new)]:
+            sub = f"{where}.{k}" if where else str(k)
+            if k not in old:
+                return sub, "(absent)", new[k]
+            if k not in new:
+                return sub, old[k], "(absent)"
+            d = _first_difference(old[k], new[k], sub)
+            if d is not None:
+                return d
+        return None
+    if isinstance(old, list) and isinstance(new, list) and len(old) == len(new):
+        for i, (a, b) in enumerate(zip(old, new)):
+            d = _first_difference(a, b, f"{where}[{i}]")
+            if d is not None:
+                return d
+        return None
+    same = old == new and type(old) is type(new) or (_is_number(old) and _is_number(new) and old == new)
+    return None if same else (where or "(spec)", old, new)
+
+
+def _check_spec(out: Path, spec: SweepSpec) -> None:
+    """Refuse to resume into a folder whose recorded spec is not this one (the first differing key)."""
+    from quad_mj.config import yaml_load
+
+    p = out / SPEC_FILE
+    if not p.is_file():
+        return
+    try:
+        text = p.read_bytes().decode("utf-8")
+        old = yaml_load(text)
+    except (OSError, UnicodeDecodeError, yaml.YAMLError):
+        raise QuadMjError(f"--resume: {p}: not a readable sweep spec; use --force to continue anyway, "
+                          "or a new --out") from None
+    if not isinstance(old, dict):
+        raise QuadMjError(f"--resume: {p}: not a sweep spec; use --force to continue anyway, or a new --out")
+    new = spec.to_data()
+    old.pop("base", None)
+    new.pop("base", None)  # (the base file itself is compared by path and by content)
+    d = _first_difference(old, new)
+    if d is not None:
+        key, a, b = d
+        raise QuadMjError(f"--resume: {p}: {key}: this sweep has {json.dumps(b, default=str)}, the folder's "
+                          f"runs used {json.dumps(a, default=str)}; use --force to mix them, or a new --out")
+    base_line = next((ln for ln in text.splitlines() if ln.startswith(_BASE_LINE)), None)
+    if base_line is not None and base_line[len(_BASE_LINE):].strip() != _base_digest(spec):
+        raise QuadMjError(f"--resume: {p}: base: {spec.portable_base} changed since the folder's runs; "
+                          "use --force to mix them, or a new --out")
+
+
 def _write_spec(p: Plan) -> None:
     from quad_mj.results import write_text
 
+    target = p.out / SPEC_FILE
+    digest = spec_hash(p.spec)
+    if target.is_file():  # resumed with --force into another spec: keep the old one beside
+        try:
+            old_text = target.read_bytes().decode("utf-8", "replace")
+        except OSError:
+            old_text = ""
+        old_hash = next((ln[len(_HASH_LINE):].strip() for ln in old_text.splitlines()
+                         if ln.startswith(_HASH_LINE)), "")
+        if old_hash != digest:
+            tag = old_hash[:12] or hashlib.sha256(old_text.encode("utf-8")).hexdigest()[:12]
+            write_text(p.out / f"sweep.{tag}.yaml", old_text)
     head = (f"# quad-mj sweep, resolved from {p.spec.source}: {len(p.runs)} runs\n"
-            f"# rerun or continue with: quad-mj sweep {p.out / SPEC_FILE} --out {p.out} --resume\n")
-    write_text(p.out / SPEC_FILE, head + yaml.safe_dump(p.spec.to_data(), sort_keys=False))
+            f"# rerun or continue with: quad-mj sweep {p.out / SPEC_FILE} --out {p.out} --resume\n"
+            f"{_HASH_LINE}{digest}\n{_BASE_LINE}{_base_digest(p.spec)}\n")
+    write_text(target, head + yaml.safe_dump(p.spec.to_data(), sort_keys=False))
 
 
 def execute(p: Plan, executor: Executor, *, save_logs: bool = False,
