@@ -8,7 +8,10 @@ submission), so a sweep of any size holds only a window of futures.
 
 * :class:`LocalExecutor` uses :class:`concurrent.futures.ProcessPoolExecutor` (forkserver
   start method where available, so no worker inherits the parent's threads). With
-  ``workers=1`` it calls the function in this process, one item after the other.
+  ``workers=1`` it calls the function in this process, one item after the other. The
+  workers and the forkserver die with the process that started them, also when it is
+  SIGKILLed (:mod:`quad_mj._lifeline`); the resource tracker then sees its pipe close and
+  exits too, so nothing is left holding the caller's stdout/stderr.
 * :class:`RayExecutor` starts a local Ray instance (``address=None``) or connects to a
   running cluster (``address="auto"`` or ``"ray://host:10001"``). Ray is optional:
   ``pip install 'quad-mj[ray]'``.
@@ -66,9 +69,16 @@ def _cpu_count() -> int:
     return max(1, os.cpu_count() or 1)
 
 
-def _ignore_sigint() -> None:
-    """Worker initializer: Ctrl-C interrupts the parent only, which then shuts the pool down."""
+def _init_worker(parent: int) -> None:
+    """Worker initializer: Ctrl-C interrupts the parent only, which then shuts the pool down;
+    the worker ends when the sweep's process ``parent`` ends (however it ends: a SIGKILL
+    leaves no worker behind) or when its own parent, the forkserver, does."""
+    from quad_mj import _lifeline
+
     signal.signal(signal.SIGINT, signal.SIG_IGN)
+    signal.signal(signal.SIGTERM, signal.SIG_DFL)
+    _lifeline.die_with_parent()
+    _lifeline.watch_parent(parent)
 
 
 class LocalExecutor:
@@ -98,8 +108,13 @@ class LocalExecutor:
         methods = multiprocessing.get_all_start_methods()
         ctx = multiprocessing.get_context("forkserver" if "forkserver" in methods else "spawn")
         if ctx.get_start_method() == "forkserver":
-            ctx.set_forkserver_preload(["quad_mj.sweep", "quad_mj.simulation"])
-        return cf.ProcessPoolExecutor(max_workers=self.workers, mp_context=ctx, initializer=_ignore_sigint)
+            from quad_mj import _lifeline
+
+            # the forkserver dies with this process (it is started on first use, from this one)
+            os.environ[_lifeline.ENV] = str(os.getpid())
+            ctx.set_forkserver_preload(["quad_mj._lifeline", "quad_mj.sweep", "quad_mj.simulation"])
+        return cf.ProcessPoolExecutor(max_workers=self.workers, mp_context=ctx, initializer=_init_worker,
+                                      initargs=(os.getpid(),))
 
     def imap_unordered(self, fn: Callable[[T], R], items: Iterable[T]) -> Iterator[tuple[T, R | BaseException]]:
         """Yield ``(item, fn(item))`` (or the exception it raised) as calls complete."""

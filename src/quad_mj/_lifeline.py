@@ -1,0 +1,70 @@
+"""Tie the helper processes of a local process pool to the process that started them.
+
+Imported first in the forkserver (as a preload module, see
+:class:`quad_mj.executors.LocalExecutor`): if ``QUAD_MJ_LIFELINE`` holds the pid of this
+process's parent, the kernel is asked to SIGKILL this process when that parent dies
+(``prctl(PR_SET_PDEATHSIG)``, Linux), so a SIGKILLed sweep leaves no forkserver behind. The
+pool's workers watch the sweep's process themselves (:func:`watch_parent`). Imported anywhere
+else the module does nothing.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import ctypes
+import ctypes.util
+import os
+import select
+import signal
+import threading
+
+__all__ = ["ENV", "die_with_parent", "watch_parent"]
+
+ENV = "QUAD_MJ_LIFELINE"
+_PR_SET_PDEATHSIG = 1
+
+
+def die_with_parent() -> bool:
+    """Ask the kernel to SIGKILL this process when its parent (thread) exits; False where unsupported."""
+    try:
+        libc = ctypes.CDLL(ctypes.util.find_library("c") or "libc.so.6", use_errno=True)
+        return libc.prctl(_PR_SET_PDEATHSIG, int(signal.SIGKILL), 0, 0, 0) == 0
+    except (OSError, AttributeError):
+        return False
+
+
+def watch_parent(pid: int, poll_s: float = 1.0) -> None:
+    """End this process (``os._exit(1)``) as soon as process ``pid`` exits: a daemon thread
+    waits on a pidfd (Linux >= 5.3), else polls every ``poll_s`` seconds."""
+
+    def wait_pidfd(fd: int) -> None:
+        with contextlib.suppress(OSError, ValueError):
+            select.select([fd], [], [])
+        os._exit(1)
+
+    def poll() -> None:
+        while True:
+            try:
+                os.kill(pid, 0)
+            except ProcessLookupError:
+                os._exit(1)
+            except PermissionError:
+                pass
+            threading.Event().wait(poll_s)
+
+    try:
+        fd = os.pidfd_open(pid)
+    except (AttributeError, OSError):
+        try:
+            os.kill(pid, 0)
+        except ProcessLookupError:
+            os._exit(1)
+        except PermissionError:
+            pass
+        threading.Thread(target=poll, name="quad-mj-lifeline", daemon=True).start()
+        return
+    threading.Thread(target=wait_pidfd, args=(fd,), name="quad-mj-lifeline", daemon=True).start()
+
+
+if os.environ.get(ENV) == str(os.getppid()) and die_with_parent() and os.getppid() != int(os.environ[ENV]):
+    os._exit(1)  # the parent died between the check and prctl
