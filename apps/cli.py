@@ -280,10 +280,19 @@ def cmd_inspect(args: argparse.Namespace) -> int:
 
 
 def cmd_view(args: argparse.Namespace) -> int:
+    """``quad-mj view``: address, config and model are checked before the server starts."""
+    from quad_mj.apps.viewer_args import check_address, exposure_warning
+
+    loopback = check_address(args.host, args.port)
+    cfg = _load_cfg(args)
+    from quad_mj.simulation import Simulation
+
+    Simulation(cfg)  # the airframe and the controller load (ModelError, ConfigError) before any server
+    if not loopback:
+        print(exposure_warning(args.host, args.port), file=sys.stderr, flush=True)
     from quad_mj.apps.viewer import serve
 
-    cfg = _load_cfg(args)
-    serve(cfg, host=args.host, port=args.port)
+    serve(cfg, host=args.host, port=args.port, checked=True)
     return 0
 
 

@@ -1090,8 +1090,22 @@ class ViewerApp:
         return "\n".join(lines)
 
 
-def serve(cfg: Config, host: str = "127.0.0.1", port: int = 8080) -> None:
-    """Serve the viewer of ``cfg`` at http://host:port until Ctrl-C (prints the URL)."""
+def serve(cfg: Config, host: str = "127.0.0.1", port: int = 8080, *, checked: bool = False) -> None:
+    """Serve the viewer of ``cfg`` at http://host:port until Ctrl-C (prints the URL).
+
+    Unless ``checked`` (the CLI did it), the address, the config and the model are checked
+    first (:func:`quad_mj.apps.viewer_args.check_address`), so a bad one is a one-line
+    QuadMjError before any server starts.
+    """
+    if not checked:
+        import sys
+
+        from quad_mj.apps.viewer_args import check_address, exposure_warning
+
+        loopback = check_address(host, port)
+        Simulation(cfg)
+        if not loopback:
+            print(exposure_warning(host, port), file=sys.stderr, flush=True)
     app = ViewerApp(cfg, host=host, port=port)
     app.start()
     print(f"quad-mj viewer: http://{host}:{app.port}", flush=True)
