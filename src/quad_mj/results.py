@@ -13,6 +13,7 @@ import ctypes
 import ctypes.util
 import datetime as _dt
 import errno
+import hashlib
 import io
 import json
 import math
@@ -20,6 +21,8 @@ import os
 import re
 import secrets
 import shutil
+import socket
+import sys
 import zipfile
 from collections.abc import Callable, Mapping
 from pathlib import Path
@@ -34,6 +37,7 @@ __all__ = [
     "LOG_FIELDS",
     "LOG_FILE",
     "RunFolder",
+    "check_folder_place",
     "rename_noreplace",
     "actuator_names",
     "csv_columns",
@@ -336,6 +340,36 @@ def rename_noreplace(src: Path, dst: Path) -> None:
         raise
 
 
+def check_folder_place(final: Path, where: str) -> None:
+    """Check that folder ``final`` can be made: not an existing file, the nearest existing
+    ancestor a folder, the parent creatable (it is created) and writable (a probe folder is
+    made and removed). ``where`` starts the message (``--out DIR``).
+
+    Raises:
+      QuadMjError: one line naming what is in the way.
+    """
+    final = Path(final)
+    parent = final.parent
+    if final.exists() and not final.is_dir():
+        raise QuadMjError(f"{where}: exists and is not a folder")
+    for up in (parent, *parent.parents):  # the nearest existing ancestor must be a folder
+        if up.exists() or up.is_symlink():
+            if not up.is_dir():
+                raise QuadMjError(f"{where}: {up} is not a folder")
+            break
+    try:
+        parent.mkdir(parents=True, exist_ok=True)
+    except OSError as e:
+        raise QuadMjError(f"{where}: cannot create the folder {parent}: {e.strerror}") from None
+    probe = parent / f".{final.name}.probe-{os.getpid()}-{secrets.token_hex(4)}"
+    try:
+        probe.mkdir()
+    except OSError as e:
+        raise QuadMjError(f"{where}: cannot create a folder in {parent}: {e.strerror}") from None
+    with contextlib.suppress(OSError):
+        probe.rmdir()
+
+
 def _pid_alive(pid: int) -> bool:
     try:
         os.kill(pid, 0)
@@ -349,9 +383,9 @@ def _pid_alive(pid: int) -> bool:
 class RunFolder:
     """Where one command's results go: staged in a hidden sibling folder, moved into place at the end.
 
-    ``out`` given (``--out``): it must be a new or empty folder; it is claimed now (created,
-    and locked with flock), so a second command with the same ``--out`` is refused before it
-    simulates anything. ``out`` None: ``runs/<YYYYmmdd-HHMMSS>-<tag>``, or ``-2``, ``-3``, ...
+    ``out`` given (``--out``): it must be a new or empty folder; it is claimed now (see
+    :meth:`_claim`; nothing is created), so a second command with the same ``--out`` is
+    refused before it simulates anything. ``out`` None: ``runs/<YYYYmmdd-HHMMSS>-<tag>``, or ``-2``, ``-3``, ...
     if that exists when the results are moved (so runs started in the same second, in any
     processes, all keep their folders). The move never replaces or merges into an existing
     folder (:func:`rename_noreplace`). The staging folder ``.<name>.staging-<pid>-<hex>``
@@ -365,8 +399,7 @@ class RunFolder:
 
     def __init__(self, out: str | Path | None, tag: str, root: Path = Path("runs")) -> None:
         self.explicit = out is not None
-        self._lock_fd: int | None = None
-        self._created = False
+        self._claim_sock: socket.socket | None = None
         self.tmp: Path | None = None
         if out is not None:
             if str(out).strip() == "":
@@ -383,46 +416,27 @@ class RunFolder:
         self._clean_stale()
 
     def _make_parent(self, final: Path) -> None:
-        where = f"--out {final}" if self.explicit else str(final)
-        if final.exists() and not final.is_dir():
-            raise QuadMjError(f"{where}: exists and is not a folder")
-        for up in (self.parent, *self.parent.parents):  # the nearest existing ancestor must be a folder
-            if up.exists() or up.is_symlink():
-                if not up.is_dir():
-                    raise QuadMjError(f"{where}: {up} is not a folder")
-                break
-        try:
-            self.parent.mkdir(parents=True, exist_ok=True)
-        except OSError as e:
-            raise QuadMjError(f"{where}: cannot create the folder {self.parent}: {e.strerror}") from None
-        if not self.parent.is_dir():
-            raise QuadMjError(f"{where}: {self.parent} is not a folder")
-        if not os.access(self.parent, os.W_OK | os.X_OK):
-            raise QuadMjError(f"{where}: cannot write into {self.parent} (permission denied)")
+        check_folder_place(final, f"--out {final}" if self.explicit else str(final))
 
     def _claim(self) -> None:
-        """Create (or take, if empty) the --out folder and hold an exclusive lock on it."""
-        import fcntl
-
+        """Refuse an --out that is not new or empty, or that another quad-mj command holds; then
+        hold it: an abstract Unix socket named after the folder's real path (Linux: the kernel
+        releases it when the process ends, however it ends, and nothing is left on disk)."""
         final = self.final
-        try:
-            os.mkdir(final)
-            self._created = True
-        except FileExistsError:
-            if not final.is_dir():
-                raise QuadMjError(f"--out {final}: exists and is not a folder") from None
-        except OSError as e:
-            raise QuadMjError(f"--out {final}: cannot create the folder: {e.strerror}") from None
-        fd = os.open(final, os.O_RDONLY | os.O_DIRECTORY)
-        try:
-            fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
-        except OSError:
-            os.close(fd)
-            raise QuadMjError(f"--out {final}: another quad-mj command is writing into this folder") from None
-        self._lock_fd = fd
-        if any(final.iterdir()):  # checked under the lock: a finished run may just have moved in
-            self.release()
+        if final.is_dir() and any(final.iterdir()):
             raise QuadMjError(f"--out {final}: folder exists and is not empty")
+        key = hashlib.sha256(os.fsencode(os.path.realpath(final))).hexdigest()[:40]
+        sock = None
+        if hasattr(socket, "AF_UNIX") and sys.platform.startswith("linux"):
+            sock = socket.socket(socket.AF_UNIX, socket.SOCK_STREAM)
+            try:
+                sock.bind(f"\0quad-mj-out-{key}")
+            except OSError as e:
+                sock.close()
+                if e.errno == errno.EADDRINUSE:
+                    raise QuadMjError(f"--out {final}: another quad-mj command is writing into this folder") from None
+                sock = None
+        self._claim_sock = sock
 
     def _clean_stale(self) -> None:
         """Remove staging folders of processes that no longer exist (a killed run's)."""
@@ -448,16 +462,20 @@ class RunFolder:
     def commit(self) -> Path:
         """Move the staged results into place; returns the folder they are in now."""
         tmp = self.stage()
-        if self.explicit:
-            try:
-                os.rename(tmp, self.final)  # onto the empty folder claimed (and locked) above
-                self.tmp = None
-                return self.final
-            except OSError as e:
-                if e.errno not in (errno.ENOTEMPTY, errno.EEXIST):
-                    raise
-            finally:
-                self.release()
+        try:
+            if self.explicit and self.final.is_dir():
+                try:
+                    os.rename(tmp, self.final)  # onto an empty folder (never a non-empty one: ENOTEMPTY)
+                    self.tmp = None
+                    return self.final
+                except OSError as e:
+                    if e.errno not in (errno.ENOTEMPTY, errno.EEXIST):
+                        raise
+            return self._move_to_free_name(tmp)
+        finally:
+            self.release()
+
+    def _move_to_free_name(self, tmp: Path) -> Path:
         base = self.final
         for n in range(1, 10_000):
             dst = base if n == 1 else base.with_name(f"{base.name}-{n}")
@@ -470,17 +488,14 @@ class RunFolder:
         raise QuadMjError(f"{base}: no free folder name")  # pragma: no cover
 
     def release(self) -> None:
-        """Drop the lock on the --out folder."""
-        if self._lock_fd is not None:
-            os.close(self._lock_fd)
-            self._lock_fd = None
+        """Let another command use the --out folder."""
+        if self._claim_sock is not None:
+            self._claim_sock.close()
+            self._claim_sock = None
 
     def abort(self) -> None:
-        """Remove the staged results (and the --out folder if this command created it, still empty)."""
+        """Remove the staged results."""
         if self.tmp is not None:
             shutil.rmtree(self.tmp, ignore_errors=True)
             self.tmp = None
-        if self._created:
-            with contextlib.suppress(OSError):
-                os.rmdir(self.final)
         self.release()

@@ -743,10 +743,14 @@ def plan(spec: SweepSpec, out: str | Path, *, resume: bool = False, force: bool 
     """
     if str(out).strip() == "":
         raise QuadMjError("--out: empty path")
+    from quad_mj.results import check_folder_place
+
     out = Path(out)
     runs = expand(spec)
     if out.exists() and not out.is_dir():
         raise QuadMjError(f"--out {out}: not a folder")
+    if not out.exists():
+        check_folder_place(out, f"--out {out}")
     lock = _DirLock(out)
     lock.acquire()
     try:
