@@ -113,7 +113,8 @@ def load_model(path: str | Path) -> mujoco.MjModel:
     """Compile an MJCF file (a fresh copy of a per-process cache keyed on path and mtime).
 
     Raises:
-      ModelError: the file is missing or MuJoCo cannot load it (MuJoCo's own message).
+      ModelError: the file is missing, MuJoCo cannot load it or warns while loading it
+        (MuJoCo's own message, on one line).
     """
     p = Path(path)
     if not p.is_file():
@@ -121,11 +122,18 @@ def load_model(path: str | Path) -> mujoco.MjModel:
     key = (str(p.resolve()), p.stat().st_mtime)
     cached = _MODELS.get(key)
     if cached is None:
+        warned: list[str] = []  # MuJoCo's parser warnings (a NaN in the XML) are not printed
+        prev = mujoco.get_mju_user_warning()
+        mujoco.set_mju_user_warning(warned.append)
         try:
             cached = mujoco.MjModel.from_xml_path(str(p))
         except Exception as e:  # MuJoCo raises ValueError with a multi-line message
             msg = " ".join(str(e).split())
             raise ModelError(f"{p}: MuJoCo cannot load it: {msg}") from None
+        finally:
+            mujoco.set_mju_user_warning(prev)
+        if warned:  # e.g. "XML contains a 'NaN'": refused like any other non-finite input
+            raise ModelError(f"{p}: MuJoCo warns: {' '.join(warned[0].split())}")
         if len(_MODELS) > 32:
             _MODELS.clear()
         _MODELS[key] = cached

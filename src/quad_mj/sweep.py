@@ -748,7 +748,7 @@ def plan(spec: SweepSpec, out: str | Path, *, resume: bool = False, force: bool 
     out = Path(out)
     runs = expand(spec)
     if out.exists() and not out.is_dir():
-        raise QuadMjError(f"--out {out}: not a folder")
+        raise QuadMjError(f"--out {out}: exists and is not a folder")
     if not out.exists():
         check_folder_place(out, f"--out {out}")
     lock = _DirLock(out)

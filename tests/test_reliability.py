@@ -1,0 +1,464 @@
+"""Reliability: nothing lost, nothing hangs, every bad value refused (issue 9's failures 1-9).
+
+Each test is named for the guarantee it checks; the README's "Guarantees" section lists them.
+Tests that need real processes (parallel runs, killed sweeps, the viewer's startup) start
+``quad-mj`` as a subprocess; the others call the CLI's ``main`` in this process.
+"""
+
+from __future__ import annotations
+
+import datetime as dt
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from quad_mj.apps.cli import main
+from quad_mj.config import load_config
+from quad_mj.errors import ConfigError
+from quad_mj.results import RunFolder, load_log
+from quad_mj.simulation import Simulation
+
+QUAD_MJ = str(Path(sys.executable).parent / "quad-mj")
+RUN_FILES = {"log.npz", "log.csv", "metrics.json", "config.yaml"}
+
+
+def _cli(capsys, *argv: str) -> tuple[int, str, str]:
+    rc = main(list(argv))
+    out, err = capsys.readouterr()
+    return rc, out, err
+
+
+def _one_error_line(err: str, *needles: str) -> None:
+    lines = err.strip().splitlines()
+    assert len(lines) == 1 and lines[0].startswith("quad-mj: error: "), err
+    for n in needles:
+        assert n in lines[0], (n, lines[0])
+
+
+def _sweep_file(path: Path, duration: float = 0.3, scales: tuple[float, ...] = (0.5, 1.0)) -> Path:
+    path.write_text(f"set:\n  sim.duration: {duration}\ngrid:\n  disturbance.scale: {list(scales)}\n")
+    return path
+
+
+# ---------------------------------------------------------------------------- 1. run folders
+def test_runs_started_in_the_same_second_keep_every_folder(tmp_path, monkeypatch, capsys):
+    """The default folder's name is taken (as by a run started in the same second): the run
+    moves its results to the next free name and leaves the other folder as it was."""
+    monkeypatch.chdir(tmp_path)
+    now = dt.datetime.now()
+    taken = []
+    for s in range(0, 40):  # every name the run could pick in the next 40 s
+        stamp = (now + dt.timedelta(seconds=s)).strftime("%Y%m%d-%H%M%S")
+        d = tmp_path / "runs" / f"{stamp}-gftsm_rbf"
+        d.mkdir(parents=True)
+        (d / "other.txt").write_text("another run's results\n")
+        taken.append(d)
+    rc, out, _ = _cli(capsys, "run", "--quiet", "--set", "sim.duration=0.2")
+    assert rc == 0
+    new = [p for p in (tmp_path / "runs").iterdir() if p not in taken]
+    assert len(new) == 1 and new[0].name.endswith("-gftsm_rbf-2")
+    assert {p.name for p in new[0].iterdir()} == RUN_FILES
+    assert f"wrote {Path('runs') / new[0].name}/" in out
+    for d in taken:
+        assert [p.name for p in d.iterdir()] == ["other.txt"]
+
+
+def test_eight_parallel_runs_keep_eight_complete_folders(tmp_path):
+    env = {**os.environ, "PYTHONUNBUFFERED": "1"}
+    procs = [subprocess.Popen([QUAD_MJ, "run", "--quiet", "--set", f"sim.duration={0.2 + 0.01 * i}"], cwd=tmp_path,
+                              stdout=subprocess.PIPE, stderr=subprocess.PIPE, env=env) for i in range(8)]
+    results = [p.communicate(timeout=600) for p in procs]
+    assert [p.returncode for p in procs] == [0] * 8, [r[1].decode()[-300:] for r in results]
+    folders = sorted((tmp_path / "runs").iterdir())
+    assert len(folders) == 8, folders
+    durations = set()
+    for f in folders:
+        assert {p.name for p in f.iterdir()} == RUN_FILES, f
+        durations.add(load_config(f / "config.yaml").sim.duration)
+    assert durations == {0.2 + 0.01 * i for i in range(8)}  # each run's own results, none merged
+
+
+def test_an_out_in_use_is_refused_before_simulating(tmp_path, monkeypatch, capsys):
+    monkeypatch.chdir(tmp_path)
+    holder = RunFolder("res", "gftsm_rbf")  # as a run simulating into --out res holds it
+    try:
+        calls: list = []
+        with monkeypatch.context() as m:
+            m.setattr("quad_mj.apps.cli._simulate", lambda *a: calls.append(a))
+            rc, _, err = _cli(capsys, "run", "--out", "res")
+        assert rc == 2 and not calls
+        _one_error_line(err, "--out res: another quad-mj command is writing into this folder")
+    finally:
+        holder.abort()
+    rc, _, _ = _cli(capsys, "run", "--quiet", "--set", "sim.duration=0.2", "--out", "res")
+    assert rc == 0 and {p.name for p in (tmp_path / "res").iterdir()} == RUN_FILES
+
+
+def test_the_final_move_never_merges_into_a_folder_filled_meanwhile(tmp_path, monkeypatch, capsys):
+    """Something writes into the (empty) --out while the run simulates: its files stay, and the
+    results go to a free sibling name instead."""
+    monkeypatch.chdir(tmp_path)
+    from quad_mj.apps import cli
+
+    real = cli._simulate
+
+    def simulate_then_intrude(*a):
+        res = real(*a)
+        (tmp_path / "res").mkdir()
+        (tmp_path / "res" / "mine.txt").write_text("x")
+        return res
+
+    monkeypatch.setattr(cli, "_simulate", simulate_then_intrude)
+    rc, out, _ = _cli(capsys, "run", "--quiet", "--set", "sim.duration=0.2", "--out", "res")
+    assert rc == 0
+    assert [p.name for p in (tmp_path / "res").iterdir()] == ["mine.txt"]
+    assert {p.name for p in (tmp_path / "res-2").iterdir()} == RUN_FILES and "wrote res-2/" in out
+
+
+# ---------------------------------------------------------------------------- 2. sweeps and their spec
+def test_resume_with_another_spec_is_refused_naming_the_key(tmp_path, monkeypatch, capsys):
+    monkeypatch.chdir(tmp_path)
+    sw = _sweep_file(tmp_path / "s.yaml", duration=0.3)
+    assert _cli(capsys, "sweep", "s.yaml", "--out", "o", "--workers", "1", "--quiet")[0] == 0
+    spec_before = (tmp_path / "o" / "sweep.yaml").read_text()
+    assert "# spec sha256: " in spec_before
+    _sweep_file(sw, duration=0.2)
+    rc, _, err = _cli(capsys, "sweep", "s.yaml", "--out", "o", "--resume", "--workers", "1", "--quiet")
+    assert rc == 2
+    _one_error_line(err, "set.sim.duration", "0.2", "0.3", "--force")
+    assert (tmp_path / "o" / "sweep.yaml").read_text() == spec_before  # the folder's spec is not lost
+    rc, _, _ = _cli(capsys, "sweep", "s.yaml", "--out", "o", "--resume", "--force", "--workers", "1", "--quiet")
+    assert rc == 0
+    kept = [p for p in (tmp_path / "o").glob("sweep.*.yaml")]
+    assert len(kept) == 1 and kept[0].read_text() == spec_before
+
+
+def test_resume_drops_duplicate_rows(tmp_path, monkeypatch, capsys):
+    monkeypatch.chdir(tmp_path)
+    _sweep_file(tmp_path / "s.yaml")
+    assert _cli(capsys, "sweep", "s.yaml", "--out", "o", "--workers", "1", "--quiet")[0] == 0
+    results = tmp_path / "o" / "results.csv"
+    lines = results.read_text().splitlines(keepends=True)
+    results.write_text("".join(lines + lines[1:]))  # every row twice
+    assert _cli(capsys, "sweep", "s.yaml", "--out", "o", "--resume", "--workers", "1", "--quiet")[0] == 0
+    assert results.read_text().splitlines(keepends=True) == lines
+
+
+# ---------------------------------------------------------------------------- 3. killed sweeps
+def _descendants(pid: int) -> set[int]:
+    out, todo = set(), [pid]
+    while todo:
+        p = todo.pop()
+        try:
+            kids = Path(f"/proc/{p}/task/{p}/children").read_text().split()
+        except OSError:
+            kids = []
+        for k in map(int, kids):
+            if k not in out:
+                out.add(k)
+                todo.append(k)
+    return out
+
+
+def _alive(pid: int) -> bool:
+    try:
+        stat = Path(f"/proc/{pid}/stat").read_text()
+    except OSError:
+        return False
+    return stat.rsplit(")", 1)[1].split()[0] != "Z"
+
+
+@pytest.mark.skipif(not sys.platform.startswith("linux"), reason="reads /proc")
+@pytest.mark.parametrize("sig", [signal.SIGKILL, signal.SIGTERM], ids=["SIGKILL", "SIGTERM"])
+def test_a_killed_sweep_leaves_no_process(tmp_path, sig):
+    """Kill the sweep's main process while its two workers fly: the workers, the forkserver and
+    the resource tracker all end, and a caller's communicate() returns (nothing holds the pipes)."""
+    _sweep_file(tmp_path / "s.yaml", duration=20.0, scales=tuple(0.5 + 0.05 * i for i in range(40)))
+    p = subprocess.Popen([QUAD_MJ, "sweep", "s.yaml", "--out", "o", "--workers", "2", "--quiet"], cwd=tmp_path,
+                         stdout=subprocess.PIPE, stderr=subprocess.PIPE)
+    results = tmp_path / "o" / "results.csv"
+    t0 = time.monotonic()
+    while time.monotonic() - t0 < 300 and p.poll() is None:
+        if results.is_file() and len(results.read_text().splitlines()) >= 2:  # the workers are flying
+            break
+        time.sleep(0.1)
+    helpers = _descendants(p.pid)
+    assert p.poll() is None and len(helpers) >= 3, helpers  # >= 2 workers, the forkserver (and the tracker)
+    os.kill(p.pid, sig)
+    try:
+        _, err = p.communicate(timeout=60)
+    except subprocess.TimeoutExpired:
+        p.kill()
+        pytest.fail("communicate() hung: something still holds the sweep's stdout/stderr")
+    deadline = time.monotonic() + 10
+    while time.monotonic() < deadline and any(_alive(h) for h in helpers):
+        time.sleep(0.1)
+    left = [h for h in helpers if _alive(h)]
+    for h in left:
+        os.kill(h, signal.SIGKILL)
+    assert not left, left
+    if sig == signal.SIGTERM:
+        assert p.returncode == 143
+        assert err.decode().strip().splitlines()[-1] == "quad-mj: terminated (SIGTERM)"
+    else:
+        assert p.returncode == -9
+
+
+# ---------------------------------------------------------------------------- 4. non-finite values, divergence
+@pytest.mark.parametrize("setting", ["disturbance.scale=.inf", "sim.initial_yaw=.nan", "controller.position.eta=.inf",
+                                     "controller.position.lam=.inf", "controller.rbf.sigma=.inf"])
+def test_non_finite_values_are_refused_naming_the_key(tmp_path, monkeypatch, capsys, setting):
+    monkeypatch.chdir(tmp_path)
+    rc, _, err = _cli(capsys, "run", "--set", setting, "--out", "o")
+    key = setting.split("=")[0]
+    assert rc == 2
+    _one_error_line(err, f"--set: {key}: must be a finite number")
+    assert not (tmp_path / "o").exists()
+
+
+def test_a_divergence_names_the_first_bad_quantity_and_its_time(tmp_path, monkeypatch, capfd):
+    """A disturbance of 1e300 (finite, absurd): MuJoCo rejects the first acceleration. The status
+    says so at t = 0, nothing is printed and no MUJOCO_LOG.TXT is written, the log holds only
+    what happened before, and two identical runs give identical logs (no uninitialised memory)."""
+    monkeypatch.chdir(tmp_path)
+    cfg = load_config(overrides=["disturbance.scale=1e300", "sim.duration=3"])
+    logs = [Simulation(cfg).run() for _ in range(2)]
+    status = logs[0]["status"]
+    assert status.startswith("diverged at t=0.0000 s: MuJoCo: Nan, Inf or huge value in QACC"), status
+    assert "1 MuJoCo warning" in status
+    out, err = capfd.readouterr()
+    assert "WARNING" not in out + err and not (tmp_path / "MUJOCO_LOG.TXT").exists()
+    for k in ("t", "pos", "pos_ref", "vel_ref", "att_ref", "thrust"):
+        np.testing.assert_array_equal(logs[0][k], logs[1][k])
+        assert np.all(np.isfinite(logs[0][k]))
+    assert len(logs[0]["t"]) == 1 and logs[0]["t"][-1] <= 0.0
+
+
+def test_a_batched_divergence_reports_the_solo_time(tmp_path):
+    """In a batched sweep group a MuJoCo reset would move every vehicle: the group flies one by
+    one instead, so the diverged run reports the same time as alone (inside the run)."""
+    from quad_mj.sweep import expand, parse_sweep, run_group, run_one
+
+    spec = parse_sweep({"set": {"sim.duration": 3.0}, "grid": {"disturbance.scale": [1.0, 1e300, 2.0]}})
+    runs = expand(spec)
+    grouped = run_group(runs)
+    solo = [run_one(r) for r in runs]
+    assert [r["status"] for r in grouped] == ["completed", "diverged", "completed"]
+    assert [r["message"] for r in grouped] == [r["message"] for r in solo]
+    assert grouped[1]["message"].startswith("diverged at t=0.0000 s")
+
+
+# ---------------------------------------------------------------------------- 5. one line, exit 2, nothing written
+@pytest.mark.parametrize("setting", ["sim.duration=.inf", "sim.physics_hz=.inf", "events.mass_drop.time=.inf",
+                                     "sim.initial_yaw=.inf", f"sim.log_every={10**21}", "sim.duration=1e12",
+                                     "sim.physics_hz=1e7", "sim.physics_hz=1000000"])
+def test_absurd_values_are_one_line_exit_2(tmp_path, monkeypatch, capsys, setting):
+    monkeypatch.chdir(tmp_path)
+    extra = ["--set", "sim.duration=2000"] if setting == "sim.physics_hz=1000000" else []  # 2e9 steps
+    rc, _, err = _cli(capsys, "run", *extra, "--set", setting, "--out", "o")
+    assert rc == 2
+    _one_error_line(err)
+    assert not any(tmp_path.iterdir())
+
+
+def test_the_memory_a_run_needs_is_checked_before_allocating(monkeypatch):
+    from quad_mj import simulation
+
+    monkeypatch.setattr(simulation, "available_memory", lambda: 10 * 2**20)  # 10 MiB free
+    with pytest.raises(ConfigError, match=r"sim\.duration: the log \(20001 samples x 31 columns\) needs about "
+                                          r"0\.0185 GiB, more than the 0\.00977 GiB available"):
+        Simulation(load_config())
+    assert simulation.available_memory() is not None or not Path("/proc/meminfo").exists()
+
+
+def test_a_binary_config_file_is_one_line(tmp_path, monkeypatch, capsys):
+    monkeypatch.chdir(tmp_path)
+    (tmp_path / "bin.yaml").write_bytes(bytes(range(256)))
+    rc, _, err = _cli(capsys, "run", "bin.yaml", "--out", "o")
+    assert rc == 2
+    _one_error_line(err, "bin.yaml: not a text file")
+
+
+@pytest.mark.parametrize("out, message", [("/proc/x", "cannot create a folder in /proc"),
+                                          ("/dev/null/x", "/dev/null is not a folder"),
+                                          ("afile", "exists and is not a folder"),
+                                          ("", "--out: empty path")])
+@pytest.mark.parametrize("cmd", ["run", "compare", "sweep"])
+def test_every_bad_out_is_one_line_before_simulating(tmp_path, monkeypatch, capsys, out, message, cmd):
+    monkeypatch.chdir(tmp_path)
+    (tmp_path / "afile").write_text("x")
+    _sweep_file(tmp_path / "s.yaml")
+    calls = []
+    monkeypatch.setattr("quad_mj.apps.cli._simulate", lambda *a: calls.append(a))
+    argv = ["sweep", "s.yaml", "--workers", "1"] if cmd == "sweep" else [cmd]
+    rc, _, err = _cli(capsys, *argv, "--out", out)
+    assert rc == 2 and not calls
+    _one_error_line(err, message)
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["afile", "s.yaml"]
+
+
+def test_resume_over_a_binary_results_file_is_one_line(tmp_path, monkeypatch, capsys):
+    monkeypatch.chdir(tmp_path)
+    _sweep_file(tmp_path / "s.yaml")
+    (tmp_path / "o").mkdir()
+    (tmp_path / "o" / "results.csv").write_bytes(bytes(range(256)) * 4)
+    rc, _, err = _cli(capsys, "sweep", "s.yaml", "--out", "o", "--resume", "--workers", "1")
+    assert rc == 2
+    _one_error_line(err, "o/results.csv: not a results file")
+
+
+@pytest.mark.parametrize("value", [".nan", ".inf"])
+def test_a_sweep_grid_with_non_finite_values_is_refused_before_the_first_run(tmp_path, monkeypatch, capsys, value):
+    monkeypatch.chdir(tmp_path)
+    (tmp_path / "s.yaml").write_text(f"grid:\n  disturbance.scale: [1.0, {value}]\n")
+    rc, _, err = _cli(capsys, "sweep", "s.yaml", "--out", "o", "--workers", "1")
+    assert rc == 2
+    _one_error_line(err, "s.yaml: grid: disturbance.scale: must be a finite number")
+    assert not (tmp_path / "o").exists()
+
+
+# ---------------------------------------------------------------------------- 6. the viewer's arguments
+@pytest.mark.parametrize("args, message", [(["--port", "99999"], "--port 99999: must be in 0..65535"),
+                                           (["--port", "-1"], "--port -1: must be in 0..65535"),
+                                           (["--host", "256.1.1.1"], "--host 256.1.1.1: not a valid IPv4 address"),
+                                           (["--host", "no-such-host.invalid"], "--host no-such-host.invalid: cannot "
+                                                                                "resolve this name"),
+                                           (["--model", "nosuch.xml"], "model.path: 'nosuch.xml'")])
+def test_bad_viewer_arguments_fail_before_the_server_starts(tmp_path, args, message):
+    p = subprocess.run([QUAD_MJ, "view", *args], cwd=tmp_path, capture_output=True, text=True, timeout=60)
+    assert p.returncode == 2
+    assert p.stdout == ""  # no banner: no server was started
+    _one_error_line(p.stderr, message)
+
+
+def test_a_viewer_beyond_loopback_warns_that_anyone_can_control_it(monkeypatch, capsys):
+    started = []
+    monkeypatch.setattr("quad_mj.apps.viewer.serve", lambda cfg, **kw: started.append(kw))
+    assert main(["view", "--host", "0.0.0.0", "--port", "0"]) == 0
+    err = capsys.readouterr().err
+    assert "no authentication" in err and "anyone who can reach port 0" in err and started
+    assert main(["view", "--host", "127.0.0.1", "--port", "0"]) == 0
+    assert capsys.readouterr().err == ""
+
+
+# ---------------------------------------------------------------------------- 7. silently accepted before
+@pytest.mark.parametrize("settings, message", [
+    (["sim.duration=5", "events.mass_drop.fraction=0.2"], "events.mass_drop.time: 7 s is not inside the run"),
+    (["sim.physics_hz=1", "sim.control_hz=1"], "sim.physics_hz: must be in [50, 1e+06] Hz"),
+    (["sim.duration=1", "sim.log_every=1001"], "sim.log_every: 1001 is more than the run's 1000 control ticks"),
+])
+def test_settings_that_cannot_mean_what_they_say_are_refused(tmp_path, monkeypatch, capsys, settings, message):
+    monkeypatch.chdir(tmp_path)
+    rc, _, err = _cli(capsys, "run", *[a for s in settings for a in ("--set", s)], "--out", "o")
+    assert rc == 2
+    _one_error_line(err, message)
+
+
+def test_a_mass_drop_varied_after_the_end_of_a_sweep_is_refused(tmp_path, monkeypatch, capsys):
+    monkeypatch.chdir(tmp_path)
+    (tmp_path / "s.yaml").write_text("set:\n  sim.duration: 3.0\ngrid:\n  events.mass_drop.fraction: [0.1, 0.3]\n")
+    rc, _, err = _cli(capsys, "sweep", "s.yaml", "--out", "o", "--workers", "1")
+    assert rc == 2
+    _one_error_line(err, "events.mass_drop.time: 7 s is not inside the run")
+
+
+@pytest.mark.parametrize("cmd", ["run", "sweep"])
+def test_empty_files_are_refused(tmp_path, monkeypatch, capsys, cmd):
+    monkeypatch.chdir(tmp_path)
+    (tmp_path / "e.yaml").write_text("# nothing here\n")
+    rc, _, err = _cli(capsys, cmd, "e.yaml", "--out", "o")
+    assert rc == 2
+    _one_error_line(err, "e.yaml: the file is empty")
+
+
+def test_duplicate_yaml_keys_are_refused(tmp_path, monkeypatch, capsys):
+    monkeypatch.chdir(tmp_path)
+    (tmp_path / "d.yaml").write_text("sim:\n  duration: 1.0\n  duration: 2.0\n")
+    rc, _, err = _cli(capsys, "run", "d.yaml", "--out", "o")
+    assert rc == 2
+    _one_error_line(err, "d.yaml: line 3: not valid YAML (duplicate key 'duration')")
+
+
+# ---------------------------------------------------------------------------- 8. valid numbers
+def test_yaml_floats_in_every_common_form_are_numbers(tmp_path):
+    assert load_config(overrides=["disturbance.scale=1e-3"]).disturbance.scale == 1e-3
+    (tmp_path / "f.yaml").write_text("disturbance:\n  scale: 2e0\ncontroller:\n  rbf:\n    w_max: 1E6\n"
+                                     "sim:\n  box_max: [5e1, +5.0e+1, 50]\n")
+    cfg = load_config(tmp_path / "f.yaml")
+    assert (cfg.disturbance.scale, cfg.controller.rbf.w_max, cfg.sim.box_max) == (2.0, 1e6, [50.0, 50.0, 50.0])
+
+
+# ---------------------------------------------------------------------------- 9. minor
+def test_an_mjcf_with_a_nan_mass_is_one_line(tmp_path, monkeypatch, capfd):
+    monkeypatch.chdir(tmp_path)
+    from quad_mj.paths import bundled_models
+
+    src = bundled_models()["paper_quad"].parent / "quad.xml"
+    text = src.read_text()
+    bad = text.replace('mass="0.468"', 'mass="nan"')
+    assert bad != text
+    (tmp_path / "nan.xml").write_text(bad)
+    rc = main(["run", "--model", "nan.xml", "--out", "o"])
+    out, err = capfd.readouterr()
+    assert rc == 2 and out == ""
+    _one_error_line(err, "nan.xml")
+
+
+def test_an_unstable_run_writes_no_mujoco_log_in_the_cwd(tmp_path, monkeypatch, capfd):
+    monkeypatch.chdir(tmp_path)
+    rc = main(["run", "--quiet", "--set", "disturbance.scale=1e300", "--set", "sim.duration=1", "--out", "o"])
+    out, err = capfd.readouterr()
+    assert rc == 1 and "WARNING" not in out + err
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["o"]
+
+
+def test_a_killed_run_leaves_no_staging_folder(tmp_path):
+    """SIGKILL during the simulation: nothing is left (the results are staged only while they
+    are written, and a staging folder of a dead process is removed by the next run)."""
+    p = subprocess.Popen([QUAD_MJ, "run", "--quiet", "--set", "sim.duration=100000", "--set", "sim.log_every=1000",
+                          "--out", "res"], cwd=tmp_path, stdout=subprocess.PIPE, stderr=subprocess.PIPE)
+    time.sleep(0.5)
+    deadline = time.monotonic() + 120
+    while time.monotonic() < deadline and not _is_simulating(p.pid):
+        time.sleep(0.2)
+    time.sleep(1.0)
+    p.kill()
+    p.communicate(timeout=60)
+    assert list(tmp_path.iterdir()) == []
+    dead = tmp_path / ".res.staging-999999999-0123abcd"  # a staging folder of a process that is gone
+    dead.mkdir()
+    (dead / "log.npz").write_text("half")
+    assert subprocess.run([QUAD_MJ, "run", "--quiet", "--set", "sim.duration=0.2", "--out", "res"], cwd=tmp_path,
+                          capture_output=True, timeout=300).returncode == 0
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["res"]
+
+
+def _is_simulating(pid: int) -> bool:
+    """True once the process has spent a few CPU seconds (imports done, stepping)."""
+    try:
+        fields = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()
+    except OSError:
+        return True
+    return (int(fields[11]) + int(fields[12])) / os.sysconf("SC_CLK_TCK") > 3.0
+
+
+def test_the_divergence_status_says_where_the_log_ends():
+    cfg = load_config(overrides=["sim.duration=2", "sim.box_max=[0.05, 50, 50]"])
+    log = Simulation(cfg).run()
+    assert log["status"].endswith(f"(the log ends at t={log['t'][-1]:.4f} s)"), log["status"]
+    saved = json.loads(json.dumps(str(log["status"])))
+    assert "diverged at t=" in saved and float(saved.split("t=")[1].split(" ")[0]) > log["t"][-1]
+
+
+def test_run_folder_holds_a_readable_log(tmp_path, monkeypatch, capsys):
+    """(The new folder machinery still writes what `quad-mj run` always wrote.)"""
+    monkeypatch.chdir(tmp_path)
+    assert _cli(capsys, "run", "--quiet", "--set", "sim.duration=0.2", "--out", "a/b/c")[0] == 0
+    assert load_log(tmp_path / "a" / "b" / "c")["status"] == "completed"
