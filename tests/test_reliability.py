@@ -422,8 +422,9 @@ def test_an_unstable_run_writes_no_mujoco_log_in_the_cwd(tmp_path, monkeypatch, 
 def test_a_killed_run_leaves_no_staging_folder(tmp_path):
     """SIGKILL during the simulation: nothing is left (the results are staged only while they
     are written, and a staging folder of a dead process is removed by the next run)."""
-    p = subprocess.Popen([QUAD_MJ, "run", "--quiet", "--set", "sim.duration=100000", "--set", "sim.log_every=1000",
-                          "--out", "res"], cwd=tmp_path, stdout=subprocess.PIPE, stderr=subprocess.PIPE)
+    long_run = ["--set", "sim.duration=100000", "--set", "sim.log_every=1000", "--set", "trajectory.kind=hover"]
+    p = subprocess.Popen([QUAD_MJ, "run", "--quiet", *long_run, "--out", "res"], cwd=tmp_path,
+                         stdout=subprocess.PIPE, stderr=subprocess.PIPE)
     time.sleep(0.5)
     deadline = time.monotonic() + 120
     while time.monotonic() < deadline and not _is_simulating(p.pid):
