@@ -22,7 +22,7 @@ import pytest
 from quad_mj.apps.cli import main
 from quad_mj.config import load_config
 from quad_mj.errors import ConfigError
-from quad_mj.results import RunFolder, load_log
+from quad_mj.results import load_log
 from quad_mj.simulation import Simulation
 
 QUAD_MJ = str(Path(sys.executable).parent / "quad-mj")
@@ -86,6 +86,8 @@ def test_eight_parallel_runs_keep_eight_complete_folders(tmp_path):
 
 
 def test_an_out_in_use_is_refused_before_simulating(tmp_path, monkeypatch, capsys):
+    from quad_mj.results import RunFolder
+
     monkeypatch.chdir(tmp_path)
     holder = RunFolder("res", "gftsm_rbf")  # as a run simulating into --out res holds it
     try:
@@ -257,8 +259,8 @@ def test_a_batched_divergence_reports_the_solo_time(tmp_path):
 
 # ---------------------------------------------------------------------------- 5. one line, exit 2, nothing written
 @pytest.mark.parametrize("setting", ["sim.duration=.inf", "sim.physics_hz=.inf", "events.mass_drop.time=.inf",
-                                     "sim.initial_yaw=.inf", f"sim.log_every={10**21}", "sim.duration=1e12",
-                                     "sim.physics_hz=1e7", "sim.physics_hz=1000000"])
+                                     "sim.initial_yaw=.inf", f"sim.log_every={10**21}", "sim.duration=1.0e+12",
+                                     "sim.physics_hz=1.0e+7", "sim.physics_hz=1000000"])
 def test_absurd_values_are_one_line_exit_2(tmp_path, monkeypatch, capsys, setting):
     monkeypatch.chdir(tmp_path)
     extra = ["--set", "sim.duration=2000"] if setting == "sim.physics_hz=1000000" else []  # 2e9 steps
