@@ -221,7 +221,7 @@ def test_non_finite_values_are_refused_naming_the_key(tmp_path, monkeypatch, cap
     rc, _, err = _cli(capsys, "run", "--set", setting, "--out", "o")
     key = setting.split("=")[0]
     assert rc == 2
-    _one_error_line(err, f"--set: {key}: must be a finite number")
+    _one_error_line(err, f"--set: {key}: must be finite")
     assert not (tmp_path / "o").exists()
 
 
@@ -322,7 +322,7 @@ def test_a_sweep_grid_with_non_finite_values_is_refused_before_the_first_run(tmp
     (tmp_path / "s.yaml").write_text(f"grid:\n  disturbance.scale: [1.0, {value}]\n")
     rc, _, err = _cli(capsys, "sweep", "s.yaml", "--out", "o", "--workers", "1")
     assert rc == 2
-    _one_error_line(err, "s.yaml: grid: disturbance.scale: must be a finite number")
+    _one_error_line(err, "s.yaml: grid: disturbance.scale: must be finite")
     assert not (tmp_path / "o").exists()
 
 

@@ -111,7 +111,7 @@ def _convert(value: Any, tp: Any, path: str) -> Any:
         except OverflowError:
             raise ConfigError(f"{path}: {value} is too large") from None
         if not math.isfinite(x):
-            raise ConfigError(f"{path}: must be a finite number, got {x}")
+            raise ConfigError(f"{path}: must be finite, got {x}")
         return x
     if tp is str:
         if not isinstance(value, str):

@@ -856,6 +856,24 @@ def _first_difference(old: Any, new: Any, where: str = "") -> tuple[str, Any, An
     return None if same else (where or "(spec)", old, new)
 
 
+def _allow_extension(old: dict[str, Any], new: Mapping[str, Any]) -> None:
+    """Make ``old`` equal to ``new`` where ``new`` only extends the same study: more values
+    of a grid or repeat_over key (every old value kept), more random samples (same seed and
+    params: the earlier draws do not change). Anything else still differs."""
+    for section in ("grid", "repeat_over"):
+        o, n = old.get(section), new.get(section)
+        if isinstance(o, dict) and isinstance(n, Mapping):
+            for k, vals in o.items():
+                nv = n.get(k)
+                if isinstance(vals, list) and isinstance(nv, list) and all(v in nv for v in vals):
+                    o[k] = _copy(nv)
+    o, n = old.get("random"), new.get("random")
+    if isinstance(o, dict) and isinstance(n, Mapping):
+        so, sn = o.get("samples"), n.get("samples")
+        if isinstance(so, int) and isinstance(sn, int) and sn >= so:
+            o["samples"] = sn
+
+
 def _check_spec(out: Path, spec: SweepSpec) -> None:
     """Refuse to resume into a folder whose recorded spec is not this one (the first differing key)."""
     from quad_mj.config import yaml_load
@@ -874,6 +892,7 @@ def _check_spec(out: Path, spec: SweepSpec) -> None:
     new = spec.to_data()
     old.pop("base", None)
     new.pop("base", None)  # (the base file itself is compared by path and by content)
+    _allow_extension(old, new)
     d = _first_difference(old, new)
     if d is not None:
         key, a, b = d
