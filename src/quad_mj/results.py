@@ -9,12 +9,20 @@ leaves a half-written file behind.
 from __future__ import annotations
 
 import contextlib
+import ctypes
+import ctypes.util
+import datetime as _dt
+import errno
+import hashlib
 import io
 import json
 import math
 import os
 import re
 import secrets
+import shutil
+import socket
+import sys
 import zipfile
 from collections.abc import Callable, Mapping
 from pathlib import Path
@@ -28,6 +36,9 @@ __all__ = [
     "CSV_FILE",
     "LOG_FIELDS",
     "LOG_FILE",
+    "RunFolder",
+    "check_folder_place",
+    "rename_noreplace",
     "actuator_names",
     "csv_columns",
     "load_log",
@@ -281,3 +292,210 @@ def load_log(path: Path) -> dict[str, Any]:
         else:
             log[key] = arr
     return log
+
+
+# --------------------------------------------------------------------------- run folders
+
+_RENAME_NOREPLACE = 1  # linux/fs.h
+_AT_FDCWD = -100
+_renameat2: Any = None
+
+
+def _libc_renameat2() -> Any:
+    global _renameat2
+    if _renameat2 is None:
+        try:
+            libc = ctypes.CDLL(ctypes.util.find_library("c") or "libc.so.6", use_errno=True)
+            fn = libc.renameat2
+            fn.argtypes = [ctypes.c_int, ctypes.c_char_p, ctypes.c_int, ctypes.c_char_p, ctypes.c_uint]
+            fn.restype = ctypes.c_int
+            _renameat2 = fn
+        except (OSError, AttributeError):
+            _renameat2 = False
+    return _renameat2
+
+
+def rename_noreplace(src: Path, dst: Path) -> None:
+    """Move ``src`` to ``dst`` atomically, never replacing or merging into anything at ``dst``
+    (renameat2 with RENAME_NOREPLACE; where that is missing: claim ``dst`` with an exclusive
+    mkdir, then rename onto that empty folder of our own).
+
+    Raises:
+      FileExistsError: ``dst`` exists (a file, a folder, even an empty one).
+      OSError: any other failure of the move.
+    """
+    fn = _libc_renameat2()
+    if fn:
+        if fn(_AT_FDCWD, os.fsencode(src), _AT_FDCWD, os.fsencode(dst), _RENAME_NOREPLACE) == 0:
+            return
+        err = ctypes.get_errno()
+        if err not in (errno.ENOSYS, errno.EINVAL, errno.ENOTSUP):
+            raise (FileExistsError if err == errno.EEXIST else OSError)(err, os.strerror(err), str(dst))
+    os.mkdir(dst)  # FileExistsError if anything is there
+    try:
+        os.rename(src, dst)
+    except BaseException:
+        with contextlib.suppress(OSError):
+            os.rmdir(dst)
+        raise
+
+
+def check_folder_place(final: Path, where: str) -> None:
+    """Check that folder ``final`` can be made: not an existing file, the nearest existing
+    ancestor a folder, the parent creatable (it is created) and writable (a probe folder is
+    made and removed). ``where`` starts the message (``--out DIR``).
+
+    Raises:
+      QuadMjError: one line naming what is in the way.
+    """
+    final = Path(final)
+    parent = final.parent
+    if final.exists() and not final.is_dir():
+        raise QuadMjError(f"{where}: exists and is not a folder")
+    for up in (parent, *parent.parents):  # the nearest existing ancestor must be a folder
+        if up.exists() or up.is_symlink():
+            if not up.is_dir():
+                raise QuadMjError(f"{where}: {up} is not a folder")
+            break
+    try:
+        parent.mkdir(parents=True, exist_ok=True)
+    except OSError as e:
+        raise QuadMjError(f"{where}: cannot create the folder {parent}: {e.strerror}") from None
+    probe = parent / f".{final.name}.probe-{os.getpid()}-{secrets.token_hex(4)}"
+    try:
+        probe.mkdir()
+    except OSError as e:
+        raise QuadMjError(f"{where}: cannot create a folder in {parent}: {e.strerror}") from None
+    with contextlib.suppress(OSError):
+        probe.rmdir()
+
+
+def _pid_alive(pid: int) -> bool:
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except PermissionError:
+        return True
+    return True
+
+
+class RunFolder:
+    """Where one command's results go: staged in a hidden sibling folder, moved into place at the end.
+
+    ``out`` given (``--out``): it must be a new or empty folder; it is claimed now (see
+    :meth:`_claim`; nothing is created), so a second command with the same ``--out`` is
+    refused before it simulates anything. ``out`` None: ``runs/<YYYYmmdd-HHMMSS>-<tag>``, or ``-2``, ``-3``, ...
+    if that exists when the results are moved (so runs started in the same second, in any
+    processes, all keep their folders). The move never replaces or merges into an existing
+    folder (:func:`rename_noreplace`). The staging folder ``.<name>.staging-<pid>-<hex>``
+    exists only while the results are written (after the simulation); one left by a killed
+    process is removed by the next command writing into the same parent folder.
+
+    Raises:
+      QuadMjError: a bad ``--out``: empty, an existing file, a non-empty folder, a folder
+        another quad-mj command is writing, or a place where no folder can be made (one line).
+    """
+
+    def __init__(self, out: str | Path | None, tag: str, root: Path = Path("runs")) -> None:
+        self.explicit = out is not None
+        self._claim_sock: socket.socket | None = None
+        self.tmp: Path | None = None
+        if out is not None:
+            if str(out).strip() == "":
+                raise QuadMjError("--out: empty path")
+            self.final = Path(out)
+            self.parent = self.final.parent
+            self._make_parent(self.final)
+            self._claim()
+        else:
+            stamp = _dt.datetime.now().strftime("%Y%m%d-%H%M%S")
+            self.final = root / f"{stamp}-{safe_name(tag)}"
+            self.parent = root
+            self._make_parent(self.final)
+        self._clean_stale()
+
+    def _make_parent(self, final: Path) -> None:
+        check_folder_place(final, f"--out {final}" if self.explicit else str(final))
+
+    def _claim(self) -> None:
+        """Refuse an --out that is not new or empty, or that another quad-mj command holds; then
+        hold it: an abstract Unix socket named after the folder's real path (Linux: the kernel
+        releases it when the process ends, however it ends, and nothing is left on disk)."""
+        final = self.final
+        if final.is_dir() and any(final.iterdir()):
+            raise QuadMjError(f"--out {final}: folder exists and is not empty")
+        key = hashlib.sha256(os.fsencode(os.path.realpath(final))).hexdigest()[:40]
+        sock = None
+        if hasattr(socket, "AF_UNIX") and sys.platform.startswith("linux"):
+            sock = socket.socket(socket.AF_UNIX, socket.SOCK_STREAM)
+            try:
+                sock.bind(f"\0quad-mj-out-{key}")
+            except OSError as e:
+                sock.close()
+                if e.errno == errno.EADDRINUSE:
+                    raise QuadMjError(f"--out {final}: another quad-mj command is writing into this folder") from None
+                sock = None
+        self._claim_sock = sock
+
+    def _clean_stale(self) -> None:
+        """Remove staging folders of processes that no longer exist (a killed run's)."""
+        pat = re.compile(r"^\..+\.staging-(\d+)-[0-9a-f]{8}$")
+        with contextlib.suppress(OSError):
+            for p in self.parent.iterdir():
+                m = pat.match(p.name)
+                if m and int(m.group(1)) != os.getpid() and not _pid_alive(int(m.group(1))) and p.is_dir():
+                    shutil.rmtree(p, ignore_errors=True)
+
+    def stage(self) -> Path:
+        """The staging folder (created on the first call): write the results here."""
+        if self.tmp is None:
+            name = f".{self.final.name}.staging-{os.getpid()}-{secrets.token_hex(4)}"
+            tmp = self.parent / name
+            try:
+                tmp.mkdir()
+            except OSError as e:
+                raise QuadMjError(f"{self.final}: cannot create a folder in {self.parent}: {e.strerror}") from None
+            self.tmp = tmp
+        return self.tmp
+
+    def commit(self) -> Path:
+        """Move the staged results into place; returns the folder they are in now."""
+        tmp = self.stage()
+        try:
+            if self.explicit and self.final.is_dir():
+                try:
+                    os.rename(tmp, self.final)  # onto an empty folder (never a non-empty one: ENOTEMPTY)
+                    self.tmp = None
+                    return self.final
+                except OSError as e:
+                    if e.errno not in (errno.ENOTEMPTY, errno.EEXIST):
+                        raise
+            return self._move_to_free_name(tmp)
+        finally:
+            self.release()
+
+    def _move_to_free_name(self, tmp: Path) -> Path:
+        base = self.final
+        for n in range(1, 10_000):
+            dst = base if n == 1 else base.with_name(f"{base.name}-{n}")
+            try:
+                rename_noreplace(tmp, dst)
+            except FileExistsError:
+                continue
+            self.tmp, self.final = None, dst
+            return dst
+        raise QuadMjError(f"{base}: no free folder name")  # pragma: no cover
+
+    def release(self) -> None:
+        """Let another command use the --out folder."""
+        if self._claim_sock is not None:
+            self._claim_sock.close()
+            self._claim_sock = None
+
+    def abort(self) -> None:
+        """Remove the staged results."""
+        if self.tmp is not None:
+            shutil.rmtree(self.tmp, ignore_errors=True)
+            self.tmp = None
+        self.release()
