@@ -8,9 +8,7 @@ from __future__ import annotations
 
 import argparse
 import datetime as _dt
-import shutil
 import sys
-import tempfile
 import time
 from pathlib import Path
 from typing import Any
@@ -47,14 +45,10 @@ class _Progress:
 
 
 def _load_cfg(args: argparse.Namespace) -> Any:
-    from quad_mj.config import load_config
+    from quad_mj.api import make_config
 
-    overrides = list(args.set or [])
-    if getattr(args, "controller", None):
-        overrides.append(f"controller.name={args.controller}")
-    if getattr(args, "model", None):
-        overrides.append(f"model.path={args.model}")
-    return load_config(args.config, overrides)
+    return make_config(args.config, model=getattr(args, "model", None),
+                       controller=getattr(args, "controller", None) or None, overrides=list(args.set or []))
 
 
 def _out_dir(arg: str | None, tag: str) -> Path:
@@ -64,134 +58,46 @@ def _out_dir(arg: str | None, tag: str) -> Path:
     return Path("runs") / f"{stamp}-{tag}"
 
 
-class _Staging:
-    """Write results into a temporary sibling folder, then move it into place.
-
-    An interrupted or failed command leaves nothing half-written at ``final``.
-    """
-
-    def __init__(self, final: Path) -> None:
-        self.final = final
-        if final.exists() and any(final.iterdir()):
-            raise QuadMjError(f"--out {final}: folder exists and is not empty")
-        final.parent.mkdir(parents=True, exist_ok=True)
-        self.tmp = Path(tempfile.mkdtemp(prefix=f".{final.name}.", dir=final.parent))
-
-    def commit(self) -> None:
-        if self.final.exists():
-            self.final.rmdir()
-        self.tmp.rename(self.final)
-
-    def abort(self) -> None:
-        shutil.rmtree(self.tmp, ignore_errors=True)
-
-
-def _simulate(cfg: Any, label: str, progress: bool) -> tuple[dict[str, Any], dict[str, Any]]:
-    from quad_mj.metrics import compute_metrics
-    from quad_mj.simulation import Simulation
-
-    sim = Simulation(cfg)
-    bar = _Progress(label, None if progress else False)
-    try:
-        log = sim.run(progress=bar)
-    finally:
-        bar.close()
-    md = cfg.events.mass_drop
-    metrics = compute_metrics(log, mass_drop_time=md.time if md.enabled and md.fraction > 0 else None)
-    return log, metrics
-
-
-def _write_run(folder: Path, cfg: Any, log: dict[str, Any], metrics: dict[str, Any]) -> None:
-    from quad_mj.config import dump_config
-    from quad_mj.results import save_log, write_json, write_text
-
-    folder.mkdir(parents=True, exist_ok=True)
-    save_log(log, folder)
-    write_json(folder / "metrics.json", metrics)
-    write_text(folder / "config.yaml", dump_config(cfg))
-
-
 def cmd_run(args: argparse.Namespace) -> int:
+    from quad_mj.api import run
     from quad_mj.metrics import format_summary
 
     cfg = _load_cfg(args)
     out = _out_dir(args.out, cfg.controller.name)
-    stage = _Staging(out)
+    bar = _Progress(cfg.controller.name, None if not args.quiet else False)
     try:
-        log, metrics = _simulate(cfg, cfg.controller.name, not args.quiet)
-        _write_run(stage.tmp, cfg, log, metrics)
-        if args.figures:
-            from quad_mj.figures import single_run_figures
-
-            md = cfg.events.mass_drop
-            single_run_figures(log, stage.tmp, md.time if md.enabled else None)
-        stage.commit()
-    except BaseException:
-        stage.abort()
-        raise
-    print(format_summary({cfg.controller.name: metrics}))
-    print(f"status: {log['status']}\nwrote {out}/ (log.npz, log.csv, metrics.json, config.yaml)")
-    return 0 if log["status"] == "completed" else 1
+        res = run(cfg, out=out, figures=args.figures, progress=bar)
+    finally:
+        bar.close()
+    print(format_summary({cfg.controller.name: res.metrics}))
+    print(f"status: {res.status}\nwrote {out}/ (log.npz, log.csv, metrics.json, config.yaml)")
+    return 0 if res.completed else 1
 
 
 def cmd_compare(args: argparse.Namespace) -> int:
-    from quad_mj.config import load_config
-    from quad_mj.figures import comparison_figures
+    from quad_mj.api import compare
     from quad_mj.metrics import format_summary
-    from quad_mj.results import write_text
 
     base = _load_cfg(args)
-    names = args.controllers.split(",")
-    cfgs = {n: load_config(data=base.to_dict(), overrides=[f"controller.name={n}"]) for n in names}
     out = _out_dir(args.out, "compare")
-    stage = _Staging(out)
-    try:
-        logs, metrics = {}, {}
-        for n, cfg in cfgs.items():
-            logs[n], metrics[n] = _simulate(cfg, n, not args.quiet)
-            _write_run(stage.tmp / n, cfg, logs[n], metrics[n])
-        md = base.events.mass_drop
-        drop = md.time if md.enabled and md.fraction > 0 else None
-        label = f"mass −{100 * md.fraction:.0f} %" if drop is not None else None
-        figs = comparison_figures(logs, stage.tmp, drop, mass_drop_label=label)
-        report = _report(base, metrics, logs, figs, args)
-        write_text(stage.tmp / "report.md", report)
-        stage.commit()
-    except BaseException:
-        stage.abort()
-        raise
-    print(format_summary(metrics))
-    print(f"wrote {out}/ (report.md, {len(figs)} figures, one folder per controller)")
-    return 0 if all(lg["status"] == "completed" for lg in logs.values()) else 1
-
-
-def _report(cfg: Any, metrics: dict[str, Any], logs: dict[str, Any], figs: list[Path],
-            args: argparse.Namespace) -> str:
-    from quad_mj.metrics import METRIC_DOCS, metrics_table
-
     cmd = "quad-mj " + " ".join(sys.argv[1:]) if sys.argv and "quad-mj" in sys.argv[0] else "quad-mj compare"
-    lines = [
-        "# quad-mj comparison",
-        "",
-        f"Command: `{cmd}`",
-        "",
-        f"Model `{cfg.model.path}`, trajectory `{cfg.trajectory.kind}`, {cfg.sim.duration:g} s at "
-        f"{cfg.sim.physics_hz:g} Hz physics / {cfg.sim.control_hz:g} Hz control, disturbances "
-        f"{'on x' + format(cfg.disturbance.scale, 'g') if cfg.disturbance.enabled else 'off'}, mass drop "
-        + (f"{100 * cfg.events.mass_drop.fraction:g} % at {cfg.events.mass_drop.time:g} s"
-           if cfg.events.mass_drop.enabled else "off") + ".",
-        "",
-        "Status: " + ", ".join(f"{n}: {lg['status']}" for n, lg in logs.items()),
-        "",
-        metrics_table(metrics),
-        "",
-        "## Figures",
-        "",
-    ]
-    lines += [f"![{p.stem}]({p.name})" for p in figs]
-    lines += ["", "## Metric definitions", ""]
-    lines += [f"- `{k}` ({u}): {d}" for k, (u, d) in METRIC_DOCS.items()]
-    return "\n".join(lines) + "\n"
+    bars: dict[str, _Progress] = {}
+
+    def progress(name: str, frac: float) -> None:
+        if name not in bars:  # one bar per controller, the previous one ends its line
+            for b in bars.values():
+                b.close()
+            bars[name] = _Progress(name, None if not args.quiet else False)
+        bars[name](frac)
+
+    try:
+        comp = compare(base, controllers=args.controllers, out=out, command=cmd, progress=progress)
+    finally:
+        if bars:
+            list(bars.values())[-1].close()
+    print(format_summary(comp.metrics))
+    print(f"wrote {out}/ (report.md, {len(comp.figures)} figures, one folder per controller)")
+    return 0 if comp.completed else 1
 
 
 def cmd_models(args: argparse.Namespace) -> int:

@@ -70,7 +70,9 @@ def test_round_trip_of_empty_diverged_log_and_dict_meta(tmp_path: Path) -> None:
     assert back.pop("meta") == {"seed": 3, "gain": None}
     assert_same_log(log, back)
     lines = (tmp_path / "log.csv").read_text().splitlines()
-    assert lines[0] == "# status: diverged at t=0.000 s: non-finite state" and len(lines) == 3
+    assert lines[0].startswith("t,pos_x,") and len(lines) == 1  # the header only
+    from_csv = load_log(tmp_path / "log.csv")
+    assert from_csv["t"].shape == (0,) and from_csv["pos"].shape == (0, 3)
 
 
 def test_csv_has_one_column_per_component(tmp_path: Path) -> None:
@@ -78,9 +80,7 @@ def test_csv_has_one_column_per_component(tmp_path: Path) -> None:
     save_log(log, tmp_path)
     text = (tmp_path / "log.csv").read_text()
     lines = text.splitlines()
-    assert lines[0] == "# status: completed"
-    assert lines[1] == "# controller: gftsm_rbf"
-    rows = list(csv.reader(lines[2:]))
+    rows = list(csv.reader(lines))  # nothing but the header and the samples
     expected = (
         ["t"]
         + [f"{f}_{a}" for f in ("pos", "vel", "pos_ref", "vel_ref") for a in "xyz"]
@@ -181,3 +181,50 @@ def test_plot_decimation_keeps_the_envelope() -> None:
     tt, yy = _minmax(t, y, max_points=4000)
     assert tt.size <= 4010 and np.all(np.diff(tt) > 0)
     assert yy.max() == y.max() and yy.min() == y.min() and tt[0] == t[0] and tt[-1] == t[-1]
+
+
+def _same_samples(log: dict, back: dict) -> None:
+    for k in ("t", "pos", "vel", "pos_ref", "vel_ref", "att", "att_ref", "omega", "thrust", "wrench", "mass"):
+        assert np.array_equal(np.asarray(back[k]), np.asarray(log[k])), k
+    assert list(back["actuator_names"]) == list(log["actuator_names"])
+
+
+def test_load_log_reads_the_csv_exactly_and_the_status_from_metrics_json(tmp_path: Path) -> None:
+    log = make_log(n=20)
+    log["status"] = "diverged at t=1.000 s: left the box"
+    save_log(log, tmp_path)
+    (tmp_path / "log.npz").unlink()
+    write_json(tmp_path / "metrics.json", {"rmse_z": 0.1, "status": log["status"]})
+    back = load_log(tmp_path)  # a folder with only log.csv
+    _same_samples(log, back)
+    assert back["status"] == log["status"]
+
+
+def test_load_log_reads_older_csv_files_with_comment_lines(tmp_path: Path) -> None:
+    log = make_log(n=5)
+    save_log(log, tmp_path)
+    old = tmp_path / "old.csv"  # the format before the status moved out of log.csv
+    old.write_text("# status: completed\n# controller: gftsm\n" + (tmp_path / "log.csv").read_text())
+    back = load_log(old)
+    _same_samples(log, back)
+    assert back["status"] == "completed" and back["controller"] == "gftsm"
+
+
+def test_a_csv_that_is_not_a_log_is_one_error(tmp_path: Path) -> None:
+    bad = tmp_path / "log.csv"
+    bad.write_text("a,b\n1,2\n")
+    with pytest.raises(QuadMjError, match="no 't' column"):
+        load_log(bad)
+    bad.write_text("t,pos_x\n1,zz\n")
+    with pytest.raises(QuadMjError, match="not a readable log file"):
+        load_log(bad)
+
+
+def test_pandas_reads_log_csv_with_no_options(tmp_path: Path) -> None:
+    pd = pytest.importorskip("pandas")
+    log = make_log(n=30)
+    save_log(log, tmp_path)
+    df = pd.read_csv(tmp_path / "log.csv")
+    assert df.shape == (30, 31) and list(df.dtypes.unique()) == [np.dtype(float)]
+    assert np.array_equal(df["pos_y"].to_numpy(), log["pos"][:, 1])  # %.17g: exact
+    assert np.array_equal(df["thrust_rotor_rl"].to_numpy(), log["thrust"][:, 3])

@@ -1,3 +1,83 @@
-"""quad-mj: GFTSM-RBF finite-time quadrotor control (Ma, Han, Ding 2023) on MuJoCo."""
+"""quad-mj: GFTSM-RBF finite-time quadrotor control (Ma, Han, Ding 2023) on MuJoCo.
 
-__version__ = "0.1.0"
+From Python (docs/api.md)::
+
+    import quad_mj
+    res = quad_mj.run("paper", overrides={"sim.duration": 5})
+    res.metrics["rmse_z"], res.status, res.to_dataframe()
+
+The functions are imported on first use, so ``import quad_mj`` loads neither MuJoCo nor numba.
+"""
+
+from __future__ import annotations
+
+from importlib import import_module
+from typing import TYPE_CHECKING, Any
+
+from quad_mj.errors import ConfigError, DivergenceError, ModelError, QuadMjError
+
+__version__: str  # read from the package metadata on first access
+
+if TYPE_CHECKING:
+    from quad_mj.api import Comparison, Result, SweepResult, compare, load_run, make_config, run, sweep
+    from quad_mj.config import Config, load_config
+    from quad_mj.metrics import compute_metrics
+    from quad_mj.results import load_log
+
+__all__ = [
+    "Comparison",
+    "Config",
+    "ConfigError",
+    "DivergenceError",
+    "ModelError",
+    "QuadMjError",
+    "Result",
+    "SweepResult",
+    "__version__",
+    "compare",
+    "compute_metrics",
+    "load_config",
+    "load_log",
+    "load_run",
+    "make_config",
+    "run",
+    "sweep",
+]
+
+_LAZY = {
+    **dict.fromkeys(("Comparison", "Result", "SweepResult", "compare", "load_run", "make_config", "run"),
+                    "quad_mj.api"),
+    "Config": "quad_mj.config",
+    "load_config": "quad_mj.config",
+    "compute_metrics": "quad_mj.metrics",
+    "load_log": "quad_mj.results",
+}
+
+
+def _version() -> str:
+    """The installed distribution's version (defined once, in pyproject.toml)."""
+    from importlib.metadata import PackageNotFoundError, version
+
+    try:
+        return version("quad-mj")
+    except PackageNotFoundError:  # a source tree on sys.path without installed metadata
+        return "0+unknown"
+
+
+def __getattr__(name: str) -> Any:
+    """Import the public functions (and read ``__version__``) on first use (PEP 562)."""
+    if name == "__version__":
+        globals()[name] = v = _version()
+        return v
+    if name == "sweep":  # the module quad_mj.sweep, callable as quad_mj.api.sweep
+        return import_module("quad_mj.sweep")
+    mod = _LAZY.get(name)
+    if mod is None:
+        raise AttributeError(f"module 'quad_mj' has no attribute '{name}'")
+    value = getattr(import_module(mod), name)
+    globals()[name] = value
+    return value
+
+
+def __dir__() -> list[str]:
+    return sorted(set(globals()) | set(__all__))

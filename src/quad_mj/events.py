@@ -35,6 +35,11 @@ class MassDropCfg:
         check(self.time >= 0, f"{path}.time", f"must be >= 0, got {self.time}")
         check(0 <= self.fraction < 1, f"{path}.fraction", f"must be in [0, 1), got {self.fraction}")
 
+    @property
+    def drop_time(self) -> float | None:
+        """When the mass changes, s; None if the drop is disabled or loses nothing."""
+        return self.time if self.enabled and self.fraction > 0 else None
+
 
 @dataclasses.dataclass
 class EventsCfg:

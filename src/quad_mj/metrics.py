@@ -10,11 +10,14 @@ from __future__ import annotations
 
 import math
 from collections.abc import Iterable, Mapping
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
 from quad_mj.results import samples_2d
+
+if TYPE_CHECKING:
+    from quad_mj.config import Config
 
 __all__ = ["METRIC_DOCS", "compute_metrics", "format_summary", "metrics_table", "wrap_angle"]
 
@@ -117,8 +120,9 @@ def _total_variation(u: np.ndarray | None, duration: float) -> float | None:
 
 def compute_metrics(
     log: Mapping[str, Any],
+    config: Config | None = None,
     *,
-    mass_drop_time: float | None,
+    mass_drop_time: float | None = None,
     warmup: float = 2.0,
     recovery_band: float = 0.02,
     steady_window: float = 5.0,
@@ -126,11 +130,17 @@ def compute_metrics(
 ) -> dict[str, Any]:
     """Scalar metrics of one run ``log`` (see :data:`METRIC_DOCS` for each key).
 
-    mass_drop_time: s, or None without a mass change. warmup: s; errors are measured over
+    config: the run's :class:`~quad_mj.config.Config`; its mass drop gives ``mass_drop_time``
+    (``compute_metrics(log, cfg)``). mass_drop_time: s, or None without a mass change (used
+    when no config is given; passing both is a TypeError). warmup: s; errors are measured over
     ``t >= warmup``. recovery_band: m, for z_recovery_time. steady_window: s, the tail
     used for steady_err_*. sat_tol: command units, distance to a limit counted as saturated.
     Values are floats or None (``samples`` an int, ``diverged`` a bool); never NaN.
     """
+    if config is not None:
+        if mass_drop_time is not None:
+            raise TypeError("compute_metrics: give config or mass_drop_time, not both")
+        mass_drop_time = config.events.mass_drop.drop_time
     t = np.asarray(log.get("t", np.empty(0)), dtype=float).reshape(-1)
     n = t.shape[0]
     status = str(log.get("status", ""))

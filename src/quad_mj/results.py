@@ -31,6 +31,7 @@ __all__ = [
     "actuator_names",
     "csv_columns",
     "load_log",
+    "log_table",
     "safe_name",
     "samples_2d",
     "save_log",
@@ -217,24 +218,31 @@ def _npz_arrays(log: Mapping[str, Any]) -> dict[str, np.ndarray]:
     return arrays
 
 
+def log_table(log: Mapping[str, Any]) -> tuple[list[str], np.ndarray]:
+    """The per-sample fields of ``log`` as one (N, len(columns)) float table and its column
+    names (:func:`csv_columns`): what ``log.csv`` holds, and ``Result.to_dataframe()``."""
+    n = _check_shapes(log)
+    blocks = [samples_2d(log, name, n) for name, _ in _CSV_LAYOUT if name in log]
+    cols = csv_columns(log)
+    return cols, (np.hstack(blocks) if blocks else np.empty((n, 0))).reshape(n, len(cols))
+
+
 def _csv_text(log: Mapping[str, Any], n: int) -> str:
     buf = io.StringIO()
-    status = " ".join(str(log.get("status", "")).split())
-    buf.write(f"# status: {status}\n")
-    if "controller" in log:
-        buf.write(f"# controller: {' '.join(str(log['controller']).split())}\n")
-    buf.write(",".join(csv_columns(log)) + "\n")
-    blocks = [samples_2d(log, name, n) for name, _ in _CSV_LAYOUT if name in log]
-    if n and blocks:
-        np.savetxt(buf, np.hstack(blocks), delimiter=",", fmt="%.17g")
+    cols, table = log_table(log)
+    buf.write(",".join(cols) + "\n")
+    if n and cols:
+        np.savetxt(buf, table, delimiter=",", fmt="%.17g")
     return buf.getvalue()
 
 
 def save_log(log: Mapping[str, Any], out_dir: Path) -> None:
     """Write ``out_dir/log.npz`` (exact, all fields) and ``out_dir/log.csv`` atomically.
 
-    In the CSV the first line is ``# status: ...`` (then ``# controller: ...``), then a
-    header row and one row per sample; see :func:`csv_columns`. ``out_dir`` is created.
+    The CSV is a header row and one row per sample (see :func:`csv_columns`), nothing
+    else, so ``pandas.read_csv(path)`` reads it with no options; the run's status and
+    controller are in ``log.npz`` (and in the run folder's ``metrics.json``). ``out_dir``
+    is created.
     """
     out_dir = Path(out_dir)
     n = _check_shapes(log)
@@ -243,14 +251,76 @@ def save_log(log: Mapping[str, Any], out_dir: Path) -> None:
     write_text(out_dir / CSV_FILE, _csv_text(log, n))
 
 
+def _split_columns(cols: list[str]) -> dict[str, list[int]]:
+    """Per-sample field -> indices of its CSV columns (the inverse of :func:`csv_columns`)."""
+    out: dict[str, list[int]] = {}
+    for name, parts in _CSV_LAYOUT:
+        if parts is None:
+            idx = [i for i, c in enumerate(cols) if c == name]
+        elif name == "thrust":
+            idx = [i for i, c in enumerate(cols) if c.startswith("thrust_")]
+        else:
+            want = [f"{name}_{p}" for p in parts]
+            idx = [cols.index(c) for c in want] if all(c in cols for c in want) else []
+        if idx:
+            out[name] = idx
+    return out
+
+
+def _load_csv(file: Path) -> dict[str, Any]:
+    """A log from a ``log.csv``: the per-sample fields and actuator names; status and
+    controller from the ``# status:`` / ``# controller:`` lines older files start with,
+    else from ``metrics.json`` beside it (else '' and absent)."""
+    try:
+        lines = file.read_text(encoding="utf-8").splitlines()
+    except (OSError, UnicodeDecodeError) as exc:
+        raise QuadMjError(f"{file}: not a readable log file ({exc})") from exc
+    log: dict[str, Any] = {}
+    while lines and lines[0].startswith("#"):
+        key, _, value = lines.pop(0)[1:].partition(":")
+        if key.strip() in ("status", "controller"):
+            log[key.strip()] = value.strip()
+    if not lines:
+        raise QuadMjError(f"{file}: not a quad-mj log (no header row)")
+    cols = lines[0].split(",")
+    if "t" not in cols:
+        raise QuadMjError(f"{file}: not a quad-mj log (no 't' column)")
+    rows = [ln for ln in lines[1:] if ln.strip()]
+    try:
+        data = (np.loadtxt(io.StringIO("\n".join(rows)), delimiter=",", ndmin=2) if rows
+                else np.empty((0, len(cols)))).reshape(-1, len(cols))
+    except ValueError as exc:
+        raise QuadMjError(f"{file}: not a readable log file ({exc})") from exc
+    for name, idx in _split_columns(cols).items():
+        block = data[:, idx]
+        log[name] = block[:, 0] if name in ("t", "mass") else block
+        if name == "thrust":
+            log["actuator_names"] = np.array([cols[i].removeprefix("thrust_") for i in idx], dtype=str)
+    side = file.parent / "metrics.json"
+    if "status" not in log and side.is_file():
+        with contextlib.suppress(OSError, ValueError):
+            meta = json.loads(side.read_text(encoding="utf-8"))
+            if isinstance(meta, dict) and isinstance(meta.get("status"), str):
+                log["status"] = meta["status"]
+    log.setdefault("status", "")
+    return log
+
+
 def load_log(path: Path) -> dict[str, Any]:
-    """Read a log saved by :func:`save_log`; ``path`` is the run folder or the ``.npz`` file.
+    """Read a log saved by :func:`save_log`; ``path`` is the run folder, the ``.npz`` file or
+    the ``.csv`` file (a folder without ``log.npz`` is read from its ``log.csv``).
 
     0-d string arrays (status, controller) come back as ``str``; a dict ``meta`` as a dict.
+    From a CSV (this version's, or an older one with ``# status:`` comment lines): the
+    per-sample fields (float64, exact), ``actuator_names`` and the status, no ``ctrl_range``.
     Raises QuadMjError naming the path if the file is missing or not a readable log.
     """
     path = Path(path)
     file = path / LOG_FILE if path.is_dir() else path
+    if path.is_dir() and not file.is_file() and (path / CSV_FILE).is_file():
+        file = path / CSV_FILE
+    if file.suffix == ".csv" and file.is_file():
+        return _load_csv(file)
     if not file.is_file():
         raise QuadMjError(f"{file}: no such log file")
     try:

@@ -61,7 +61,9 @@ import itertools
 import json
 import math
 import os
+import sys
 import time
+import types
 import zlib
 from collections import Counter
 from collections.abc import Callable, Iterable, Iterator, Mapping
@@ -560,8 +562,7 @@ def _row(spec: RunSpec, cfg: Any, log: dict[str, Any], wall: float) -> dict[str,
     from quad_mj.metrics import compute_metrics
 
     row: dict[str, Any] = {"run_id": spec.run_id, "sample": spec.sample, **spec.varied}
-    md = cfg.events.mass_drop
-    metrics = compute_metrics(log, mass_drop_time=md.time if md.enabled and md.fraction > 0 else None)
+    metrics = compute_metrics(log, cfg)
     status = str(log["status"])
     if status == "completed":
         row.update(status="completed", message="")
@@ -580,12 +581,13 @@ def _row(spec: RunSpec, cfg: Any, log: dict[str, Any], wall: float) -> dict[str,
 
 
 def write_run_files(folder: Path, cfg: Any, log: Mapping[str, Any], metrics: Mapping[str, Any]) -> None:
-    """``folder/`` log.npz, log.csv, metrics.json, config.yaml (atomic writes)."""
+    """``folder/`` log.npz, log.csv, metrics.json (the metrics and the run's status), config.yaml
+    (atomic writes)."""
     from quad_mj.config import dump_config
     from quad_mj.results import save_log, write_json, write_text
 
     save_log(log, folder)
-    write_json(folder / "metrics.json", dict(metrics))
+    write_json(folder / "metrics.json", {**metrics, "status": str(log.get("status", ""))})
     write_text(folder / "config.yaml", dump_config(cfg))
 
 
@@ -927,3 +929,16 @@ def run_sweep(sweep: str | Path | SweepSpec, out: str | Path, *, executor: Execu
     finally:
         if executor is None:
             ex.close()
+
+
+class _CallableModule(types.ModuleType):
+    """``quad_mj.sweep`` is this module and, called, the API's :func:`quad_mj.api.sweep`
+    (the package exports both under one name)."""
+
+    def __call__(self, *args: Any, **kwargs: Any) -> Any:
+        from quad_mj.api import sweep
+
+        return sweep(*args, **kwargs)
+
+
+sys.modules[__name__].__class__ = _CallableModule

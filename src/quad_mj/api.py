@@ -1,0 +1,492 @@
+"""quad-mj from Python: run, compare and sweep in one call each (see docs/api.md).
+
+The command line (``quad-mj run``, ``compare``, ``sweep``) composes these functions, so a
+call here and the matching command give the same logs, metrics and files, and raise
+the same errors (:class:`~quad_mj.errors.ConfigError`, :class:`~quad_mj.errors.ModelError`,
+both ``ValueError``; the message is the CLI's one line without the ``quad-mj: error:``
+prefix). Nothing is imported until a function is called.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import functools
+import os
+import shutil
+import tempfile
+from collections.abc import Callable, Iterable, Mapping, Sequence
+from pathlib import Path
+from typing import TYPE_CHECKING, Any, Union
+
+from quad_mj.errors import QuadMjError
+
+if TYPE_CHECKING:
+    import pandas as pd
+
+    from quad_mj.config import Config
+    from quad_mj.executors import Executor
+    from quad_mj.sweep import SweepOutcome, SweepSpec
+
+__all__ = ["Comparison", "Result", "SweepResult", "compare", "load_run", "make_config", "run", "sweep"]
+
+ConfigLike = Union[str, "os.PathLike[str]", Mapping[str, Any], "Config", None]
+"""A bundled config name (``"paper"``), a YAML path, a dict of sections, or a Config."""
+Overrides = Mapping[str, Any] | Sequence[str] | Sequence[tuple[str, Any]] | str | None
+"""``{"sim.duration": 5}``, ``["sim.duration=5"]``, ``[("sim.duration", 5)]`` or ``"sim.duration=5"``."""
+
+RUN_FILES = ("log.npz", "log.csv", "metrics.json", "config.yaml")
+
+
+def _pandas() -> Any:
+    try:
+        import pandas
+    except ImportError:
+        raise ImportError("to_dataframe() needs pandas, which is not installed: pip install pandas "
+                          "(or use .log / .rows, plain numpy arrays and dicts)") from None
+    return pandas
+
+
+def _pairs(overrides: Overrides) -> list[tuple[str, Any]]:
+    from quad_mj.config import parse_overrides
+
+    if overrides is None:
+        return []
+    if isinstance(overrides, str):
+        return parse_overrides([overrides])
+    if isinstance(overrides, Mapping):
+        return [(str(k), v) for k, v in overrides.items()]
+    items = list(overrides)
+    if all(isinstance(it, str) for it in items):
+        return parse_overrides(items)
+    out = []
+    for it in items:
+        if isinstance(it, str):
+            out.extend(parse_overrides([it]))
+        elif isinstance(it, (tuple, list)) and len(it) == 2 and isinstance(it[0], str):
+            out.append((it[0], it[1]))
+        else:
+            raise QuadMjError(f"overrides: expected 'dotted.key=value' or (key, value), got {it!r}")
+    return out
+
+
+def make_config(config: ConfigLike = None, *, model: str | os.PathLike[str] | None = None,
+                controller: str | None = None, overrides: Overrides = None) -> Config:
+    """The resolved :class:`~quad_mj.config.Config` of a run, as ``quad-mj run`` builds it.
+
+    config: bundled name, YAML path, dict of sections or Config (None: the paper's scenario).
+    model: airframe, bundled name or MJCF path (``model.path``). controller: ``controller.name``.
+    overrides: dotted keys applied after the file, then ``controller`` and ``model``.
+
+    Raises:
+      ConfigError: unknown key, bad value or unreadable file (one line naming the key/file).
+    """
+    from quad_mj.config import Config, load_config
+
+    pairs = _pairs(overrides)
+    if controller is not None:
+        pairs.append(("controller.name", controller))
+    if model is not None:
+        pairs.append(("model.path", os.fspath(model)))
+    if isinstance(config, Config):
+        return load_config(data=config.to_dict(), overrides=pairs)
+    if isinstance(config, Mapping):
+        return load_config(data=dict(config), overrides=pairs)
+    return load_config(None if config is None else os.fspath(config), pairs)
+
+
+# --------------------------------------------------------------------------- one run
+
+
+@dataclasses.dataclass
+class Result:
+    """One finished run.
+
+    Attributes:
+      config: the resolved Config.
+      log: the documented arrays (``t`` (N,) s, ``pos`` (N, 3) m world, ... see README
+        "Log fields"), plus ``status`` and ``controller`` strings.
+      metrics: :func:`~quad_mj.metrics.compute_metrics` of the log (README "Metrics").
+      folder: where the run was saved (None until :meth:`save`).
+    """
+
+    config: Config
+    log: dict[str, Any]
+    metrics: dict[str, Any]
+    folder: Path | None = None
+
+    @property
+    def status(self) -> str:
+        """``'completed'`` or ``'diverged at t=... s: <reason>'``."""
+        return str(self.log.get("status", ""))
+
+    @property
+    def completed(self) -> bool:
+        """True if the run reached its configured duration."""
+        return self.status == "completed"
+
+    def save(self, folder: str | os.PathLike[str], *, figures: bool = False) -> Path:
+        """Write ``folder/`` log.npz, log.csv, metrics.json, config.yaml (as ``quad-mj run --out``;
+        ``figures``: also the single-run figures). The folder must be new or empty; files are
+        written to a temporary sibling folder that is moved into place at the end.
+
+        Raises:
+          QuadMjError: the folder exists and is not empty.
+        """
+        final = Path(folder)
+        with _Staging(final) as tmp:
+            self._write(tmp, figures)
+        self.folder = final
+        return final
+
+    def _write(self, folder: Path, figures: bool) -> None:
+        from quad_mj.sweep import write_run_files
+
+        write_run_files(folder, self.config, self.log, self.metrics)
+        if figures:
+            from quad_mj.figures import single_run_figures
+
+            md = self.config.events.mass_drop
+            single_run_figures(self.log, folder, md.time if md.enabled else None)
+
+    def to_dataframe(self) -> pd.DataFrame:
+        """The per-sample log as a pandas DataFrame, one column per component (the columns of
+        ``log.csv``: ``t``, ``pos_x`` ... ``mass``). Needs pandas.
+
+        Raises:
+          ImportError: pandas is not installed (the message says how to get it).
+        """
+        pd = _pandas()
+        from quad_mj.results import log_table
+
+        cols, table = log_table(self.log)
+        return pd.DataFrame(table, columns=cols)
+
+
+class _Staging:
+    """``with _Staging(final) as tmp:`` write into ``tmp``, a fresh sibling folder of ``final``,
+    moved onto ``final`` when the block succeeds and removed when it fails."""
+
+    def __init__(self, final: Path) -> None:
+        self.final = Path(final)
+        if self.final.exists() and (not self.final.is_dir() or any(self.final.iterdir())):
+            raise QuadMjError(f"--out {self.final}: folder exists and is not empty")
+        self.final.parent.mkdir(parents=True, exist_ok=True)
+        self.tmp = Path(tempfile.mkdtemp(prefix=f".{self.final.name}.", dir=self.final.parent))
+
+    def __enter__(self) -> Path:
+        return self.tmp
+
+    def __exit__(self, exc_type: object, *rest: object) -> None:
+        if exc_type is not None:
+            shutil.rmtree(self.tmp, ignore_errors=True)
+            return
+        if self.final.exists():
+            self.final.rmdir()
+        self.tmp.rename(self.final)
+
+
+def _simulate(cfg: Config, progress: Callable[[float], None] | None) -> Result:
+    from quad_mj.metrics import compute_metrics
+    from quad_mj.simulation import Simulation
+
+    log = Simulation(cfg).run(progress=progress)
+    return Result(cfg, log, compute_metrics(log, cfg))
+
+
+def run(config: ConfigLike = None, *, model: str | os.PathLike[str] | None = None, controller: str | None = None,
+        overrides: Overrides = None, out: str | os.PathLike[str] | None = None, figures: bool = False,
+        progress: Callable[[float], None] | None = None) -> Result:
+    """Fly one run (``quad-mj run``) and return its :class:`Result`.
+
+    config, model, controller, overrides: see :func:`make_config`. out: also save the run
+    there (must be new or empty; checked before flying). figures: with ``out``, also the
+    single-run figures. progress: called with the fraction done (0..1) now and then.
+
+    A divergence is a result (``result.status`` says where and why), not an exception.
+
+    Raises:
+      ConfigError, ModelError: bad config or airframe. QuadMjError: ``out`` not empty.
+    """
+    cfg = make_config(config, model=model, controller=controller, overrides=overrides)
+    if out is None:
+        return _simulate(cfg, progress)
+    final = Path(out)
+    with _Staging(final) as tmp:
+        res = _simulate(cfg, progress)
+        res._write(tmp, figures)
+    res.folder = final
+    return res
+
+
+def load_run(folder: str | os.PathLike[str]) -> Result:
+    """A run saved by :func:`run`, :meth:`Result.save`, ``quad-mj run`` or a sweep's ``--save-logs``.
+
+    The log comes from log.npz (or log.csv), the config from config.yaml, the metrics from
+    metrics.json (recomputed from the log if that file is missing).
+
+    Raises:
+      QuadMjError: no log in the folder; ConfigError: a bad config.yaml.
+    """
+    import json
+
+    from quad_mj.config import load_config
+    from quad_mj.metrics import compute_metrics
+    from quad_mj.results import load_log
+
+    folder = Path(folder)
+    if not folder.is_dir():
+        raise QuadMjError(f"{folder}: no such run folder")
+    log = load_log(folder)
+    cfg_file = folder / "config.yaml"
+    cfg = load_config(cfg_file) if cfg_file.is_file() else make_config()
+    mfile = folder / "metrics.json"
+    if mfile.is_file():
+        try:
+            metrics = json.loads(mfile.read_text(encoding="utf-8"))
+        except (OSError, ValueError) as e:
+            raise QuadMjError(f"{mfile}: not readable JSON ({e})") from None
+        metrics.pop("status", None)
+        if not log.get("status") and isinstance(metrics, dict):
+            log["status"] = "diverged" if metrics.get("diverged") else "completed"
+    else:
+        metrics = compute_metrics(log, cfg)
+    return Result(cfg, log, metrics, folder)
+
+
+# --------------------------------------------------------------------------- comparisons
+
+
+@dataclasses.dataclass
+class Comparison:
+    """Several controllers on one scenario (``quad-mj compare``).
+
+    Attributes:
+      results: controller name -> :class:`Result`, in the order given.
+      folder: where it was saved (None until :meth:`save`).
+    """
+
+    results: dict[str, Result]
+    folder: Path | None = None
+    figures: list[Path] = dataclasses.field(default_factory=list)
+    """The figures written by :meth:`save`."""
+
+    @property
+    def metrics(self) -> dict[str, dict[str, Any]]:
+        """controller name -> metrics."""
+        return {n: r.metrics for n, r in self.results.items()}
+
+    @property
+    def completed(self) -> bool:
+        """True if every run completed."""
+        return all(r.completed for r in self.results.values())
+
+    def __getitem__(self, name: str) -> Result:
+        return self.results[name]
+
+    def table(self) -> str:
+        """The metrics side by side as a Markdown table (as in report.md)."""
+        from quad_mj.metrics import metrics_table
+
+        return metrics_table(self.metrics)
+
+    def to_dataframe(self) -> pd.DataFrame:
+        """One row per controller (index ``controller``), one column per metric plus ``status``.
+
+        Raises:
+          ImportError: pandas is not installed.
+        """
+        pd = _pandas()
+        rows = [{"controller": n, "status": r.status, **r.metrics} for n, r in self.results.items()]
+        return pd.DataFrame(rows).set_index("controller")
+
+    def save(self, folder: str | os.PathLike[str], *, command: str = "quad-mj compare") -> Path:
+        """Write ``folder/`` one run folder per controller, the comparison figures (the
+        paper's Figures 5-10) and report.md (its ``Command:`` line shows ``command``).
+
+        Raises:
+          QuadMjError: the folder exists and is not empty.
+        """
+        final = Path(folder)
+        with _Staging(final) as tmp:
+            self.figures = self._write(tmp, command)
+        self.folder = final
+        self.figures = [final / p.name for p in self.figures]
+        return final
+
+    def _write(self, folder: Path, command: str) -> list[Path]:
+        from quad_mj.figures import comparison_figures
+        from quad_mj.results import write_text
+
+        for n, r in self.results.items():
+            r._write(folder / n, False)
+        base = next(iter(self.results.values())).config
+        md = base.events.mass_drop
+        drop = md.drop_time
+        label = f"mass −{100 * md.fraction:.0f} %" if drop is not None else None
+        logs = {n: r.log for n, r in self.results.items()}
+        figs = comparison_figures(logs, folder, drop, mass_drop_label=label)
+        write_text(folder / "report.md", _report(base, self.metrics, logs, figs, command))
+        return figs
+
+
+def _report(cfg: Config, metrics: dict[str, Any], logs: dict[str, Any], figs: list[Path], cmd: str) -> str:
+    from quad_mj.metrics import METRIC_DOCS, metrics_table
+
+    lines = [
+        "# quad-mj comparison",
+        "",
+        f"Command: `{cmd}`",
+        "",
+        f"Model `{cfg.model.path}`, trajectory `{cfg.trajectory.kind}`, {cfg.sim.duration:g} s at "
+        f"{cfg.sim.physics_hz:g} Hz physics / {cfg.sim.control_hz:g} Hz control, disturbances "
+        f"{'on x' + format(cfg.disturbance.scale, 'g') if cfg.disturbance.enabled else 'off'}, mass drop "
+        + (f"{100 * cfg.events.mass_drop.fraction:g} % at {cfg.events.mass_drop.time:g} s"
+           if cfg.events.mass_drop.enabled else "off") + ".",
+        "",
+        "Status: " + ", ".join(f"{n}: {lg['status']}" for n, lg in logs.items()),
+        "",
+        metrics_table(metrics),
+        "",
+        "## Figures",
+        "",
+    ]
+    lines += [f"![{p.stem}]({p.name})" for p in figs]
+    lines += ["", "## Metric definitions", ""]
+    lines += [f"- `{k}` ({u}): {d}" for k, (u, d) in METRIC_DOCS.items()]
+    return "\n".join(lines) + "\n"
+
+
+def compare(config: ConfigLike = None, *, controllers: Iterable[str] | str = ("gftsm_rbf", "gftsm"),
+            model: str | os.PathLike[str] | None = None, overrides: Overrides = None,
+            out: str | os.PathLike[str] | None = None, command: str = "quad-mj compare",
+            progress: Callable[[str, float], None] | None = None) -> Comparison:
+    """Fly each controller on the same scenario (``quad-mj compare``).
+
+    controllers: names, or one comma-separated string. config, model, overrides: see
+    :func:`make_config` (``controller.name`` is set per run). out: also save there (run
+    folders, figures, report.md; checked before flying). progress: ``progress(name, fraction)``.
+
+    Raises:
+      ConfigError, ModelError: bad config, airframe or controller name (before any run).
+      QuadMjError: ``out`` not empty.
+    """
+    from quad_mj.config import load_config
+
+    names = controllers.split(",") if isinstance(controllers, str) else list(controllers)
+    base = make_config(config, model=model, overrides=overrides)
+    cfgs = {n: load_config(data=base.to_dict(), overrides=[f"controller.name={n}"]) for n in names}
+
+    def fly() -> Comparison:
+        results = {}
+        for n, cfg in cfgs.items():
+            bar = None
+            if progress is not None:
+                progress(n, 0.0)
+                bar = functools.partial(progress, n)
+            results[n] = _simulate(cfg, bar)
+        return Comparison(results)
+
+    if out is None:
+        return fly()
+    final = Path(out)
+    with _Staging(final) as tmp:
+        comp = fly()
+        figs = comp._write(tmp, command)
+    comp.folder, comp.figures = final, [final / p.name for p in figs]
+    return comp
+
+
+# --------------------------------------------------------------------------- sweeps
+
+
+@dataclasses.dataclass
+class SweepResult:
+    """The results table of a sweep: one row per run (the rows of ``results.csv``).
+
+    Attributes:
+      rows: one dict per run: ``run_id``, ``sample``, every varied key, ``status``
+        (completed, diverged, error), ``message``, every metric, ``wall_time_s``.
+      outcome: what this call did (runs, skipped, counts per status, wall time).
+      folder: the sweep folder (None when run into a temporary folder).
+    """
+
+    rows: list[dict[str, Any]]
+    outcome: SweepOutcome
+    folder: Path | None
+
+    def __len__(self) -> int:
+        return len(self.rows)
+
+    def __iter__(self) -> Any:
+        return iter(self.rows)
+
+    def to_dataframe(self) -> pd.DataFrame:
+        """The rows as a pandas DataFrame (columns in results.csv's order).
+
+        Raises:
+          ImportError: pandas is not installed.
+        """
+        pd = _pandas()
+        return pd.DataFrame(self.rows)
+
+
+def _sweep_spec(spec: str | os.PathLike[str] | Mapping[str, Any] | SweepSpec) -> SweepSpec:
+    from quad_mj.sweep import SweepSpec, load_sweep, parse_sweep
+
+    if isinstance(spec, SweepSpec):
+        return spec
+    if isinstance(spec, Mapping):
+        return parse_sweep(spec, source="<sweep>", root=Path.cwd())
+    return load_sweep(spec)
+
+
+def sweep(spec: str | os.PathLike[str] | Mapping[str, Any] | SweepSpec, out: str | os.PathLike[str] | None = None,
+          *, executor: str | Executor = "local", workers: int | None = None, address: str | None = None,
+          resume: bool = False, save_logs: bool = False, batch: int = 1,
+          progress: Callable[[int, int], None] | None = None) -> SweepResult:
+    """Run a sweep or Monte Carlo study (``quad-mj sweep``) and return its results table.
+
+    spec: a sweep file, its content as a dict (format: docs/monte_carlo.md), or a SweepSpec.
+    out: the sweep folder (results.csv, sweep.yaml, runs/ with ``save_logs``); None: a
+    temporary folder, removed afterwards (the rows are returned). executor: ``"local"``,
+    ``"ray"`` or an executor object (left open); workers, address: as ``--workers``,
+    ``--address``. resume, save_logs, batch: as the CLI flags. progress: ``progress(done, total)``.
+
+    Raises:
+      ConfigError: bad spec (one line naming the file, section and key).
+      QuadMjError: ``out`` not empty without resume; an unreachable Ray cluster.
+    """
+    from quad_mj.errors import ConfigError
+    from quad_mj.executors import make_executor
+    from quad_mj.sweep import execute, plan, read_results
+
+    if address is not None and executor != "ray":
+        raise QuadMjError("--address: only with --executor ray")
+    if workers is not None and workers < 1:
+        raise QuadMjError(f"--workers: must be >= 1, got {workers}")
+    if batch < 1:
+        raise ConfigError(f"--batch: must be >= 1, got {batch}")
+    s = _sweep_spec(spec)
+    tmp = None if out is not None else tempfile.mkdtemp(prefix="quad-mj-sweep-")
+    folder = Path(out) if out is not None else Path(tmp) / "sweep"  # type: ignore[arg-type]
+    try:
+        p = plan(s, folder, resume=resume)
+        if isinstance(executor, str):
+            try:
+                ex, own = make_executor(executor, workers=workers, address=address), True
+            except BaseException:
+                if p.lock is not None:
+                    p.lock.release()
+                raise
+        else:
+            ex, own = executor, False
+        try:
+            outcome = execute(p, ex, save_logs=save_logs, progress=progress, batch=batch)
+        finally:
+            if own:
+                ex.close()
+        rows = read_results(folder)
+    finally:
+        if tmp is not None:
+            shutil.rmtree(tmp, ignore_errors=True)
+    return SweepResult(rows, outcome, folder if out is not None else None)

@@ -1,0 +1,181 @@
+"""The Python API (docs/api.md): the page's examples run as written, and the API and the CLI
+give the same results and the same errors."""
+
+from __future__ import annotations
+
+import json
+import re
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+import quad_mj
+from quad_mj.apps.cli import main
+
+ROOT = Path(__file__).resolve().parents[1]
+DOC = ROOT / "docs" / "api.md"
+SHORT = {"sim.duration": 2.0, "events.mass_drop.time": 1.0}
+
+
+def _blocks() -> list[str]:
+    return re.findall(r"```python\n(.*?)```", DOC.read_text(), re.S)
+
+
+def test_the_examples_of_docs_api_run_in_order(tmp_path, monkeypatch):
+    pytest.importorskip("pandas")
+    monkeypatch.chdir(tmp_path)
+    blocks = _blocks()
+    assert len(blocks) >= 6
+    ns: dict = {}
+    for i, code in enumerate(blocks):
+        try:
+            exec(compile(code, f"{DOC.name}, python block {i + 1}", "exec"), ns)
+        except Exception as e:  # name the block that failed
+            raise AssertionError(f"{DOC.name} python block {i + 1} failed: {type(e).__name__}: {e}") from e
+
+
+def test_every_public_name_is_documented_and_exported():
+    text = DOC.read_text()
+    for name in ("run", "compare", "sweep", "load_run", "make_config", "compute_metrics"):
+        assert f"quad_mj.{name}(" in text, name
+        assert callable(getattr(quad_mj, name))
+    assert set(quad_mj.__all__) <= set(dir(quad_mj))
+    with pytest.raises(AttributeError, match="no attribute 'nope'"):
+        quad_mj.nope  # noqa: B018
+
+
+def test_import_is_light_and_the_version_comes_from_the_metadata():
+    code = ("import sys, quad_mj; heavy = [m for m in ('mujoco', 'numba', 'numpy', 'yaml', 'matplotlib') "
+            "if m in sys.modules]; print(heavy); print(quad_mj.__version__)")
+    r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    heavy, version = r.stdout.splitlines()
+    assert heavy == "[]"
+    from importlib.metadata import version as meta
+
+    assert version == meta("quad-mj")
+    pyproject = (ROOT / "pyproject.toml").read_text()
+    assert f'version = "{version}"' in pyproject
+    assert not re.search(r"__version__\s*=\s*['\"]", (ROOT / "src/quad_mj/__init__.py").read_text())
+
+
+def test_run_equals_the_cli_run_bit_for_bit(tmp_path):
+    res = quad_mj.run(overrides=SHORT, out=tmp_path / "api")
+    args = ["run", "--quiet", "--out", str(tmp_path / "cli")]
+    for k, v in SHORT.items():
+        args += ["--set", f"{k}={v}"]
+    assert main(args) == 0
+    cli = quad_mj.load_run(tmp_path / "cli")
+    for k in ("t", "pos", "att", "thrust", "wrench", "mass"):
+        assert np.array_equal(cli.log[k], res.log[k]), k
+    assert cli.metrics == res.metrics
+    api_files = {p.name: p.read_bytes() for p in (tmp_path / "api").iterdir()}
+    cli_files = {p.name: p.read_bytes() for p in (tmp_path / "cli").iterdir()}
+    assert api_files.keys() == cli_files.keys() == {"log.npz", "log.csv", "metrics.json", "config.yaml"}
+    for name in ("log.csv", "metrics.json", "config.yaml"):
+        assert api_files[name] == cli_files[name], name
+
+
+def test_overrides_in_every_form_give_the_same_config():
+    forms = [{"sim.duration": 2.5, "trajectory.kind": "hover"}, ["sim.duration=2.5", "trajectory.kind=hover"],
+             [("sim.duration", 2.5), ("trajectory.kind", "hover")]]
+    cfgs = [quad_mj.make_config(overrides=f).to_dict() for f in forms]
+    assert cfgs[0] == cfgs[1] == cfgs[2]
+    assert quad_mj.make_config(overrides="sim.duration=2.5").sim.duration == 2.5
+    base = quad_mj.make_config("paper", controller="gftsm", model="x250")
+    assert (base.controller.name, base.model.path) == ("gftsm", "x250")
+    assert quad_mj.make_config(base).to_dict() == base.to_dict()  # a Config, copied
+    assert quad_mj.make_config(base.to_dict(), overrides={"sim.seed": 3}).sim.seed == 3  # a dict
+
+
+@pytest.mark.parametrize("kwargs, cli, message", [
+    ({"overrides": {"controller.rbf.sigmaa": 1}}, ["--set", "controller.rbf.sigmaa=1"],
+     "--set: controller.rbf.sigmaa: unknown key (did you mean 'controller.rbf.sigma'?)"),
+    ({"controller": "nope"}, ["--controller", "nope"], "controller.name"),
+    ({"model": "no_such.xml"}, ["--model", "no_such.xml"], "no_such.xml"),
+    ({"config": "no_such.yaml"}, ["no_such.yaml"], "no_such.yaml"),
+])
+def test_errors_are_the_cli_errors_as_exceptions(tmp_path, capsys, kwargs, cli, message):
+    with pytest.raises(quad_mj.QuadMjError) as ei:
+        quad_mj.run(**kwargs, out=tmp_path / "api")
+    assert isinstance(ei.value, ValueError)  # ConfigError and ModelError both are
+    assert message in str(ei.value) and "\n" not in str(ei.value)
+    assert main(["run", "--quiet", "--out", str(tmp_path / "cli"), *cli]) == 2
+    assert capsys.readouterr().err == f"quad-mj: error: {ei.value}\n"
+    assert not (tmp_path / "api").exists() and not (tmp_path / "cli").exists()
+
+
+def test_a_model_error_is_a_value_error(tmp_path):
+    bad = tmp_path / "bad.xml"
+    bad.write_text("<mujoco><worldbody><body name='b'><freejoint/><geom size='0.1'/></body></worldbody></mujoco>")
+    with pytest.raises(quad_mj.ModelError) as ei:
+        quad_mj.run(model=bad)
+    assert isinstance(ei.value, ValueError) and str(bad) in str(ei.value)
+
+
+def test_save_refuses_a_folder_that_is_not_empty_and_writes_nothing(tmp_path):
+    res = quad_mj.run(overrides={**SHORT, "sim.duration": 0.5})
+    (tmp_path / "full").mkdir()
+    (tmp_path / "full" / "keep.txt").write_text("x")
+    with pytest.raises(quad_mj.QuadMjError, match="folder exists and is not empty"):
+        res.save(tmp_path / "full")
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["full"]  # no staging folder left
+    assert res.save(tmp_path / "new") == tmp_path / "new" and res.folder == tmp_path / "new"
+
+
+def test_a_diverged_run_is_a_result(tmp_path):
+    res = quad_mj.run(overrides={"sim.duration": 3.0, "sim.box_max": [50, 50, 0.3]})  # the helix climbs out
+    assert res.status.startswith("diverged") and not res.completed
+    assert res.metrics["diverged"] is True
+    res.save(tmp_path / "d")
+    assert quad_mj.load_run(tmp_path / "d").status == res.status
+    assert json.loads((tmp_path / "d" / "metrics.json").read_text())["status"] == res.status
+
+
+def test_to_dataframe_without_pandas_says_how_to_get_it(monkeypatch):
+    res = quad_mj.run(overrides={"sim.duration": 0.2})
+    monkeypatch.setitem(sys.modules, "pandas", None)  # import pandas -> ImportError
+    with pytest.raises(ImportError, match="pip install pandas"):
+        res.to_dataframe()
+
+
+def test_compare_writes_what_the_cli_writes(tmp_path):
+    over = {**SHORT, "sim.duration": 1.5}
+    cmp = quad_mj.compare(overrides=over, out=tmp_path / "api", command="quad-mj compare")
+    args = ["compare", "--quiet", "--out", str(tmp_path / "cli")]
+    for k, v in over.items():
+        args += ["--set", f"{k}={v}"]
+    assert main(args) == 0
+    api, cli = tmp_path / "api", tmp_path / "cli"
+    assert sorted(p.name for p in api.iterdir()) == sorted(p.name for p in cli.iterdir())
+    assert (api / "report.md").read_text() == (cli / "report.md").read_text()
+    assert len(cmp.figures) >= 5 and all(p.parent == api and p.is_file() for p in cmp.figures)
+    for n in ("gftsm_rbf", "gftsm"):
+        assert (api / n / "log.csv").read_bytes() == (cli / n / "log.csv").read_bytes()
+
+
+def test_sweep_returns_the_rows_of_results_csv(tmp_path):
+    from quad_mj.sweep import read_results
+
+    spec = {"set": {"sim.duration": 1.0}, "grid": {"disturbance.scale": [0.5, 1.0]}}
+    res = quad_mj.sweep(spec, out=tmp_path / "s", workers=1)
+    assert res.rows == read_results(tmp_path / "s") and res.folder == tmp_path / "s"
+    assert res.outcome.ran == 2 and res.outcome.counts["completed"] == 2
+    again = quad_mj.sweep(spec, out=tmp_path / "s", resume=True, workers=1)
+    assert again.outcome.ran == 0 and len(again) == 2
+    tmp = quad_mj.sweep(spec, workers=2)  # no folder: rows only (in completion order)
+
+    def strip(rows: list[dict]) -> list[dict]:
+        return sorted(({k: v for k, v in r.items() if k != "wall_time_s"} for r in rows), key=lambda r: r["run_id"])
+
+    assert tmp.folder is None and strip(tmp.rows) == strip(res.rows)
+
+
+def test_sweep_errors_are_the_cli_errors(tmp_path):
+    with pytest.raises(quad_mj.ConfigError, match="unknown top-level key 'gird'"):
+        quad_mj.sweep({"gird": {}}, out=tmp_path / "x")
+    with pytest.raises(quad_mj.QuadMjError, match="--address: only with --executor ray"):
+        quad_mj.sweep({"set": {}}, out=tmp_path / "x", address="auto")
+    assert not (tmp_path / "x").exists()
