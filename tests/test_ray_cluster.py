@@ -1,0 +1,173 @@
+"""A real two-node Ray cluster (docs/ray_cluster.md): a head and a worker node started with
+``ray start`` as separate processes, token authentication on, the sweep driven by
+``quad-mj sweep --executor ray --address 127.0.0.1:PORT`` in a third process. The worker node
+is killed (SIGKILL to its whole process group) mid-sweep and a replacement joins: the sweep
+still ends with one row per run, the runs lost with the node are rows with status ``error``,
+and ``--resume`` reruns exactly those.
+
+The head has no CPUs, so every run executes on a worker node and the killed node surely had
+runs in flight. Bounded: every node process runs under ``timeout`` (it stops by itself even if
+this test process dies), the driver under a subprocess timeout; the nodes get 1 CPU and a
+100 MB object store each. Deselect with ``-m "not ray_cluster"``. Skipped without ray.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import os
+import shutil
+import signal
+import socket
+import subprocess
+import sys
+import tempfile
+import time
+from collections.abc import Iterator
+from pathlib import Path
+
+import pytest
+
+pytest.importorskip("ray")
+
+from quad_mj.sweep import read_results  # noqa: E402
+
+pytestmark = pytest.mark.ray_cluster
+
+RAY = str(Path(sys.executable).with_name("ray"))
+NODE_LIFETIME_S = 420  # every node process is killed by `timeout` after this, whatever happens
+READY = "block forever"  # what `ray start --block` prints once its node is up
+N_RUNS = 24
+SWEEP = f"""\
+set: {{sim.duration: 20.0}}
+random:
+  samples: {N_RUNS}
+  seed: 5
+  params:
+    disturbance.scale: {{uniform: [0.5, 2.0]}}
+"""
+
+
+def _free_port() -> int:
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return int(s.getsockname()[1])
+
+
+class Cluster:
+    """Ray nodes as separate process groups (``ray start --block``), all in one temp folder."""
+
+    def __init__(self, root: Path) -> None:
+        self.root = root
+        self.port = _free_port()
+        self.address = f"127.0.0.1:{self.port}"
+        home = root / "home"
+        home.mkdir()
+        # HOME holds the cluster's token (~/.ray/auth_token), as on a real node; nothing else changes
+        self.env = {**os.environ, "HOME": str(home), "RAY_USAGE_STATS_ENABLED": "0",
+                    "PYTHONUNBUFFERED": "1"}
+        self.nodes: list[subprocess.Popen[bytes]] = []
+
+    def ray(self, *args: str, timeout: float = 60) -> subprocess.CompletedProcess[str]:
+        return subprocess.run([RAY, *args], env=self.env, capture_output=True, text=True, timeout=timeout)
+
+    def start_node(self, name: str, *args: str) -> subprocess.Popen[bytes]:
+        log = self.root / f"{name}.log"
+        cmd = ["timeout", "-k", "10", str(NODE_LIFETIME_S), RAY, "start", "--block", "--disable-usage-stats",
+               "--object-store-memory", str(100 * 1024 * 1024), *args]
+        with open(log, "wb") as f:
+            p = subprocess.Popen(cmd, env=self.env, stdout=f, stderr=subprocess.STDOUT, start_new_session=True)
+        self.nodes.append(p)
+        t_end = time.monotonic() + 120
+        while READY not in log.read_text(errors="replace"):
+            if p.poll() is not None or time.monotonic() > t_end:
+                pytest.fail(f"ray node {name} did not start:\n{log.read_text(errors='replace')[-3000:]}")
+            time.sleep(0.3)
+        return p
+
+    def kill(self, p: subprocess.Popen[bytes], sig: int = signal.SIGKILL) -> None:
+        """Signal the node's whole process group (raylet, its workers, agents): the node is gone."""
+        with contextlib.suppress(ProcessLookupError):
+            os.killpg(p.pid, sig)
+        with contextlib.suppress(subprocess.TimeoutExpired):
+            p.wait(timeout=20)
+
+    def stop(self) -> None:
+        for p in reversed(self.nodes):
+            self.kill(p, signal.SIGTERM)
+            if p.poll() is None:
+                self.kill(p, signal.SIGKILL)
+            with contextlib.suppress(ProcessLookupError):  # stragglers of the group
+                os.killpg(p.pid, signal.SIGKILL)
+
+
+@pytest.fixture
+def cluster() -> Iterator[Cluster]:
+    root = Path(tempfile.mkdtemp(prefix="qmj-ray-", dir="/tmp"))  # short: Ray's socket paths must fit
+    c = Cluster(root)
+    try:
+        yield c
+    finally:
+        c.stop()
+        shutil.rmtree(root, ignore_errors=True)
+
+
+def _sweep(c: Cluster, spec: Path, out: Path, *extra: str) -> subprocess.Popen[str]:
+    cmd = [sys.executable, "-m", "quad_mj.apps.cli", "sweep", str(spec), "--out", str(out), "--executor", "ray",
+           "--address", c.address, "--save-logs", "--quiet", *extra]
+    return subprocess.Popen(cmd, env=c.env, cwd=c.root, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+
+
+def _rows_written(out: Path) -> int:
+    f = out / "results.csv"
+    return max(0, len(f.read_text().splitlines()) - 1) if f.is_file() else 0
+
+
+def test_a_cluster_needs_its_token_and_survives_losing_a_worker_node(cluster: Cluster) -> None:
+    c = cluster
+    # Ray >= 2.5x has token authentication on by default: no token, no cluster
+    r = c.ray("start", "--head", "--port", str(c.port), "--num-cpus", "0", "--include-dashboard", "false",
+              "--temp-dir", str(c.root / "r"), "--disable-usage-stats")
+    assert r.returncode != 0 and "ray get-auth-token --generate" in r.stdout + r.stderr
+    assert c.ray("get-auth-token", "--generate").returncode == 0
+    assert (Path(c.env["HOME"]) / ".ray" / "auth_token").is_file()
+
+    c.start_node("head", "--head", "--port", str(c.port), "--num-cpus", "0", "--include-dashboard", "false",
+                 "--temp-dir", str(c.root / "r"))
+    first = c.start_node("worker1", "--address", c.address, "--num-cpus", "1")
+    spec = c.root / "sweep.yaml"
+    spec.write_text(SWEEP)
+    out = c.root / "out"
+    driver = _sweep(c, spec, out)
+    try:
+        t_end = time.monotonic() + 240
+        while _rows_written(out) < 2:  # the worker node is warm and busy
+            assert driver.poll() is None, driver.communicate()
+            assert time.monotonic() < t_end, "no rows from the cluster"
+            time.sleep(0.2)
+        c.kill(first)
+        at_kill = _rows_written(out)
+        c.start_node("worker2", "--address", c.address, "--num-cpus", "1")  # a replacement joins
+        stdout, stderr = driver.communicate(timeout=300)
+    finally:
+        if driver.poll() is None:
+            driver.kill()
+            driver.wait()
+    assert at_kill < N_RUNS, "the node was killed after the sweep had finished"
+    assert driver.returncode in (0, 1), stderr
+    rows = read_results(out)
+    assert len(rows) == N_RUNS and len({r["run_id"] for r in rows}) == N_RUNS  # every run has its row
+    lost = [r for r in rows if r["status"] == "error"]
+    assert driver.returncode == (1 if lost else 0)
+    assert lost, "runs in flight on the killed node should be recorded as errors"
+    assert {r["status"] for r in rows} <= {"completed", "error"}
+    for r in rows:  # the logs came back to the driver (no shared filesystem is assumed)
+        if r["status"] == "completed":
+            assert (out / "runs" / r["run_id"] / "log.npz").is_file()
+
+    again = _sweep(c, spec, out, "--resume")
+    stdout, stderr = again.communicate(timeout=300)
+    assert again.returncode == 0, stderr
+    assert f"{N_RUNS - len(lost)} already done; running {len(lost)} on" in stdout
+    rows = read_results(out)
+    assert len(rows) == N_RUNS and {r["status"] for r in rows} == {"completed"}
+    assert {r["run_id"] for r in lost} <= {r["run_id"] for r in rows}
