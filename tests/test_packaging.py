@@ -1,11 +1,14 @@
 """An installed wheel carries everything: the controllers and apps packages, the bundled
-airframes and configs (found from the installed location, not from a checkout)."""
+airframes and configs (found from the installed location, not from a checkout); it builds
+without warnings, and its console script runs once installed with its dependencies resolved."""
 
 from __future__ import annotations
 
 import os
+import re
 import subprocess
 import sys
+import sysconfig
 import zipfile
 from pathlib import Path
 
@@ -15,14 +18,67 @@ ROOT = Path(__file__).resolve().parents[1]
 
 
 @pytest.fixture(scope="module")
-def wheel(tmp_path_factory) -> Path:
+def build(tmp_path_factory) -> tuple[Path, str]:
+    """(the wheel, the build's verbose output)."""
     out = tmp_path_factory.mktemp("wheel")
-    r = subprocess.run([sys.executable, "-m", "pip", "wheel", "--no-deps", "-q", "-w", str(out), str(ROOT)],
-                       capture_output=True, text=True)
+    env = {k: v for k, v in os.environ.items() if k != "PYTHONDONTWRITEBYTECODE"}  # else a distutils notice
+    r = subprocess.run([sys.executable, "-m", "pip", "wheel", "--no-deps", "-v", "-w", str(out), str(ROOT)],
+                       capture_output=True, text=True, env=env)
     if r.returncode != 0:
         pytest.fail(f"pip wheel failed: {r.stderr[-2000:]}")
     (whl,) = out.glob("quad_mj-*.whl")
-    return whl
+    return whl, r.stdout + r.stderr
+
+
+@pytest.fixture(scope="module")
+def wheel(build) -> Path:
+    return build[0]
+
+
+def test_the_build_prints_no_warnings(build):
+    # pip's own notes about index locations of this machine's configuration are not the build's
+    lines = [ln for ln in build[1].splitlines() if re.search(r"(?i)warn", ln)
+             and not re.search(r"WARNING: Location '.*' is ignored", ln)]
+    assert not lines, "\n".join(lines[:20])
+
+
+def test_every_data_folder_is_a_listed_package(wheel):
+    names = set(zipfile.ZipFile(wheel).namelist())
+    for top, pkg in (("models", "quad_mj.models"), ("configs", "quad_mj.configs")):
+        for f in (ROOT / top).rglob("*"):
+            if f.is_file() and "__pycache__" not in f.parts:
+                rel = f.relative_to(ROOT / top).as_posix()
+                assert f"{pkg.replace('.', '/')}/{rel}" in names, f"{top}/{rel} is not in the wheel (pyproject.toml)"
+    assert "quad_mj/py.typed" in names
+
+
+def test_the_installed_wheels_console_script_runs_with_its_dependencies_resolved(wheel, tmp_path):
+    """A fresh venv sees this environment's packages only as a plain path entry (the editable
+    checkout stays invisible); pip installs the wheel offline, so every dependency it declares
+    must resolve from what is installed, and ``quad-mj`` is the wheel's own script."""
+    venv = tmp_path / "venv"
+    subprocess.run([sys.executable, "-m", "venv", "--without-pip", str(venv)], check=True)
+    py = venv / "bin" / "python"
+    site = Path(subprocess.run([str(py), "-c", "import sysconfig; print(sysconfig.get_paths()['purelib'])"],
+                               capture_output=True, text=True, check=True).stdout.strip())
+    (site / "_deps_from_the_test_env.pth").write_text(sysconfig.get_paths()["purelib"] + "\n")
+    r = subprocess.run([sys.executable, "-m", "pip", "--python", str(py), "install", "--no-index", "-q", str(wheel)],
+                       capture_output=True, text=True)
+    assert r.returncode == 0, r.stdout + r.stderr
+    script = venv / "bin" / "quad-mj"
+    assert script.is_file() and str(py) in script.read_text().splitlines()[0]
+    run = subprocess.run([str(script), "run", "--quiet", "--out", "r", "--set", "sim.duration=0.2"],
+                         capture_output=True, text=True, cwd=tmp_path)
+    assert run.returncode == 0, run.stderr
+    assert "status: completed" in run.stdout and (tmp_path / "r" / "log.csv").is_file()
+    code = "import quad_mj, quad_mj.api; print(quad_mj.api.__file__, quad_mj.__version__)"
+    who = subprocess.run([str(py), "-c", code], capture_output=True, text=True, cwd=tmp_path, check=True).stdout.split()
+    assert who[0].startswith(str(site))  # the wheel's copy
+    from importlib.metadata import version
+
+    assert who[1] == version("quad-mj")
+    bad = subprocess.run([str(script), "run", "--set", "sim.nope=1"], capture_output=True, text=True, cwd=tmp_path)
+    assert bad.returncode == 2 and bad.stderr.startswith("quad-mj: error: --set: sim.nope: unknown key")
 
 
 def test_the_wheel_holds_the_packages_models_and_configs(wheel):
@@ -46,8 +102,4 @@ def test_an_installed_wheel_finds_its_bundled_files_and_runs(wheel, tmp_path):
     lines = r.stdout.splitlines()
     assert lines[0].startswith(str(site)), lines[0]  # the wheel's copy, not the checkout
     assert lines[1] == "['cf2', 'hex_x', 'paper_quad', 'x250']"
-    assert lines[2].startswith(str(site))
-    run = subprocess.run([sys.executable, "-m", "quad_mj.apps.cli", "run", "--quiet", "--out", "r",
-                          "--set", "sim.duration=0.2"], capture_output=True, text=True, cwd=tmp_path, env=env)
-    assert run.returncode == 0, run.stderr
-    assert (tmp_path / "r" / "log.npz").is_file()
+    assert lines[2].startswith(str(site))  # (a run from an installed wheel: the console-script test below)

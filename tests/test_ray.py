@@ -45,3 +45,14 @@ def test_ray_executor_matches_the_local_executor(tmp_path: Path) -> None:
     assert local == remote
     for r in remote:
         assert (tmp_path / "ray" / "runs" / r["run_id"] / "log.npz").is_file()
+
+
+def test_the_runtime_env_reaches_the_tasks() -> None:
+    import os
+
+    ex = RayExecutor(workers=1, runtime_env={"env_vars": {"QUAD_MJ_RUNTIME_ENV_CHECK": "on the node"}})
+    try:
+        got = list(ex.imap_unordered(os.getenv, ["QUAD_MJ_RUNTIME_ENV_CHECK"]))
+    finally:
+        ex.close()
+    assert got == [("QUAD_MJ_RUNTIME_ENV_CHECK", "on the node")]

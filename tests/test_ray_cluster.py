@@ -159,6 +159,7 @@ def test_a_cluster_needs_its_token_and_survives_losing_a_worker_node(cluster: Cl
     lost = [r for r in rows if r["status"] == "error"]
     assert driver.returncode == (1 if lost else 0)
     assert lost, "runs in flight on the killed node should be recorded as errors"
+    print(f"killed at {at_kill}/{N_RUNS} rows; lost runs: {len(lost)}; message: {lost[0]['message']}")
     assert {r["status"] for r in rows} <= {"completed", "error"}
     for r in rows:  # the logs came back to the driver (no shared filesystem is assumed)
         if r["status"] == "completed":

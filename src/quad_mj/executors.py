@@ -159,12 +159,16 @@ class RayExecutor:
         otherwise ``ray.init(address=...)`` connects to that cluster.
       workers: CPUs of a local instance; for a cluster, at most this many tasks in
         flight (default: twice the cluster's CPUs).
+      runtime_env: Ray's runtime environment for the tasks, e.g. ``{"pip": ["quad-mj==X.Y.Z"]}``
+        to install quad-mj on nodes that lack it (docs/ray_cluster.md); None: the nodes'
+        own Python environment.
 
     Raises:
       QuadMjError: ray is not installed, or the cluster cannot be reached.
     """
 
-    def __init__(self, address: str | None = None, workers: int | None = None) -> None:
+    def __init__(self, address: str | None = None, workers: int | None = None,
+                 runtime_env: dict[str, Any] | None = None) -> None:
         try:
             import ray
         except ImportError:
@@ -175,10 +179,11 @@ class RayExecutor:
         self._started = False
         if not ray.is_initialized():
             try:
+                env = {} if runtime_env is None else {"runtime_env": runtime_env}
                 if address is None:
-                    ray.init(num_cpus=workers or _cpu_count(), include_dashboard=False, log_to_driver=False)
+                    ray.init(num_cpus=workers or _cpu_count(), include_dashboard=False, log_to_driver=False, **env)
                 else:
-                    ray.init(address=address, log_to_driver=False)
+                    ray.init(address=address, log_to_driver=False, **env)
             except Exception as e:
                 where = "start a local Ray instance" if address is None else f"connect to Ray at {address}"
                 raise QuadMjError(f"--executor ray: cannot {where}: {type(e).__name__}: {e}") from None
