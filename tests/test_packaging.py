@@ -103,3 +103,31 @@ def test_an_installed_wheel_finds_its_bundled_files_and_runs(wheel, tmp_path):
     assert lines[0].startswith(str(site)), lines[0]  # the wheel's copy, not the checkout
     assert lines[1] == "['cf2', 'hex_x', 'paper_quad', 'x250']"
     assert lines[2].startswith(str(site))  # (a run from an installed wheel: the console-script test below)
+
+
+def _release(v: str) -> tuple[int, ...]:
+    parts = [int(p) for p in v.split(".")]
+    return tuple(parts + [0] * (4 - len(parts)))
+
+
+def test_the_minimum_versions_ci_installs_are_the_declared_lower_bounds():
+    tomllib = pytest.importorskip("tomllib")
+    meta = tomllib.loads((ROOT / "pyproject.toml").read_text())["project"]
+    declared = {}
+    for dep in [*meta["dependencies"], *meta["optional-dependencies"]["test"]]:
+        name, _, low = dep.partition(">=")
+        declared[name.strip().lower()] = low.strip()
+    pins = {}
+    for line in (ROOT / "ci" / "constraints-min.txt").read_text().splitlines():
+        line = line.split("#")[0].strip()
+        if line:
+            name, _, v = line.partition("==")
+            pins[name.strip().lower()] = v.strip()
+    for name in meta["dependencies"]:  # every runtime dependency is pinned at its bound
+        n = name.partition(">=")[0].strip().lower()
+        assert n in pins, f"{n} is not in ci/constraints-min.txt"
+    for n, v in pins.items():
+        assert n in declared, f"ci/constraints-min.txt pins {n}, which pyproject.toml does not declare"
+        assert _release(v) == _release(declared[n]), f"{n}: pinned {v}, declared >= {declared[n]}"
+    ci = (ROOT / ".ci" / "run").read_text()
+    assert "ci/min-versions.sh" in ci and "scripts/test.sh" in ci

@@ -137,6 +137,16 @@ def test_a_cluster_needs_its_token_and_survives_losing_a_worker_node(cluster: Cl
     spec = c.root / "sweep.yaml"
     spec.write_text(SWEEP)
     out = c.root / "out"
+
+    # a driver without the token: one line, exit code 2, nothing written
+    stranger = c.root / "stranger"
+    stranger.mkdir()
+    r = subprocess.run([sys.executable, "-m", "quad_mj.apps.cli", "sweep", str(spec), "--out", str(out),
+                        "--executor", "ray", "--address", c.address, "--quiet"],
+                       env={**c.env, "HOME": str(stranger)}, capture_output=True, text=True, timeout=120)
+    assert r.returncode == 2, r.stderr
+    assert r.stderr.startswith(f"quad-mj: error: --executor ray: cannot connect to Ray at {c.address}: ")
+    assert len(r.stderr.strip().splitlines()) == 1 and not out.exists()
     driver = _sweep(c, spec, out)
     try:
         t_end = time.monotonic() + 240

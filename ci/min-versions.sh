@@ -1,0 +1,23 @@
+#!/usr/bin/env bash
+# The fast tests against the declared MINIMUM versions of the dependencies, in a separate venv
+# (./.venv-min): the package is installed from a wheel built here (not editable) with
+# ci/constraints-min.txt, so the lower bounds in pyproject.toml are known to be true.
+#   bash ci/min-versions.sh [extra pytest args]
+set -euo pipefail
+cd "$(dirname "$0")/.."
+PY=${PYTHON:-python3}
+VENV=${MIN_VENV:-.venv-min}
+"$PY" -m venv --clear "$VENV"
+"$VENV/bin/python" -m pip install -q --disable-pip-version-check -c ci/constraints-min.txt . pytest pandas
+"$VENV/bin/python" -m pip check
+# every pinned package is installed at exactly its pin
+"$VENV/bin/python" - <<'PY'
+import re
+from importlib.metadata import version
+pins = [ln.split("#")[0].strip() for ln in open("ci/constraints-min.txt")]
+bad = [f"{n}: {version(n)} != {v}" for n, v in (p.split("==") for p in pins if "==" in p) if version(n) != v]
+assert not bad, "not at the minimum: " + ", ".join(bad)
+print("minimum versions:", ", ".join(p for p in pins if p))
+PY
+# from the root: quad_mj is imported from the installed wheel (the checkout keeps it under src/)
+exec "$VENV/bin/python" -m pytest -q -p no:cacheprovider -m "not slow and not browser and not ray_cluster" "$@"
