@@ -53,15 +53,23 @@ def test_every_data_folder_is_a_listed_package(wheel):
 
 
 def test_the_installed_wheels_console_script_runs_with_its_dependencies_resolved(wheel, tmp_path):
-    """A fresh venv sees this environment's packages only as a plain path entry (the editable
-    checkout stays invisible); pip installs the wheel offline, so every dependency it declares
-    must resolve from what is installed, and ``quad-mj`` is the wheel's own script."""
+    """A fresh venv sees this environment's packages, except quad-mj itself, through one path
+    entry; pip installs the wheel offline, so every dependency it declares must resolve from
+    what is installed, and ``quad-mj`` is the wheel's own script."""
     venv = tmp_path / "venv"
     subprocess.run([sys.executable, "-m", "venv", "--without-pip", str(venv)], check=True)
     py = venv / "bin" / "python"
     site = Path(subprocess.run([str(py), "-c", "import sysconfig; print(sysconfig.get_paths()['purelib'])"],
                                capture_output=True, text=True, check=True).stdout.strip())
-    (site / "_deps_from_the_test_env.pth").write_text(sysconfig.get_paths()["purelib"] + "\n")
+    deps = tmp_path / "deps"  # links to everything installed here but quad-mj (and its editable hook)
+    deps.mkdir()
+    for d in {sysconfig.get_paths()["purelib"], sysconfig.get_paths()["platlib"]}:
+        for entry in Path(d).iterdir():
+            low = entry.name.lower()
+            if not (low.startswith(("quad_mj", "quad-mj", "__editable__")) or "quad_mj" in low
+                    or entry.suffix == ".pth" or (deps / entry.name).exists()):
+                (deps / entry.name).symlink_to(entry)
+    (site / "_deps_from_the_test_env.pth").write_text(f"{deps}\n")
     r = subprocess.run([sys.executable, "-m", "pip", "--python", str(py), "install", "--no-index", "-q", str(wheel)],
                        capture_output=True, text=True)
     assert r.returncode == 0, r.stdout + r.stderr
