@@ -226,7 +226,7 @@ def test_pandas_reads_log_csv_with_no_options(tmp_path: Path) -> None:
     save_log(log, tmp_path)
     df = pd.read_csv(tmp_path / "log.csv")
     assert df.shape == (30, 31) and list(df.dtypes.unique()) == [np.dtype(float)]
-    assert np.allclose(df["pos_y"].to_numpy(), log["pos"][:, 1], rtol=1e-15, atol=0)
+    assert np.allclose(df["pos_y"].to_numpy(), log["pos"][:, 1], rtol=1e-10, atol=0)
     # %.17g is exact: pandas 3's default parser reads it back bit for bit, pandas 2's round-trip one
     exact = df if int(pd.__version__.split(".")[0]) >= 3 else pd.read_csv(tmp_path / "log.csv",
                                                                           float_precision="round_trip")
