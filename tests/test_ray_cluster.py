@@ -145,8 +145,10 @@ def test_a_cluster_needs_its_token_and_survives_losing_a_worker_node(cluster: Cl
                         "--executor", "ray", "--address", c.address, "--quiet"],
                        env={**c.env, "HOME": str(stranger)}, capture_output=True, text=True, timeout=120)
     assert r.returncode == 2, r.stderr
-    assert r.stderr.startswith(f"quad-mj: error: --executor ray: cannot connect to Ray at {c.address}: ")
-    assert len(r.stderr.strip().splitlines()) == 1 and not out.exists()
+    ours = [ln for ln in r.stderr.splitlines() if ln.startswith("quad-mj: ")]  # (Ray logs its INFO line first)
+    assert ours == [r.stderr.splitlines()[-1]] and "Traceback" not in r.stderr
+    assert ours[0].startswith(f"quad-mj: error: --executor ray: cannot connect to Ray at {c.address}: ")
+    assert "token" in ours[0] and not out.exists()
     driver = _sweep(c, spec, out)
     try:
         t_end = time.monotonic() + 240
