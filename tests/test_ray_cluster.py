@@ -70,7 +70,9 @@ class Cluster:
     def ray(self, *args: str, timeout: float = 60) -> subprocess.CompletedProcess[str]:
         return subprocess.run([RAY, *args], env=self.env, capture_output=True, text=True, timeout=timeout)
 
-    def start_node(self, name: str, *args: str) -> subprocess.Popen[bytes]:
+    def start_node(self, name: str, *args: str, must_start: bool = True) -> subprocess.Popen[bytes]:
+        """``ray start --block ARGS`` in its own process group; returns once the node is up (or,
+        with ``must_start=False``, once the command has exited, refusing to start)."""
         log = self.root / f"{name}.log"
         cmd = ["timeout", "-k", "10", str(NODE_LIFETIME_S), RAY, "start", "--block", "--disable-usage-stats",
                "--object-store-memory", str(100 * 1024 * 1024), *args]
@@ -79,6 +81,8 @@ class Cluster:
         self.nodes.append(p)
         t_end = time.monotonic() + 120
         while READY not in log.read_text(errors="replace"):
+            if p.poll() is not None and not must_start:
+                return p
             if p.poll() is not None or time.monotonic() > t_end:
                 pytest.fail(f"ray node {name} did not start:\n{log.read_text(errors='replace')[-3000:]}")
             time.sleep(0.3)
@@ -122,23 +126,8 @@ def _rows_written(out: Path) -> int:
     return max(0, len(f.read_text().splitlines()) - 1) if f.is_file() else 0
 
 
-def test_a_cluster_needs_its_token_and_survives_losing_a_worker_node(cluster: Cluster) -> None:
-    c = cluster
-    # Ray >= 2.5x has token authentication on by default: no token, no cluster
-    r = c.ray("start", "--head", "--port", str(c.port), "--num-cpus", "0", "--include-dashboard", "false",
-              "--temp-dir", str(c.root / "r"), "--disable-usage-stats")
-    assert r.returncode != 0 and "ray get-auth-token --generate" in r.stdout + r.stderr
-    assert c.ray("get-auth-token", "--generate").returncode == 0
-    assert (Path(c.env["HOME"]) / ".ray" / "auth_token").is_file()
-
-    c.start_node("head", "--head", "--port", str(c.port), "--num-cpus", "0", "--include-dashboard", "false",
-                 "--temp-dir", str(c.root / "r"))
-    first = c.start_node("worker1", "--address", c.address, "--num-cpus", "1")
-    spec = c.root / "sweep.yaml"
-    spec.write_text(SWEEP)
-    out = c.root / "out"
-
-    # a driver without the token: one line, exit code 2, nothing written
+def _a_driver_without_the_token_gets_one_error_line(c: Cluster, spec: Path, out: Path) -> None:
+    """Exit code 2, one quad-mj line naming the address, nothing written."""
     stranger = c.root / "stranger"
     stranger.mkdir()
     r = subprocess.run([sys.executable, "-m", "quad_mj.apps.cli", "sweep", str(spec), "--out", str(out),
@@ -149,6 +138,31 @@ def test_a_cluster_needs_its_token_and_survives_losing_a_worker_node(cluster: Cl
     assert ours == [r.stderr.splitlines()[-1]] and "Traceback" not in r.stderr
     assert ours[0].startswith(f"quad-mj: error: --executor ray: cannot connect to Ray at {c.address}: ")
     assert "token" in ours[0] and not out.exists()
+
+
+def test_a_cluster_needs_its_token_and_survives_losing_a_worker_node(cluster: Cluster) -> None:
+    c = cluster
+    head_args = ("--head", "--port", str(c.port), "--num-cpus", "0", "--include-dashboard", "false",
+                 "--temp-dir", str(c.root / "r"))
+    # Ray 2.61 has token authentication on by default: no token, no cluster
+    p = c.start_node("head-without-token", *head_args, must_start=False)
+    token_required = p.poll() is not None
+    if token_required:
+        assert "ray get-auth-token --generate" in (c.root / "head-without-token.log").read_text()
+    else:  # an older Ray without token authentication by default: that head is a normal one
+        c.kill(p)
+    if c.ray("get-auth-token", "--help").returncode == 0:
+        assert c.ray("get-auth-token", "--generate").returncode == 0
+        assert (Path(c.env["HOME"]) / ".ray" / "auth_token").is_file()
+
+    c.start_node("head", *head_args)
+    first = c.start_node("worker1", "--address", c.address, "--num-cpus", "1")
+    spec = c.root / "sweep.yaml"
+    spec.write_text(SWEEP)
+    out = c.root / "out"
+
+    if token_required:
+        _a_driver_without_the_token_gets_one_error_line(c, spec, out)
     driver = _sweep(c, spec, out)
     try:
         t_end = time.monotonic() + 240
