@@ -179,3 +179,16 @@ def test_sweep_errors_are_the_cli_errors(tmp_path):
     with pytest.raises(quad_mj.QuadMjError, match="--address: only with --executor ray"):
         quad_mj.sweep({"set": {}}, out=tmp_path / "x", address="auto")
     assert not (tmp_path / "x").exists()
+
+
+def test_load_run_reads_a_folder_with_only_log_csv_and_its_status(tmp_path):
+    res = quad_mj.run(overrides={"sim.duration": 3.0, "sim.box_max": [50, 50, 0.3]}, out=tmp_path / "d")
+    (tmp_path / "d" / "log.npz").unlink()
+    back = quad_mj.load_run(tmp_path / "d")
+    assert back.status == res.status and back.status.startswith("diverged")
+    assert np.array_equal(back.log["pos"], res.log["pos"]) and back.metrics == res.metrics
+    (tmp_path / "d" / "metrics.json").write_text("[1, 2]")
+    with pytest.raises(quad_mj.QuadMjError, match="not a metrics file"):
+        quad_mj.load_run(tmp_path / "d")
+    with pytest.raises(quad_mj.QuadMjError, match="no such run folder"):
+        quad_mj.load_run(tmp_path / "nope")

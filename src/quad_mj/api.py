@@ -245,9 +245,12 @@ def load_run(folder: str | os.PathLike[str]) -> Result:
             metrics = json.loads(mfile.read_text(encoding="utf-8"))
         except (OSError, ValueError) as e:
             raise QuadMjError(f"{mfile}: not readable JSON ({e})") from None
-        metrics.pop("status", None)
-        if not log.get("status") and isinstance(metrics, dict):
-            log["status"] = "diverged" if metrics.get("diverged") else "completed"
+        if not isinstance(metrics, dict):
+            raise QuadMjError(f"{mfile}: not a metrics file (expected a JSON object)")
+        status = metrics.pop("status", None)
+        if not log.get("status"):  # a log read from log.csv alone
+            log["status"] = status if isinstance(status, str) else (
+                "diverged" if metrics.get("diverged") else "completed")
     else:
         metrics = compute_metrics(log, cfg)
     return Result(cfg, log, metrics, folder)
@@ -460,7 +463,7 @@ def sweep(spec: str | os.PathLike[str] | Mapping[str, Any] | SweepSpec, out: str
     from quad_mj.executors import make_executor
     from quad_mj.sweep import execute, plan, read_results
 
-    if address is not None and executor != "ray":
+    if address is not None and isinstance(executor, str) and executor != "ray":
         raise QuadMjError("--address: only with --executor ray")
     if workers is not None and workers < 1:
         raise QuadMjError(f"--workers: must be >= 1, got {workers}")
