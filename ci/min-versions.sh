@@ -8,7 +8,7 @@ cd "$(dirname "$0")/.."
 PY=${PYTHON:-python3}
 VENV=${MIN_VENV:-.venv-min}
 "$PY" -m venv --clear "$VENV"
-"$VENV/bin/python" -m pip install -q --disable-pip-version-check -c ci/constraints-min.txt . pytest pandas
+"$VENV/bin/python" -m pip install -q --disable-pip-version-check -c ci/constraints-min.txt '.[ray]' pytest pandas
 "$VENV/bin/python" -m pip check
 # every pinned package is installed at exactly its pin
 "$VENV/bin/python" - <<'PY'

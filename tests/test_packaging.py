@@ -122,7 +122,7 @@ def test_the_minimum_versions_ci_installs_are_the_declared_lower_bounds():
     tomllib = pytest.importorskip("tomllib")
     meta = tomllib.loads((ROOT / "pyproject.toml").read_text())["project"]
     declared = {}
-    for dep in [*meta["dependencies"], *meta["optional-dependencies"]["test"]]:
+    for dep in [*meta["dependencies"], *meta["optional-dependencies"]["test"], *meta["optional-dependencies"]["ray"]]:
         name, _, low = dep.partition(">=")
         declared[name.strip().lower()] = low.strip()
     pins = {}
