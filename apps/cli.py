@@ -10,7 +10,6 @@ import argparse
 import signal
 import sys
 import time
-from pathlib import Path
 from typing import Any
 
 from quad_mj.errors import QuadMjError
@@ -45,161 +44,58 @@ class _Progress:
 
 
 def _load_cfg(args: argparse.Namespace) -> Any:
-    from quad_mj.config import load_config
+    from quad_mj.api import make_config
 
-    overrides = list(args.set or [])
-    if getattr(args, "controller", None):
-        overrides.append(f"controller.name={args.controller}")
-    if getattr(args, "model", None):
-        overrides.append(f"model.path={args.model}")
-    return load_config(args.config, overrides)
-
-
-def _simulate(cfg: Any, label: str, progress: bool) -> tuple[dict[str, Any], dict[str, Any]]:
-    from quad_mj.metrics import compute_metrics
-    from quad_mj.simulation import Simulation
-
-    sim = Simulation(cfg)
-    bar = _Progress(label, None if progress else False)
-    try:
-        log = sim.run(progress=bar)
-    finally:
-        bar.close()
-    md = cfg.events.mass_drop
-    metrics = compute_metrics(log, mass_drop_time=md.time if md.enabled and md.fraction > 0 else None)
-    return log, metrics
-
-
-def _check_flyable(cfg: Any, args: argparse.Namespace) -> None:
-    """Stop before simulating an airframe ``inspect`` judges unable to fly the scenario
-    (unless --force or model.force)."""
-    if getattr(args, "force", False) or cfg.model.force:
-        return
-    from quad_mj.airframe import airframe_from_model, load_model, scale_model
-    from quad_mj.flyability import judge
-    from quad_mj.paths import resolve_model
-
-    path = resolve_model(cfg.model.path)
-    m = load_model(path)
-    scale_model(m, cfg.model.thrust_scale, cfg.model.inertia_scale)
-    v = judge(airframe_from_model(m, str(path), cfg.model.body))
-    if v.level == "unable":
-        raise QuadMjError(f"{path}: {v.summary()}; not flown (--force or model.force=true flies it anyway)")
-
-
-def _write_run(folder: Path, cfg: Any, log: dict[str, Any], metrics: dict[str, Any]) -> None:
-    from quad_mj.config import dump_config
-    from quad_mj.results import save_log, write_json, write_text
-
-    folder.mkdir(parents=True, exist_ok=True)
-    save_log(log, folder)
-    write_json(folder / "metrics.json", metrics)
-    write_text(folder / "config.yaml", dump_config(cfg))
+    return make_config(args.config, model=getattr(args, "model", None),
+                       controller=getattr(args, "controller", None) or None, overrides=list(args.set or []))
 
 
 def cmd_run(args: argparse.Namespace) -> int:
+    from quad_mj.api import run
     from quad_mj.metrics import format_summary
     from quad_mj.results import RunFolder
 
     cfg = _load_cfg(args)
-    _check_flyable(cfg, args)
-    stage = RunFolder(args.out, cfg.controller.name)
+    if args.force:
+        cfg.model.force = True
+    folder = RunFolder(args.out, cfg.controller.name)  # claimed (or refused) before flying
+    bar = _Progress(cfg.controller.name, None if not args.quiet else False)
     try:
-        log, metrics = _simulate(cfg, cfg.controller.name, not args.quiet)
-        _write_run(stage.stage(), cfg, log, metrics)
-        if args.figures:
-            from quad_mj.figures import single_run_figures
-
-            md = cfg.events.mass_drop
-            single_run_figures(log, stage.stage(), md.time if md.enabled else None)
-        out = stage.commit()
-    except BaseException:
-        stage.abort()
-        raise
-    print(format_summary({cfg.controller.name: metrics}))
-    print(f"status: {log['status']}\nwrote {out}/ (log.npz, log.csv, metrics.json, config.yaml)")
-    return 0 if log["status"] == "completed" else 1
+        res = run(cfg, out=folder, figures=args.figures, progress=bar)
+    finally:
+        bar.close()
+    print(format_summary({cfg.controller.name: res.metrics}))
+    print(f"status: {res.status}\nwrote {res.folder}/ (log.npz, log.csv, metrics.json, config.yaml)")
+    return 0 if res.completed else 1
 
 
 def cmd_compare(args: argparse.Namespace) -> int:
-    from quad_mj.config import load_config
-    from quad_mj.figures import comparison_figures
+    from quad_mj.api import compare
     from quad_mj.metrics import format_summary
-    from quad_mj.results import RunFolder, write_text
+    from quad_mj.results import RunFolder
 
     base = _load_cfg(args)
-    names = _controller_names(args.controllers)
-    cfgs = {n: load_config(data=base.to_dict(), overrides=[f"controller.name={n}"]) for n in names}
-    stage = RunFolder(args.out, "compare")
-    try:
-        logs, metrics = {}, {}
-        for n, cfg in cfgs.items():
-            logs[n], metrics[n] = _simulate(cfg, n, not args.quiet)
-        tmp = stage.stage()
-        for n, cfg in cfgs.items():
-            _write_run(tmp / n, cfg, logs[n], metrics[n])
-        md = base.events.mass_drop
-        drop = md.time if md.enabled and md.fraction > 0 else None
-        label = f"mass −{100 * md.fraction:.0f} %" if drop is not None else None
-        figs = comparison_figures(logs, tmp, drop, mass_drop_label=label)
-        report = _report(base, metrics, logs, figs, args)
-        write_text(tmp / "report.md", report)
-        out = stage.commit()
-    except BaseException:
-        stage.abort()
-        raise
-    print(format_summary(metrics))
-    print(f"wrote {out}/ (report.md, {len(figs)} figures, one folder per controller)")
-    return 0 if all(lg["status"] == "completed" for lg in logs.values()) else 1
-
-
-def _controller_names(arg: str) -> list[str]:
-    """The names of ``--controllers a,b,...``, each registered (after ``controller.module`` loaded).
-
-    Raises:
-      ConfigError: an empty or repeated name, or one no controller is registered as.
-    """
-    from quad_mj.controllers.base import get_controller
-    from quad_mj.errors import ConfigError
-
-    names = [n.strip() for n in arg.split(",")]
-    if not all(names):
-        raise ConfigError(f"--controllers: empty name in '{arg}' (expected names separated by commas: gftsm_rbf,pid)")
-    dup = sorted({n for n in names if names.count(n) > 1})
-    if dup:
-        raise ConfigError(f"--controllers: '{dup[0]}' is listed twice")
-    for n in names:
-        get_controller(n, "--controllers")
-    return names
-
-
-def _report(cfg: Any, metrics: dict[str, Any], logs: dict[str, Any], figs: list[Path],
-            args: argparse.Namespace) -> str:
-    from quad_mj.metrics import METRIC_DOCS, metrics_table
-
+    if args.force:
+        base.model.force = True
+    folder = RunFolder(args.out, "compare")  # claimed (or refused) before flying
     cmd = "quad-mj " + " ".join(sys.argv[1:]) if sys.argv and "quad-mj" in sys.argv[0] else "quad-mj compare"
-    lines = [
-        "# quad-mj comparison",
-        "",
-        f"Command: `{cmd}`",
-        "",
-        f"Model `{cfg.model.path}`, trajectory `{cfg.trajectory.kind}`, {cfg.sim.duration:g} s at "
-        f"{cfg.sim.physics_hz:g} Hz physics / {cfg.sim.control_hz:g} Hz control, disturbances "
-        f"{'on x' + format(cfg.disturbance.scale, 'g') if cfg.disturbance.enabled else 'off'}, mass drop "
-        + (f"{100 * cfg.events.mass_drop.fraction:g} % at {cfg.events.mass_drop.time:g} s"
-           if cfg.events.mass_drop.enabled else "off") + ".",
-        "",
-        "Status: " + ", ".join(f"{n}: {lg['status']}" for n, lg in logs.items()),
-        "",
-        metrics_table(metrics),
-        "",
-        "## Figures",
-        "",
-    ]
-    lines += [f"![{p.stem}]({p.name})" for p in figs]
-    lines += ["", "## Metric definitions", ""]
-    lines += [f"- `{k}` ({u}): {d}" for k, (u, d) in METRIC_DOCS.items()]
-    return "\n".join(lines) + "\n"
+    bars: dict[str, _Progress] = {}
+
+    def progress(name: str, frac: float) -> None:
+        if name not in bars:  # one bar per controller, the previous one ends its line
+            for b in bars.values():
+                b.close()
+            bars[name] = _Progress(name, None if not args.quiet else False)
+        bars[name](frac)
+
+    try:
+        comp = compare(base, controllers=args.controllers, out=folder, command=cmd, progress=progress)
+    finally:
+        if bars:
+            list(bars.values())[-1].close()
+    print(format_summary(comp.metrics))
+    print(f"wrote {comp.folder}/ (report.md, {len(comp.figures)} figures, one folder per controller)")
+    return 0 if comp.completed else 1
 
 
 def cmd_models(args: argparse.Namespace) -> int:
@@ -362,6 +258,8 @@ def _parser() -> argparse.ArgumentParser:
                    help="comma-separated registered names, e.g. gftsm_rbf,gftsm,pid,se3 (default: gftsm_rbf,gftsm)")
     c.add_argument("--out", help="output folder (default: runs/<timestamp>-compare)")
     c.add_argument("--quiet", action="store_true")
+    c.add_argument("--force", action="store_true",
+                   help="fly even an airframe inspect judges unable to fly the scenario (same as model.force)")
     c.set_defaults(fn=cmd_compare, controller=None)
 
     m = sub.add_parser("models", help="list the bundled airframes")

@@ -1,7 +1,7 @@
 """``quad-mj sweep`` and ``quad-mj sweep-plot``: parameter sweeps and Monte Carlo studies.
 
 ``quad-mj sweep SWEEP.yaml --out DIR`` runs every run of the sweep (format: see
-:mod:`quad_mj.sweep`) and streams one row per run into ``DIR/results.csv``;
+:mod:`quad_mj.sweeps`) and streams one row per run into ``DIR/results.csv``;
 ``quad-mj sweep-plot DIR`` draws the summary figures into ``DIR/plots/``. Exit codes:
 0 every run was recorded (diverged runs are results); 1 some run raised an exception
 (status ``error``; ``--resume`` retries those); 2 bad input (one line, nothing written).
@@ -72,7 +72,7 @@ def cmd_sweep(args: argparse.Namespace) -> int:
     """``quad-mj sweep``."""
     from quad_mj.apps.cli import _Progress
     from quad_mj.executors import make_executor
-    from quad_mj.sweep import execute, load_sweep, plan
+    from quad_mj.sweeps import execute, load_sweep, plan
 
     if args.address is not None and args.executor != "ray":
         raise QuadMjError("--address: only with --executor ray")

@@ -5,6 +5,7 @@ that no test leaves MuJoCo's process-global control callback installed."""
 from __future__ import annotations
 
 import math
+import os
 import time
 from collections.abc import Callable
 from pathlib import Path
@@ -16,6 +17,10 @@ import pytest
 from quad_mj.airframe import Airframe, airframe_from_model, load_model
 from quad_mj.controllers.base import Controller
 from quad_mj.paths import models_dir
+
+# Ray instances the tests start stay on loopback: with this, Ray's single-node mode uses 127.0.0.1
+# instead of the machine's own address (the two-node cluster test sets it per process)
+os.environ.setdefault("RAY_ENABLE_WINDOWS_OR_OSX_CLUSTER", "0")
 
 #: Table 1 and Section 2.1 of the paper (and the errata's b, c): the numbers the bundled model must carry.
 PAPER_MASS = 0.468  # kg

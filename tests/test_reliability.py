@@ -93,7 +93,7 @@ def test_an_out_in_use_is_refused_before_simulating(tmp_path, monkeypatch, capsy
     try:
         calls: list = []
         with monkeypatch.context() as m:
-            m.setattr("quad_mj.apps.cli._simulate", lambda *a: calls.append(a))
+            m.setattr("quad_mj.api._simulate", lambda *a: calls.append(a))
             rc, _, err = _cli(capsys, "run", "--out", "res")
         assert rc == 2 and not calls
         _one_error_line(err, "--out res: another quad-mj command is writing into this folder")
@@ -107,9 +107,9 @@ def test_the_final_move_never_merges_into_a_folder_filled_meanwhile(tmp_path, mo
     """Something writes into the (empty) --out while the run simulates: its files stay, and the
     results go to a free sibling name instead."""
     monkeypatch.chdir(tmp_path)
-    from quad_mj.apps import cli
+    from quad_mj import api
 
-    real = cli._simulate
+    real = api._simulate
 
     def simulate_then_intrude(*a):
         res = real(*a)
@@ -117,7 +117,7 @@ def test_the_final_move_never_merges_into_a_folder_filled_meanwhile(tmp_path, mo
         (tmp_path / "res" / "mine.txt").write_text("x")
         return res
 
-    monkeypatch.setattr(cli, "_simulate", simulate_then_intrude)
+    monkeypatch.setattr(api, "_simulate", simulate_then_intrude)
     rc, out, _ = _cli(capsys, "run", "--quiet", "--set", "sim.duration=0.2", "--out", "res")
     assert rc == 0
     assert [p.name for p in (tmp_path / "res").iterdir()] == ["mine.txt"]
@@ -246,7 +246,7 @@ def test_a_divergence_names_the_first_bad_quantity_and_its_time(tmp_path, monkey
 def test_a_batched_divergence_reports_the_solo_time(tmp_path):
     """In a batched sweep group a MuJoCo reset would move every vehicle: the group flies one by
     one instead, so the diverged run reports the same time as alone (inside the run)."""
-    from quad_mj.sweep import expand, parse_sweep, run_group, run_one
+    from quad_mj.sweeps import expand, parse_sweep, run_group, run_one
 
     spec = parse_sweep({"set": {"sim.duration": 3.0}, "grid": {"disturbance.scale": [1.0, 1e300, 2.0]}})
     runs = expand(spec)
@@ -298,7 +298,7 @@ def test_every_bad_out_is_one_line_before_simulating(tmp_path, monkeypatch, caps
     (tmp_path / "afile").write_text("x")
     _sweep_file(tmp_path / "s.yaml")
     calls = []
-    monkeypatch.setattr("quad_mj.apps.cli._simulate", lambda *a: calls.append(a))
+    monkeypatch.setattr("quad_mj.api._simulate", lambda *a: calls.append(a))
     argv = ["sweep", "s.yaml", "--workers", "1"] if cmd == "sweep" else [cmd]
     rc, _, err = _cli(capsys, *argv, "--out", out)
     assert rc == 2 and not calls

@@ -12,7 +12,7 @@ import pytest
 from quad_mj.config import load_config
 from quad_mj.metrics import METRIC_DOCS
 from quad_mj.paths import resolve_config
-from quad_mj.sweep import _cell, columns, draw, expand, load_sweep
+from quad_mj.sweeps import _cell, columns, draw, expand, load_sweep
 
 ROOT = Path(__file__).resolve().parents[1]
 SWEEPS = ROOT / "configs" / "sweeps"

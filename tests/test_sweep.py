@@ -13,7 +13,7 @@ from pathlib import Path
 import pytest
 import yaml
 
-from quad_mj import sweep as sw
+from quad_mj import sweeps as sw
 from quad_mj.errors import ConfigError, QuadMjError
 from quad_mj.executors import LocalExecutor, RayExecutor
 from quad_mj.metrics import METRIC_DOCS

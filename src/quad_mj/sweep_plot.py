@@ -37,7 +37,7 @@ from quad_mj.errors import QuadMjError
 from quad_mj.figures import CONTROLLER_COLORS, CONTROLLER_LABELS, save_figure
 from quad_mj.metrics import METRIC_DOCS
 from quad_mj.results import safe_name
-from quad_mj.sweep import RESULTS_FILE, SPEC_FILE, read_results
+from quad_mj.sweeps import RESULTS_FILE, SPEC_FILE, read_results
 
 __all__ = ["PLOT_METRICS", "SUMMARY_METRICS", "CATEGORICAL_MAX", "RECOVERY_LIMIT", "sweep_plots", "summary_table"]
 
