@@ -1,7 +1,7 @@
 #!/usr/bin/env bash
 # Set up quad-mj in ./.venv: the package (editable), its test tools and, for the
 # browser tests, Debian's chromium when it is missing and we may install it.
-#   EXTRAS=ray ./scripts/setup.sh     # also the optional Ray executor
+#   EXTRAS=ray ./scripts/setup.sh     # also the optional Ray executor (ray,gym: and the Gymnasium envs)
 #   WITH_BROWSER=0 ./scripts/setup.sh # skip chromium
 set -euo pipefail
 cd "$(dirname "$0")/.."

@@ -1,0 +1,365 @@
+"""The Gymnasium environment (quad_mj.gym): API conformance, determinism, the vector env, the
+experts, the action maps, rendering and watching, and bad arguments."""
+
+from __future__ import annotations
+
+import copy
+import os
+import subprocess
+import sys
+import warnings
+
+import numpy as np
+import pytest
+
+gym = pytest.importorskip("gymnasium", reason="the gym extra is not installed (pip install 'quad-mj[gym]')")
+
+import quad_mj.gym as qg  # noqa: E402
+from quad_mj.errors import ConfigError, ModelError  # noqa: E402
+from quad_mj.gym import kernels as K  # noqa: E402
+from quad_mj.simulation import Simulation  # noqa: E402
+
+
+def _rollout(env, actions):
+    """obs, rewards, flags of an open-loop rollout (stops at the episode's end)."""
+    out = []
+    for a in actions:
+        o, r, te, tr, _ = env.step(a)
+        out.append((o, r, te, tr))
+        if te or tr:
+            break
+    return out
+
+
+def test_importing_quad_mj_does_not_import_gymnasium():
+    code = "import sys, quad_mj, quad_mj.simulation, quad_mj.config; print('gymnasium' in sys.modules)"
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    assert out.stdout.strip() == "False"
+
+
+@pytest.mark.parametrize("action_space", qg.ACTION_SPACES)
+@pytest.mark.parametrize("task", qg.TASKS)
+def test_check_env_passes(task, action_space):
+    from gymnasium.utils.env_checker import check_env
+
+    env = qg.QuadEnv(task, action_space, attitude="quaternion" if action_space == "rotors" else "matrix")
+    with warnings.catch_warnings():
+        warnings.filterwarnings("ignore", message=".*infinity.*")  # unbounded velocity errors, by design
+        check_env(env, skip_render_check=True)
+
+
+def test_registered_ids_and_make_vec():
+    env = gym.make("quad_mj/Track-v0", reference="figure8", action_space="rotors")
+    assert env.unwrapped.options.task == "track" and env.unwrapped.episode is None
+    obs, _ = env.reset(seed=0)
+    assert env.unwrapped.episode.cfg.trajectory.kind == "figure8" and obs.shape == env.observation_space.shape
+    venv = gym.make_vec("quad_mj/Recover-v0", num_envs=2)
+    assert isinstance(venv, qg.QuadVectorEnv) and venv.observation_space.shape == (2, env.unwrapped.obs_dim)
+
+
+@pytest.mark.parametrize("task", qg.TASKS)
+def test_seeded_episodes_are_bit_identical(task):
+    kw = {"sensors": "onboard", "disturbance": True, "reference": "waypoints"}
+    actions = np.random.default_rng(7).uniform(-0.3, 0.3, (300, 4)).astype(np.float32)
+    runs = []
+    for seed in (11, 11, 12):
+        env = qg.QuadEnv(task, **kw)
+        obs, info = env.reset(seed=seed)
+        runs.append((obs, info["episode_seed"], _rollout(env, actions), env.episode.cfg.to_dict()))
+    (o1, s1, r1, c1), (o2, s2, r2, c2), (o3, s3, r3, c3) = runs
+    assert s1 == s2 and c1 == c2 and o1.tobytes() == o2.tobytes()
+    assert len(r1) == len(r2)
+    for a, b in zip(r1, r2):
+        assert a[0].tobytes() == b[0].tobytes() and a[1:] == b[1:]
+    assert s3 != s1 and o3.tobytes() != o1.tobytes()  # another seed: another episode
+
+
+def test_each_randomness_has_its_own_stream():
+    """Turning on sensor noise changes what is observed, never the episode (rewards use the true state)."""
+    actions = np.random.default_rng(1).uniform(-0.2, 0.2, (200, 4)).astype(np.float32)
+    clean, noisy = qg.QuadEnv("recover"), qg.QuadEnv("recover", sensors="mocap")
+    oc, _ = clean.reset(seed=5)
+    on, _ = noisy.reset(seed=5)
+    assert clean.episode.cfg.to_dict() == noisy.episode.cfg.to_dict()
+    rc, rn = _rollout(clean, actions), _rollout(noisy, actions)
+    assert [x[1] for x in rc] == [x[1] for x in rn]
+    assert not np.array_equal(rc[-1][0], rn[-1][0])
+    assert np.abs(rc[-1][0][:3] - rn[-1][0][:3]).max() < 0.01  # mocap: millimetres
+
+
+def test_recover_draws_drop_time_and_phases():
+    env = qg.QuadEnv("recover", drop_window=(1.0, 2.0))
+    seen = set()
+    for seed in range(3):
+        _, info = env.reset(seed=seed)
+        cfg = env.episode_config()
+        assert 1.0 <= info["drop_time"] <= 2.0 and cfg.events.mass_drop.time == info["drop_time"]
+        assert cfg.disturbance.enabled and cfg.disturbance.amplitude == [0.2, 0.2, 0.2, 0.06, 0.06, 0.06]
+        seen.add((info["drop_time"], tuple(cfg.disturbance.phase)))
+    assert len(seen) == 3
+
+
+def test_vector_env_equals_single_envs_step_for_step():
+    """QuadVectorEnv against gymnasium's own SyncVectorEnv of single envs (NEXT_STEP autoreset), with
+    episodes short enough that every vehicle resets twice."""
+    kw = {"task": "recover", "duration": 0.03, "drop_window": (0.01, 0.02), "action_space": "thrust_rates"}
+    n = 3
+    venv = qg.QuadVectorEnv(num_envs=n, **kw)
+    ref = gym.vector.SyncVectorEnv([lambda: qg.QuadEnv(**kw) for _ in range(n)],
+                                   autoreset_mode=gym.vector.AutoresetMode.NEXT_STEP)
+    o1, _ = venv.reset(seed=3)
+    o2, _ = ref.reset(seed=3)
+    assert o1.tobytes() == o2.tobytes()
+    rng = np.random.default_rng(0)
+    resets = 0
+    for _ in range(75):
+        a = rng.uniform(-0.5, 0.5, (n, 4)).astype(np.float32)
+        s1, s2 = venv.step(a), ref.step(a)
+        for x, y in zip(s1[:4], s2[:4]):
+            assert np.asarray(x).tobytes() == np.asarray(y).tobytes()
+        resets += int(np.sum(s1[3]))
+    assert resets >= 2 * n
+
+
+# success: no termination before the time limit, and the mean position error over the last
+# second below the bound (recover: SE(3) has no integral action, so the 30 % drop leaves it a
+# steady offset of about 0.2 m; docs/gym.md)
+_SUCCESS = {"hover": 0.05, "track": 0.05, "recover": 0.25}
+_SHORT = {"hover": {"duration": 3.0}, "track": {"duration": 5.0}, "recover": {"duration": 4.0}}
+
+
+def _fly(env, policy, seed=0):
+    obs, _ = env.reset(seed=seed)
+    ret, errs, done = 0.0, [], False
+    while not done:
+        obs, r, te, tr, info = env.step(policy(obs))
+        ret += r
+        errs.append(float(np.linalg.norm(env.state[1:4] - env.reference_row()[:3])))
+        done = te or tr
+    return ret, te, np.array(errs), info
+
+
+@pytest.mark.parametrize("name", qg.EXPERTS)
+@pytest.mark.parametrize("task", qg.TASKS)
+def test_expert_completes_task(task, name):
+    env = qg.QuadEnv(task, "thrust_rates", **_SHORT[task])
+    ret, terminated, errs, info = _fly(env, qg.expert(name, env), seed=1)
+    last = errs[-int(round(1.0 / env.dt)):]
+    assert not terminated, info.get("status")
+    assert info["status"] == "completed" and len(errs) == env.n_steps
+    assert last.mean() < _SUCCESS[task], f"mean error over the last second {last.mean():.3f} m"
+    assert ret > 0.5 * env.options.duration  # the alive bonus minus the errors
+
+
+@pytest.mark.parametrize("action_space", ["rotors", "thrust_torque"])
+def test_paper_expert_in_other_action_spaces(action_space):
+    env = qg.QuadEnv("recover", action_space, duration=4.0)
+    _, terminated, errs, _ = _fly(env, qg.expert("gftsm_rbf", env), seed=2)
+    assert not terminated and errs[-1000:].mean() < 0.05
+
+
+@pytest.mark.parametrize("name", ["gftsm_rbf", "pid"])
+def test_expert_flies_like_the_closed_loop(name):
+    """Through the rotors action space an expert is the controller in the simulation's own loop:
+    the env's trajectory equals Simulation(episode config).run() with that controller (float32
+    actions are the only difference)."""
+    env = qg.QuadEnv("recover", "rotors", duration=3.0, drop_window=(1.0, 1.5))
+    policy = qg.expert(name, env)
+    obs, _ = env.reset(seed=4)
+    pos = [env.state[1:4].copy()]
+    done = False
+    while not done:
+        obs, _, te, tr, _ = env.step(policy(obs))
+        pos.append(env.state[1:4].copy())
+        done = te or tr
+    cfg = copy.deepcopy(env.episode_config())
+    cfg.controller.name = name
+    log = Simulation(cfg).run()
+    n = len(log["pos"])
+    assert n == env.n_steps == len(pos) - 1  # the sim logs each tick's state (t = 0 .. duration - dt)
+    assert np.abs(np.array(pos)[:n] - log["pos"]).max() < 1e-6
+
+
+@pytest.mark.parametrize("action_space", qg.ACTION_SPACES)
+@pytest.mark.parametrize("model", ["paper_quad", "hex_x", "cf2"])
+def test_zero_action_hovers(model, action_space):
+    """Every action space is hover-centred: a = 0 holds a vehicle at rest where it is."""
+    env = qg.QuadEnv("hover", action_space, model=model, init_offset=0.0, init_yaw=0.0)
+    env.reset(seed=0)
+    p0 = env.state[1:4].copy()
+    zero = np.zeros(env.action_space.shape, dtype=np.float32)
+    for _ in range(300):
+        env.step(zero)
+    assert np.abs(env.state[1:4] - p0).max() < 1e-6 and np.abs(env.state[4:7]).max() < 1e-5
+
+
+def test_action_maps():
+    env = qg.QuadEnv("hover", "thrust_torque")
+    P, af = env.action_params, env.airframe
+    w = np.zeros(4)
+    for a0, ut in ((-1.0, 0.0), (0.0, af.weight), (1.0, af.max_thrust), (-0.5, 0.5 * af.weight)):
+        K.action_wrench(K.THRUST_TORQUE, af.nu, np.array([a0, 1.0, -1.0, 0.5]), P, np.zeros(3), 0, 0, 0, w)
+        assert w[0] == pytest.approx(ut) and w[1:] == pytest.approx(af.authority().torque * [1, -1, 0.5])
+    K.action_wrench(K.THRUST_TORQUE, af.nu, np.array([3.0, -7.0, 0.0, 0.0]), P, np.zeros(3), 0, 0, 0, w)
+    assert w[0] == pytest.approx(af.max_thrust) and w[1] == pytest.approx(-af.authority().torque[0])  # clipped
+    env = qg.QuadEnv("hover", "rotors")
+    u = np.zeros(af.nu)
+    for a, target in ((-1.0, af.lo), (0.0, af.hover_command), (1.0, af.hi)):
+        K.action_wrench(K.ROTORS, af.nu, np.full(af.nu, a), env.action_params, np.zeros(3), 0, 0, 0, w)
+        assert w == pytest.approx(af.alloc @ target)
+    # the rate loop and its inverse (what the experts use): the setpoint found gives the torque asked for
+    env = qg.QuadEnv("hover", "thrust_rates")
+    I, rates = np.array([0.5, -0.3, 0.1]), (0.4, -0.2, 0.3)
+    tau = np.array([af.weight, 0.01, -0.02, 0.003])
+    a = np.zeros(4)
+    Jinv = np.linalg.inv(af.inertia).reshape(-1)
+    K.action_from_wrench(K.THRUST_RATES, af.nu, tau, env.action_params, I, Jinv, *rates, np.zeros(1), u, a)
+    K.action_wrench(K.THRUST_RATES, af.nu, a, env.action_params, I.copy(), *rates, w)
+    assert w == pytest.approx(tau, rel=1e-9, abs=1e-12)
+
+
+def test_observation_layout():
+    for att, n_att in (("matrix", 9), ("quaternion", 4)):
+        env = qg.QuadEnv("track", "thrust_torque", attitude=att)
+        env.reset(seed=3)
+        a = np.array([0.1, -0.2, 0.3, -0.05], dtype=np.float32)
+        for _ in range(50):
+            obs, r, *_ = env.step(a)
+        st, ref = env.state, env.reference_row()
+        assert obs.dtype == np.float32 and obs.shape == (7 + n_att + 3 + 4,)
+        assert obs[:3] == pytest.approx(st[1:4] - ref[:3], abs=1e-6)
+        assert obs[3:6] == pytest.approx(st[4:7] - ref[3:6], abs=1e-6)
+        q = st[16:20] * np.sign(st[16])
+        if att == "quaternion":
+            assert obs[7:11] == pytest.approx(q, abs=1e-6)
+        else:
+            import mujoco
+
+            R = np.zeros(9)
+            mujoco.mju_quat2Mat(R, q)
+            assert obs[7:16] == pytest.approx(R, abs=1e-6)
+        assert obs[-7:-4] == pytest.approx(st[13:16], abs=1e-5) and np.array_equal(obs[-4:], a)
+        ep, ev = np.linalg.norm(st[1:4] - ref[:3]), np.linalg.norm(st[4:7] - ref[3:6])
+        ey = abs((st[9] - ref[9] + np.pi) % (2 * np.pi) - np.pi)
+        expect = env.dt * (1.0 - ep - 0.1 * ev - 0.1 * ey - 0.02 * np.linalg.norm(st[13:16]))
+        assert r == pytest.approx(expect, rel=1e-9)
+
+
+def test_leaving_the_box_terminates_with_the_reason():
+    env = qg.QuadEnv("hover", "thrust_torque", box_margin=0.6, init_offset=0.0)
+    env.reset(seed=0)
+    full = np.array([1.0, 0.0, 0.0, 0.0], dtype=np.float32)
+    for _ in range(5000):
+        obs, r, te, tr, info = env.step(full)
+        if te or tr:
+            break
+    assert te and not tr and "left the box" in info["status"] and info["status"].startswith("diverged at t=")
+    assert np.isfinite(obs).all()
+
+
+def test_divergence_terminates_with_the_simulations_status():
+    env = qg.QuadEnv("hover", "thrust_torque")
+    env.reset(seed=0)
+    obs, r, te, tr, info = env.step(np.array([0.0, np.nan, 0.0, 0.0], dtype=np.float32))
+    assert te and not tr and "controller output is not finite" in info["status"]
+    assert np.isfinite(obs).all() and np.isfinite(r)
+
+
+@pytest.mark.parametrize(("kwargs", "exc", "match"), [
+    ({"task": "hovr"}, ConfigError, r"^task: 'hovr' is not one of hover, track, recover \(did you mean 'hover'\?\)$"),
+    ({"action_space": "rates"}, ConfigError, r"^action_space: 'rates' is not one of rotors, thrust_torque, "
+                                             r"thrust_rates \(did you mean 'thrust_rates'\?\)$"),
+    ({"model": "no_such_quad"}, ConfigError, r"^model: 'no_such_quad' is neither a bundled airframe"),
+    ({"attitude": "euler"}, ConfigError, r"^attitude: 'euler' is not one of matrix, quaternion"),
+    ({"task": "track", "reference": "spiral"}, ConfigError, r"^reference: 'spiral' is not one of helix"),
+    ({"sensors": "gps"}, ConfigError, r"^sensors: 'gps' is not one of none, mocap, onboard"),
+    ({"control_ticks": 0}, ConfigError, r"^control_ticks: must be an integer >= 1"),
+    ({"reward": {"speed": 1.0}}, ConfigError, r"^reward.speed: unknown weight"),
+    ({"rate_gains": {"p": [1, 2]}}, ConfigError, r"^rate_gains.p: needs 3 finite numbers > 0"),
+    ({"target": [0, 1]}, ConfigError, r"^target: needs 3 finite values"),
+    ({"init_ofset": 0.1}, ConfigError, r"^init_ofset: unknown option \(did you mean 'init_offset'\?\)$"),
+    ({"task": "recover", "duration": 2.0, "drop_window": (1.0, 3.0)}, ConfigError, r"^drop_window: ends at 3 s"),
+    ({"overrides": ["sim.control_hz=300"]}, ConfigError, r"control_hz: must be an integer divisor"),
+])
+def test_bad_arguments_raise_one_line_errors(kwargs, exc, match):
+    with pytest.raises(exc, match=match) as ei:
+        qg.QuadEnv(**kwargs)
+    assert "\n" not in str(ei.value)
+
+
+def test_bad_model_file_raises_model_error(tmp_path):
+    p = tmp_path / "rock.xml"
+    p.write_text("<mujoco><worldbody><body><geom size='0.1'/></body></worldbody></mujoco>")
+    with pytest.raises(ModelError, match=r"rock.xml: no free joint") as ei:
+        qg.QuadEnv(model=p)
+    assert "\n" not in str(ei.value)
+
+
+def test_unknown_expert():
+    env = qg.QuadEnv()
+    with pytest.raises(ConfigError, match=r"^expert: unknown controller 'gftsm_rfb' \(did you mean 'gftsm_rbf'\?\)$"):
+        qg.expert("gftsm_rfb", env)
+    with pytest.raises(TypeError, match="needs a quad-mj env"):
+        qg.expert("pid", gym.make("CartPole-v1"))
+
+
+def test_vector_expert_matches_single_experts():
+    venv = qg.QuadVectorEnv(num_envs=2, task="hover", duration=0.5)
+    pol = qg.expert("se3", venv)
+    obs, _ = venv.reset(seed=8)
+    singles = [qg.QuadEnv("hover", duration=0.5) for _ in range(2)]
+    spols = [qg.expert("se3", e) for e in singles]
+    sobs = [e.reset(seed=8 + i)[0] for i, e in enumerate(singles)]
+    for _ in range(100):
+        obs, *_ = venv.step(pol(obs))
+        sobs = [e.step(p(o))[0] for e, p, o in zip(singles, spols, sobs)]
+    assert np.stack(sobs).tobytes() == obs.tobytes()
+
+
+@pytest.mark.filterwarnings("ignore::UserWarning")  # glfw: no DISPLAY
+def test_render_without_gl_says_how():
+    env = qg.QuadEnv(render_mode="rgb_array")
+    env.reset(seed=0)
+    if os.environ.get("MUJOCO_GL") in ("egl", "osmesa"):
+        pytest.skip("a headless GL backend is configured in this process")
+    try:
+        frame = env.render()
+    except RuntimeError as e:
+        assert "MUJOCO_GL=egl or osmesa" in str(e) and "\n" not in str(e)
+    else:  # a display is available
+        assert frame.shape == (240, 320, 3)
+
+
+def test_render_with_egl():
+    code = ("import numpy as np, quad_mj.gym as qg\n"
+            "env = qg.QuadEnv('track', render_mode='rgb_array', render_size=(96, 128)); env.reset(seed=0)\n"
+            "f0 = env.render()\n"
+            "for _ in range(400): env.step(np.array([0.5, 0.3, 0.0, 0.0], dtype=np.float32))\n"
+            "f1 = env.render()\n"
+            "print(f0.shape, f0.dtype, int(f0.std() > 5), int(np.abs(f0.astype(int) - f1).sum() > 0))\n")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                         env={**os.environ, "MUJOCO_GL": "egl"}, timeout=120)
+    if out.returncode != 0:
+        if "OpenGL" in out.stderr or "EGL" in out.stderr:
+            pytest.skip(f"no EGL on this machine: {out.stderr.strip().splitlines()[-1]}")
+        raise AssertionError(out.stderr)
+    assert out.stdout.strip() == "(96, 128, 3) uint8 1 1"
+
+
+def test_watch_streams_pose_and_reference():
+    env = qg.QuadEnv("track")
+    env.reset(seed=0)
+    w = env.watch(port=0)
+    try:
+        assert w.port > 0 and w.pushes == 1
+        for _ in range(20):
+            env.step(np.array([0.2, 0.0, 0.1, 0.0], dtype=np.float32))
+        w.push()
+        qa = env.airframe.qpos_adr
+        assert np.allclose(w.vehicle.position, env._qpos[qa : qa + 3])
+        assert np.allclose(w.vehicle.wxyz, env._qpos[qa + 3 : qa + 7])
+        assert np.allclose(w.point.position, env.reference_row()[:3])
+        env.reset(seed=1)  # a new episode resends the path
+        assert w.pushes >= 3
+    finally:
+        env.close()
