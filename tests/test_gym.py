@@ -255,6 +255,8 @@ def test_leaving_the_box_terminates_with_the_reason():
             break
     assert te and not tr and "left the box" in info["status"] and info["status"].startswith("diverged at t=")
     assert np.isfinite(obs).all()
+    with pytest.raises(RuntimeError, match=r"^step: the episode has ended \(terminated or truncated\): call reset"):
+        env.step(full)
 
 
 def test_divergence_terminates_with_the_simulations_status():
@@ -363,3 +365,34 @@ def test_watch_streams_pose_and_reference():
         assert w.pushes >= 3
     finally:
         env.close()
+
+
+@pytest.mark.parametrize("reference", ["figure8", "waypoints"])
+def test_expert_tracks_every_reference(reference):
+    env = qg.QuadEnv("track", reference=reference, duration=4.0)
+    _, terminated, errs, _ = _fly(env, qg.expert("pid", env), seed=2)
+    assert not terminated and errs[-1000:].mean() < _SUCCESS["track"]
+    kinds = {"figure8": "figure8", "waypoints": "waypoints"}
+    assert env.episode_config().trajectory.kind == kinds[reference]
+
+
+def _doc_examples():
+    import re
+    from pathlib import Path
+
+    text = (Path(__file__).resolve().parents[1] / "docs" / "gym.md").read_text()
+    return re.findall(r"```python\n# example: (\S+)\n(.*?)```", text, re.S)
+
+
+@pytest.mark.parametrize(("name", "code"), _doc_examples(), ids=[n for n, _ in _doc_examples()])
+def test_docs_examples_run(name, code):
+    exec(compile(code, f"docs/gym.md:{name}", "exec"), {"__name__": "__docs__"})
+
+
+def test_docs_name_every_task_action_space_and_reward_weight():
+    from pathlib import Path
+
+    text = (Path(__file__).resolve().parents[1] / "docs" / "gym.md").read_text()
+    assert len(_doc_examples()) >= 4
+    for word in (*qg.TASKS, *qg.ACTION_SPACES, *qg.ENV_IDS, *(f"`{k}` = " for k in qg.REWARD_DEFAULTS)):
+        assert word in text, word

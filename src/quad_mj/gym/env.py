@@ -262,7 +262,7 @@ class QuadEnv(gym.Env):
         self.episode_id += 1
         self._a_prev[:] = 0.0
         self.controller.action[:] = 0.0
-        self._diverged = False
+        self._ended = False
         self._observe()
         info = {"t": 0.0, "episode_seed": ep_seed, "status": sim.status,
                 "drop_time": ep.drop_time if ep.drop_time is not None else float("nan")}
@@ -292,6 +292,8 @@ class QuadEnv(gym.Env):
         sim = self.sim
         if sim is None:
             raise RuntimeError("step: call reset() first")
+        if self._ended:
+            raise RuntimeError("step: the episode has ended (terminated or truncated): call reset()")
         a = self.controller.action
         self._a_prev[:] = a
         a[:] = action
@@ -305,6 +307,7 @@ class QuadEnv(gym.Env):
         rew, outside = self._observe()
         terminated = diverged or outside
         truncated = not terminated and self.k >= self.n_steps
+        self._ended = terminated or truncated
         info: dict[str, Any] = {"t": self.time}
         if terminated:
             if diverged:
