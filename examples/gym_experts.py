@@ -5,7 +5,7 @@ the mean position error over its last second is below 0.05 m (hover, track) or 0
 (recover). Returns are means over the seeds; the best possible return is the episode's length
 in seconds (the alive bonus with zero error).
 
-    python examples/gym_experts.py [--action-space thrust_rates] [--seeds 0,1,2] [--px4-rates]
+    python examples/gym_experts.py [--action-space thrust_rates] [--seeds 0,1,2] [--px4-rates] [--model x2]
 
 ``--px4-rates`` flies thrust_rates with PX4's rate-loop defaults (P 26/26/11.2, 220/220/200
 deg/s) instead of the env's, to show why the env's are higher.
@@ -42,13 +42,15 @@ def main() -> None:
     ap.add_argument("--action-space", default="thrust_rates", choices=qg.ACTION_SPACES)
     ap.add_argument("--seeds", default="0,1,2")
     ap.add_argument("--px4-rates", action="store_true")
+    ap.add_argument("--model", default=None, help="a bundled airframe or an MJCF path (default: paper_quad)")
     a = ap.parse_args()
     seeds = [int(s) for s in a.seeds.split(",")]
     gains = {"p": (26.0, 26.0, 11.2), "max_rate_deg": (220.0, 220.0, 200.0)} if a.px4_rates else None
-    print(f"action space {a.action_space}{' (PX4 rate gains)' if a.px4_rates else ''}; seeds {seeds}")
+    print(f"action space {a.action_space}{' (PX4 rate gains)' if a.px4_rates else ''}; seeds {seeds}; "
+          f"airframe {a.model or 'paper_quad'}")
     print(f"{'task':<18} {'expert':<10} {'return':>8} {'of':>5} {'last-1s err m':>14} {'completed':>10}")
     for task, opts in RUNS:
-        env = qg.QuadEnv(task, a.action_space, rate_gains=gains, **opts)
+        env = qg.QuadEnv(task, a.action_space, rate_gains=gains, model=a.model, **opts)
         label = f"{task} ({opts['reference']})" if opts else task
         for name in qg.EXPERTS:
             pol = qg.expert(name, env)

@@ -396,3 +396,22 @@ def test_docs_name_every_task_action_space_and_reward_weight():
     assert len(_doc_examples()) >= 4
     for word in (*qg.TASKS, *qg.ACTION_SPACES, *qg.ENV_IDS, *(f"`{k}` = " for k in qg.REWARD_DEFAULTS)):
         assert word in text, word
+
+
+@pytest.mark.parametrize("name", ["cf2", "hex_x", "x2", "x250"])
+def test_user_mjcf_airframes_fly(name):
+    """Any MJCF airframe by path: the pid expert holds each bundled one through the rate loop."""
+    from quad_mj.paths import bundled_models
+
+    env = qg.QuadEnv("hover", "thrust_rates", model=bundled_models()[name], duration=3.0)
+    assert env.airframe.source.endswith(f"{name}/scene.xml")
+    _, terminated, errs, _ = _fly(env, qg.expert("pid", env), seed=0)
+    assert not terminated and errs[-1000:].mean() < _SUCCESS["hover"]
+
+
+def test_control_ticks_hold_the_action_over_several_ticks():
+    env = qg.QuadEnv("hover", control_ticks=10, duration=3.0)
+    assert env.dt == pytest.approx(0.01) and env.n_steps == 300
+    _, terminated, errs, info = _fly(env, qg.expert("se3", env), seed=0)
+    assert not terminated and len(errs) == 300 and errs[-100:].mean() < _SUCCESS["hover"]
+    assert env.sim.step_index == 3000 and env.time == pytest.approx(3.0)

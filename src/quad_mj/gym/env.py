@@ -174,6 +174,7 @@ class QuadEnv(gym.Env):
         self.dt = self._n_phys / sc.physics_hz
         """Env step, s."""
         self.sensors_cfg = SensorsCfg(preset=sensors)
+        self._n_env_steps = int(round(self.options.duration_of() * sc.physics_hz)) // self._n_phys
 
         nu = af.nu
         mode = _MODES[self.action_kind]
@@ -218,7 +219,7 @@ class QuadEnv(gym.Env):
     @property
     def n_steps(self) -> int:
         """Env steps per episode (the time limit)."""
-        return int(round(self.options.duration_of() * self._base.sim.physics_hz)) // self._n_phys
+        return self._n_env_steps
 
     @property
     def time(self) -> float:
@@ -306,7 +307,7 @@ class QuadEnv(gym.Env):
         self._obs = out
         rew, outside = self._observe()
         terminated = diverged or outside
-        truncated = not terminated and self.k >= self.n_steps
+        truncated = not terminated and self.k >= self._n_env_steps
         self._ended = terminated or truncated
         info: dict[str, Any] = {"t": self.time}
         if terminated:
