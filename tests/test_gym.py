@@ -37,6 +37,13 @@ def test_importing_quad_mj_does_not_import_gymnasium():
     assert out.stdout.strip() == "False"
 
 
+def test_without_gymnasium_the_import_says_how_to_get_it():
+    code = ("import sys; sys.modules['gymnasium'] = None\n"
+            "try:\n    import quad_mj.gym\nexcept ImportError as e:\n    print(e)\n")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    assert out.stdout.strip() == "quad_mj.gym needs gymnasium: pip install 'quad-mj[gym]'"
+
+
 @pytest.mark.parametrize("action_space", qg.ACTION_SPACES)
 @pytest.mark.parametrize("task", qg.TASKS)
 def test_check_env_passes(task, action_space):
