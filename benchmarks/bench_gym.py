@@ -62,6 +62,19 @@ def bench_single(action_space: str, steps: int, expert: str | None = None) -> fl
     return steps / (time.perf_counter() - t)
 
 
+def bench_sim_step(steps: int) -> float:
+    """Simulation.step(1) per second with the env's action controller alone (the env's floor)."""
+    env = qg.QuadEnv("hover", "thrust_rates")
+    env.reset(seed=0)
+    sim = env.sim
+    for _ in range(50):
+        sim.step(1)
+    t = time.perf_counter()
+    for _ in range(steps):
+        sim.step(1)
+    return steps / (time.perf_counter() - t)
+
+
 def bench_reset(n: int) -> float:
     """Milliseconds per QuadEnv.reset (a new episode: its config and a new Simulation)."""
     env = qg.QuadEnv("recover")
@@ -160,6 +173,8 @@ def main(argv: list[str] | None = None) -> None:
         print(f"{'quad-mj':<22} {'QuadEnv hover, ' + act + ', random actions':<46} {1:>5} {r:>16,.0f}")
     r = _median_rate(lambda: bench_single("thrust_rates", a.steps, "gftsm_rbf"), a.repeat)
     print(f"{'quad-mj':<22} {'QuadEnv hover, thrust_rates, gftsm_rbf expert':<46} {1:>5} {r:>16,.0f}")
+    r = _median_rate(lambda: bench_sim_step(min(a.steps, 4000)), a.repeat)
+    print(f"{'quad-mj':<22} {'its Simulation.step(1) alone (the floor)':<46} {1:>5} {r:>16,.0f}")
     print(f"{'quad-mj':<22} {'QuadEnv recover, reset (ms per episode)':<46} {1:>5} "
           f"{_median_rate(lambda: bench_reset(50), a.repeat):>16.2f}")
     for n in vec:
