@@ -55,6 +55,12 @@ def test_check_env_passes(task, action_space):
         check_env(env, skip_render_check=True)
 
 
+def test_make_finds_the_ids_without_an_import():
+    code = "import gymnasium as gym; print(gym.make('quad_mj.gym:quad_mj/Recover-v0').reset(seed=0)[0].shape)"
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    assert out.stdout.strip() == "(23,)"
+
+
 def test_registered_ids_and_make_vec():
     env = gym.make("quad_mj/Track-v0", reference="figure8", action_space="rotors")
     assert env.unwrapped.options.task == "track" and env.unwrapped.episode is None
