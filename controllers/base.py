@@ -29,6 +29,8 @@ from collections.abc import Callable
 from pathlib import Path
 from typing import TYPE_CHECKING, Any, ClassVar
 
+import numpy as np
+
 from quad_mj.errors import ConfigError
 
 if TYPE_CHECKING:
@@ -36,7 +38,7 @@ if TYPE_CHECKING:
     from quad_mj.config import ControllerCfg
     from quad_mj.types import RefSample, State
 
-__all__ = ["Controller", "register", "get_controller", "registered", "load_module"]
+__all__ = ["Controller", "KernelController", "register", "get_controller", "registered", "load_module"]
 
 _REGISTRY: dict[str, type[Controller]] = {}
 
@@ -66,6 +68,44 @@ class Controller(abc.ABC):
     def diagnostics(self) -> dict[str, Any]:
         """Optional read-outs for logs and viewers (not called in the hot loop)."""
         return {}
+
+
+class KernelController(Controller):
+    """A controller whose tick is a compiled kernel on its own flat workspace.
+
+    A subclass sets ``ws`` (its float64 workspace) and ``OUT``, an (8,) view of it the kernel
+    writes: [U_t N, tau_x, tau_y, tau_z N m (body), roll_d, pitch_d, yaw_d rad, saturated
+    (0/1)], and implements :meth:`tick`, which runs the kernel on the packed state and
+    reference and then calls :meth:`read_outputs`.
+    """
+
+    OUT: np.ndarray
+    ws: np.ndarray
+
+    def __init__(self, airframe: Airframe, cfg: ControllerCfg, dt: float) -> None:
+        super().__init__(airframe, cfg, dt)
+        self._st = np.zeros(20)
+        self._ref = np.zeros(12)
+        self.saturated = False
+        """Whether the last tick hit a limit (tilt, thrust, free fall)."""
+
+    def update(self, t: float, state: State, ref: RefSample) -> None:
+        st = self._st
+        for i, k in enumerate(state.__slots__):
+            st[i] = getattr(state, k)
+        rf = self._ref
+        for i, k in enumerate(ref.__slots__):
+            rf[i] = getattr(ref, k)
+        self.tick(st, rf)
+
+    @abc.abstractmethod
+    def tick(self, st: np.ndarray, ref: np.ndarray) -> None:
+        """:meth:`update` on packed arrays: st (20,) in State slot order, ref (12,) in RefSample order."""
+
+    def read_outputs(self) -> None:
+        """Copy the kernel's outputs (``OUT``) into the attributes of the Controller protocol."""
+        (self.ut, self.tx, self.ty, self.tz, self.roll_d, self.pitch_d, self.yaw_d, sat) = self.OUT.tolist()
+        self.saturated = sat != 0.0
 
 
 def register(name: str) -> Callable[[type[Controller]], type[Controller]]:

@@ -45,7 +45,7 @@ from typing import TYPE_CHECKING, Literal
 import numpy as np
 
 from quad_mj.cfgbase import check
-from quad_mj.controllers.base import Controller
+from quad_mj.controllers.base import KernelController
 from quad_mj.controllers.filters import SecondOrderFilter, filter_step
 from quad_mj.controllers.rbf import RBFNetwork, rbf_step
 from quad_mj.controllers.sliding import ChannelGains, sig_lz_k, singular_term
@@ -54,7 +54,6 @@ from quad_mj.jit import njit
 if TYPE_CHECKING:
     from quad_mj.airframe import Airframe
     from quad_mj.config import ControllerCfg
-    from quad_mj.types import RefSample, State
 
 __all__ = ["LimitsCfg", "CascadeGFTSM", "authority_tilt_limit", "surface_decel", "invert_position", "cascade_step",
            "Layout", "CHANNELS", "MODE_RBF", "MODE_MODEL"]
@@ -189,6 +188,27 @@ def authority_tilt_limit(airframe: Airframe, gains: ChannelGains, max_tilt_deg: 
 
 
 @njit
+def limit_tilt(ax: float, ay: float, az: float, tan_tilt: float, min_az: float) -> tuple[float, float, float, float]:
+    """:class:`LimitsCfg` on a commanded acceleration (world, m/s^2, az including g).
+
+    ``az >= min_az`` (no free fall), then ``|(ax, ay)| <= tan_tilt az`` by scaling (ax, ay).
+    Returns (ax, ay, az, saturated: 1.0 if a limit acted, else 0.0).
+    """
+    sat = 0.0
+    if az < min_az:
+        az = min_az
+        sat = 1.0
+    hmax = tan_tilt * az
+    hn = math.sqrt(ax * ax + ay * ay)
+    if hn > hmax:
+        k = hmax / hn
+        ax *= k
+        ay *= k
+        sat = 1.0
+    return ax, ay, az, sat
+
+
+@njit
 def invert_position(u4: float, u5: float, u6: float, psi: float, m: float, g: float) -> tuple[float, float, float]:
     """Eq (2.5), corrected: virtual accelerations (m/s^2, world z up) -> (U_t N, phi_d, theta_d rad)."""
     az = u6 + g
@@ -259,18 +279,7 @@ def cascade_step(st: np.ndarray, so: int, ref: np.ndarray, ro: int, ws: np.ndarr
     u5 = _channel(ws, wo, n, 1, y - ref[ro + 1], vy - ref[ro + 4], ref[ro + 1], ref[ro + 7], 0.0, oS, oU)
     u6 = _channel(ws, wo, n, 2, z - ref[ro + 2], vz - ref[ro + 5], ref[ro + 2], ref[ro + 8], 0.0, oS, oU)
     # ---- limits, then Eq (2.5) --------------------------------------------------------
-    az = u6 + g
-    sat = 0.0
-    if az < ws[gp + G_MINAZ]:
-        az = ws[gp + G_MINAZ]
-        sat = 1.0
-    hmax = ws[gp + G_TANTILT] * az
-    hn = math.sqrt(u4 * u4 + u5 * u5)
-    if hn > hmax:
-        k = hmax / hn
-        u4 *= k
-        u5 *= k
-        sat = 1.0
+    u4, u5, az, sat = limit_tilt(u4, u5, u6 + g, ws[gp + G_TANTILT], ws[gp + G_MINAZ])
     ut, phi_d, theta_d = invert_position(u4, u5, az - g, st[so + 9], ws[gp + G_M], g)
     if ut > ws[gp + G_MAXUT]:
         ut = ws[gp + G_MAXUT]
@@ -301,7 +310,7 @@ def cascade_step(st: np.ndarray, so: int, ref: np.ndarray, ro: int, ws: np.ndarr
     ws[out + O_SAT] = sat
 
 
-class CascadeGFTSM(Controller):
+class CascadeGFTSM(KernelController):
     """Position and attitude GFTSM loops; subclasses set ``mode`` and the robust gains.
 
     ``ws`` is the flat workspace the kernel runs on; ``s``, ``u`` (6,) are the last
@@ -342,9 +351,6 @@ class CascadeGFTSM(Controller):
             lzk = gg.linear_zone ** (gg.qr - 1.0) if gg.linear_zone > 0 else 0.0
             eta_dt = gg.eta * r.eta_scale * dt  # Eq (2.13)'s eta, per tick
             self.CP[i] = (gg.alpha, gg.beta, gg.qr, gg.lam, gg.delta, eta_dt, gg.linear_zone, lzk, kr[i])
-        self._st = np.zeros(20)
-        self._ref = np.zeros(12)
-        self.saturated = False
 
     def bind(self, ws: np.ndarray) -> None:
         """Run on workspace ``ws`` (Layout.size,) from now on (its state is kept; the centres and
@@ -369,15 +375,6 @@ class CascadeGFTSM(Controller):
         self.OUT[:] = 0.0
         self.ut, self.tx, self.ty, self.tz = self.airframe.weight, 0.0, 0.0, 0.0
 
-    def update(self, t: float, state: State, ref: RefSample) -> None:
-        st = self._st
-        for i, k in enumerate(state.__slots__):
-            st[i] = getattr(state, k)
-        rf = self._ref
-        for i, k in enumerate(ref.__slots__):
-            rf[i] = getattr(ref, k)
-        self.tick(st, rf)
-
     def equivalent(self, i: int, e: float, ed: float, s: float, xd: float, acc_d: float, f_model: float) -> float:
         """u_eq of channel i (acceleration units; see :func:`equivalent_control`).
 
@@ -391,8 +388,3 @@ class CascadeGFTSM(Controller):
         """:meth:`update` on packed arrays: st (20,), ref (12,) in slot order."""
         cascade_step(st, 0, ref, 0, self.ws, 0, self.layout.n)
         self.read_outputs()
-
-    def read_outputs(self) -> None:
-        """Copy the kernel's outputs into the attributes of the Controller protocol."""
-        (self.ut, self.tx, self.ty, self.tz, self.roll_d, self.pitch_d, self.yaw_d, sat) = self.OUT.tolist()
-        self.saturated = sat != 0.0

@@ -58,13 +58,12 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from quad_mj.cfgbase import check, from_dict
-from quad_mj.controllers.base import Controller, register
+from quad_mj.controllers.base import KernelController, register
 from quad_mj.jit import njit
 
 if TYPE_CHECKING:
     from quad_mj.airframe import Airframe
     from quad_mj.config import ControllerCfg
-    from quad_mj.types import RefSample, State
 
 __all__ = ["PID", "PIDParams", "pid_step", "attitude_rate_setpoint", "WS_SIZE"]
 
@@ -360,7 +359,7 @@ def _lowpass_alpha(cutoff_hz: float, dt: float) -> float:
 
 
 @register("pid")
-class PID(Controller):
+class PID(KernelController):
     """PX4's cascade of position P, velocity PID, attitude P and body-rate PID; the tick is
     :func:`pid_step`.
 
@@ -394,9 +393,6 @@ class PID(Controller):
         self.OUT = ws[OUT : OUT + 8]
         self.vel_int, self.rate_int = ws[VINT : VINT + 3], ws[RINT : RINT + 3]
         self.rate_sp, self.acc_sp = ws[W_RATESP : W_RATESP + 3], ws[W_ACCSP : W_ACCSP + 3]
-        self._st = np.zeros(20)
-        self._ref = np.zeros(12)
-        self.saturated = False
 
     def reset(self) -> None:
         self.ws[_STATE] = 0.0
@@ -406,22 +402,10 @@ class PID(Controller):
         self.ut, self.tx, self.ty, self.tz = self.airframe.weight, 0.0, 0.0, 0.0
         self.saturated = False
 
-    def update(self, t: float, state: State, ref: RefSample) -> None:
-        st = self._st
-        for i, k in enumerate(state.__slots__):
-            st[i] = getattr(state, k)
-        rf = self._ref
-        for i, k in enumerate(ref.__slots__):
-            rf[i] = getattr(ref, k)
-        self.tick(st, rf)
-
     def tick(self, st: np.ndarray, ref: np.ndarray) -> None:
         """:meth:`update` on packed arrays: st (20,), ref (12,) in slot order."""
         pid_step(st, 0, ref, 0, self.ws, 0)
-        o = self.OUT
-        self.ut, self.tx, self.ty, self.tz = float(o[0]), float(o[1]), float(o[2]), float(o[3])
-        self.roll_d, self.pitch_d, self.yaw_d = float(o[4]), float(o[5]), float(o[6])
-        self.saturated = o[7] != 0.0
+        self.read_outputs()
 
     def diagnostics(self) -> dict[str, Any]:
         return {"vel_int": self.vel_int.tolist(), "rate_int": self.rate_int.tolist(),

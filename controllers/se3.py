@@ -51,13 +51,13 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from quad_mj.cfgbase import check, from_dict
-from quad_mj.controllers.base import Controller, register
+from quad_mj.controllers.base import KernelController, register
+from quad_mj.controllers.cascade import limit_tilt
 from quad_mj.jit import njit
 
 if TYPE_CHECKING:
     from quad_mj.airframe import Airframe
     from quad_mj.config import ControllerCfg
-    from quad_mj.types import RefSample, State
 
 __all__ = ["SE3", "SE3Params", "se3_step", "attitude_error", "desired_rotation", "WS_SIZE"]
 
@@ -153,17 +153,7 @@ def se3_step(st: np.ndarray, so: int, ref: np.ndarray, ro: int, ws: np.ndarray, 
     ay = -ws[wo + KX + 1] * (st[so + 2] - ref[ro + 1]) - ws[wo + KV + 1] * (st[so + 5] - ref[ro + 4]) + ref[ro + 7]
     az = -ws[wo + KX + 2] * (st[so + 3] - ref[ro + 2]) - ws[wo + KV + 2] * (st[so + 6] - ref[ro + 5]) + ref[ro + 8] + g
     # ---- the cascade's limits (LimitsCfg): no free fall, tilt of the thrust axis ---------------
-    sat = 0.0
-    if az < ws[wo + W_MINAZ]:
-        az = ws[wo + W_MINAZ]
-        sat = 1.0
-    hmax = ws[wo + W_TANTILT] * az
-    hn = math.sqrt(ax * ax + ay * ay)
-    if hn > hmax:
-        k = hmax / hn
-        ax *= k
-        ay *= k
-        sat = 1.0
+    ax, ay, az, sat = limit_tilt(ax, ay, az, ws[wo + W_TANTILT], ws[wo + W_MINAZ])
     # ---- thrust: the desired force projected on the body z axis ---------------------------------
     r00, r01, r02, r10, r11, r12, r20, r21, r22 = quat_to_rot(st[so + 16], st[so + 17], st[so + 18], st[so + 19])
     m = ws[wo + W_M]
@@ -207,7 +197,7 @@ def se3_step(st: np.ndarray, so: int, ref: np.ndarray, ro: int, ws: np.ndarray, 
 
 
 @register("se3")
-class SE3(Controller):
+class SE3(KernelController):
     """Lee, Leok & McClamroch's geometric controller; the tick is :func:`se3_step`.
 
     ``ws`` (WS_SIZE,) is the workspace the kernel runs on (filled once here from the airframe,
@@ -231,9 +221,6 @@ class SE3(Controller):
         ws[W_MAXUT] = lim.max_thrust_frac * airframe.max_thrust
         self.OUT = ws[OUT : OUT + 8]
         self.e_R, self.e_Omega = ws[W_ER : W_ER + 3], ws[W_EW : W_EW + 3]
-        self._st = np.zeros(20)
-        self._ref = np.zeros(12)
-        self.saturated = False
 
     def reset(self) -> None:
         self.OUT[:] = 0.0
@@ -242,22 +229,10 @@ class SE3(Controller):
         self.ut, self.tx, self.ty, self.tz = self.airframe.weight, 0.0, 0.0, 0.0
         self.saturated = False
 
-    def update(self, t: float, state: State, ref: RefSample) -> None:
-        st = self._st
-        for i, k in enumerate(state.__slots__):
-            st[i] = getattr(state, k)
-        rf = self._ref
-        for i, k in enumerate(ref.__slots__):
-            rf[i] = getattr(ref, k)
-        self.tick(st, rf)
-
     def tick(self, st: np.ndarray, ref: np.ndarray) -> None:
         """:meth:`update` on packed arrays: st (20,), ref (12,) in slot order."""
         se3_step(st, 0, ref, 0, self.ws, 0)
-        o = self.OUT
-        self.ut, self.tx, self.ty, self.tz = float(o[0]), float(o[1]), float(o[2]), float(o[3])
-        self.roll_d, self.pitch_d, self.yaw_d = float(o[4]), float(o[5]), float(o[6])
-        self.saturated = o[7] != 0.0
+        self.read_outputs()
 
     def diagnostics(self) -> dict[str, Any]:
         return {"e_R": self.e_R.tolist(), "e_Omega": self.e_Omega.tolist()}
