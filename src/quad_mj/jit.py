@@ -65,8 +65,10 @@ if JIT:
     from numba.core import caching
 
     _CACHE_DIR = cache_dir()
+    # numba's locator of a user-given folder (public from numba 0.60 on, underscored before)
+    _UserDir: Any = getattr(caching, "UserProvidedCacheLocator", None) or caching._UserProvidedCacheLocator
 
-    class _Locator(caching.UserProvidedCacheLocator):
+    class _Locator(_UserDir):
         """numba's user-directory locator, pointed at quad-mj's folder instead of ``numba.config.CACHE_DIR``."""
 
         def __init__(self, py_func: Any, py_file: str) -> None:
@@ -76,7 +78,7 @@ if JIT:
         @classmethod
         def from_function(cls, py_func: Any, py_file: str) -> Any:
             # skip UserProvidedCacheLocator's own check of numba.config.CACHE_DIR: ours is always set
-            return super(caching.UserProvidedCacheLocator, cls).from_function(py_func, py_file)
+            return super(_UserDir, cls).from_function(py_func, py_file)
 
     class _Impl(caching.CompileResultCacheImpl):
         _locator_classes = [_Locator, *caching.CompileResultCacheImpl._locator_classes]
