@@ -7,6 +7,7 @@ line on stderr naming what was wrong and where, nothing written).
 from __future__ import annotations
 
 import argparse
+import math
 import signal
 import sys
 import time
@@ -136,10 +137,14 @@ def cmd_inspect(args: argparse.Namespace) -> int:
     import numpy as np
 
     from quad_mj.airframe import airframe_from_model, load_model
+    from quad_mj.errors import ConfigError
     from quad_mj.paths import resolve_model
 
     path = resolve_model(args.model, "MODEL")
-    model = load_model(path)
+    tau = args.motor_tau
+    if not (math.isfinite(tau) and tau >= 0):
+        raise ConfigError(f"--motor-tau: must be a finite time constant >= 0 s (0 = off), got {tau}")
+    model = load_model(path, tau, args.motor_dyntype)
     af = airframe_from_model(model, str(path), args.body)
 
     def fmt(a: np.ndarray) -> str:
@@ -163,6 +168,11 @@ def cmd_inspect(args: argparse.Namespace) -> int:
               f"{h:8.4g} {pct}")
     print("(position: of the actuator's site relative to the CoM, m; yaw/u: yaw torque per unit command; "
           "hover: least-norm hover command)")
+    if any(r.tau > 0 for r in af.rotors):
+        dyn = sorted({r.dyntype for r in af.rotors if r.tau > 0})
+        print(f"motor tau  {fmt(af.motor_tau)} s per actuator, first-order lag (dyntype {', '.join(dyn)}; 0: none)")
+    else:
+        print("motor tau  0 s: ideal actuators (the force is the command at once; plant.motor_tau adds a lag)")
     print(f"\nallocation (wrench = A @ u; rows U_t N, tau_x, tau_y, tau_z N m)\n{fmt(af.alloc)}")
 
     au = af.authority()
@@ -268,6 +278,10 @@ def _parser() -> argparse.ArgumentParser:
     i = sub.add_parser("inspect", help="what quad-mj derives from an MJCF airframe")
     i.add_argument("model", help="bundled name or MJCF path")
     i.add_argument("--body", help="name of the free-jointed body (if there are several)")
+    i.add_argument("--motor-tau", type=float, default=0.0, metavar="S",
+                   help="give every actuator this motor time constant, s, as plant.motor_tau does (0: the MJCF's own)")
+    i.add_argument("--motor-dyntype", choices=("filterexact", "filter"), default="filterexact",
+                   help="how MuJoCo integrates that lag (as plant.motor_dyntype)")
     i.set_defaults(fn=cmd_inspect)
 
     v = sub.add_parser("view", help="live browser viewer (viser)")

@@ -73,6 +73,8 @@ class Rotor:
     spin: +1 counter-clockwise seen from above, -1 clockwise, 0 for a moment actuator.
     lo, hi: command limits (``ctrlrange``, narrowed by ``forcerange`` / gain when the
       actuator is force-limited), N for a rotor.
+    tau: motor time constant, s (MuJoCo's ``dynprm[0]`` of a ``filter`` / ``filterexact``
+      actuator; 0 for an ideal actuator). act_adr: its activation's index in MjData.act (-1: none).
     """
 
     name: str
@@ -83,6 +85,13 @@ class Rotor:
     spin: int
     lo: float
     hi: float
+    tau: float = 0.0
+    dyntype: str = "none"
+    act_adr: int = -1
+
+
+_DYNTYPES = {mujoco.mjtDyn.mjDYN_NONE: "none", mujoco.mjtDyn.mjDYN_FILTER: "filter",
+             mujoco.mjtDyn.mjDYN_FILTEREXACT: "filterexact"}
 
 
 @dataclasses.dataclass(frozen=True)
@@ -116,6 +125,11 @@ class Airframe:
     @property
     def nu(self) -> int:
         return len(self.rotors)
+
+    @property
+    def motor_tau(self) -> np.ndarray:
+        """(nu,) motor time constants, s (0: the actuator applies its command at once)."""
+        return np.array([r.tau for r in self.rotors])
 
     @property
     def inertia_diag(self) -> np.ndarray:
@@ -167,11 +181,26 @@ class Airframe:
                          midrange_lift=lift)
 
 
-_MODELS: dict[tuple[str, float], mujoco.MjModel] = {}
+_MODELS: dict[tuple[str, float, float, str], mujoco.MjModel] = {}
 
 
-def load_model(path: str | Path) -> mujoco.MjModel:
-    """Compile an MJCF file (a fresh copy of a per-process cache keyed on path and mtime).
+def set_motor_dynamics(spec: mujoco.MjSpec, tau: float, dyntype: str = "filterexact") -> None:
+    """Give every actuator of ``spec`` MuJoCo's first-order dynamics with time constant
+    ``tau`` s (``dynprm[0]``; ``dyntype`` 'filterexact' or 'filter'); tau <= 0 leaves it as is.
+
+    This changes the number of activation states, so it is done on the spec before compiling
+    (a compiled MjModel cannot gain activations)."""
+    if not tau > 0:
+        return
+    dyn = mujoco.mjtDyn.mjDYN_FILTER if dyntype == "filter" else mujoco.mjtDyn.mjDYN_FILTEREXACT
+    for a in spec.actuators:
+        a.dyntype = dyn
+        a.dynprm[0] = tau
+
+
+def load_model(path: str | Path, motor_tau: float = 0.0, motor_dyntype: str = "filterexact") -> mujoco.MjModel:
+    """Compile an MJCF file (a fresh copy of a per-process cache keyed on path, mtime and the
+    motor settings). motor_tau > 0 (s): :func:`set_motor_dynamics` on the file's spec first.
 
     Raises:
       ModelError: the file is missing, MuJoCo cannot load it or warns while loading it
@@ -180,14 +209,19 @@ def load_model(path: str | Path) -> mujoco.MjModel:
     p = Path(path)
     if not p.is_file():
         raise ModelError(f"{p}: no such MJCF file")
-    key = (str(p.resolve()), p.stat().st_mtime)
+    key = (str(p.resolve()), p.stat().st_mtime, float(motor_tau), motor_dyntype)
     cached = _MODELS.get(key)
     if cached is None:
         warned: list[str] = []  # MuJoCo's parser warnings (a NaN in the XML) are not printed
         prev = mujoco.get_mju_user_warning()
         mujoco.set_mju_user_warning(warned.append)
         try:
-            cached = mujoco.MjModel.from_xml_path(str(p))
+            if motor_tau > 0:
+                spec = mujoco.MjSpec.from_file(str(p))
+                set_motor_dynamics(spec, motor_tau, motor_dyntype)
+                cached = spec.compile()
+            else:
+                cached = mujoco.MjModel.from_xml_path(str(p))
         except Exception as e:  # MuJoCo raises ValueError with a multi-line message
             msg = " ".join(str(e).split())
             raise ModelError(f"{p}: MuJoCo cannot load it: {msg}") from None
@@ -346,8 +380,17 @@ def airframe_from_model(model: mujoco.MjModel, source: str = "<model>", body: st
         where = f"{source}: actuator '{aname}'"
         if model.actuator_trntype[a] != mujoco.mjtTrn.mjTRN_SITE:
             raise ModelError(f"{where}: is neither a site motor nor a site moment (transmission must be a site)")
-        if model.actuator_dyntype[a] != mujoco.mjtDyn.mjDYN_NONE or model.actuator_biastype[a] != 0:
-            raise ModelError(f"{where}: has dynamics or a bias; quad-mj needs a plain force actuator")
+        dyn = _DYNTYPES.get(int(model.actuator_dyntype[a]))
+        if dyn is None or model.actuator_biastype[a] != 0:
+            raise ModelError(f"{where}: has a bias or dynamics other than dyntype filter / filterexact; "
+                             "quad-mj needs a force actuator, optionally with a first-order motor lag")
+        tau = float(model.actuator_dynprm[a, 0]) if dyn != "none" else 0.0
+        if dyn != "none" and not (math.isfinite(tau) and tau > 0):
+            raise ModelError(f"{where}: dyntype {dyn}: dynprm[0] (the motor time constant) must be > 0 s, got {tau:g}")
+        dt = float(model.opt.timestep)
+        if dyn == "filter" and tau < dt * (1 - 1e-12):
+            raise ModelError(f"{where}: dyntype filter: time constant {tau:g} s is below the timestep {dt:g} s "
+                             "(explicit Euler overshoots there; use filterexact)")
         if model.actuator_gaintype[a] != mujoco.mjtGain.mjGAIN_FIXED:
             raise ModelError(f"{where}: gain type must be fixed")
         if not model.actuator_ctrllimited[a]:
@@ -377,7 +420,8 @@ def airframe_from_model(model: mujoco.MjModel, source: str = "<model>", body: st
         axis = force / np.linalg.norm(force) if np.linalg.norm(force) > 0 else np.zeros(3)
         ypn = float(moment[2])
         spin = 0 if fz == 0 else (-1 if ypn > 0 else 1)
-        rotors.append(Rotor(aname, a, r.copy(), axis, ypn, spin, lo, hi))
+        rotors.append(Rotor(aname, a, r.copy(), axis, ypn, spin, lo, hi, tau, dyn,
+                            int(model.actuator_actadr[a]) if dyn != "none" else -1))
         cols.append(col)
     if not rotors:
         raise ModelError(f"{source}: no actuators: a multirotor needs thrust actuators")

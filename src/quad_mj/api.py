@@ -191,7 +191,7 @@ def check_flyable(cfg: Config) -> None:
     from quad_mj.paths import resolve_model
 
     path = resolve_model(cfg.model.path)
-    m = load_model(path)
+    m = load_model(path, cfg.plant.motor_tau, cfg.plant.motor_dyntype)
     scale_model(m, cfg.model.thrust_scale, cfg.model.inertia_scale)
     v = judge(airframe_from_model(m, str(path), cfg.model.body))
     if v.level == "unable":

@@ -30,11 +30,11 @@ import mujoco
 import numpy as np
 
 from quad_mj import plant
-from quad_mj.airframe import scale_model
+from quad_mj.airframe import scale_model, set_motor_dynamics
 from quad_mj.config import Config
 from quad_mj.errors import ConfigError, QuadMjError
 from quad_mj.jit import njit
-from quad_mj.simulation import Simulation, check_memory, control_callback
+from quad_mj.simulation import Simulation, check_memory, control_callback, spin_up
 
 __all__ = ["BatchSimulation", "batch_step", "group_key", "run_batched"]
 
@@ -43,17 +43,19 @@ def group_key(cfg: Config) -> tuple:
     """Configs with equal keys can share one BatchSimulation."""
     s = cfg.sim
     return (cfg.model.path, cfg.model.body, cfg.model.thrust_scale, cfg.model.inertia_scale, s.physics_hz,
-            s.control_hz, s.duration, s.integrator, s.log_every, len(cfg.controller.rbf.centers))
+            s.control_hz, s.duration, s.integrator, s.log_every, len(cfg.controller.rbf.centers),
+            cfg.plant.motor_tau, cfg.plant.motor_dyntype)
 
 
 @njit
 def batch_step(tick: bool, t: float, qpos: np.ndarray, qvel: np.ndarray, xmat: np.ndarray, xfrc: np.ndarray,
-               ctrl: np.ndarray, adr: np.ndarray, nu: int, SWs: np.ndarray, sws: int, refs: np.ndarray, ri: int,
-               nref: int, CWS: np.ndarray, cs: int, n: int, logs: np.ndarray, li: int, n_log: int, ncols: int,
+               ctrl: np.ndarray, afrc: np.ndarray, adr: np.ndarray, nu: int, SWs: np.ndarray, sws: int,
+               refs: np.ndarray, ri: int, nref: int, CWS: np.ndarray, cs: int, n: int, logs: np.ndarray, li: int,
+               n_log: int, ncols: int,
                codes: np.ndarray, div_row: np.ndarray, div_t: np.ndarray, nlogged: int) -> None:
     """:func:`quad_mj.plant.closed_loop_core` for every live vehicle v (all arrays flat).
 
-    qpos, qvel, xmat (nbody*9), xfrc (nbody*6), ctrl: the group's MjData arrays; adr:
+    qpos, qvel, xmat (nbody*9), xfrc (nbody*6), ctrl, afrc (actuator_force): the group's MjData arrays; adr:
     (N, 4) int [qpos address, qvel address, body id, first actuator]; SWs, CWS: stacked
     workspaces of row lengths sws, cs; refs: (N, nref, 12) flat, tick row ri; logs: (N,
     n_log, ncols) flat, row li (< 0: no log); codes: (N,) divergence codes (0 = flying; a
@@ -65,7 +67,7 @@ def batch_step(tick: bool, t: float, qpos: np.ndarray, qvel: np.ndarray, xmat: n
             continue
         qa, va, b, ca = adr[v, 0], adr[v, 1], adr[v, 2], adr[v, 3]
         lo = (v * n_log + li) * ncols if li >= 0 else -1
-        code = plant.closed_loop_core(tick, t, qpos, qa, qvel, va, xmat, 9 * b, xfrc, 6 * b, ctrl, ca, nu, SWs,
+        code = plant.closed_loop_core(tick, t, qpos, qa, qvel, va, xmat, 9 * b, xfrc, 6 * b, ctrl, afrc, ca, nu, SWs,
                                       v * sws, refs, (v * nref + ri) * 12, CWS, v * cs, n, logs, lo)
         if code != 0:
             codes[v] = code
@@ -84,8 +86,9 @@ def batch_step(tick: bool, t: float, qpos: np.ndarray, qvel: np.ndarray, xmat: n
 
 @njit
 def batch_clocked_step(qpos: np.ndarray, qvel: np.ndarray, xmat: np.ndarray, xfrc: np.ndarray,
-                       ctrl: np.ndarray, adr: np.ndarray, nu: int, SWs: np.ndarray, sws: int, refs: np.ndarray,
-                       nref: int, CWS: np.ndarray, cs: int, n: int, logs: np.ndarray, n_log: int, ncols: int,
+                       ctrl: np.ndarray, afrc: np.ndarray, adr: np.ndarray, nu: int, SWs: np.ndarray, sws: int,
+                       refs: np.ndarray, nref: int, CWS: np.ndarray, cs: int, n: int, logs: np.ndarray, n_log: int,
+                       ncols: int,
                        codes: np.ndarray, div_row: np.ndarray, div_t: np.ndarray, clock: np.ndarray,
                        dt: float) -> None:
     """The whole control callback of a batch in one compiled call: :func:`plant.claim_tick`,
@@ -97,8 +100,8 @@ def batch_clocked_step(qpos: np.ndarray, qvel: np.ndarray, xmat: np.ndarray, xfr
     tick = li != plant.NO_TICK
     if not tick:
         li = -1
-    batch_step(tick, t, qpos, qvel, xmat, xfrc, ctrl, adr, nu, SWs, sws, refs, clock[plant.C_RI], nref, CWS, cs, n,
-               logs, li, n_log, ncols, codes, div_row, div_t, clock[plant.C_NLOGGED])
+    batch_step(tick, t, qpos, qvel, xmat, xfrc, ctrl, afrc, adr, nu, SWs, sws, refs, clock[plant.C_RI], nref, CWS,
+               cs, n, logs, li, n_log, ncols, codes, div_row, div_t, clock[plant.C_NLOGGED])
     if tick:
         plant.end_tick(clock, li, plant.OK)
 
@@ -117,7 +120,8 @@ class BatchSimulation:
         keys = {group_key(c) for c in cfgs}
         if len(keys) > 1:
             raise ConfigError("batch: configs differ in airframe or time base (model.path, sim.physics_hz, "
-                              "sim.control_hz, sim.duration, sim.integrator, sim.log_every, rbf size)")
+                              "sim.control_hz, sim.duration, sim.integrator, sim.log_every, rbf size, "
+                              "plant.motor_tau, plant.motor_dyntype)")
         first = Simulation(cfgs[0])
         check_memory(first.n_log, first._buf.shape[1], 2 * len(cfgs))  # noqa: SLF001  (lanes' arenas + the group's logs)
         self.lanes = [first] + [Simulation(c, _like=first) for c in cfgs[1:]]
@@ -179,6 +183,7 @@ class BatchSimulation:
             lane.controller.reset()
             ca = int(self.adr[v, 3])
             d.ctrl[ca : ca + self.nu] = lane.airframe.hover_command
+            spin_up(m, d, ca, self.nu)
             lane.status = "running"
             lane.n_logged = 0
         self.codes[:] = 0
@@ -209,8 +214,9 @@ class BatchSimulation:
             self._refs_flat, self._nref = self._refs.reshape(-1), self._refs.shape[1]
             self._clock[plant.C_RI] = 0
             qpos, qvel, xmat, xfrc = self._flat
-            self._kargs = (qpos, qvel, xmat, xfrc, d.ctrl, self.adr, self.nu, self._sw_flat, self.SWs.shape[1],
-                           self._refs_flat, self._nref, self._cw_flat, self.CWS.shape[1], self._n_centres,
+            self._kargs = (qpos, qvel, xmat, xfrc, d.ctrl, d.actuator_force, self.adr, self.nu, self._sw_flat,
+                           self.SWs.shape[1], self._refs_flat, self._nref, self._cw_flat, self.CWS.shape[1],
+                           self._n_centres,
                            self._logs_flat, self.n_log, self.logs.shape[2], self.codes, self._div_row, self._div_t,
                            self._clock, float(m.opt.timestep))
             kern, args = batch_clocked_step, self._kargs
@@ -258,7 +264,8 @@ def _group_model(lane: Simulation, n: int) -> mujoco.MjModel:
     """The lane's MJCF with n copies of its vehicle (copy i's names prefixed ``v{i}/``);
     compiled once per process, then copied."""
     p = lane.model_path
-    key = (str(p), p.stat().st_mtime, lane.airframe.body_name, n)
+    pc = lane.cfg.plant
+    key = (str(p), p.stat().st_mtime, lane.airframe.body_name, n, pc.motor_tau, pc.motor_dyntype)
     if key not in _GROUPS:
         if len(_GROUPS) > 8:
             _GROUPS.clear()
@@ -268,12 +275,15 @@ def _group_model(lane: Simulation, n: int) -> mujoco.MjModel:
 
 def _compile_group(lane: Simulation, n: int) -> mujoco.MjModel:
     path = str(lane.model_path)
+    pc = lane.cfg.plant
     spec = mujoco.MjSpec.from_file(path)
+    set_motor_dynamics(spec, pc.motor_tau, pc.motor_dyntype)  # as load_model does for one vehicle
     for key in list(spec.keys):  # keyframes do not survive a change of nq
         spec.delete(key)
     name = lane.airframe.body_name
     for i in range(1, n):
         child = mujoco.MjSpec.from_file(path)
+        set_motor_dynamics(child, pc.motor_tau, pc.motor_dyntype)
         spec.worldbody.add_frame().attach_body(child.body(name), f"v{i}/", "")
     return spec.compile()
 

@@ -10,6 +10,7 @@ for a typo). ``dump_config`` writes the resolved config next to every result.
 from __future__ import annotations
 
 import dataclasses
+import math
 import re
 from pathlib import Path
 from typing import Any, Literal
@@ -168,6 +169,18 @@ class PlantCfg:
 
     gyroscopic: bool = True
     """Apply the rotor gyroscopic torque -omega x (0, 0, I_r Omega_r) (Table 1's I_r, Omega_r)."""
+    motor_tau: float = 0.0
+    """Motor time constant, s (0 = off: the MJCF's own actuator dynamics, ideal motors for every
+    bundled airframe). > 0 gives every actuator MuJoCo's first-order dynamics
+    ``act' = (ctrl - act) / motor_tau``, force = gain act, set on the MJCF through ``mujoco.MjSpec``
+    before compiling (it adds one activation state per actuator; see docs/airframes.md)."""
+    motor_dyntype: Literal["filterexact", "filter"] = "filterexact"
+    """How MuJoCo integrates the motor lag: 'filterexact' (exact exponential step) or 'filter'
+    (explicit Euler of the same ODE; needs motor_tau >= the physics timestep)."""
+
+    def validate(self, path: str) -> None:
+        check(math.isfinite(self.motor_tau) and self.motor_tau >= 0, f"{path}.motor_tau",
+              f"must be a finite time constant >= 0 s (0 = off), got {self.motor_tau}")
 
 
 @dataclasses.dataclass
@@ -215,6 +228,11 @@ class Config:
             from_dict(cls.Params, self.controller.params, "controller.params")
         elif self.controller.params:
             raise ConfigError(f"controller.params: controller '{self.controller.name}' takes no params")
+        dt = 1.0 / self.sim.physics_hz
+        p = self.plant
+        if p.motor_dyntype == "filter" and 0 < p.motor_tau < dt * (1 - 1e-12):
+            raise ConfigError(f"plant.motor_tau: {p.motor_tau:g} s is below the physics timestep {dt:g} s; "
+                              "'filter' (explicit Euler) overshoots there: use motor_dyntype 'filterexact'")
 
     def to_dict(self) -> dict[str, Any]:
         return to_dict(self)

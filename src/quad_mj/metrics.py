@@ -97,9 +97,13 @@ METRIC_DOCS: dict[str, tuple[str, str]] = {
     "chattering_index": (
         "N/s",
         (
-            "Total variation of the applied actuator commands (N for rotors), summed over actuators, "
-            "per second of run time: sum |u[k+1] - u[k]| / (t[-1] - t[0])."
+            "Total variation of the commanded actuator thrusts (log 'thrust', N for rotors), summed over "
+            "actuators, per second of run time: sum |u[k+1] - u[k]| / (t[-1] - t[0])."
         ),
+    ),
+    "chattering_index_applied": (
+        "N/s",
+        "The same total variation of the applied thrusts (log 'thrust_applied', after the motor lag).",
     ),
     **{
         f"chattering_index_wrench_{w}": (u, f"Total variation of the commanded {w} per second of run time.")
@@ -238,6 +242,7 @@ def compute_metrics(
 
     u = samples_2d(log, "thrust", n)
     out["chattering_index"] = _total_variation(u, duration)
+    out["chattering_index_applied"] = _total_variation(samples_2d(log, "thrust_applied", n), duration)
     wrench = samples_2d(log, "wrench", n)
     for i, w in enumerate(_WRENCH):
         col = wrench[:, i : i + 1] if wrench is not None and wrench.shape[1] > i else None

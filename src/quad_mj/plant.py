@@ -29,7 +29,7 @@ from quad_mj.controllers.cascade import O_TX, O_TY, O_TZ, O_UT, cascade_step, of
 from quad_mj.jit import njit
 from quad_mj.mixer import mix_kernel, mixer_size
 
-__all__ = ["LOG_VECTORS", "LOG_FIXED", "log_columns",
+__all__ = ["LOG_VECTORS", "LOG_FIXED", "LOG_PER_ACTUATOR", "row_width", "log_columns",
            "sim_size", "sim_views_py", "read_state", "apply_loads", "check_state", "log_row", "closed_loop_core",
            "closed_loop_step", "OK", "NONFINITE_STATE", "MUJOCO_WARNING", "OUT_OF_BOX", "NONFINITE_OUTPUT", "ST", "LP",
            "COM", "BOX",
@@ -160,22 +160,30 @@ def check_state(SW: np.ndarray, so: int) -> int:
     return OK
 
 
-# the log's columns as log_row writes them: name -> width (thrust, n_actuators wide, goes
-# before mass); one definition, which the Simulation's named log fields are built from
+# the log's columns as log_row writes them: name -> width (thrust, the commanded ctrl, and
+# thrust_applied, MjData.actuator_force, each n_actuators wide, go before mass); one
+# definition, which the Simulation's named log fields are built from
 LOG_VECTORS: tuple[tuple[str, int], ...] = (
     ("t", 1), ("pos", 3), ("vel", 3), ("pos_ref", 3), ("vel_ref", 3), ("att", 3), ("att_ref", 3),
     ("omega", 3), ("wrench", 4), ("mass", 1),
 )
 LOG_FIXED = sum(w for _, w in LOG_VECTORS)
-"""Log columns besides the thrusts: a row is LOG_FIXED + nu wide."""
+"""Log columns besides the thrusts: a row is :func:`row_width` = LOG_FIXED + 2 nu wide."""
 assert LOG_FIXED == 27  # the offsets in log_row below
+LOG_PER_ACTUATOR: tuple[str, ...] = ("thrust", "thrust_applied")
+"""The log's per-actuator fields, nu columns each, in row order (after wrench, before mass)."""
+
+
+def row_width(nu: int) -> int:
+    """Columns of one log row for nu actuators."""
+    return LOG_FIXED + len(LOG_PER_ACTUATOR) * nu
 
 
 def log_columns(nu: int) -> dict[str, slice]:
     """Each log field's columns in a row, for nu actuators."""
     cols: dict[str, slice] = {}
     c = 0
-    for name, w in (*LOG_VECTORS[:-1], ("thrust", nu), LOG_VECTORS[-1]):
+    for name, w in (*LOG_VECTORS[:-1], *((k, nu) for k in LOG_PER_ACTUATOR), LOG_VECTORS[-1]):
         cols[name] = slice(c, c + w)
         c += w
     return cols
@@ -183,10 +191,14 @@ def log_columns(nu: int) -> dict[str, slice]:
 
 @njit
 def log_row(log: np.ndarray, lo: int, SW: np.ndarray, so: int, ref: np.ndarray, ro: int, w7: np.ndarray,
-            wo: int, ctrl: np.ndarray, ca: int, nu: int) -> None:
-    """One log row at log[lo:]: t, pos, vel, pos_ref, vel_ref, att, att_ref, omega, wrench, thrust, mass.
+            wo: int, ctrl: np.ndarray, afrc: np.ndarray, ca: int, nu: int) -> None:
+    """One log row at log[lo:]: t, pos, vel, pos_ref, vel_ref, att, att_ref, omega, wrench, thrust,
+    thrust_applied, mass.
 
     w7[wo:wo+7]: [U_t, tau_x, tau_y, tau_z, roll_d, pitch_d, yaw_d] (a controller's OUT).
+    ctrl[ca:ca+nu]: the commands just mixed (thrust); afrc[ca:ca+nu]: MjData.actuator_force
+    as the control callback finds it, i.e. the force MuJoCo applied over the physics step
+    that ended at t (thrust_applied; it lags ctrl by that step, and by the motor's filter).
     """
     log[lo] = SW[so]
     for i in range(6):
@@ -200,14 +212,15 @@ def log_row(log: np.ndarray, lo: int, SW: np.ndarray, so: int, ref: np.ndarray, 
         log[lo + 22 + i] = w7[wo + i]
     for i in range(nu):
         log[lo + 26 + i] = ctrl[ca + i]
-    log[lo + 26 + nu] = SW[so + LP + 1]
+        log[lo + 26 + nu + i] = afrc[ca + i]
+    log[lo + 26 + 2 * nu] = SW[so + LP + 1]
 
 
 @njit
 def closed_loop_core(tick: bool, t: float, qpos: np.ndarray, qa: int, qvel: np.ndarray, va: int,
-                     xmat: np.ndarray, xa: int, xfrc: np.ndarray, fa: int, ctrl: np.ndarray, ca: int, nu: int,
-                     SW: np.ndarray, so: int, refs: np.ndarray, ro: int, cws: np.ndarray, co: int, n: int,
-                     log: np.ndarray, lo: int) -> int:
+                     xmat: np.ndarray, xa: int, xfrc: np.ndarray, fa: int, ctrl: np.ndarray, afrc: np.ndarray,
+                     ca: int, nu: int, SW: np.ndarray, so: int, refs: np.ndarray, ro: int, cws: np.ndarray,
+                     co: int, n: int, log: np.ndarray, lo: int) -> int:
     """One physics step's work for one vehicle, for the built-in cascade (flat arrays + offsets).
 
     Loads every step; on a control tick: read the state, check it, run
@@ -228,25 +241,26 @@ def closed_loop_core(tick: bool, t: float, qpos: np.ndarray, qa: int, qvel: np.n
         return NONFINITE_OUTPUT
     SW[so + FLAGS] = 1.0 if mix_kernel(SW, so + MIX, nu, ut, tx, ty, tz, ctrl, ca) else 0.0
     if lo >= 0:
-        log_row(log, lo, SW, so, refs, ro, cws, out, ctrl, ca, nu)
+        log_row(log, lo, SW, so, refs, ro, cws, out, ctrl, afrc, ca, nu)
     return OK
 
 
 @njit
 def closed_loop_step(tick: bool, t: float, qpos: np.ndarray, qvel: np.ndarray, xmat: np.ndarray,
-                     xfrc: np.ndarray, ctrl: np.ndarray, arena: np.ndarray, co: int, n: int, refs: np.ndarray,
-                     ri: int, lo0: int, li: int) -> int:
+                     xfrc: np.ndarray, ctrl: np.ndarray, afrc: np.ndarray, arena: np.ndarray, co: int, n: int,
+                     refs: np.ndarray, ri: int, lo0: int, li: int) -> int:
     """:func:`closed_loop_core` for one vehicle whose MjData arrays are its own views.
 
-    qpos (7,), qvel (6,), xmat (9,), xfrc (6,), ctrl (nu,): the vehicle's MjData views;
+    qpos (7,), qvel (6,), xmat (9,), xfrc (6,), ctrl (nu,), afrc (nu,) actuator_force: the
+    vehicle's MjData views;
     arena: [sim workspace at 0 | controller workspace at co (n centres) | log at lo0,
-    rows of LOG_FIXED + nu]; refs: flat (K*12,) references of the chunk, row ri; li: log row
+    rows of LOG_FIXED + 2 nu]; refs: flat (K*12,) references of the chunk, row ri; li: log row
     (< 0: no log).
     """
     nu = ctrl.shape[0]
-    lo = lo0 + li * (LOG_FIXED + nu) if li >= 0 else -1
-    return closed_loop_core(tick, t, qpos, 0, qvel, 0, xmat, 0, xfrc, 0, ctrl, 0, nu, arena, 0, refs, ri * 12, arena,
-                            co, n, arena, lo)
+    lo = lo0 + li * (LOG_FIXED + 2 * nu) if li >= 0 else -1  # row_width(nu)
+    return closed_loop_core(tick, t, qpos, 0, qvel, 0, xmat, 0, xfrc, 0, ctrl, afrc, 0, nu, arena, 0, refs, ri * 12,
+                            arena, co, n, arena, lo)
 
 
 def new_clock(substeps: int, log_every: int, n_log: int, calls_per_step: int) -> np.ndarray:
@@ -311,7 +325,7 @@ def end_tick(clock: np.ndarray, li: int, code: int) -> None:
 
 @njit
 def clocked_step(qpos: np.ndarray, qvel: np.ndarray, xmat: np.ndarray, xfrc: np.ndarray, ctrl: np.ndarray,
-                 arena: np.ndarray, co: int, n: int, refs: np.ndarray, lo0: int, clock: np.ndarray,
+                 afrc: np.ndarray, arena: np.ndarray, co: int, n: int, refs: np.ndarray, lo0: int, clock: np.ndarray,
                  dt: float) -> None:
     """:func:`claim_tick`, :func:`closed_loop_step` and :func:`end_tick`: the whole control
     callback of the lean path in one compiled call. The step's time is ``step * dt`` (see
@@ -321,7 +335,7 @@ def clocked_step(qpos: np.ndarray, qvel: np.ndarray, xmat: np.ndarray, xfrc: np.
     if li == NOT_PENDING:
         return
     tick = li != NO_TICK
-    code = closed_loop_step(tick, t, qpos, qvel, xmat, xfrc, ctrl, arena, co, n, refs, clock[C_RI], lo0,
+    code = closed_loop_step(tick, t, qpos, qvel, xmat, xfrc, ctrl, afrc, arena, co, n, refs, clock[C_RI], lo0,
                             li if tick else -1)
     if tick:
         end_tick(clock, li, code)

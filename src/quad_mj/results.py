@@ -67,7 +67,13 @@ LOG_FIELDS: dict[str, tuple[str, str, str]] = {
     "thrust": (
         "(N, n_act)",
         "N (rotor motors)",
-        "actuator commands actually applied, after clipping to ctrl_range",
+        "actuator commands (MjData.ctrl) as commanded, after clipping to ctrl_range",
+    ),
+    "thrust_applied": (
+        "(N, n_act)",
+        "N (rotor motors)",
+        "actuator force MuJoCo applied (MjData.actuator_force) over the physics step ending at t: "
+        "the command through the motor's first-order lag (plant.motor_tau), one physics step behind it",
     ),
     "wrench": (
         "(N, 4)",
@@ -93,6 +99,7 @@ _CSV_LAYOUT: tuple[tuple[str, tuple[str, ...] | None], ...] = (
     ("att_ref", ("roll", "pitch", "yaw")),
     ("omega", ("p", "q", "r")),
     ("thrust", ()),  # one column per actuator, named from actuator_names
+    ("thrust_applied", ()),  # likewise
     ("wrench", ("Ut", "tau_x", "tau_y", "tau_z")),
     ("mass", None),
 )
@@ -187,8 +194,8 @@ def csv_columns(log: Mapping[str, Any]) -> list[str]:
             continue
         if parts is None:
             cols.append(name)
-        elif name == "thrust":
-            cols.extend(f"thrust_{safe_name(s)}" for s in actuator_names(log))
+        elif name in ("thrust", "thrust_applied"):
+            cols.extend(f"{name}_{safe_name(s)}" for s in actuator_names(log))
         else:
             cols.extend(f"{name}_{p}" for p in parts)
     return cols
@@ -269,7 +276,9 @@ def _split_columns(cols: list[str]) -> dict[str, list[int]]:
         if parts is None:
             idx = [i for i, c in enumerate(cols) if c == name]
         elif name == "thrust":
-            idx = [i for i, c in enumerate(cols) if c.startswith("thrust_")]
+            idx = [i for i, c in enumerate(cols) if c.startswith("thrust_") and not c.startswith("thrust_applied_")]
+        elif name == "thrust_applied":
+            idx = [i for i, c in enumerate(cols) if c.startswith("thrust_applied_")]
         else:
             want = [f"{name}_{p}" for p in parts]
             idx = [cols.index(c) for c in want] if all(c in cols for c in want) else []

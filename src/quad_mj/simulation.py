@@ -116,6 +116,15 @@ def check_memory(n_rows: int, n_cols: int, copies: int = 1) -> None:
                           "available; shorten sim.duration, lower sim.physics_hz or raise sim.log_every")
 
 
+def spin_up(m: mujoco.MjModel, d: mujoco.MjData, ca: int, nu: int) -> None:
+    """Start every lagged motor among actuators [ca, ca+nu) at its command in d.ctrl: the vehicle
+    starts hovering with its motors spun up, not from a standstill (d.act = the command)."""
+    for a in range(ca, ca + nu):
+        adr = int(m.actuator_actadr[a])
+        if adr >= 0:
+            d.act[adr] = d.ctrl[a]
+
+
 def log_dict(buf: np.ndarray, cols: dict[str, slice], af: Airframe, status: str, controller: str) -> dict[str, Any]:
     """The documented log dict (copies) from rows ``buf`` (N, n_cols) laid out by ``cols``."""
     out: dict[str, Any] = {}
@@ -163,7 +172,7 @@ class Simulation:
             m = self.model
         else:
             path = resolve_model(cfg.model.path)
-            self.model = m = load_model(path)
+            self.model = m = load_model(path, cfg.plant.motor_tau, cfg.plant.motor_dyntype)
             m.opt.timestep = 1.0 / sc.physics_hz
             if sc.integrator != "model":
                 m.opt.integrator = _INTEGRATORS[sc.integrator]
@@ -192,10 +201,11 @@ class Simulation:
         self._xmat = d.xmat[b]
         self._xfrc = d.xfrc_applied[b]
         self._ctrl = d.ctrl
+        self._afrc = d.actuator_force
         # preallocated log: one row per logged control tick
         self.n_log = (self.n_steps // self.substeps) // sc.log_every + 1
         self._cols = plant.log_columns(af.nu)
-        ncols = plant.LOG_FIXED + af.nu
+        ncols = plant.row_width(af.nu)
         if _like is None:
             check_memory(self.n_log, ncols)
         self._log_every = sc.log_every
@@ -262,6 +272,7 @@ class Simulation:
         """MuJoCo warnings raised while this run stepped (the first one ends the run)."""
         # (the log is not cleared: rows past n_logged are never read, and are written before they are)
         self._ctrl[:] = self.airframe.hover_command
+        spin_up(m, d, 0, self.airframe.nu)
         mujoco.mj_forward(m, d)
 
     @property
@@ -381,7 +392,7 @@ class Simulation:
         self._FLAGS[0] = 1.0 if clipped else 0.0
         if li >= 0:
             plant.log_row(self._log_flat, li * self._buf.shape[1], self._SW, 0, self._refs_flat, ro, w, 0,
-                          self._ctrl, 0, nu)
+                          self._ctrl, self._afrc, 0, nu)
         return plant.OK
 
     def _sync_controller(self) -> None:
@@ -446,7 +457,7 @@ class Simulation:
         self._refs = np.ascontiguousarray(self.reference.sample_array(ticks * self.model.opt.timestep))
         self._refs_flat = self._refs.reshape(-1)
         self._clock[plant.C_RI] = 0
-        self._kargs = (self._qpos, self._qvel, self._xmat, self._xfrc, self._ctrl, self._arena, self._co,
+        self._kargs = (self._qpos, self._qvel, self._xmat, self._xfrc, self._ctrl, self._afrc, self._arena, self._co,
                        self._n_centres, self._refs_flat, self._lo0, self._clock, self._dt)
 
     # ---- stepping ----------------------------------------------------------------------
