@@ -150,10 +150,11 @@ def test_the_log_keeps_commanded_and_applied_thrust_through_mujocos_lag():
         log = Simulation(load_config(None, [("plant.motor_tau", tau), ("sim.duration", 2.0)])).run()
         u, a = log["thrust"], log["thrust_applied"]
         assert log["status"] == "completed" and a.shape == u.shape and u.shape[0] >= 1999 and u.shape[1] == 4
-        np.testing.assert_array_equal(a[1], np.full(4, 1.14777))  # motors start spun up at hover
+        np.testing.assert_allclose(a[0], np.full(4, 1.14777), atol=1e-12)  # the start: hover (reset's mj_forward)
         if tau == 0:
             np.testing.assert_array_equal(a[1:], u[:-1])
         else:
+            np.testing.assert_allclose(a[1], np.full(4, 1.14777), atol=1e-12)  # motors start spun up at hover
             e = math.exp(-1e-3 / tau)
             np.testing.assert_allclose(a[2:], e * a[1:-1] + (1 - e) * u[:-2], rtol=0, atol=1e-12)
             assert np.max(np.abs(a[1:] - u[:-1])) > 0.1  # the lag is visible
