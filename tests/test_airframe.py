@@ -170,9 +170,10 @@ def test_missing_ctrlrange(write_mjcf):
         _load(p)
 
 
-def test_actuator_with_dynamics_is_rejected(write_mjcf):
-    p = write_mjcf(quad_mjcf(actuator_attr='dyntype="filter" dynprm="0.02"'), "dyn.xml")
-    with pytest.raises(ModelError, match=re.escape(str(p)) + r": actuator 'rotor0': has dynamics"):
+def test_actuator_with_other_dynamics_is_rejected(write_mjcf):
+    # a first-order motor lag (dyntype filter / filterexact) is accepted: tests/test_motors.py
+    p = write_mjcf(quad_mjcf(actuator_attr='dyntype="integrator"'), "dyn.xml")
+    with pytest.raises(ModelError, match=re.escape(str(p)) + r": actuator 'rotor0': has a bias or dynamics other"):
         _load(p)
 
 

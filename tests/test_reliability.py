@@ -274,8 +274,8 @@ def test_the_memory_a_run_needs_is_checked_before_allocating(monkeypatch):
     from quad_mj import simulation
 
     monkeypatch.setattr(simulation, "available_memory", lambda: 10 * 2**20)  # 10 MiB free
-    with pytest.raises(ConfigError, match=r"sim\.duration: the log \(20001 samples x 31 columns\) needs about "
-                                          r"0\.0185 GiB, more than the 0\.00977 GiB available"):
+    with pytest.raises(ConfigError, match=r"sim\.duration: the log \(20001 samples x 35 columns\) needs about "
+                                          r"0\.0209 GiB, more than the 0\.00977 GiB available"):
         Simulation(load_config())
     assert simulation.available_memory() is not None or not Path("/proc/meminfo").exists()
 
