@@ -401,7 +401,8 @@ def test_log_rows_are_the_logs_samples_without_a_copy():
     sim.step(150)
     full = sim.log()
     part = sim.log_rows(slice(10, 20))
-    assert set(part) == {"t", "pos", "vel", "pos_ref", "vel_ref", "att", "att_ref", "omega", "wrench", "thrust", "mass"}
+    assert set(part) == {"t", "pos", "vel", "pos_ref", "vel_ref", "att", "att_ref", "omega", "wrench", "thrust",
+                         "thrust_applied", "mass"}
     for k, v in part.items():
         assert np.array_equal(v, full[k][10:20]), k
     assert np.shares_memory(part["pos"], sim._buf)  # noqa: SLF001  (a view: no copy of the log)
