@@ -90,8 +90,9 @@ class Rotor:
     act_adr: int = -1
 
 
-_DYNTYPES = {mujoco.mjtDyn.mjDYN_NONE: "none", mujoco.mjtDyn.mjDYN_FILTER: "filter",
-             mujoco.mjtDyn.mjDYN_FILTEREXACT: "filterexact"}
+_DYNTYPES = {int(mujoco.mjtDyn.mjDYN_NONE): "none", int(mujoco.mjtDyn.mjDYN_FILTER): "filter",
+             int(mujoco.mjtDyn.mjDYN_FILTEREXACT): "filterexact"}
+"""The actuator dynamics quad-mj accepts (MuJoCo's dyntype -> name): none or a first-order lag."""
 
 
 @dataclasses.dataclass(frozen=True)
@@ -355,7 +356,9 @@ def airframe_from_model(model: mujoco.MjModel, source: str = "<model>", body: st
 
     Raises:
       ModelError: no (or an ambiguous) free joint, an actuator that is neither a
-        site motor nor a site moment, missing ``ctrlrange``, non-physical inertia,
+        site motor nor a site moment, a bias or dynamics other than a first-order lag
+        (``filter`` / ``filterexact`` with ``dynprm[0]`` > 0 s, ``filter`` not below the
+        timestep), missing ``ctrlrange``, non-physical inertia,
         an allocation without roll, pitch or yaw authority, or a thrust range that
         cannot hover the vehicle. The message names the file and the element.
     """
