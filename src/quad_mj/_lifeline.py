@@ -18,10 +18,21 @@ import select
 import signal
 import threading
 
-__all__ = ["ENV", "die_with_parent", "watch_parent"]
+__all__ = ["ENV", "die_with_parent", "pid_alive", "watch_parent"]
 
 ENV = "QUAD_MJ_LIFELINE"
 _PR_SET_PDEATHSIG = 1
+
+
+def pid_alive(pid: int) -> bool:
+    """Whether process ``pid`` exists (one we may not signal counts as alive)."""
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except PermissionError:
+        return True
+    return True
 
 
 def die_with_parent() -> bool:
@@ -43,24 +54,15 @@ def watch_parent(pid: int, poll_s: float = 1.0) -> None:
         os._exit(1)
 
     def poll() -> None:
-        while True:
-            try:
-                os.kill(pid, 0)
-            except ProcessLookupError:
-                os._exit(1)
-            except PermissionError:
-                pass
+        while pid_alive(pid):
             threading.Event().wait(poll_s)
+        os._exit(1)
 
     try:
         fd = os.pidfd_open(pid)
     except (AttributeError, OSError):
-        try:
-            os.kill(pid, 0)
-        except ProcessLookupError:
+        if not pid_alive(pid):
             os._exit(1)
-        except PermissionError:
-            pass
         threading.Thread(target=poll, name="quad-mj-lifeline", daemon=True).start()
         return
     threading.Thread(target=wait_pidfd, args=(fd,), name="quad-mj-lifeline", daemon=True).start()

@@ -30,6 +30,7 @@ from typing import IO, Any
 
 import numpy as np
 
+from quad_mj._lifeline import pid_alive
 from quad_mj.errors import QuadMjError
 
 __all__ = [
@@ -449,16 +450,6 @@ def check_folder_place(final: Path, where: str) -> None:
         probe.rmdir()
 
 
-def _pid_alive(pid: int) -> bool:
-    try:
-        os.kill(pid, 0)
-    except ProcessLookupError:
-        return False
-    except PermissionError:
-        return True
-    return True
-
-
 class RunFolder:
     """Where one command's results go: staged in a hidden sibling folder, moved into place at the end.
 
@@ -523,7 +514,7 @@ class RunFolder:
         with contextlib.suppress(OSError):
             for p in self.parent.iterdir():
                 m = pat.match(p.name)
-                if m and int(m.group(1)) != os.getpid() and not _pid_alive(int(m.group(1))) and p.is_dir():
+                if m and int(m.group(1)) != os.getpid() and not pid_alive(int(m.group(1))) and p.is_dir():
                     shutil.rmtree(p, ignore_errors=True)
 
     def stage(self) -> Path:
