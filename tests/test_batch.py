@@ -61,3 +61,19 @@ def test_run_batched_groups_and_returns_every_run_once():
     out = dict(run_batched(cfgs, group_size=2, workers=1))
     assert sorted(out) == [0, 1, 2, 3]
     assert _same(out[3], Simulation(cfgs[3]).run())
+
+
+def test_a_reducer_sees_views_with_the_metrics_of_the_copies():
+    """run_batched(reduce=...) hands the reducer views of the group's arena (no 5 MB copy per run):
+    the same numbers, and so the same metrics, as the copied log."""
+    from quad_mj.metrics import compute_metrics
+
+    cfgs = _cfgs()[:2]
+    copies = BatchSimulation(cfgs).run()
+    views = BatchSimulation(cfgs).run(copy=False)
+    for c, lc, lv in zip(cfgs, copies, views):
+        assert _same(lc, lv)
+        assert not lv["pos"].flags.owndata and lc["pos"].flags.owndata
+        assert compute_metrics(lv, c) == compute_metrics(lc, c)
+    reduced = dict(run_batched(cfgs, group_size=2, workers=1, reduce=lambda c, lg: compute_metrics(lg, c)))
+    assert reduced == {i: compute_metrics(lc, c) for i, (c, lc) in enumerate(zip(cfgs, copies))}

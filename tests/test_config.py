@@ -174,3 +174,23 @@ def test_dump_then_load_round_trips(tmp_path):
     assert back == cfg
     assert dump_config(back) == text
     assert load_config(data=yaml.safe_load(dump_config(load_config()))) == load_config()
+
+
+def test_a_parsed_file_is_parsed_once_and_never_shared(tmp_path):
+    """yaml_load caches the parse of a text (sweeps load the same files for every run), but every
+    caller gets its own copy: changing one config's data changes no later load."""
+    from quad_mj.config import yaml_load
+
+    a = yaml_load("sim: {duration: 3.0, box_max: [1.0, 2.0, 3.0]}")
+    a["sim"]["box_max"][0] = 99.0
+    a["sim"]["duration"] = 7.0
+    assert yaml_load("sim: {duration: 3.0, box_max: [1.0, 2.0, 3.0]}") == {"sim": {"duration": 3.0,
+                                                                                  "box_max": [1.0, 2.0, 3.0]}}
+    p = tmp_path / "c.yaml"
+    p.write_text("sim: {duration: 2.5}\n")
+    assert load_config(p).sim.duration == 2.5
+    p.write_text("sim: {duration: 4.5}\n")  # a changed file is read again: the cache is keyed on the text
+    assert load_config(p).sim.duration == 4.5
+    with pytest.raises(ConfigError, match="duplicate key"):
+        p.write_text("sim: {duration: 1.0}\nsim: {duration: 2.0}\n")
+        load_config(p)

@@ -41,8 +41,10 @@ class BatchSimulation(Runner):
                  native: bool | None = None) -> None:
         super().__init__(cfgs, controllers, native=native)
 
-    def run(self, progress: Callable[[float], None] | None = None, chunk: int = 2000) -> list[dict[str, Any]]:
-        """Fly every vehicle to the end; return their logs (the documented dicts), in order."""
+    def run(self, progress: Callable[[float], None] | None = None, chunk: int = 2000,
+            copy: bool = True) -> list[dict[str, Any]]:
+        """Fly every vehicle to the end; return their logs (the documented dicts), in order: copies,
+        or (``copy=False``) views of the runner's arena (:meth:`quad_mj.runner.Lane.log`)."""
         while not self.done:
             self.advance(chunk)
             if progress is not None:
@@ -50,7 +52,7 @@ class BatchSimulation(Runner):
         for lane in self.lanes:
             if lane.status == "running":
                 lane.status = "completed"
-        return [lane.log() for lane in self.lanes]
+        return [lane.log(copy) for lane in self.lanes]
 
 
 def _run_group(cfgs: list[Config], reduce: Callable[[Config, dict[str, Any]], Any] | None = None,
@@ -59,8 +61,9 @@ def _run_group(cfgs: list[Config], reduce: Callable[[Config, dict[str, Any]], An
     if threads and not b.native:
         raise ConfigError(f"run_batched(threads=True): the group of '{cfgs[0].controller.name}' cannot step natively "
                           "(a Python controller, or numba off); run it on processes")
-    logs = b.run()
-    return logs if reduce is None else [reduce(c, lg) for c, lg in zip(cfgs, logs)]
+    if reduce is None:
+        return b.run()
+    return [reduce(c, lg) for c, lg in zip(cfgs, b.run(copy=False))]
 
 
 def run_batched(cfgs: Sequence[Config], group_size: int = 8, workers: int | None = None,

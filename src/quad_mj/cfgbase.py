@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import dataclasses
 import difflib
+import functools
 import math
 import re
 import types
@@ -121,6 +122,14 @@ def _convert(value: Any, tp: Any, path: str) -> Any:
     raise TypeError(f"unsupported annotation {tp!r} at {path}")  # a schema bug, not user input
 
 
+@functools.cache
+def _schema(cls: type) -> tuple[dict[str, Any], list[str]]:
+    """A config dataclass's resolved annotations and field names, once per class: resolving
+    the string annotations (``from __future__ import annotations``) compiles each of them, which
+    made ``load_config`` cost ~16 ms and a Monte Carlo of 200 runs several seconds."""
+    return get_type_hints(cls), [f.name for f in dataclasses.fields(cls)]
+
+
 def from_dict(cls: type[T], data: dict[str, Any] | None, path: str = "") -> T:
     """Build dataclass ``cls`` from ``data``, starting from the field defaults.
 
@@ -131,8 +140,7 @@ def from_dict(cls: type[T], data: dict[str, Any] | None, path: str = "") -> T:
     data = {} if data is None else data
     if not isinstance(data, dict):
         raise ConfigError(f"{path or 'config'}: expected a mapping, got {data!r}")
-    hints = get_type_hints(cls)
-    names = [f.name for f in dataclasses.fields(cls)]  # type: ignore[arg-type]
+    hints, names = _schema(cls)
     kwargs: dict[str, Any] = {}
     for key, value in data.items():
         if not isinstance(key, str) or key not in names:

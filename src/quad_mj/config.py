@@ -9,7 +9,9 @@ for a typo). ``dump_config`` writes the resolved config next to every result.
 
 from __future__ import annotations
 
+import copy
 import dataclasses
+import functools
 import math
 import re
 from pathlib import Path
@@ -78,6 +80,13 @@ def yaml_load(text: str) -> Any:
     Raises:
       yaml.YAMLError: not valid YAML, or a duplicate key.
     """
+    return copy.deepcopy(_parse(text))  # the caller may change what it gets
+
+
+@functools.lru_cache(maxsize=128)
+def _parse(text: str) -> Any:
+    """:func:`yaml_load` without the copy, cached on the text: PyYAML is pure Python here (~30 ms
+    for paper.yaml on these machines), and a sweep builds every run's config from the same files."""
     return yaml.load(text, Loader=_Loader)  # noqa: S506 (a SafeLoader subclass)
 
 

@@ -216,11 +216,13 @@ def spin_up(m: mujoco.MjModel, d: mujoco.MjData, ca: int, nu: int) -> None:
             d.act[adr] = d.ctrl[a]
 
 
-def log_dict(buf: np.ndarray, cols: dict[str, slice], af: Airframe, status: str, controller: str) -> dict[str, Any]:
-    """The documented log dict (copies) from rows ``buf`` (N, n_cols) laid out by ``cols``."""
+def log_dict(buf: np.ndarray, cols: dict[str, slice], af: Airframe, status: str, controller: str,
+             copy: bool = True) -> dict[str, Any]:
+    """The documented log dict from rows ``buf`` (N, n_cols) laid out by ``cols``: copies, or
+    (``copy=False``) views of ``buf``, for a caller that reduces the log before the buffer goes."""
     out: dict[str, Any] = {}
     for name, sl in cols.items():
-        v = buf[:, sl].copy()
+        v = buf[:, sl].copy() if copy else buf[:, sl]
         out[name] = v[:, 0] if name in ("t", "mass") else v
     out["ctrl_range"] = np.stack([af.lo, af.hi], axis=1)
     out["actuator_names"] = np.array([r.name for r in af.rotors])
@@ -443,10 +445,13 @@ class Lane:
             out[k] = v[:, 0] if k in ("t", "mass") else v
         return out
 
-    def log(self) -> dict[str, Any]:
-        """The log so far as the documented dict of arrays (copies)."""
+    def log(self, copy: bool = True) -> dict[str, Any]:
+        """The log so far as the documented dict of arrays: copies, or (``copy=False``) views of the
+        runner's arena, valid until the runner is reset or gone (a worker reducing it to metrics:
+        copying a 20 s, 1 kHz log costs more than its metrics)."""
         return log_dict(self.buf[: self.n_logged], self.cols, self.airframe,
-                        self.status if self.status != "running" else "incomplete", self.cfg.controller.name)
+                        self.status if self.status != "running" else "incomplete", self.cfg.controller.name,
+                        copy)
 
 
 class Runner:

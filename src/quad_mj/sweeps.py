@@ -622,7 +622,7 @@ def run_group(specs: list[RunSpec]) -> list[dict[str, Any]]:
         from quad_mj.config import load_config
 
         cfgs = [load_config(data=s.config) for s in specs]
-        logs = BatchSimulation(cfgs).run()
+        logs = BatchSimulation(cfgs).run(copy=False)  # reduced to rows here: views of the group's arena
     except Exception:  # noqa: BLE001 (each run then records its own error, if any)
         return [run_one(s) for s in specs]
     wall = (time.perf_counter() - t0) / len(specs)
