@@ -119,7 +119,7 @@ CASCADE_WS = Workspace("cascade", [
 oGP, oF, oFC, oS, oU, oOUT, oC = CASCADE_WS.offsets("gp", "f", "fc", "s", "u", "out", "c")
 
 
-@njit
+@njit(inline=True)
 def offsets(n: int) -> tuple[int, int, int, int, int, int, int, int, int, int]:
     """(GP, C, W, H, F, FC, S, U, OUT, size) offsets of the workspace for n centres (CP at 0):
     :data:`CASCADE_WS`'s layout, for the kernels (the RBF blocks' offsets depend on n)."""
@@ -209,7 +209,7 @@ def fill_model_and_limits(v: SimpleNamespace, airframe: Airframe, lim: LimitsCfg
     v.max_ut[0] = lim.max_thrust_frac * airframe.max_thrust
 
 
-@njit
+@njit(inline=True)
 def limit_tilt(ax: float, ay: float, az: float, tan_tilt: float, min_az: float) -> tuple[float, float, float, float]:
     """:class:`LimitsCfg` on a commanded acceleration (world, m/s^2, az including g).
 
@@ -230,7 +230,7 @@ def limit_tilt(ax: float, ay: float, az: float, tan_tilt: float, min_az: float) 
     return ax, ay, az, sat
 
 
-@njit
+@njit(inline=True)
 def invert_position(u4: float, u5: float, u6: float, psi: float, m: float, g: float) -> tuple[float, float, float]:
     """Eq (2.5), corrected: virtual accelerations (m/s^2, world z up) -> (U_t N, phi_d, theta_d rad)."""
     az = u6 + g
@@ -241,7 +241,7 @@ def invert_position(u4: float, u5: float, u6: float, psi: float, m: float, g: fl
     return ut, phi, theta
 
 
-@njit
+@njit(inline=True)
 def equivalent_control(ws: np.ndarray, wo: int, n: int, i: int, e: float, ed: float, s: float, xd: float,
                        acc_d: float, f_model: float) -> float:
     """u_eq of channel i (acceleration units), by the controller's mode.
@@ -263,7 +263,7 @@ def equivalent_control(ws: np.ndarray, wo: int, n: int, i: int, e: float, ed: fl
     return -f_model + acc_d - ws[cp + ALPHA] * ed - sing - ws[cp + KROB] * sgn
 
 
-@njit
+@njit(inline=True)
 def _channel(ws: np.ndarray, wo: int, n: int, i: int, e: float, ed: float, xd: float, acc_d: float,
              f_model: float, oS: int, oU: int) -> float:
     """One channel of Eqs (2.9), (2.12)/(2.14); u_eq by the controller's mode."""

@@ -84,7 +84,7 @@ FILTER_COEFFS = Workspace("filter_coefficients", [
 FC_PHI0, FC_GAM0, FC_PHI1, FC_GAM1, FC_INVDT = FILTER_COEFFS.offsets("phi0", "gam0", "phi1", "gam1", "inv_dt")
 
 
-@njit
+@njit(inline=True)
 def filter_step(buf: np.ndarray, o: int, u: float, fc: np.ndarray, ofc: int) -> None:
     """Advance one filter by dt with input u held.
 

@@ -159,7 +159,7 @@ class PIDParams:
 
 
 # ---------------------------------------------------------------- quaternion helpers (wxyz, Hamilton)
-@njit
+@njit(inline=True)
 def qmul(aw: float, ax: float, ay: float, az: float, bw: float, bx: float, by: float,
          bz: float) -> tuple[float, float, float, float]:
     """Hamilton product a * b."""
@@ -167,7 +167,7 @@ def qmul(aw: float, ax: float, ay: float, az: float, bw: float, bx: float, by: f
             aw * by - ax * bz + ay * bw + az * bx, aw * bz + ax * by - ay * bx + az * bw)
 
 
-@njit
+@njit(inline=True)
 def quat_from_rot(r00: float, r01: float, r02: float, r10: float, r11: float, r12: float, r20: float,
                   r21: float, r22: float) -> tuple[float, float, float, float]:
     """Unit quaternion (w >= 0) of a rotation matrix (row major), Shepperd's method."""
@@ -189,7 +189,7 @@ def quat_from_rot(r00: float, r01: float, r02: float, r10: float, r11: float, r1
     return w, x, y, z
 
 
-@njit
+@njit(inline=True)
 def quat_between(sx: float, sy: float, sz: float, dx: float, dy: float,
                  dz: float) -> tuple[float, float, float, float]:
     """The shortest rotation taking unit vector s to unit vector d (PX4 ``Quatf(src, dst)``)."""
@@ -209,7 +209,7 @@ def quat_between(sx: float, sy: float, sz: float, dx: float, dy: float,
     return w / n, cx / n, cy / n, cz / n
 
 
-@njit
+@njit(inline=True)
 def attitude_rate_setpoint(qw: float, qx: float, qy: float, qz: float, zx: float, zy: float, zz: float,
                            psi_d: float, yaw_w: float) -> tuple[float, float, float, float, float, float, float]:
     """PX4's attitude error: (2 vec(q^-1 q_d') (3,), roll_d, pitch_d, yaw_d of R_sp) for the
@@ -249,7 +249,7 @@ def attitude_rate_setpoint(qw: float, qx: float, qy: float, qz: float, zx: float
     return 2.0 * ex_, 2.0 * ey_, 2.0 * ez_, roll_d, pitch_d, psi_d
 
 
-@njit
+@njit(inline=True)
 def _filtered_rate(ws: np.ndarray, prev: int, der: int, i: int, v: float, dt: float, alpha: float,
                    first: bool) -> float:
     """Low-passed finite difference of v (first tick: 0); updates ws[prev + i], ws[der + i]."""

@@ -73,7 +73,7 @@ class RBFCfg:
 # call of six channels).
 
 
-@njit
+@njit(inline=True)
 def rbf_eval(buf: np.ndarray, oW: int, oH: int, oC: int, n: int, i: int, s: float, xd: float, k: float,
              s1: float, s2: float) -> float:
     """Channel i's estimate W_i^T h(s, x_kd); stores h in H_i. k = -1/sigma^2; s1, s2: input scales."""
@@ -89,7 +89,7 @@ def rbf_eval(buf: np.ndarray, oW: int, oH: int, oC: int, n: int, i: int, s: floa
     return out
 
 
-@njit
+@njit(inline=True)
 def rbf_adapt(buf: np.ndarray, oW: int, oH: int, n: int, i: int, s: float, eta_dt: float, leak: float,
               wmax2: float) -> None:
     """One forward-Euler step of W_i' = -eta (s h + leakage W_i) with the stored h, then the
@@ -108,7 +108,7 @@ def rbf_adapt(buf: np.ndarray, oW: int, oH: int, n: int, i: int, s: float, eta_d
             buf[w0 + j] *= f
 
 
-@njit
+@njit(inline=True)
 def rbf_step(buf: np.ndarray, oW: int, oH: int, oC: int, n: int, i: int, s: float, xd: float, k: float, s1: float,
              s2: float, eta_dt: float, leak: float, wmax2: float) -> float:
     """:func:`rbf_eval` then :func:`rbf_adapt`: the estimate before the update (the hot path)."""

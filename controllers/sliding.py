@@ -74,7 +74,7 @@ def sig_lz(e: float, a: float, eps: float) -> float:
     return math.copysign(ae**a, e)
 
 
-@njit
+@njit(inline=True)
 def sig_lz_k(e: float, a: float, eps: float, k: float) -> float:
     """:func:`sig_lz` with ``k = eps**(a-1)`` precomputed (the hot-loop form)."""
     ae = abs(e)
@@ -95,7 +95,7 @@ def switching(s: float, lam: float, delta: float, qr: float) -> float:
     return -lam * s - delta * math.copysign(abs(s) ** qr, s)
 
 
-@njit
+@njit(inline=True)
 def singular_term(e: float, ed: float, beta: float, qr: float, eps: float) -> float:
     """Eq (2.10)'s beta (q/r) |e|^{q/r-1} e', with |e| clamped below by eps (errata)."""
     ae = abs(e)

@@ -23,7 +23,7 @@ BUILTIN = (cascade_tick, pid_step, se3_step)
 """quad-mj's compiled ticks; a controller's kind is its tick's index here."""
 
 
-@njit
+@njit(inline=True)
 def builtin_tick(kind: int, st: np.ndarray, so: int, ref: np.ndarray, ro: int, ws: np.ndarray, wo: int) -> None:
     """Run built-in tick number ``kind`` (see :data:`BUILTIN`)."""
     if kind == 0:

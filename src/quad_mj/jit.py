@@ -86,16 +86,21 @@ if JIT:
     class _Cache(caching.FunctionCache):
         _impl_class = _Impl
 
-    def njit(fn: F) -> F:
-        """Compile ``fn`` in nopython mode (GIL released), cached in quad-mj's own folder."""
-        d = numba.njit(nogil=True)(fn)
+    def njit(fn: F | None = None, *, inline: bool = False) -> Any:
+        """Compile ``fn`` in nopython mode (GIL released), cached in quad-mj's own folder.
+
+        ``@njit(inline=True)``: numba inlines the function into its compiled callers
+        (``inline='always'``): no call, no array arguments passed and reference-counted per call."""
+        if fn is None:
+            return lambda f: njit(f, inline=inline)
+        d = numba.njit(nogil=True, inline="always" if inline else "never")(fn)
         d._cache = _Cache(d.py_func)  # what cache=True does (Dispatcher.enable_caching), with our locator
         return d  # type: ignore[return-value]
 
 else:
 
-    def njit(fn: F) -> F:
-        return fn
+    def njit(fn: F | None = None, *, inline: bool = False) -> Any:
+        return fn if fn is not None else (lambda f: f)
 
 
 __all__ = ["njit", "JIT", "cache_dir"]

@@ -49,7 +49,7 @@ _unit = MIXER.layout(nu=1).offsets
 M_LO, M_HI, M_RP, M_BASE, M_HOLD = (_unit[k] for k in ("lo", "hi", "rp", "base", "hold"))
 
 
-@njit
+@njit(inline=True)
 def _interval(buf: np.ndarray, o: int, nu: int, ob: int, col: int) -> tuple[float, float]:
     """The range of k with lo <= base + k P[:, col] <= hi (a point when it is empty)."""
     kmin, kmax = -np.inf, np.inf
@@ -67,7 +67,7 @@ def _interval(buf: np.ndarray, o: int, nu: int, ob: int, col: int) -> tuple[floa
     return kmin, kmax
 
 
-@njit
+@njit(inline=True)
 def _fits(buf: np.ndarray, o: int, nu: int, a: float, kcap: float) -> bool:
     """Is there a k <= kcap with lo <= a rp + k P[:, 0] <= hi?"""
     orp = o + M_RP * nu
@@ -87,7 +87,7 @@ def _fits(buf: np.ndarray, o: int, nu: int, a: float, kcap: float) -> bool:
     return kmin <= kmax + 1e-12
 
 
-@njit
+@njit(inline=True)
 def _max_scale(buf: np.ndarray, o: int, nu: int, kcap: float) -> float:
     """Largest a in [0, 1] such that a rp + k P[:, 0] fits the box for some k <= kcap."""
     if _fits(buf, o, nu, 1.0, kcap):
@@ -120,7 +120,7 @@ def _max_scale(buf: np.ndarray, o: int, nu: int, kcap: float) -> float:
     return lo_a
 
 
-@njit
+@njit(inline=True)
 def mix_kernel(buf: np.ndarray, o: int, nu: int, ut: float, tx: float, ty: float, tz: float, out: np.ndarray,
                oo: int) -> bool:
     """Commands for the wrench into out[oo:oo+nu]; True when the policy had to act."""

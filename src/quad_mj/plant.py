@@ -154,7 +154,7 @@ REF_W = 12
 """Floats per reference row in the chunk inputs X (quad_mj.types.REF)."""
 
 
-@njit
+@njit(inline=True)
 def read_state(t: float, qpos: np.ndarray, qa: int, qvel: np.ndarray, va: int, xmat: np.ndarray, xa: int,
                W: np.ndarray, so: int) -> None:
     """Fill the lane's ``state`` (W[so + P_ST:]) from the free joint's qpos[qa:qa+7],
@@ -197,7 +197,7 @@ def read_state(t: float, qpos: np.ndarray, qa: int, qvel: np.ndarray, va: int, x
     W[o + S_QW], W[o + S_QX], W[o + S_QY], W[o + S_QZ] = qw, qx, qy, qz
 
 
-@njit
+@njit(inline=True)
 def apply_loads(t: float, qvel: np.ndarray, va: int, xmat: np.ndarray, xa: int, W: np.ndarray, so: int,
                 xfrc: np.ndarray, fa: int) -> None:
     """Write the paper's disturbances and the rotor gyroscopic torque into xfrc[fa:fa+6].
@@ -245,7 +245,7 @@ def apply_loads(t: float, qvel: np.ndarray, va: int, xmat: np.ndarray, xa: int, 
     xfrc[fa + 5] = tw
 
 
-@njit
+@njit(inline=True)
 def check_state(W: np.ndarray, so: int) -> int:
     """OK, NONFINITE_STATE or OUT_OF_BOX for the lane's state."""
     o = so + P_ST
@@ -260,7 +260,7 @@ def check_state(W: np.ndarray, so: int) -> int:
     return OK
 
 
-@njit
+@njit(inline=True)
 def log_row(W: np.ndarray, lo: int, so: int, X: np.ndarray, ro: int, out: int, ctrl: np.ndarray,
             afrc: np.ndarray, ca: int, nu: int) -> None:
     """One log row (:data:`quad_mj.logspec.LOG`) at W[lo:] from the lane's state (W[so:]), the
@@ -289,7 +289,7 @@ def log_row(W: np.ndarray, lo: int, so: int, X: np.ndarray, ro: int, out: int, c
     W[lw + L_MASS_AFTER_WRENCH] = W[so + P_MASS]
 
 
-@njit
+@njit(inline=True)
 def lane_sense(tick: bool, t: float, v: int, qpos: np.ndarray, qvel: np.ndarray, xmat: np.ndarray,
                xfrc: np.ndarray, afrc: np.ndarray, lanes: np.ndarray, W: np.ndarray, X: np.ndarray,
                clock: np.ndarray) -> int:
@@ -315,7 +315,7 @@ def lane_sense(tick: bool, t: float, v: int, qpos: np.ndarray, qvel: np.ndarray,
     return code
 
 
-@njit
+@njit(inline=True)
 def lane_act(v: int, li: int, ri: int, ctrl: np.ndarray, afrc: np.ndarray, lanes: np.ndarray, W: np.ndarray,
              X: np.ndarray) -> int:
     """The second half of lane v's control tick, after its controller: check the wrench, mix it
@@ -367,7 +367,7 @@ def reset_clock(clock: np.ndarray) -> None:
     clock[[C_CALLS, C_STEP, C_TICKS, C_NLOGGED, C_RI, C_CODE, C_DIVSTEP]] = 0
 
 
-@njit
+@njit(inline=True)
 def step_time(clock: np.ndarray, dt: float) -> float:
     """The time of the physics step the next claim_tick call belongs to, s: ``step * dt``.
 
@@ -376,7 +376,7 @@ def step_time(clock: np.ndarray, dt: float) -> float:
     return clock[C_STEP] * dt
 
 
-@njit
+@njit(inline=True)
 def claim_tick(clock: np.ndarray) -> int:
     """The bookkeeping of one control-callback call.
 
@@ -401,7 +401,7 @@ def claim_tick(clock: np.ndarray) -> int:
     return -1
 
 
-@njit
+@njit(inline=True)
 def end_tick(clock: np.ndarray, li: int, alive: int, code: int) -> None:
     """After a control tick's work on every lane: the next reference row, the log row kept if
     it was written (by any lane still flying), and, when no lane flies any more, the code
