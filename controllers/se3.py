@@ -130,7 +130,7 @@ class SE3Params:
             _vec3(f"{path}.{k}", getattr(self, k))
 
 
-@njit(inline=True)
+@njit
 def desired_rotation(ax: float, ay: float, az: float, psi: float) -> tuple[float, float, float, float, float,
                                                                            float, float, float, float]:
     """R_d = [b1d b2d b3d] (columns) from the desired force direction (ax, ay, az) and yaw psi
@@ -146,7 +146,7 @@ def desired_rotation(ax: float, ay: float, az: float, psi: float) -> tuple[float
     return b1x, b2x, b3x, b1y, b2y, b3y, b1z, b2z, b3z
 
 
-@njit(inline=True)
+@njit
 def quat_to_rot(qw: float, qx: float, qy: float, qz: float) -> tuple[float, float, float, float, float, float,
                                                                      float, float, float]:
     """Rotation matrix (body to world, row major) of a unit quaternion (MuJoCo's wxyz)."""
@@ -155,7 +155,7 @@ def quat_to_rot(qw: float, qx: float, qy: float, qz: float) -> tuple[float, floa
             2.0 * (qx * qz - qw * qy), 2.0 * (qy * qz + qw * qx), 1.0 - 2.0 * (qx * qx + qy * qy))
 
 
-@njit(inline=True)
+@njit
 def attitude_error(r00: float, r01: float, r02: float, r10: float, r11: float, r12: float, r20: float,
                    r21: float, r22: float, d00: float, d01: float, d02: float, d10: float, d11: float,
                    d12: float, d20: float, d21: float, d22: float) -> tuple[float, float, float]:
