@@ -77,3 +77,22 @@ def test_a_reducer_sees_views_with_the_metrics_of_the_copies():
         assert compute_metrics(lv, c) == compute_metrics(lc, c)
     reduced = dict(run_batched(cfgs, group_size=2, workers=1, reduce=lambda c, lg: compute_metrics(lg, c)))
     assert reduced == {i: compute_metrics(lc, c) for i, (c, lc) in enumerate(zip(cfgs, copies))}
+
+
+def test_lanes_with_the_same_trajectory_read_one_block_of_reference_rows():
+    """The reference is sampled once per chunk for lanes whose trajectories are equal (a Monte Carlo's
+    lanes all fly the helix): they point at the same rows, the others at their own, and every log
+    is still its solo log."""
+    helix = _cfgs()[:2]
+    circle = load_config(overrides=["sim.duration=2", "trajectory.kind=circle"])
+    cfgs = [helix[0], circle, helix[1]]
+    b = BatchSimulation(cfgs)
+    b.advance(10)
+    from quad_mj.plant import L_REF
+
+    ref = b.lanes_table[:, L_REF]
+    assert ref[0] == ref[2] != ref[1]
+    logs = BatchSimulation(cfgs).run()
+    for c, lb in zip(cfgs, logs):
+        assert _same(Simulation(c).run(), lb)
+    assert not np.array_equal(logs[0]["pos_ref"], logs[1]["pos_ref"])

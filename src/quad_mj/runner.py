@@ -534,6 +534,15 @@ class Runner:
             T[v, [L_SO, L_CO, L_OUT, L_KIND, L_LOG, L_NCOL, L_PARK]] = (so, co, out, kind, lo, ncols,
                                                                        1 if G > 1 else 0)
         self._py_lanes = [lane for lane in self.lanes if not lane.compiled]
+        # lanes with equal trajectories share one block of reference rows in X (sampled once per chunk)
+        self._ref_first: list[int] = []
+        blocks = []
+        for lane in self.lanes:
+            same = [j for j, f in enumerate(self._ref_first) if self.lanes[f].cfg.trajectory == lane.cfg.trajectory]
+            if not same:
+                self._ref_first.append(lane.index)
+            blocks.append(same[0] if same else len(self._ref_first) - 1)
+        self._ref_block = np.array(blocks, dtype=np.int64)
         cps = 4 if m.opt.integrator == mujoco.mjtIntegrator.mjINT_RK4 else 1  # callback calls per mj_step
         self.clock = plant.new_clock(self.substeps, sc.log_every, self.n_log, cps)
         self._dt = float(m.opt.timestep)
@@ -673,15 +682,15 @@ class Runner:
         lane.reason = (f"MuJoCo: {text}", step * self._dt)
 
     def _prepare_inputs(self, k0: int, k1: int) -> None:
-        """Sample every lane's reference at the control ticks of physics steps [k0, k1) into X."""
+        """Sample every lane's reference at the control ticks of physics steps [k0, k1) into X (once for
+        lanes with equal trajectories: they read the same rows), then their effects' inputs."""
         sub = self.substeps
         first = -(-k0 // sub) * sub
         t = np.arange(first, k1, sub) * self.model.opt.timestep
-        refs = [lane.reference.sample_array(t) for lane in self.lanes]
         nref = len(t)
-        parts = [r.reshape(-1) for r in refs]
-        self.lanes_table[:, L_REF] = np.arange(len(self.lanes)) * nref * plant.REF_W
-        o = len(self.lanes) * nref * plant.REF_W
+        parts = [self.lanes[v].reference.sample_array(t).reshape(-1) for v in self._ref_first]
+        self.lanes_table[:, L_REF] = self._ref_block * (nref * plant.REF_W)
+        o = len(parts) * nref * plant.REF_W
         for v, lane in enumerate(self.lanes):  # then each lane's wind rows and sensor normals
             fx = lane.effects
             if fx is None:
