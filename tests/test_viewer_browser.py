@@ -103,6 +103,9 @@ def test_page_connects_and_renders(flying, page):
 
 
 def test_view_changes_while_the_vehicle_flies(flying, page):
+    # from the start of the flight: the shared app may have flown most of its 20 s in earlier tests
+    # while a slow machine drew their first frames, and a finished flight does not move
+    flying.reset().result(T)
     assert wait_until(lambda: flying.sim_time > 0.5)
     # the first frame can lag on a loaded machine (SwiftShader renders on the CPU): wait for a drawn one
     assert wait_until(lambda: image(page.screenshot(clip=SCENE)).std() > 8.0, timeout=T)
