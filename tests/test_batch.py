@@ -8,6 +8,7 @@ import pytest
 from quad_mj.batch import BatchSimulation, group_key, run_batched
 from quad_mj.config import load_config
 from quad_mj.errors import ConfigError
+from quad_mj.plant import L_REF
 from quad_mj.simulation import Simulation
 
 
@@ -88,8 +89,6 @@ def test_lanes_with_the_same_trajectory_read_one_block_of_reference_rows():
     cfgs = [helix[0], circle, helix[1]]
     b = BatchSimulation(cfgs)
     b.advance(10)
-    from quad_mj.plant import L_REF
-
     ref = b.lanes_table[:, L_REF]
     assert ref[0] == ref[2] != ref[1]
     logs = BatchSimulation(cfgs).run()

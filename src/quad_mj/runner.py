@@ -535,14 +535,15 @@ class Runner:
                                                                        1 if G > 1 else 0)
         self._py_lanes = [lane for lane in self.lanes if not lane.compiled]
         # lanes with equal trajectories share one block of reference rows in X (sampled once per chunk)
-        self._ref_first: list[int] = []
+        self._ref_first: list[int] = []  # the first lane of each block
         blocks = []
         for lane in self.lanes:
-            same = [j for j, f in enumerate(self._ref_first) if self.lanes[f].cfg.trajectory == lane.cfg.trajectory]
-            if not same:
+            j = next((j for j, f in enumerate(self._ref_first) if self.lanes[f].cfg.trajectory == lane.cfg.trajectory),
+                     len(self._ref_first))
+            if j == len(self._ref_first):
                 self._ref_first.append(lane.index)
-            blocks.append(same[0] if same else len(self._ref_first) - 1)
-        self._ref_block = np.array(blocks, dtype=np.int64)
+            blocks.append(j)
+        self._ref_block = np.array(blocks, dtype=np.int64)  # lane -> its block
         cps = 4 if m.opt.integrator == mujoco.mjtIntegrator.mjINT_RK4 else 1  # callback calls per mj_step
         self.clock = plant.new_clock(self.substeps, sc.log_every, self.n_log, cps)
         self._dt = float(m.opt.timestep)
