@@ -87,8 +87,10 @@ def page(app, browser):
 
 @pytest.fixture
 def flying(app) -> Iterator[ViewerApp]:
-    """The shared app, flying during the test and paused after it."""
+    """The shared app, flying from the start of its flight during the test and paused after it (on a
+    slow machine the earlier tests' first frames can take long enough for its 20 s flight to end)."""
     app.resume().result(T)
+    app.reset().result(T)
     yield app
     app.pause().result(T)
 
@@ -103,9 +105,6 @@ def test_page_connects_and_renders(flying, page):
 
 
 def test_view_changes_while_the_vehicle_flies(flying, page):
-    # from the start of the flight: the shared app may have flown most of its 20 s in earlier tests
-    # while a slow machine drew their first frames, and a finished flight does not move
-    flying.reset().result(T)
     assert wait_until(lambda: flying.sim_time > 0.5)
     # the first frame can lag on a loaded machine (SwiftShader renders on the CPU): wait for a drawn one
     assert wait_until(lambda: image(page.screenshot(clip=SCENE)).std() > 8.0, timeout=T)
