@@ -48,6 +48,7 @@ import numpy as np
 from quad_mj.cfgbase import check
 from quad_mj.controllers.base import CompiledController
 from quad_mj.controllers.filters import F_Y, F_YD, F_YDD, SecondOrderFilter, filter_step
+from quad_mj.controllers.lag import lag_plan, scaled_gains
 from quad_mj.controllers.rbf import RBFNetwork, rbf_step
 from quad_mj.controllers.sliding import ChannelGains, sig_lz_k, singular_term
 from quad_mj.jit import njit
@@ -92,13 +93,13 @@ MODE_RBF = 0.0
 MODE_MODEL = 1.0
 """u_eq from the nominal model plus -k sign(s) (the GFTSM baseline)."""
 
-# per-channel parameter columns of CP (6, NCP)
-ALPHA, BETA, QR, LAM, DELTA, ETADT, LZ, LZK, KROB = range(9)
-NCP = 9
+# per-channel parameter columns of CP (6, NCP); BL .. LCR: the robust options (0: off)
+ALPHA, BETA, QR, LAM, DELTA, ETADT, LZ, LZK, KROB, BL, BLK, DFA, LCC, LCR = range(14)
+NCP = 14
 # global parameters GP (NGP,)
 (G_MODE, G_M, G_G, G_IX, G_IY, G_IZ, G_A1, G_A3, G_A5, G_GROLL, G_GPITCH, G_TANTILT, G_MINAZ, G_MAXUT, G_EPS,
- G_RBFK, G_S1, G_S2, G_LEAK, G_WMAX2, G_ATTFF, G_N) = range(22)
-NGP = 22
+ G_RBFK, G_S1, G_S2, G_LEAK, G_WMAX2, G_ATTFF, G_N, G_EMOD) = range(23)
+NGP = 23
 # outputs (quad_mj.plant.OUT)
 O_UT, O_TX, O_TY, O_TZ, O_ROLLD, O_PITCHD, O_YAWD, O_SAT = range(8)
 NOUT = 8
@@ -111,12 +112,14 @@ CASCADE_WS = Workspace("cascade", [
     Field("s", (6,), "m/s, rad/s", "last sliding surfaces"),
     Field("u", (6,), "m/s^2, rad/s^2", "last channel commands"),
     Field("out", (NOUT,), "N, N m, rad", "outputs (quad_mj.plant.OUT)"),
+    Field("edf", (6,), "m/s, rad/s", "filtered error rates (derivative_filter; unused when off)"),
+    Field("lc", (6,), "m/s^2, rad/s^2", "lag compensation's lead-filter states (unused when off)"),
     Field("c", ("n",), "-", "RBF centres"),
     Field("w", (6, "n"), "m/s^2, rad/s^2", "RBF weights per channel"),
     Field("h", (6, "n"), "-", "last RBF basis per channel"),
 ])
 """The cascade's workspace for n RBF centres (the RBF blocks last: every other offset is fixed)."""
-oGP, oF, oFC, oS, oU, oOUT, oC = CASCADE_WS.offsets("gp", "f", "fc", "s", "u", "out", "c")
+oGP, oF, oFC, oS, oU, oOUT, oEDF, oLC, oC = CASCADE_WS.offsets("gp", "f", "fc", "s", "u", "out", "edf", "lc", "c")
 
 
 @njit(inline=True)
@@ -256,29 +259,48 @@ def equivalent_control(ws: np.ndarray, wo: int, n: int, i: int, e: float, ed: fl
     if ws[gp + G_MODE] == MODE_RBF:
         oGP, oC, oW, oH = offsets(n)[:4]
         return rbf_step(ws, wo + oW, wo + oH, wo + oC, n, i, s, xd, ws[gp + G_RBFK], ws[gp + G_S1], ws[gp + G_S2],
-                        ws[cp + ETADT], ws[gp + G_LEAK], ws[gp + G_WMAX2])
+                        ws[cp + ETADT], ws[gp + G_LEAK], ws[gp + G_WMAX2], ws[gp + G_EMOD])
     beta = ws[cp + BETA]
     sing = singular_term(e, ed, beta, ws[cp + QR], ws[gp + G_EPS]) if beta != 0.0 else 0.0  # Eq (2.10), bounded
-    sgn = 1.0 if s > 0.0 else (-1.0 if s < 0.0 else 0.0)
+    bl = ws[cp + BL]
+    if bl != 0.0:  # boundary layer (robust option): sign(s) -> sat(s / phi)
+        sgn = max(-1.0, min(1.0, s / bl))
+    else:
+        sgn = 1.0 if s > 0.0 else (-1.0 if s < 0.0 else 0.0)
     return -f_model + acc_d - ws[cp + ALPHA] * ed - sing - ws[cp + KROB] * sgn
 
 
 @njit(inline=True)
 def _channel(ws: np.ndarray, wo: int, n: int, i: int, e: float, ed: float, xd: float, acc_d: float,
              f_model: float, oS: int, oU: int) -> float:
-    """One channel of Eqs (2.9), (2.12)/(2.14); u_eq by the controller's mode."""
+    """One channel of Eqs (2.9), (2.12)/(2.14); u_eq by the controller's mode; the robust options
+    (CP columns BL .. LCR, each 0 when off) where they are on."""
     cp = wo + i * NCP
     qr = ws[cp + QR]
     lz = ws[cp + LZ]
     lzk = ws[cp + LZK]
     beta, delta = ws[cp + BETA], ws[cp + DELTA]
+    dfa = ws[cp + DFA]
+    if dfa != 0.0:  # filtered derivative (robust option): first-order low-pass on e', exact ZOH step
+        o = wo + oEDF + i
+        ws[o] += dfa * (ed - ws[o])
+        ed = ws[o]
     s = ed + ws[cp + ALPHA] * e  # Eq (2.9); the terminal terms only where their gain is not 0
     if beta != 0.0:  # (a pow costs more than the rest of the channel)
         s += beta * sig_lz_k(e, qr, lz, lzk)  # beta sig(e)^{q/r}, boundary layer lz
     ueq = equivalent_control(ws, wo, n, i, e, ed, s, xd, acc_d, f_model)
     u = ueq - ws[cp + LAM] * s  # Eq (2.12) switching term
     if delta != 0.0:
-        u -= delta * sig_lz_k(s, qr, lz, lzk)  # delta sig(s)^{q/r}
+        bl = ws[cp + BL]
+        if bl != 0.0:  # boundary layer of the switching term (robust option)
+            u -= delta * sig_lz_k(s, qr, bl, ws[cp + BLK])
+        else:
+            u -= delta * sig_lz_k(s, qr, lz, lzk)  # delta sig(s)^{q/r}
+    lcc = ws[cp + LCC]
+    if lcc != 0.0:  # lag compensation (robust option): lead (1 + T p) / (1 + r T p) on the command
+        o = wo + oLC + i
+        ws[o] += lcc * (u - ws[o])
+        u = ws[o] + ws[cp + LCR] * (u - ws[o])
     ws[wo + oS + i] = s
     ws[wo + oU + i] = u
     return u
@@ -355,6 +377,16 @@ class CascadeGFTSM(CompiledController):
 
     def __init__(self, airframe: Airframe, cfg: ControllerCfg, dt: float, params: object = None) -> None:
         super().__init__(airframe, cfg, dt, params)
+        act = cfg.actuators
+        tau = float(airframe.motor_tau.max(initial=0.0))
+        delay = act.delay if act.delay is not None else 0.0
+        self.lag_plan = lag_plan(tau, delay, cfg.position, cfg.attitude, act)
+        """The actuator rule's result (:func:`quad_mj.controllers.lag.lag_plan`): computed once, here."""
+        plan = self.lag_plan
+        pos_xy, pos_z = scaled_gains(cfg.position, plan.xy), scaled_gains(cfg.position, plan.z)
+        att = scaled_gains(cfg.attitude, plan.attitude)
+        self.gains = (pos_xy, pos_xy, pos_z, att, att, att)
+        """The gains each channel flies with (the config's, unless the rule scaled them), CHANNELS order."""
         ix, iy, iz = airframe.inertia_diag.tolist()
         h = airframe.rotor_inertia * airframe.rotor_speed
         lim = cfg.limits
@@ -368,7 +400,7 @@ class CascadeGFTSM(CompiledController):
         gp[G_GROLL], gp[G_GPITCH] = h / ix, h / iy
         self.max_tilt_deg = lim.max_tilt_deg
         if lim.authority_tilt:
-            self.max_tilt_deg = authority_tilt_limit(airframe, cfg.attitude, lim.max_tilt_deg, lim.hold_collective)
+            self.max_tilt_deg = authority_tilt_limit(airframe, att, lim.max_tilt_deg, lim.hold_collective)
         """The tilt limit in force, degrees (the config's, or lower from the airframe's authority)."""
         gp[G_TANTILT] = math.tan(math.radians(self.max_tilt_deg))
         gp[G_MINAZ] = lim.min_vertical_accel * airframe.gravity
@@ -378,11 +410,21 @@ class CascadeGFTSM(CompiledController):
         r = cfg.rbf
         gp[G_RBFK], gp[G_S1], gp[G_S2] = -1.0 / (r.sigma * r.sigma), r.input_scale[0], r.input_scale[1]
         gp[G_LEAK], gp[G_WMAX2] = r.leakage, r.w_max * r.w_max
+        gp[G_EMOD] = r.e_modification
         kr = [cfg.gftsm.k_position] * 3 + [cfg.gftsm.k_attitude] * 3
-        for i, gg in enumerate([cfg.position] * 3 + [cfg.attitude] * 3):
+        T = plan.tau + plan.delay  # the lag the lead compensates (robust option)
+        for i, gg in enumerate(self.gains):
             lzk = gg.linear_zone ** (gg.qr - 1.0) if gg.linear_zone > 0 else 0.0
             eta_dt = gg.eta * r.eta_scale * dt  # Eq (2.13)'s eta, per tick
-            self.CP[i] = (gg.alpha, gg.beta, gg.qr, gg.lam, gg.delta, eta_dt, gg.linear_zone, lzk, kr[i])
+            bl = gg.boundary_layer
+            blk = bl ** (gg.qr - 1.0) if bl > 0 else 0.0
+            dfa = -math.expm1(-gg.derivative_filter * dt) if gg.derivative_filter > 0 else 0.0
+            lcc = lcr = 0.0
+            if act.lag_compensation and T > 0 and i >= 2:  # z and attitude drive the motors
+                tf = act.lead_ratio * T
+                lcc, lcr = -math.expm1(-dt / tf), 1.0 / act.lead_ratio
+            self.CP[i] = (gg.alpha, gg.beta, gg.qr, gg.lam, gg.delta, eta_dt, gg.linear_zone, lzk, kr[i],
+                          bl, blk, dfa, lcc, lcr)
 
     def make_layout(self) -> Layout:
         self.n_centres = len(self.cfg.rbf.centers)
@@ -403,6 +445,8 @@ class CascadeGFTSM(CompiledController):
 
     def reset(self) -> None:
         self._F[:] = 0.0
+        self.v.edf[:] = 0.0
+        self.v.lc[:] = 0.0
         self.s[:] = 0.0
         self.u[:] = 0.0
         self.net.reset()

@@ -54,7 +54,10 @@ class RBFCfg:
     w_max: float = 20.0
     """Projection radius of each channel's weight vector (0 disables projection)."""
     leakage: float = 0.0
-    """sigma-modification gain: W' = -eta (s h + leakage W)."""
+    """sigma-modification gain: W' = -eta (s h + leakage W) (a robust option; 0 in the paper configs)."""
+    e_modification: float = 0.0
+    """e-modification gain nu (Narendra and Annaswamy 1987): W' = -eta (s h + nu |s| W), a leakage
+    that vanishes with the surface (a robust option; 0: off)."""
     eta_scale: float = 1.0
     """Multiplies every channel's adaptation rate eta (both loops; for sensitivity studies)."""
 
@@ -64,6 +67,8 @@ class RBFCfg:
         check(len(self.input_scale) == 2, f"{path}.input_scale", f"needs 2 values, got {len(self.input_scale)}")
         check(self.w_max >= 0, f"{path}.w_max", f"must be >= 0, got {self.w_max}")
         check(self.leakage >= 0, f"{path}.leakage", f"must be >= 0, got {self.leakage}")
+        check(math.isfinite(self.e_modification) and 0 <= self.e_modification <= 1e6, f"{path}.e_modification",
+              f"must be in [0, 1e6], got {self.e_modification}")
         check(self.eta_scale > 0, f"{path}.eta_scale", f"must be > 0, got {self.eta_scale}")
 
 
@@ -91,10 +96,12 @@ def rbf_eval(buf: np.ndarray, oW: int, oH: int, oC: int, n: int, i: int, s: floa
 
 @njit(inline=True)
 def rbf_adapt(buf: np.ndarray, oW: int, oH: int, n: int, i: int, s: float, eta_dt: float, leak: float,
-              wmax2: float) -> None:
-    """One forward-Euler step of W_i' = -eta (s h + leakage W_i) with the stored h, then the
-    projection onto ||W_i||^2 <= wmax2 (0: off)."""
+              wmax2: float, emod: float = 0.0) -> None:
+    """One forward-Euler step of W_i' = -eta (s h + (leakage + emod |s|) W_i) with the stored h,
+    then the projection onto ||W_i||^2 <= wmax2 (0: off)."""
     g = -eta_dt * s
+    if emod != 0.0:  # e-modification (a robust option): the leakage scales with |s|
+        leak = leak + emod * abs(s)
     lk = 1.0 - eta_dt * leak
     w0, h0 = oW + i * n, oH + i * n
     n2 = 0.0
@@ -110,10 +117,10 @@ def rbf_adapt(buf: np.ndarray, oW: int, oH: int, n: int, i: int, s: float, eta_d
 
 @njit(inline=True)
 def rbf_step(buf: np.ndarray, oW: int, oH: int, oC: int, n: int, i: int, s: float, xd: float, k: float, s1: float,
-             s2: float, eta_dt: float, leak: float, wmax2: float) -> float:
+             s2: float, eta_dt: float, leak: float, wmax2: float, emod: float = 0.0) -> float:
     """:func:`rbf_eval` then :func:`rbf_adapt`: the estimate before the update (the hot path)."""
     out = rbf_eval(buf, oW, oH, oC, n, i, s, xd, k, s1, s2)
-    rbf_adapt(buf, oW, oH, n, i, s, eta_dt, leak, wmax2)
+    rbf_adapt(buf, oW, oH, n, i, s, eta_dt, leak, wmax2, emod)
     return out
 
 
@@ -151,6 +158,7 @@ class RBFNetwork:
         self.s1, self.s2 = (float(v) for v in cfg.input_scale)
         self.wmax2 = cfg.w_max * cfg.w_max
         self.leak = cfg.leakage
+        self.emod = cfg.e_modification
 
     def reset(self) -> None:
         self.W[:] = 0.0
@@ -174,10 +182,10 @@ class RBFNetwork:
         return float(rbf_eval(self.buf, self.oW, self.oH, self.oC, self.n, i, s, xd, self.k, self.s1, self.s2))
 
     def adapt(self, i: int, s: float, eta: float, dt: float) -> None:
-        """One forward-Euler step of W_i' = -eta (s h + leakage W_i), then projection."""
-        rbf_adapt(self.buf, self.oW, self.oH, self.n, i, s, eta * dt, self.leak, self.wmax2)
+        """One forward-Euler step of W_i' = -eta (s h + (leakage + e_modification |s|) W_i), then projection."""
+        rbf_adapt(self.buf, self.oW, self.oH, self.n, i, s, eta * dt, self.leak, self.wmax2, self.emod)
 
     def step(self, i: int, s: float, xd: float, eta_dt: float) -> float:
         """:meth:`output` then :meth:`adapt` (the estimate before the update)."""
         return float(rbf_step(self.buf, self.oW, self.oH, self.oC, self.n, i, s, xd, self.k, self.s1, self.s2,
-                              eta_dt, self.leak, self.wmax2))
+                              eta_dt, self.leak, self.wmax2, self.emod))

@@ -45,6 +45,14 @@ class ChannelGains:
     channel: beta sig(e)^{q/r} in the surface (Eq 2.9) and delta sig(s)^{q/r} in the
     switching term (Eq 2.12). 0 keeps the paper's pure form (README errata: what a layer
     does and does not cure on the position loop)."""
+    boundary_layer: float = 0.0
+    """Robust option (docs/robustness.md, "GFTSM-RBF for real plants"): boundary layer phi of the
+    switching terms only, in the units of s: inside |s| < phi, delta sig(s)^{q/r} becomes the line
+    delta phi^{q/r-1} s and the baseline's -k sign(s) becomes -k s / phi (a saturation). 0: the
+    printed form (or linear_zone's layer, which also acts on the surface)."""
+    derivative_filter: float = 0.0
+    """Robust option: cutoff of a first-order low-pass on the error rate e' (Eq 2.7) before it
+    enters the surface, rad/s (exact discretization; 0: off, the printed e')."""
 
     def validate(self, path: str) -> None:
         for k in ("alpha", "lam", "eta"):
@@ -52,6 +60,10 @@ class ChannelGains:
         for k in ("beta", "delta"):
             check(getattr(self, k) >= 0, f"{path}.{k}", f"must be >= 0, got {getattr(self, k)}")
         check(self.linear_zone >= 0, f"{path}.linear_zone", f"must be >= 0, got {self.linear_zone}")
+        check(math.isfinite(self.boundary_layer) and 0 <= self.boundary_layer <= 1e3, f"{path}.boundary_layer",
+              f"must be in [0, 1000] (units of s; 0 = off), got {self.boundary_layer}")
+        check(math.isfinite(self.derivative_filter) and 0 <= self.derivative_filter <= 1e6,
+              f"{path}.derivative_filter", f"must be in [0, 1e6] rad/s (0 = off), got {self.derivative_filter}")
         check(0 < self.q < self.r, f"{path}.q", f"need 0 < q < r, got q={self.q}, r={self.r}")
 
     @property

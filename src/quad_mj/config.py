@@ -24,6 +24,7 @@ from quad_mj.cfgbase import check, from_dict, plain_copy, set_dotted, to_dict
 from quad_mj.controllers.cascade import LimitsCfg
 from quad_mj.controllers.filters import FilterCfg
 from quad_mj.controllers.gftsm import GFTSMCfg
+from quad_mj.controllers.lag import ActuatorsCfg
 from quad_mj.controllers.rbf import RBFCfg
 from quad_mj.controllers.sliding import ChannelGains
 from quad_mj.disturbances import DisturbanceCfg
@@ -298,6 +299,9 @@ class ControllerCfg:
     """Settings of a user controller, validated against its ``Params`` dataclass."""
     nominal: NominalCfg = dataclasses.field(default_factory=NominalCfg)
     """Model mismatch: the controller's mass and inertia as multiples of the plant's."""
+    actuators: ActuatorsCfg = dataclasses.field(default_factory=ActuatorsCfg)
+    """The actuator rule (gains follow the motors' time constant and the delay) and lag compensation
+    (:mod:`quad_mj.controllers.lag`; docs/airframes.md)."""
 
 
 @dataclasses.dataclass

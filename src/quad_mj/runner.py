@@ -31,6 +31,7 @@ from __future__ import annotations
 
 import contextlib
 import copy
+import dataclasses
 import math
 import threading
 from collections.abc import Callable, Iterator, Sequence
@@ -50,7 +51,7 @@ from quad_mj.airframe import (
     mass_properties,
     scale_model,
 )
-from quad_mj.config import Config
+from quad_mj.config import Config, ControllerCfg
 from quad_mj.controllers.base import Controller, get_controller, load_module, make_controller, runs_compiled
 from quad_mj.disturbances import Disturbance
 from quad_mj.effects import Effects, disable_native_fluid, uses_native_fluid
@@ -241,6 +242,17 @@ def group_key(cfg: Config) -> tuple:
 
 _GROUP_KEYS = ("model.path, model.body, model.thrust_scale, model.inertia_scale, sim.physics_hz, sim.control_hz, "
                "sim.duration, sim.integrator, sim.log_every, plant.motor_tau, plant.motor_dyntype, drag.body")
+
+
+def controller_cfg(cfg: Config, dt_control: float) -> ControllerCfg:
+    """``cfg.controller`` as the controller is built with: ``actuators.delay`` None (the default)
+    becomes the sensors' delay, ``sensors.delay_ticks`` control periods of dt_control s (the actuator
+    rule needs it; :mod:`quad_mj.controllers.lag`)."""
+    c = cfg.controller
+    if c.actuators.delay is None:
+        c = dataclasses.replace(c, actuators=dataclasses.replace(c.actuators,
+                                                                 delay=cfg.sensors.delay_ticks * dt_control))
+    return c
 
 
 def _controller_class(cfg: Config) -> type[Controller]:
@@ -505,7 +517,7 @@ class Runner:
         ctrls = list(controllers) if controllers is not None else [None] * G
         ctrls = [c or make_controller(_controller_class(cfg), af.nominal(cfg.controller.nominal.mass_scale,
                                                                          cfg.controller.nominal.inertia_scale),
-                                      cfg.controller, self.dt_control)
+                                      controller_cfg(cfg, self.dt_control), self.dt_control)
                  for c, cfg in zip(ctrls, cfgs)]
         self.lanes = [Lane(self, v, cfg, c, self._body(v)) for v, (cfg, c) in enumerate(zip(cfgs, ctrls))]
         # ---- the arena: per lane [PLANT | controller workspace | log rows] ------------------
