@@ -242,8 +242,21 @@ def cmd_inspect(args: argparse.Namespace) -> int:
     lim = authority_tilt_limit(af, ccfg.attitude, ccfg.limits.max_tilt_deg, ccfg.limits.hold_collective)
     print(f"tilt limit the cascade will use: {lim:.1f} deg (config {ccfg.limits.max_tilt_deg:g}; "
           "from the roll/pitch authority, README 'Swapping the airframe')")
+    from quad_mj.controllers.lag import crossover, lag_plan
     from quad_mj.mixer import HOLD_LIFT, holds_collective
 
+    tau_max = float(af.motor_tau.max(initial=0.0))
+    plan = lag_plan(tau_max, ccfg.actuators.delay or 0.0, ccfg.position, ccfg.attitude, ccfg.actuators)
+    pg, ag = ccfg.position, ccfg.attitude
+    w_att, w_pos = crossover(ag.lam, ag.lam * ag.alpha), crossover(pg.lam, pg.lam * pg.alpha)
+    if plan.active:
+        print(f"actuator rule: motor tau {1000 * tau_max:.1f} ms: attitude crossover {plan.attitude.w_used:.3g} rad/s "
+              f"(gains x {plan.attitude.k:.3g}; {plan.attitude.w_paper:.3g} with the paper's gains and the "
+              f"layers), x/y {plan.xy.w_used:.3g}, z {plan.z.w_used:.3g} rad/s (x {plan.z.k:.3g}); "
+              f"{ccfg.actuators.phase_margin_deg:g} deg phase margin (docs/airframes.md, 'The actuator rule')")
+    else:
+        print(f"actuator rule: ideal motors: the paper's gains (attitude crossover {w_att:.3g} rad/s, "
+              f"position {w_pos:.3g} rad/s)")
     print("mixer: " + (f"holds the collective (mid-range lift {au.midrange_lift:.3g} >= {HOLD_LIFT:g} weights)"
                        if holds_collective(af) else
                        f"may raise the collective for roll/pitch (mid-range lift {au.midrange_lift:.3g} "

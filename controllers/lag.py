@@ -96,7 +96,11 @@ class LoopPlan:
     w_paper: float
     """Crossover of the loop's gains as given (at the origin, layers included), rad/s."""
     w_used: float
-    """Crossover after scaling, rad/s."""
+    """Crossover after scaling, rad/s (0: the rule did not act on this loop)."""
+
+    @property
+    def active(self) -> bool:
+        return self.w_used > 0.0
 
 
 @dataclasses.dataclass(frozen=True)
@@ -180,7 +184,8 @@ def scaled_gains(g: ChannelGains, plan: LoopPlan) -> ChannelGains:
     """The loop's gains with time scaled by plan.k and the plan's boundary layer (module docstring);
     ``g`` itself when the plan changes nothing."""
     k = plan.k
-    if k == 1.0 and plan.linear_zone == g.linear_zone and plan.boundary_layer == g.boundary_layer:
+    if not plan.active or (k == 1.0 and plan.linear_zone == g.linear_zone
+                           and plan.boundary_layer == g.boundary_layer):
         return g
     return dataclasses.replace(g, alpha=k * g.alpha, beta=k * g.beta, lam=k * g.lam,
                                delta=k ** (2.0 - g.qr) * g.delta, eta=k * k * g.eta,
