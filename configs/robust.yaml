@@ -1,12 +1,14 @@
 # GFTSM-RBF for real plants: configs/paper.yaml with the robust option set on (docs/robustness.md,
 # "GFTSM-RBF for real plants"; the same values as the controller gftsm_rbf_robust, so
 # `quad-mj compare --controllers gftsm_rbf,gftsm_rbf_robust` flies both on one scenario). Each option
-# is one key, off in the paper configs:
-#   controller.attitude.boundary_layer   boundary layer of the switching term delta sig(s)^{q/r}
-#   controller.attitude.linear_zone      boundary layer of the surface's beta sig(e)^{q/r}
-#   controller.rbf.e_modification, controller.rbf.leakage   leakage in the adaptive law (e- and sigma-)
-#   controller.attitude.derivative_filter, controller.position.derivative_filter   filtered e'
-#   controller.actuators.lag_compensation   lead on the z and attitude commands against the motor lag
+# is one key, off in the paper configs; this set switches on
+#   controller.attitude.linear_zone: 0.108, controller.attitude.boundary_layer: 0.0133   boundary
+#     layers of the terminal terms (the widths the actuator rule derives under a lag)
+#   controller.rbf.e_modification: 0.1   e-modification (leakage) in the adaptive law
+#   controller.actuators.phase_margin_deg: 40   the actuator rule's margin
+# and leaves off (measured, docs/robustness.md: they cost more than they give on the Monte Carlo)
+#   controller.rbf.leakage (sigma-modification), controller.{attitude,position}.derivative_filter,
+#   controller.actuators.lag_compensation
 # Run: quad-mj run robust    (or: quad-mj run --controller gftsm_rbf_robust)
 sim:
   duration: 20.0
@@ -151,7 +153,7 @@ controller:
     eta: 10.5
     linear_zone: 0.0
     boundary_layer: 0.0
-    derivative_filter: 30.0
+    derivative_filter: 0.0
   attitude:
     alpha: 8.2
     beta: 2.5
@@ -160,9 +162,9 @@ controller:
     lam: 20.0
     delta: 2.0
     eta: 14.5
-    linear_zone: 0.02
-    boundary_layer: 0.05
-    derivative_filter: 100.0
+    linear_zone: 0.108
+    boundary_layer: 0.0133
+    derivative_filter: 0.0
   limits:
     max_tilt_deg: 35.0
     min_vertical_accel: 0.2
@@ -184,8 +186,8 @@ controller:
     - 1.0
     - 1.0
     w_max: 20.0
-    leakage: 0.01
-    e_modification: 0.5
+    leakage: 0.0
+    e_modification: 0.1
     eta_scale: 1.0
   gftsm:
     k_position: 0.06
@@ -198,9 +200,9 @@ controller:
     inertia_scale: 1.0
   actuators:
     rule: true
-    phase_margin_deg: 45.0
+    phase_margin_deg: 40.0
     delay: null
-    lag_compensation: true
+    lag_compensation: false
     lead_ratio: 0.25
 wind:
   speed: 0.0

@@ -27,16 +27,16 @@ if TYPE_CHECKING:
 __all__ = ["GFTSMRBF", "GFTSMRBFRobust", "ROBUST_OPTIONS", "robust_cfg"]
 
 ROBUST_OPTIONS: dict[str, Any] = {
-    "attitude.boundary_layer": 0.05,       # rad/s: switching term delta sig(s)^{q/r} linear inside
-    "attitude.linear_zone": 0.02,          # rad: surface term beta sig(e)^{q/r} linear inside
-    "attitude.derivative_filter": 100.0,   # rad/s: low-pass on the angle-rate errors
-    "position.derivative_filter": 30.0,    # rad/s: low-pass on the velocity errors
-    "rbf.e_modification": 0.5,             # e-modification of the adaptive law
-    "rbf.leakage": 0.01,                   # sigma-modification
-    "actuators.lag_compensation": True,    # lead on the z and attitude commands
+    "attitude.linear_zone": 0.108,         # rad: beta sig(e)^{q/r} linear inside (slope = alpha_2 at the edge)
+    "attitude.boundary_layer": 0.0133,     # rad/s: delta sig(s)^{q/r} linear inside (slope = lambda_2 at the edge)
+    "rbf.e_modification": 0.1,             # e-modification of the adaptive law (bounded weights)
+    "actuators.phase_margin_deg": 40.0,    # the actuator rule's margin (default 45)
 }
 """The robust option set (controller keys, relative to ``controller.``): each off in the paper
-configs. docs/robustness.md measures each alone and all together."""
+configs. The layers are the widths the actuator rule derives under a lag (so on lagged plants the
+rule's plan is the default's), here also on ideal motors. docs/robustness.md measures each option
+alone (also the ones left out of the set: sigma-leakage, filtered derivatives, lag compensation) and
+the set."""
 
 
 def robust_cfg(cfg: ControllerCfg) -> ControllerCfg:

@@ -182,8 +182,15 @@ def test_configs_robust_yaml_loads_and_is_the_robust_controller():
     paper = load_config().controller  # the paper configs keep every option off
     assert paper.attitude.boundary_layer == 0 and paper.rbf.e_modification == 0 and paper.rbf.leakage == 0
     assert paper.attitude.derivative_filter == 0 and not paper.actuators.lag_compensation
+    from quad_mj.api import _controller_names
+    from quad_mj.controllers.base import get_controller
+
+    assert get_controller("gftsm_rbf_robust") is GFTSMRBFRobust  # quad-mj compare --controllers takes it
+    assert _controller_names("gftsm_rbf,gftsm_rbf_robust") == ["gftsm_rbf", "gftsm_rbf_robust"]
     ctrl = GFTSMRBFRobust(_airframe("paper_quad"), load_config().controller, 0.001)
-    assert ctrl.cfg.attitude.boundary_layer == ROBUST_OPTIONS["attitude.boundary_layer"]
+    for key, value in ROBUST_OPTIONS.items():
+        group, name = key.split(".")
+        assert getattr(getattr(ctrl.cfg, group), name) == value, key
 
 
 @pytest.mark.parametrize("key, value, msg", [
@@ -200,3 +207,18 @@ def test_bad_robust_keys_are_one_line_errors(key, value, msg):
     with pytest.raises(ConfigError) as e:
         load_config(None, [f"{key}={value}"])
     assert msg in str(e.value) and "\n" not in str(e.value)
+
+
+def test_inspect_reports_the_motor_time_constant_the_rule_and_its_check(capsys):
+    from quad_mj.apps.cli import main
+    from quad_mj.flyability import TAU_FAIL, TAU_OK, judge
+
+    assert main(["inspect", str(FIXTURE)]) == 0
+    out = capsys.readouterr().out
+    assert "actuator rule: motor tau 30.0 ms: attitude crossover 14.9 rad/s (gains x 0.347" in out
+    assert "[ok  ] motor time constant 30 ms" in out
+    assert main(["inspect", "paper_quad"]) == 0
+    assert "actuator rule: ideal motors: the paper's gains (attitude crossover 21.4 rad/s" in capsys.readouterr().out
+    levels = {t: {c.label.split(" ")[0]: c.level for c in judge(_airframe("paper_quad", t)).checks}["motor"]
+              for t in (0.0, TAU_OK, 0.06, TAU_FAIL + 0.01)}
+    assert levels == {0.0: "ok", TAU_OK: "ok", 0.06: "warn", TAU_FAIL + 0.01: "fail"}
