@@ -161,13 +161,14 @@ def test_the_log_keeps_commanded_and_applied_thrust_through_mujocos_lag():
 
 
 def test_a_paper_flight_with_a_20_ms_motor_completes_and_the_metrics_name_their_signal():
-    log = Simulation(load_config(None, [("plant.motor_tau", TAU)])).run()
+    # the printed gains (actuator rule off): their chattering command is what the lag visibly smooths
+    log = Simulation(load_config(None, [("plant.motor_tau", TAU), ("controller.actuators.rule", False)])).run()
     assert log["status"] == "completed"
     m = compute_metrics(log)
     assert m["chattering_index_applied"] is not None and m["chattering_index"] is not None
     assert m["chattering_index_applied"] < m["chattering_index"]  # the lag smooths what it applies
     assert np.all(np.isfinite(log["pos"])) and np.all(np.isfinite(log["thrust_applied"]))
-    # (it completes, but the paper's gains do not track through a 20 ms lag: that is the study's subject)
+    # (it completes, but the printed gains do not track through a 20 ms lag: tests/test_lag_rule.py has the rule)
 
 
 def test_batched_runs_get_the_same_motors_as_solo_runs():
