@@ -25,10 +25,11 @@ derives it) is computed once, when the controller is built:
    ``N = w_c,att / w_c,pos`` of its printed gains (1.98): ``k_pos = k_att`` for x and y, so
    the ratio is kept. z commands the thrust through the same motors: it gets its own k from
    step 2 with its own gains (the position set).
-4. **Tilt and rate.** The attitude loop's surface asks ``surface_decel(theta)`` (Eq 2.9) of
-   a tilt step; slower gains ask less, so the authority tilt limit is evaluated with the
-   scaled gains; the largest tilt step is further bounded so that the attitude loop settles
-   it within the position loop's time constant: ``theta <= max_tilt`` unchanged otherwise.
+4. **Tilt.** The attitude loop's surface asks ``surface_decel(theta)`` (Eq 2.9) of a tilt
+   step; slower gains ask less, so the authority tilt limit
+   (:func:`quad_mj.controllers.cascade.authority_tilt_limit`) is evaluated with the scaled gains
+   (it can only rise, never above ``max_tilt_deg``). The cascade has no separate rate limit: the
+   scaled surface is what bounds the commanded rates.
 
 For ideal motors and no delay (tau = T_d = 0) nothing changes: the rule returns k = 1 and
 no layer, and the controller is built exactly as before (the paper scenario's logs are
