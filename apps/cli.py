@@ -1,7 +1,8 @@
 """``quad-mj``: the command line. Composes config, simulation, metrics and figures.
 
-Exit codes: 0 success; 1 a run diverged (its log is still saved); 2 bad input (one
-line on stderr naming what was wrong and where, nothing written).
+Exit codes: 0 success (every flight tracked); 1 a flight was lost or diverged (its log is
+still saved; ``--allow-lost`` exits 0 for those), or ``inspect`` judged the airframe unable
+to fly; 2 bad input (one line on stderr naming what was wrong and where, nothing written).
 """
 
 from __future__ import annotations
@@ -18,7 +19,10 @@ from typing import Any
 
 from quad_mj.errors import QuadMjError
 
-__all__ = ["main"]
+__all__ = ["main", "ALLOW_LOST_HELP"]
+
+ALLOW_LOST_HELP = ("exit 0 even when a flight was lost or diverged (default: exit 1; the verdict is printed and "
+                   "saved either way)")
 
 
 class _Progress:
@@ -72,8 +76,8 @@ def cmd_run(args: argparse.Namespace) -> int:
     finally:
         bar.close()
     print(format_summary({cfg.controller.name: res.metrics}))
-    print(f"status: {res.status}\nwrote {res.folder}/ (log.npz, log.csv, metrics.json, config.yaml)")
-    return 0 if res.completed else 1
+    print(f"status: {res.verdict_text}\nwrote {res.folder}/ (log.npz, log.csv, metrics.json, config.yaml)")
+    return 0 if res.ok or args.allow_lost else 1
 
 
 def cmd_compare(args: argparse.Namespace) -> int:
@@ -104,8 +108,11 @@ def cmd_compare(args: argparse.Namespace) -> int:
         if bars:
             list(bars.values())[-1].close()
     print(format_summary(comp.metrics))
+    w = max(len(n) for n in comp.results)
+    for n, r in comp.results.items():
+        print(f"status: {n:<{w}}  {r.verdict_text}")
     print(f"wrote {comp.folder}/ (report.md, {len(comp.figures)} figures, one folder per controller)")
-    return 0 if comp.completed else 1
+    return 0 if comp.ok or args.allow_lost else 1
 
 
 def cmd_models(args: argparse.Namespace) -> int:
@@ -258,7 +265,7 @@ def cmd_inspect(args: argparse.Namespace) -> int:
         mark = {"ok": "ok  ", "warn": "warn", "fail": "FAIL"}[c.level]
         print(f"  [{mark}] {c.label}" + ("" if c.level == "ok" else f": {c.requirement}"))
     print(f"verdict: {v.summary()}" + ("; run it to see" if v.level == "marginal" else ""))
-    return 0
+    return 1 if v.level == "unable" else 0
 
 
 def _print_options(model: Any) -> None:
@@ -311,6 +318,7 @@ def _parser() -> argparse.ArgumentParser:
     r.add_argument("--quiet", action="store_true", help="no progress bar")
     r.add_argument("--force", action="store_true",
                    help="fly even an airframe inspect judges unable to fly the scenario (same as model.force)")
+    r.add_argument("--allow-lost", action="store_true", help=ALLOW_LOST_HELP)
     r.set_defaults(fn=cmd_run)
 
     c = sub.add_parser("compare", help="controllers on one scenario: the paper's Figures 5-10 and report.md")
@@ -321,6 +329,7 @@ def _parser() -> argparse.ArgumentParser:
     c.add_argument("--quiet", action="store_true")
     c.add_argument("--force", action="store_true",
                    help="fly even an airframe inspect judges unable to fly the scenario (same as model.force)")
+    c.add_argument("--allow-lost", action="store_true", help=ALLOW_LOST_HELP)
     c.set_defaults(fn=cmd_compare, controller=None)
 
     m = sub.add_parser("models", help="list the bundled airframes")
@@ -334,6 +343,7 @@ def _parser() -> argparse.ArgumentParser:
     i.add_argument("--motor-dyntype", choices=("filterexact", "filter"), default="filterexact",
                    help="how MuJoCo integrates that lag (as plant.motor_dyntype)")
     i.set_defaults(fn=cmd_inspect)
+    i.epilog = "exit code 1 when the verdict is 'unable to fly'"
 
     v = sub.add_parser("view", help="live browser viewer (viser)")
     common(v)

@@ -3,8 +3,9 @@
 ``quad-mj sweep SWEEP.yaml --out DIR`` runs every run of the sweep (format: see
 :mod:`quad_mj.sweeps`) and streams one row per run into ``DIR/results.csv``;
 ``quad-mj sweep-plot DIR`` draws the summary figures into ``DIR/plots/``. Exit codes:
-0 every run was recorded (diverged runs are results); 1 some run raised an exception
-(status ``error``; ``--resume`` retries those); 2 bad input (one line, nothing written).
+0 every run was recorded and tracked; 1 some run raised an exception (status ``error``;
+``--resume`` retries those) or, unless ``--allow-lost``, some flight was lost or diverged (its
+row is recorded all the same); 2 bad input (one line, nothing written).
 """
 
 from __future__ import annotations
@@ -38,6 +39,9 @@ def add_commands(sub: argparse._SubParsersAction) -> None:
     s.add_argument("--save-logs", action="store_true", help="also write DIR/runs/<run_id>/ (log.npz, log.csv, ...)")
     s.add_argument("--plot", action="store_true", help="draw the summary figures (quad-mj sweep-plot) at the end")
     s.add_argument("--quiet", action="store_true", help="no progress bar")
+    s.add_argument("--allow-lost", action="store_true",
+                   help="exit 0 even when flights were lost or diverged (a study of where a controller fails; "
+                        "default: exit 1)")
     s.set_defaults(fn=cmd_sweep)
 
     p = sub.add_parser("sweep-plot", help="summary figures of a sweep folder into DIR/plots/",
@@ -138,13 +142,18 @@ def cmd_sweep(args: argparse.Namespace) -> int:
         ex.close()
     bar.close()
     c = res.counts
-    print(f"{res.ran} runs in {res.wall_time_s:.1f} s: {c['completed']} completed, {c['diverged']} diverged, "
-          f"{c['error']} errors" + (f" ({res.skipped} skipped: already done)" if res.skipped else ""))
+    v = res.verdicts
+    print(f"{res.ran} runs in {res.wall_time_s:.1f} s: {v['tracked']} tracked, {v['lost']} lost, {v['diverged']} "
+          f"diverged, {c['error']} errors" + (f" ({res.skipped} skipped: already done)" if res.skipped else ""))
     print(f"wrote {p.out}/ (results.csv, sweep.yaml{', runs/' if args.save_logs else ''})")
     if args.plot:
         paths = _plots(p.out)
         print(f"wrote {len(paths)} figures into {p.out / 'plots'}/ and {p.out / 'summary.md'}")
-    return 1 if c["error"] else 0
+    failed = v["lost"] + v["diverged"]
+    if failed and not args.allow_lost:
+        print(f"exit 1: {failed} flight{'s' if failed != 1 else ''} lost or diverged (results.csv column verdict; "
+              "--allow-lost exits 0)")
+    return 1 if c["error"] or (failed and not args.allow_lost) else 0
 
 
 def cmd_sweep_plot(args: argparse.Namespace) -> int:

@@ -10,8 +10,7 @@ sim:
   integrator: euler         # MuJoCo's semi-implicit Euler; rk4 also works (tests check both)
   initial_position: [0.0, 0.0, 0.0]   # m; the paper: initial state [0, 0, 0] m
   initial_yaw: 0.0                    # rad; the paper: [0, 0, 0] rad
-  box_min: [-50.0, -50.0, -50.0]      # m: leaving this box counts as divergence
-  box_max: [50.0, 50.0, 50.0]
+  # no world box (sim.box_min, sim.box_max): a run diverges when it is farther than verdict.diverge_error from the reference
   seed: 0
 
 model:
@@ -86,3 +85,10 @@ controller:
     eps: 0.01               # bound of the singular term's |e|
     attitude_feedforward: false  # phi_d'', theta_d'' in u_eq: off, see controllers/gftsm.py
   params: {}
+
+verdict:                    # when a flight is tracked, lost or diverged (not in the paper; docs/verdicts.md)
+  max_error: 0.5            # m: |pos - pos_ref| above this for `hold` seconds is lost
+  hold: 1.0                 # s
+  max_saturation: 0.9       # an actuator at a limit in > 90 % of a `hold`-long window is lost
+  start_after: 0.0          # s: judged from t = 0 (the paper starts on the reference)
+  diverge_error: 50.0       # m from the reference: the run stops as diverged

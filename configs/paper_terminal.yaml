@@ -15,14 +15,6 @@ sim:
   - 0.0
   - 0.0
   initial_yaw: 0.0
-  box_min:
-  - -50.0
-  - -50.0
-  - -50.0
-  box_max:
-  - 50.0
-  - 50.0
-  - 50.0
   seed: 0
 model:
   path: paper_quad

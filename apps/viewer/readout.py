@@ -34,11 +34,10 @@ def update_metrics(tracks: list[Track]) -> None:
         if sim.n_logged < 2:
             tr.metrics = {}
             continue
-        md = sim.cfg.events.mass_drop
         log: dict[str, Any] = log_rows(sim, slice(0, sim.n_logged))  # views: the shown metrics need only these
         log["ctrl_range"] = np.stack([sim.airframe.lo, sim.airframe.hi], axis=1)
         log["status"] = sim.status if sim.status != "running" else "incomplete"
-        tr.metrics = compute_metrics(log, mass_drop_time=md.time if md.enabled else None)
+        tr.metrics = compute_metrics(log, sim.cfg)  # the run's mass drop and verdict thresholds
 
 
 def saturated(sim: Simulation, tol: float = 1e-6) -> bool:
@@ -62,7 +61,7 @@ def air_line(sim: Simulation) -> str:
 
 
 def markdown(app: ViewerApp) -> str:
-    """Markdown: sim time, RTF, and per vehicle RMSE so far, saturation, mass, status."""
+    """Markdown: sim time, RTF, and per vehicle RMSE so far, saturation, mass, status, verdict."""
     sims, tracks = app.sims, app.tracks
     dur = sims[0].cfg.sim.duration if sims else 0.0
     spd = "max" if app.speed == math.inf else f"{app.speed:g}x"
@@ -86,6 +85,8 @@ def markdown(app: ViewerApp) -> str:
         ("at a limit now", lambda tr: "yes" if saturated(tr.sim) else "no"),
         ("mass (kg)", lambda tr: f"{tr.sim.mass:.3f}"),
         ("status", lambda tr: tr.sim.status),
+        ("verdict" + (" so far" if any(tr.sim.status == "running" for tr in tracks) else ""),
+         lambda tr: str(tr.metrics.get("verdict_text") or "–")),
     ]
     for name, fn in rows:
         lines.append(f"| {name} | " + " | ".join(fn(tr) for tr in tracks) + " |")

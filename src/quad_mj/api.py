@@ -152,13 +152,41 @@ class Result:
 
     @property
     def status(self) -> str:
-        """``'completed'`` or ``'diverged at t=... s: <reason>'``."""
+        """How the simulation ended: ``'completed'`` (it reached its configured duration, whether or
+        not the vehicle tracked: see :attr:`verdict`) or ``'diverged at t=... s: <reason>'``."""
         return str(self.log.get("status", ""))
 
     @property
     def completed(self) -> bool:
-        """True if the run reached its configured duration."""
+        """True if the simulation reached its configured duration. A lost flight completes too: test
+        :attr:`ok` for a flight that tracked."""
         return self.status == "completed"
+
+    @property
+    def verdict(self) -> str:
+        """``'tracked'``, ``'lost'`` or ``'diverged'`` (:mod:`quad_mj.verdict`, thresholds: the config's
+        ``verdict`` section)."""
+        return str(self._verdict().level)
+
+    @property
+    def verdict_text(self) -> str:
+        """The verdict in one line, e.g. ``'lost at t = 8.20 s: |e| > 0.5 m for 1 s; ...'`` (what
+        ``quad-mj run`` prints as its status line)."""
+        return self._verdict().text
+
+    @property
+    def ok(self) -> bool:
+        """True if the flight tracked its reference (``verdict == 'tracked'``): what ``quad-mj run``
+        exits 0 for."""
+        return self.verdict == "tracked"
+
+    def _verdict(self) -> Any:
+        from quad_mj.verdict import Verdict, judge_log
+
+        m = self.metrics
+        if isinstance(m.get("verdict"), str) and isinstance(m.get("verdict_text"), str):
+            return Verdict(m["verdict"], m.get("lost_at"), m["verdict_text"])
+        return judge_log(self.log, self.config.verdict)  # metrics saved before verdicts existed
 
     def save(self, folder: str | os.PathLike[str], *, figures: bool = False) -> Path:
         """Write ``folder/`` log.npz, log.csv, metrics.json, config.yaml (as ``quad-mj run --out``;
@@ -222,7 +250,9 @@ def check_flyable(cfg: Config) -> None:
       were measured on that helix: for another trajectory (a hover, a user's path) the
       verdict is a :class:`QuadMjWarning` and the run flies;
     * a :class:`QuadMjWarning` when the vehicle starts in contact with something (a floor its
-      geoms collide with: the paper's helix starts at z = 0).
+      geoms collide with: the paper's helix starts at z = 0): with ``sim.floor_start: lift`` (the
+      default) it says how far the start and the trajectory are raised, with ``off`` that the
+      flight starts touching it.
 
     Raises:
       QuadMjError: one line with the verdict's reasons.
@@ -235,7 +265,7 @@ def check_flyable(cfg: Config) -> None:
     from quad_mj.config import load_config
     from quad_mj.errors import QuadMjWarning
     from quad_mj.flyability import judge
-    from quad_mj.groups import start_contacts
+    from quad_mj.groups import floor_lift, start_contacts
     from quad_mj.paths import resolve_model
 
     path = resolve_model(cfg.model.path)
@@ -252,17 +282,24 @@ def check_flyable(cfg: Config) -> None:
     touching = start_contacts(m, root, cfg.sim.initial_position, cfg.sim.initial_yaw)
     if touching:
         more = f" (and {len(touching) - 1} more)" if len(touching) > 1 else ""
-        warnings.warn(f"{path}: at t = 0 the vehicle touches: {touching[0]}{more}; the flight feels those "
-                      "contacts (start higher with sim.initial_position and the trajectory, or fly the airframe's "
-                      "file without the floor; docs/airframes.md)", QuadMjWarning, stacklevel=3)
+        if cfg.sim.floor_start == "lift":
+            dz = floor_lift(m, root, cfg.sim.initial_position, cfg.sim.initial_yaw, cfg.sim.floor_clearance)
+            warnings.warn(f"{path}: at t = 0 the vehicle would touch: {touching[0]}{more}; the start and the "
+                          f"trajectory are raised by {dz:.3f} m (sim.floor_start: lift, {cfg.sim.floor_clearance:g} m "
+                          "clear; docs/verdicts.md)", QuadMjWarning, stacklevel=3)
+        else:
+            warnings.warn(f"{path}: at t = 0 the vehicle touches: {touching[0]}{more}; the flight feels those "
+                          "contacts (sim.floor_start: lift raises the start and the trajectory clear of them; "
+                          "docs/verdicts.md)", QuadMjWarning, stacklevel=3)
 
 
 def _simulate(cfg: Config, progress: Callable[[float], None] | None) -> Result:
     from quad_mj.metrics import compute_metrics
     from quad_mj.simulation import Simulation
 
-    log = Simulation(cfg).run(progress=progress)
-    return Result(cfg, log, compute_metrics(log, cfg))
+    sim = Simulation(cfg)
+    log = sim.run(progress=progress)
+    return Result(sim.cfg, log, compute_metrics(log, sim.cfg))  # sim.cfg: lifted off a floor (sim.floor_start)
 
 
 def run(config: ConfigLike = None, *, model: str | os.PathLike[str] | None = None, controller: str | None = None,
@@ -275,7 +312,8 @@ def run(config: ConfigLike = None, *, model: str | os.PathLike[str] | None = Non
     refused; the files appear together at the end). figures: with ``out``, also the
     single-run figures. progress: called with the fraction done (0..1) now and then.
 
-    A divergence is a result (``result.status`` says where and why), not an exception.
+    A lost or diverged flight is a result (``result.verdict``, ``result.verdict_text`` say how and
+    from when; ``result.ok`` is True only for a flight that tracked), not an exception.
 
     Raises:
       ConfigError, ModelError: bad config or airframe. QuadMjError: a bad ``out`` or ``progress``
@@ -358,8 +396,13 @@ class Comparison:
 
     @property
     def completed(self) -> bool:
-        """True if every run completed."""
+        """True if every run reached its duration (lost flights too: see :attr:`ok`)."""
         return all(r.completed for r in self.results.values())
+
+    @property
+    def ok(self) -> bool:
+        """True if every controller tracked (``quad-mj compare`` exits 0 only then)."""
+        return all(r.ok for r in self.results.values())
 
     def __getitem__(self, name: str) -> Result:
         return self.results[name]
@@ -371,13 +414,15 @@ class Comparison:
         return metrics_table(self.metrics)
 
     def to_dataframe(self) -> pd.DataFrame:
-        """One row per controller (index ``controller``), one column per metric plus ``status``.
+        """One row per controller (index ``controller``), one column per metric (``verdict`` among them)
+        plus ``status``.
 
         Raises:
           ImportError: pandas is not installed.
         """
         pd = _pandas()
-        rows = [{"controller": n, "status": r.status, **r.metrics} for n, r in self.results.items()]
+        rows = [{"controller": n, "status": r.status, "verdict": r.verdict, **r.metrics}
+                for n, r in self.results.items()]
         return pd.DataFrame(rows).set_index("controller")
 
     def save(self, folder: str | os.PathLike[str], *, command: str = "quad-mj compare") -> Path:
@@ -422,7 +467,9 @@ def _report(cfg: Config, metrics: dict[str, Any], logs: dict[str, Any], figs: li
         + (f"{100 * cfg.events.mass_drop.fraction:g} % at {cfg.events.mass_drop.time:g} s"
            if cfg.events.mass_drop.enabled else "off") + ".",
         "",
-        "Status: " + ", ".join(f"{n}: {lg['status']}" for n, lg in logs.items()),
+        "Verdicts (thresholds: the config's `verdict` section):",
+        "",
+        *(f"- {n}: {m.get('verdict_text') or lg['status']}" for (n, lg), m in zip(logs.items(), metrics.values())),
         "",
         metrics_table(metrics),
         "",

@@ -17,6 +17,7 @@ import re
 from pathlib import Path
 from typing import Any, Literal
 
+import numpy as np
 import yaml
 
 from quad_mj.airframe import MAX_MOTOR_TAU
@@ -31,8 +32,9 @@ from quad_mj.drag import DragCfg
 from quad_mj.errors import ConfigError
 from quad_mj.events import EventsCfg
 from quad_mj.paths import resolve_config
-from quad_mj.references import TrajectoryCfg
+from quad_mj.references import TrajectoryCfg, make_reference
 from quad_mj.sensors import SensorsCfg
+from quad_mj.verdict import VerdictCfg
 from quad_mj.wind import WindCfg
 
 __all__ = ["Config", "SimCfg", "ModelCfg", "PlantCfg", "ControllerCfg", "NominalCfg", "load_config", "dump_config",
@@ -163,9 +165,18 @@ class SimCfg:
     mass, which an airframe may hold off its frame (Menagerie's X2: 5.4 cm above; `quad-mj inspect` prints it)."""
     initial_yaw: float = 0.0
     """rad."""
-    box_min: list[float] = dataclasses.field(default_factory=lambda: [-50.0, -50.0, -50.0])
-    """Divergence box, m, world: leaving it stops the run."""
-    box_max: list[float] = dataclasses.field(default_factory=lambda: [50.0, 50.0, 50.0])
+    box_min: list[float] | None = None
+    """A world box's lower corner [x, y, z], m: leaving the box stops the run as diverged (null: no
+    lower bound; gym tasks set one). Divergence from the reference is ``verdict.diverge_error``."""
+    box_max: list[float] | None = None
+    """The world box's upper corner [x, y, z], m (null: no upper bound)."""
+    floor_start: Literal["lift", "off"] = "lift"
+    """A vehicle that would start touching the world (a floor under the paper's helix, which starts
+    at z = 0): 'lift' raises the start and the whole trajectory (``trajectory.offset``) until it is
+    ``floor_clearance`` above the contact, so the flight starts hovering at the reference and is
+    judged from t = 0; 'off' flies it from the floor as configured (docs/verdicts.md)."""
+    floor_clearance: float = 1.0
+    """m: the height the lift leaves between the vehicle and what it touched (above ground effect)."""
     seed: int = 0
     """Seed for everything random in a run (wind turbulence, sensor noise): an integer in
     [0, 2**53]; the same seed gives the same bits."""
@@ -189,14 +200,25 @@ class SimCfg:
         check(self.log_every <= max(ticks, 1), f"{path}.log_every",
               f"{self.log_every} is more than the run's {ticks} control ticks (the log would hold one sample)")
         for k in ("initial_position", "box_min", "box_max"):
-            check(len(getattr(self, k)) == 3, f"{path}.{k}", f"needs 3 values, got {len(getattr(self, k))}")
-        check(all(a < b for a, b in zip(self.box_min, self.box_max)), f"{path}.box_max",
-              "must exceed sim.box_min on every axis")
-        check(all(a < p < b for a, p, b in zip(self.box_min, self.initial_position, self.box_max)),
-              f"{path}.initial_position", "must lie inside the divergence box")
+            v = getattr(self, k)
+            check(v is None or len(v) == 3, f"{path}.{k}", f"needs 3 values, got {len(v or [])}")
+        lo, hi = self.box
+        check(all(a < b for a, b in zip(lo, hi)), f"{path}.box_max", "must exceed sim.box_min on every axis")
+        check(all(a < p < b for a, p, b in zip(lo, self.initial_position, hi)),
+              f"{path}.initial_position", "must lie inside the world box (sim.box_min, sim.box_max)")
         check(abs(self.initial_yaw) <= 1e3, f"{path}.initial_yaw",
               f"must be within +-1000 rad, got {self.initial_yaw:g}")
         check(self.seed >= 0, f"{path}.seed", f"must be an integer >= 0, got {self.seed}")
+        check(self.floor_start in ("lift", "off"), f"{path}.floor_start",
+              f"must be 'lift' or 'off', got {self.floor_start!r}")
+        check(math.isfinite(self.floor_clearance) and 0 <= self.floor_clearance <= 100, f"{path}.floor_clearance",
+              f"must be in [0, 100] m, got {self.floor_clearance}")
+
+    @property
+    def box(self) -> tuple[list[float], list[float]]:
+        """The world box's corners, m (-inf / inf where sim.box_min / box_max is null)."""
+        return (list(self.box_min) if self.box_min is not None else [-math.inf] * 3,
+                list(self.box_max) if self.box_max is not None else [math.inf] * 3)
 
     @property
     def n_log(self) -> int:
@@ -317,6 +339,8 @@ class Config:
     """Aerodynamic drag in that air: body (MuJoCo's ellipsoid model) and rotor drag (:mod:`quad_mj.drag`; off)."""
     sensors: SensorsCfg = dataclasses.field(default_factory=SensorsCfg)
     """What the controller sees: noise, gyro bias, delay (:mod:`quad_mj.sensors`; off by default)."""
+    verdict: VerdictCfg = dataclasses.field(default_factory=VerdictCfg)
+    """When a flight counts as tracked, lost or diverged (:mod:`quad_mj.verdict`)."""
 
     def validate(self, path: str) -> None:
         from quad_mj.controllers.base import get_controller, load_module
@@ -331,6 +355,10 @@ class Config:
         if self.wind.enabled and not self.drag.enabled:
             raise ConfigError("wind: the air acts on the vehicle only through drag: set drag.rotor and/or drag.body "
                               "to true (docs/robustness.md)")
+        e0 = math.dist(self.sim.initial_position, make_reference(self.trajectory).sample_array(np.zeros(1))[0, :3])
+        check(e0 < self.verdict.diverge_error, "sim.initial_position",
+              f"{self.sim.initial_position} is {e0:.4g} m from the reference's start, beyond "
+              f"verdict.diverge_error = {self.verdict.diverge_error:g} m (the run would diverge at once)")
         dt = 1.0 / self.sim.physics_hz
         p = self.plant
         if p.motor_dyntype == "filter" and 0 < p.motor_tau < dt * (1 - 1e-12):

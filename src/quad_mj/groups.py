@@ -19,10 +19,10 @@ import mujoco
 import numpy as np
 
 from quad_mj.airframe import set_motor_dynamics
-from quad_mj.errors import ModelError
+from quad_mj.errors import ConfigError, ModelError
 from quad_mj.physics_only import strip_visual_geoms
 
-__all__ = ["LanesCoupledError", "group_model", "lane_coupling", "lane_prefix", "start_contacts"]
+__all__ = ["LanesCoupledError", "floor_lift", "group_model", "lane_coupling", "lane_prefix", "start_contacts"]
 
 
 class LanesCoupledError(ModelError):
@@ -107,6 +107,34 @@ def start_contacts(m: mujoco.MjModel, root: int, position: list[float], yaw: flo
     geom = mujoco.mjtObj.mjOBJ_GEOM
     pairs = dict.fromkeys((int(c.geom1), int(c.geom2)) for c in d.contact[: d.ncon])
     return [f"{_name(m, geom, a, 'geom')} with {_name(m, geom, b, 'geom')}" for a, b in pairs]
+
+
+def floor_lift(m: mujoco.MjModel, root: int, position: list[float], yaw: float, clearance: float) -> float:
+    """How far (m) to raise a start at ``position`` (m, world), ``yaw`` (rad) so that the free body
+    ``root`` of ``m`` touches nothing, plus ``clearance`` (m); 0.0 when it touches nothing already.
+    The touching height is found to 1 mm (doubling, then bisection on :func:`start_contacts`).
+
+    Raises:
+      ConfigError: naming sim.floor_start, when 100 m up still touches.
+    """
+    x, y, z = (float(v) for v in position)
+
+    def touches(dz: float) -> bool:
+        return bool(start_contacts(m, root, [x, y, z + dz], yaw))
+
+    if not touches(0.0):
+        return 0.0
+    hi = 0.01
+    while touches(hi):
+        hi *= 2.0
+        if hi > 100.0:
+            raise ConfigError(f"sim.floor_start: the start at {list(position)} still touches something 100 m up; "
+                              "set sim.floor_start: off or move sim.initial_position")
+    lo = 0.0
+    while hi - lo > 1e-3:
+        mid = 0.5 * (lo + hi)
+        lo, hi = (mid, hi) if touches(mid) else (lo, mid)
+    return hi + clearance
 
 
 def _drop_textures(spec: mujoco.MjSpec) -> None:

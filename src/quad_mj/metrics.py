@@ -17,6 +17,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from quad_mj.results import samples_2d
+from quad_mj.verdict import judge_log, saturated_samples
 
 if TYPE_CHECKING:
     from quad_mj.config import Config
@@ -116,7 +117,15 @@ METRIC_DOCS: dict[str, tuple[str, str]] = {
     "duration": ("s", "Logged run time t[-1] - t[0] (0 for fewer than two samples)."),
     "samples": ("-", "Number of logged samples N."),
     "diverged": ("-", "True if the run's status reports a divergence."),
+    "verdict": ("-", "tracked, lost or diverged, judged from the log under the config's verdict section "
+                     "(quad_mj.verdict; docs/verdicts.md)."),
+    "lost_at": ("s", "When the flight was lost or diverged (undefined when tracked)."),
+    "verdict_text": ("-", "The verdict in one line: how and from when (e.g. 'lost at t = 8.20 s: |e| > 0.5 m "
+                          "for 1 s; ...')."),
 }
+
+#: metrics left out of the default tables (long text: the CLI prints it as the status line)
+_NOT_IN_TABLES = ("verdict_text",)
 
 
 def wrap_angle(a: np.ndarray) -> np.ndarray:
@@ -212,12 +221,16 @@ def compute_metrics(
     (from t = 0) and att_rms_drop_* (from the drop). recovery_band: m, for z_recovery_time.
     steady_window: s, the tail
     used for steady_err_*. sat_tol: command units, distance to a limit counted as saturated.
-    Values are floats or None (``samples`` an int, ``diverged`` a bool); never NaN.
+    Values are floats or None (``samples`` an int, ``diverged`` a bool, ``verdict`` and
+    ``verdict_text`` strings); never NaN. The verdict's thresholds are the config's ``verdict``
+    section (without a config: :class:`~quad_mj.verdict.VerdictCfg`'s defaults).
     """
+    vcfg = None
     if config is not None:
         if mass_drop_time is not None:
             raise TypeError("compute_metrics: give config or mass_drop_time, not both")
         mass_drop_time = config.events.mass_drop.drop_time
+        vcfg = config.verdict
     t = np.asarray(log.get("t", np.empty(0)), dtype=float).reshape(-1)
     n = t.shape[0]
     status = str(log.get("status", ""))
@@ -275,10 +288,10 @@ def compute_metrics(
     if u is not None and n and "ctrl_range" in log:
         rng = np.asarray(log["ctrl_range"], dtype=float).reshape(-1, 2)
         if rng.shape[0] == u.shape[1]:
-            at_limit = np.zeros(n, dtype=bool)  # any actuator at a limit, column by column (fast)
-            for j in range(u.shape[1]):
-                at_limit |= (u[:, j] <= rng[j, 0] + sat_tol) | (u[:, j] >= rng[j, 1] - sat_tol)
+            at_limit = saturated_samples(u, rng, sat_tol)
             out["saturation_fraction"] = _num(np.count_nonzero(at_limit) / n)
+    v = judge_log(log, vcfg, sat_tol)
+    out["verdict"], out["lost_at"], out["verdict_text"] = v.level, v.since, v.text
     return out
 
 
@@ -304,7 +317,7 @@ def _rows(metrics_by_name: Mapping[str, Mapping[str, Any]], keys: Iterable[str] 
     if keys is None:
         present = {k for m in metrics_by_name.values() for k in m}
         extra = [k for m in metrics_by_name.values() for k in m if k not in METRIC_DOCS]
-        keys = [k for k in METRIC_DOCS if k in present] + list(dict.fromkeys(extra))
+        keys = [k for k in METRIC_DOCS if k in present and k not in _NOT_IN_TABLES] + list(dict.fromkeys(extra))
     return [
         [k, METRIC_DOCS.get(k, ("", ""))[0], *(_fmt(m.get(k)) for m in metrics_by_name.values())]
         for k in keys

@@ -5,7 +5,8 @@ declared workspaces (:mod:`quad_mj.workspace`), so no kernel holds a literal off
 
 * :data:`PLANT` (float64, in the runner's arena): the state the controller sees, the plant
   loads (the paper's disturbances, the true mass and inertia, the rotor gyroscopic term),
-  the CoM offsets, the box, flags and the mixer;
+  the CoM offsets, the divergence bounds (the world box, the distance from the reference), flags
+  and the mixer;
 * :data:`LANE` (int64, one row of the runner's lane table): where the lane's vehicle is in
   MjData (qpos/qvel addresses, body, first actuator), where its workspaces, controller
   output, log and chunk inputs are in the arena, which compiled controller it runs, and
@@ -72,10 +73,10 @@ from quad_mj.workspace import Field, Workspace
 
 __all__ = ["PLANT", "LANE", "CLOCK", "OUT", "plant_layout", "row_width", "log_columns", "read_state", "apply_loads",
            "check_state", "log_row", "lane_sense", "lane_act", "lane_diverge", "OK", "NONFINITE_STATE",
-           "MUJOCO_WARNING", "OUT_OF_BOX", "NONFINITE_OUTPUT", "claim_tick", "end_tick", "new_clock", "reset_clock",
-           "step_time", "NOT_PENDING", "NO_TICK"]
+           "MUJOCO_WARNING", "OUT_OF_BOX", "OFF_TRACK", "NONFINITE_OUTPUT", "claim_tick", "end_tick", "new_clock",
+           "reset_clock", "step_time", "NOT_PENDING", "NO_TICK"]
 
-OK, NONFINITE_STATE, OUT_OF_BOX, NONFINITE_OUTPUT, MUJOCO_WARNING = 0, 1, 2, 3, 4
+OK, NONFINITE_STATE, OUT_OF_BOX, NONFINITE_OUTPUT, MUJOCO_WARNING, OFF_TRACK = 0, 1, 2, 3, 4, 5
 
 PLANT = Workspace("plant", [
     Field("state", (STATE.size,), "SI", "the state the controller sees (quad_mj.types.STATE order)"),
@@ -90,6 +91,7 @@ PLANT = Workspace("plant", [
     Field("com", (3,), "m", "CoM offset from the body frame origin, body frame"),
     Field("box_min", (3,), "m", "the allowed box's lower corner, world"),
     Field("box_max", (3,), "m", "the allowed box's upper corner, world"),
+    Field("div_err2", (1,), "m^2", "the square of the largest distance from the reference (verdict.diverge_error)"),
     Field("clipped", (1,), "-", "1: the last mix clipped"),
     Field("div_t", (1,), "s", "time of the lane's divergence"),
     Field("loff_on", (1,), "-", "1: the vehicle's CoM is not its free body's own CoM"),
@@ -98,7 +100,7 @@ PLANT = Workspace("plant", [
 ])
 """A lane's float64 workspace in the runner's arena (``mix`` = mixer_size(nu))."""
 (P_ST, P_DIST_ON, P_MASS, P_INERTIA, P_GYRO_H, P_AMP, P_OMEGA, P_PHASE, P_COM_ON, P_COM, P_BOX_MIN, P_BOX_MAX,
- P_CLIPPED, P_DIV_T, P_LOFF_ON, P_LOFF, P_MIX) = PLANT.offsets(*(f.name for f in PLANT.fields))
+ P_DIV_ERR2, P_CLIPPED, P_DIV_T, P_LOFF_ON, P_LOFF, P_MIX) = PLANT.offsets(*(f.name for f in PLANT.fields))
 
 
 def plant_layout(nu: int):  # noqa: ANN201  (a workspace.Layout)
@@ -246,8 +248,9 @@ def apply_loads(t: float, qvel: np.ndarray, va: int, xmat: np.ndarray, xa: int, 
 
 
 @njit(inline=True)
-def check_state(W: np.ndarray, so: int) -> int:
-    """OK, NONFINITE_STATE or OUT_OF_BOX for the lane's state."""
+def check_state(W: np.ndarray, so: int, X: np.ndarray, ro: int) -> int:
+    """OK, NONFINITE_STATE, OUT_OF_BOX (outside the world box) or OFF_TRACK (farther than
+    ``div_err2``'s root from the reference position X[ro + R_X:], m) for the lane's state."""
     o = so + P_ST
     acc = 0.0
     for i in range(S_X, N_STATE):
@@ -257,6 +260,12 @@ def check_state(W: np.ndarray, so: int) -> int:
     for i in range(3):
         if not (W[so + P_BOX_MIN + i] < W[o + S_X + i] < W[so + P_BOX_MAX + i]):
             return OUT_OF_BOX
+    e2 = 0.0
+    for i in range(3):
+        d = W[o + S_X + i] - X[ro + R_X + i]
+        e2 += d * d
+    if e2 > W[so + P_DIV_ERR2]:
+        return OFF_TRACK
     return OK
 
 
@@ -309,7 +318,7 @@ def lane_sense(tick: bool, t: float, v: int, qpos: np.ndarray, qvel: np.ndarray,
     if not tick:
         return OK
     read_state(t, qpos, lanes[v, L_QA], qvel, va, xmat, 9 * b, W, so)
-    code = check_state(W, so)
+    code = check_state(W, so, X, lanes[v, L_REF] + clock[C_RI] * REF_W)
     if code == OK and eo >= 0:
         effects_sense(W, so + P_ST, W, eo, X, lanes[v, L_NOISE] + NOISE_PER_TICK * clock[C_RI], clock[C_TICKS] - 1)
     return code

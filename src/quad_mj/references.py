@@ -294,9 +294,13 @@ class TrajectoryCfg:
     circle: CircleCfg = field(default_factory=CircleCfg)
     figure8: Figure8Cfg = field(default_factory=Figure8Cfg)
     waypoints: WaypointsCfg = field(default_factory=WaypointsCfg)
+    offset: list[float] = field(default_factory=lambda: [0.0, 0.0, 0.0])
+    """[dx, dy, dz], m (world): added to every position of the reference (``sim.floor_start: lift``
+    raises dz for a start on the floor)."""
 
     def validate(self, path: str) -> None:
         _check_kind(self.kind, f"{path}.kind")
+        _check_vector(self.offset, 3, f"{path}.offset", "[dx, dy, dz]")
         if self.kind == "waypoints":
             n = len(self.waypoints.points)
             check(n >= 2, f"{path}.waypoints.points", f"need at least 2 waypoints, got {n}")
@@ -755,4 +759,28 @@ _CLASSES: dict[str, type[Reference]] = {
 def make_reference(cfg: TrajectoryCfg) -> Reference:
     """The reference selected by ``cfg.kind``, built from its sub-section."""
     _check_kind(cfg.kind, "trajectory.kind")
-    return _CLASSES[cfg.kind](getattr(cfg, cfg.kind))
+    ref = _CLASSES[cfg.kind](getattr(cfg, cfg.kind))
+    return _Offset(ref, cfg.offset) if any(v != 0 for v in cfg.offset) else ref
+
+
+class _Offset(Reference):
+    """A reference moved by a constant ``offset`` (3,) m, world (``trajectory.offset``)."""
+
+    def __init__(self, inner: Reference, offset: list[float]) -> None:
+        self.inner = inner
+        self.kind = inner.kind  # type: ignore[misc]
+        self.end_time = inner.end_time
+        self._dx, self._dy, self._dz = (float(v) for v in offset)
+
+    def sample(self, t: float, out: RefSample) -> RefSample:
+        self.inner.sample(t, out)
+        out.x += self._dx
+        out.y += self._dy
+        out.z += self._dz
+        return out
+
+    def _fill(self, t: np.ndarray, out: np.ndarray) -> None:
+        self.inner._fill(t, out)
+        out[:, 0] += self._dx
+        out[:, 1] += self._dy
+        out[:, 2] += self._dz

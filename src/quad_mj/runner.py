@@ -19,7 +19,8 @@ step of :mod:`quad_mj.stepgen` when a controller comes from the user's module); 
 it calls that step's two halves and the Python ``update``s between them. Either way the
 numbers are the same (``tests/test_runner.py``). Timed events (the mass drop) fire between
 steps; the reference is sampled once per chunk of steps. A lane that diverges (non-finite
-state or output, leaving the box, a MuJoCo warning) stops with its log up to that moment
+state or output, farther than ``verdict.diverge_error`` from the reference, leaving the world
+box, a MuJoCo warning) stops with its log up to that moment
 and a status naming the time and the quantity; the others fly on. Nothing in the per-step
 path allocates: every buffer lives in one arena allocated here.
 
@@ -56,7 +57,7 @@ from quad_mj.disturbances import Disturbance
 from quad_mj.effects import Effects, disable_native_fluid, uses_native_fluid
 from quad_mj.errors import ConfigError, QuadMjError
 from quad_mj.events import set_body_mass
-from quad_mj.groups import LanesCoupledError, group_model, lane_coupling
+from quad_mj.groups import LanesCoupledError, floor_lift, group_model, lane_coupling
 from quad_mj.groups import lane_prefix as _prefix
 from quad_mj.mixer import Mixer, fill_mixer
 from quad_mj.paths import resolve_model
@@ -86,7 +87,7 @@ from quad_mj.stepgen import step_module
 from quad_mj.types import RefSample, State
 from quad_mj.wind import GustCfg
 
-__all__ = ["Runner", "Lane", "control_callback", "log_dict", "check_memory", "available_memory", "group_key",
+__all__ = ["Runner", "Lane", "control_callback", "log_dict", "lifted", "check_memory", "available_memory", "group_key",
            "INTEGRATORS"]
 
 INTEGRATORS = {
@@ -216,6 +217,25 @@ def spin_up(m: mujoco.MjModel, d: mujoco.MjData, ca: int, nu: int) -> None:
             d.act[adr] = d.ctrl[a]
 
 
+def lifted(m: mujoco.MjModel, af: Airframe, cfg: Config) -> Config:
+    """``cfg``, or with ``sim.floor_start: lift`` and a start that touches the world (a floor), a copy
+    whose start and trajectory (``trajectory.offset``) are raised by :func:`quad_mj.groups.floor_lift`.
+
+    Raises:
+      ConfigError: naming sim.floor_start, when no height up to 100 m clears the start.
+    """
+    if cfg.sim.floor_start != "lift":
+        return cfg
+    root = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_BODY, af.body_name)
+    dz = floor_lift(m, root, cfg.sim.initial_position, cfg.sim.initial_yaw, cfg.sim.floor_clearance)
+    if dz == 0.0:
+        return cfg
+    out = copy.deepcopy(cfg)
+    out.sim.initial_position[2] += dz
+    out.trajectory.offset[2] += dz
+    return out
+
+
 def log_dict(buf: np.ndarray, cols: dict[str, slice], af: Airframe, status: str, controller: str,
              copy: bool = True) -> dict[str, Any]:
     """The documented log dict from rows ``buf`` (N, n_cols) laid out by ``cols``: copies, or
@@ -314,7 +334,8 @@ class Lane:
         off = af.com_offset
         p.com_on[0] = 0.0 if np.allclose(off, 0) else 1.0
         p.com[:] = off
-        p.box_min[:], p.box_max[:] = cfg.sim.box_min, cfg.sim.box_max
+        p.box_min[:], p.box_max[:] = cfg.sim.box
+        p.div_err2[0] = cfg.verdict.diverge_error ** 2
 
     # ---- the plant's mass properties ----------------------------------------------------
     def restore_plant(self) -> None:
@@ -422,6 +443,13 @@ class Lane:
             (bx0, by0, bz0), (bx1, by1, bz1) = self.p.box_min.tolist(), self.p.box_max.tolist()
             return (f"position ({ST[1]:.3g}, {ST[2]:.3g}, {ST[3]:.3g}) m left the box "
                     f"[{bx0:g}, {bx1:g}] x [{by0:g}, {by1:g}] x [{bz0:g}, {bz1:g}]")
+        if code == plant.OFF_TRACK:
+            t = float(self.p.div_t[0])
+            r = self.reference.sample_array(np.array([t]))[0, :3]
+            e = math.dist(ST[1:4], r)
+            return (f"position ({ST[1]:.3g}, {ST[2]:.3g}, {ST[3]:.3g}) m is {e:.4g} m from the reference "
+                    f"({r[0]:.3g}, {r[1]:.3g}, {r[2]:.3g}) m, beyond verdict.diverge_error = "
+                    f"{self.cfg.verdict.diverge_error:g} m")
         c = self.controller
         if self.compiled:
             c.read_outputs()  # type: ignore[attr-defined]
@@ -480,6 +508,7 @@ class Runner:
         self.model_path = path = resolve_model(cfg0.model.path)
         solo = self._vehicle_model(cfg0, path)
         self.airframe = af = airframe_from_model(solo, str(path), cfg0.model.body)
+        cfgs = [lifted(solo, af, cfg) for cfg in cfgs]
         if G == 1:
             self.model = m = solo
         else:

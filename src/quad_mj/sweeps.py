@@ -50,9 +50,10 @@ one row per finished run to ``DIR/results.csv`` (appended and flushed by the par
 process) with the columns of :func:`columns`: ``run_id``, ``sample`` (the random draw's
 index, when there is a ``random`` section), every varied key (with ``cases``: ``case``, the
 case's name, and every key some case sets, empty where this case does not), ``status``
-(``completed``, ``diverged`` or ``error``), ``message`` (the divergence or the
-exception), every metric of :data:`~quad_mj.metrics.METRIC_DOCS` and
-``wall_time_s``. With ``resume`` the finished ids (completed or diverged) of an
+(``completed``, ``diverged`` or ``error``: how the simulation ended), ``message`` (the
+divergence, the exception, or how a completed flight was lost), every metric of
+:data:`~quad_mj.metrics.METRIC_DOCS` (``verdict``: tracked, lost or diverged, and
+``verdict_text``, ``lost_at``) and ``wall_time_s``. With ``resume`` the finished ids (completed or diverged) of an
 existing ``results.csv`` are skipped; rows with status ``error`` (an exception may be
 transient: a killed worker, memory) are dropped and run again. The resolved spec is
 written to ``DIR/sweep.yaml``; ``save_logs`` adds ``DIR/runs/<run_id>/`` (log.npz,
@@ -639,7 +640,7 @@ def run_one(spec: RunSpec) -> dict[str, Any]:
 
         cfg = load_config(data=spec.config)
         sim = Simulation(cfg)
-        return _row(spec, cfg, sim.run(), time.perf_counter() - t0)
+        return _row(spec, sim.cfg, sim.run(), time.perf_counter() - t0)  # sim.cfg: lifted off a floor
     except Exception as e:  # a failing run is a result, not a crash of the sweep
         status = str(getattr(sim, "status", ""))
         text = status if status.startswith("failed at") else f"{type(e).__name__}: {e}"
@@ -675,7 +676,7 @@ def _row(spec: RunSpec, cfg: Any, log: dict[str, Any], wall: float) -> dict[str,
     metrics = compute_metrics(log, cfg)
     status = str(log["status"])
     if status == "completed":
-        row.update(status="completed", message="")
+        row.update(status="completed", message="" if metrics["verdict"] == "tracked" else metrics["verdict_text"])
     elif status.startswith("diverged"):
         row.update(status="diverged", message=_one_line(status))
     else:
@@ -844,6 +845,8 @@ class SweepOutcome:
     counts: Counter[str]
     """status -> rows written by this call."""
     wall_time_s: float
+    verdicts: Counter[str] = dataclasses.field(default_factory=Counter)
+    """verdict (tracked, lost, diverged) -> rows written by this call (runs that raised have none)."""
 
 
 def plan(spec: SweepSpec, out: str | Path, *, resume: bool = False, force: bool = False) -> Plan:
@@ -1094,6 +1097,7 @@ def _execute(p: Plan, executor: Executor, save_logs: bool, progress: Callable[[i
             else:
                 r.return_log = True
     counts: Counter[str] = Counter()
+    verdicts: Counter[str] = Counter()
     by_id = {r.run_id: r for r in todo}
     with open(results, "a", encoding="utf-8", newline="") as f:
         w = csv.writer(f, lineterminator="\n")
@@ -1110,10 +1114,12 @@ def _execute(p: Plan, executor: Executor, save_logs: bool, progress: Callable[[i
             w.writerow([_cell(row.get(c)) for c in p.columns])
             f.flush()
             counts[str(row.get("status"))] += 1
+            if row.get("verdict") is not None:
+                verdicts[str(row["verdict"])] += 1
             if progress is not None:
                 progress(n, len(todo))
     return SweepOutcome(out, len(p.runs), len(p.runs) - len(todo), len(todo), counts,
-                        time.perf_counter() - t0)
+                        time.perf_counter() - t0, verdicts)
 
 
 def _results(executor: Executor, todo: list[RunSpec], batch: int) -> Iterator[tuple[RunSpec, Any]]:
