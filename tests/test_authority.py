@@ -127,8 +127,21 @@ def test_force_flies_it_anyway(write_mjcf, tmp_path, how):
     p = write_mjcf(MENAGERIE_CF2, "cf2_menagerie.xml")
     out = tmp_path / "out"
     rc = main(["run", "--model", str(p), "--out", str(out), "--quiet", "--set", "sim.duration=0.2", *how])
-    assert rc in (0, 1)
+    assert rc in (0, 1)  # 0.2 s: too short to judge it lost (verdict.hold = 1 s)
     assert (out / "log.npz").is_file()
+
+
+def test_the_forced_crazyflie_is_lost_and_run_exits_1(write_mjcf, tmp_path, capsys):
+    p = write_mjcf(MENAGERIE_CF2, "cf2_menagerie.xml")
+    rc = main(["run", "--model", str(p), "--out", str(tmp_path / "o"), "--quiet", "--force", "--set", "sim.duration=3"])
+    status = [ln for ln in capsys.readouterr().out.splitlines() if ln.startswith("status: ")]
+    assert rc == 1 and status[0].startswith("status: lost at t = "), status
+
+
+def test_inspect_exits_1_when_its_verdict_is_unable_to_fly(write_mjcf, capsys):
+    p = write_mjcf(MENAGERIE_CF2, "cf2_menagerie.xml")
+    assert main(["inspect", str(p)]) == 1
+    assert "verdict: unable to fly the default scenario" in capsys.readouterr().out
 
 
 def test_run_does_not_refuse_the_bundled_airframes():

@@ -187,7 +187,7 @@ def test_the_plant_workspace_views_are_the_kernels_offsets():
     base = int(sim.lanes_table[0, plant.L_SO])
     assert np.shares_memory(p.mass, sim.arena)
     assert sim.arena[base + plant.P_MASS] == p.mass[0] == pytest.approx(sim.airframe.mass)
-    assert list(sim.arena[base + plant.P_BOX_MAX : base + plant.P_BOX_MAX + 3]) == list(sim.cfg.sim.box_max)
+    assert list(sim.arena[base + plant.P_BOX_MAX : base + plant.P_BOX_MAX + 3]) == sim.cfg.sim.box[1]
 
 
 # ----------------------------------------------------------------------------------- user controllers

@@ -254,7 +254,7 @@ def test_leaving_the_box_stops_the_run_with_a_named_time_and_quantity():
         sim.step(sim.n_steps)
     err = ei.value
     assert re.fullmatch(r"diverged at t=\d+\.\d{4} s: position \(0\.05\d*, .*\) m left the box "
-                        r"\[-50, 0\.05\] x \[-50, 50\] x \[-50, 50\] \(the log ends at t=\d+\.\d{4} s\)",
+                        r"\[-inf, 0\.05\] x \[-inf, 50\] x \[-inf, 50\] \(the log ends at t=\d+\.\d{4} s\)",
                         sim.status), sim.status
     assert str(err) == sim.status
     assert 0.1 < err.time < 0.4

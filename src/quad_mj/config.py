@@ -209,8 +209,6 @@ class SimCfg:
         check(abs(self.initial_yaw) <= 1e3, f"{path}.initial_yaw",
               f"must be within +-1000 rad, got {self.initial_yaw:g}")
         check(self.seed >= 0, f"{path}.seed", f"must be an integer >= 0, got {self.seed}")
-        check(self.floor_start in ("lift", "off"), f"{path}.floor_start",
-              f"must be 'lift' or 'off', got {self.floor_start!r}")
         check(math.isfinite(self.floor_clearance) and 0 <= self.floor_clearance <= 100, f"{path}.floor_clearance",
               f"must be in [0, 100] m, got {self.floor_clearance}")
 

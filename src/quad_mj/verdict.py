@@ -56,9 +56,6 @@ class VerdictCfg:
     tick; the world box ``sim.box_min``/``sim.box_max`` is checked as well)."""
 
     def validate(self, path: str) -> None:
-        for k in ("max_error", "hold", "max_saturation", "start_after", "diverge_error"):
-            v = getattr(self, k)
-            check(math.isfinite(v), f"{path}.{k}", f"must be a finite number, got {v}")
         check(self.max_error > 0, f"{path}.max_error", f"must be > 0 m, got {self.max_error:g}")
         check(self.hold >= 0, f"{path}.hold", f"must be >= 0 s, got {self.hold:g}")
         check(0 < self.max_saturation <= 1, f"{path}.max_saturation",
@@ -96,6 +93,13 @@ def saturated_samples(u: np.ndarray, ctrl_range: np.ndarray, tol: float = 1e-6) 
     return at
 
 
+def _ends(t: np.ndarray) -> np.ndarray:
+    """(N + 1,) the start of each sample's interval and the end of the last: a sample stands for
+    [t_k, t_k+1), the last for one more sample period (a 1 s log at 1 kHz covers 1 s, not 0.999 s)."""
+    dt = t[-1] - t[-2] if t.shape[0] > 1 else 0.0
+    return np.append(t, t[-1] + dt)
+
+
 def _first_held(t: np.ndarray, bad: np.ndarray, hold: float) -> int | None:
     """Index of the first sample that starts a stretch of ``bad`` samples lasting >= ``hold`` s
     (from its first sample to the next good one, or to the log's end); None if there is none."""
@@ -104,27 +108,27 @@ def _first_held(t: np.ndarray, bad: np.ndarray, hold: float) -> int | None:
     b = bad.astype(np.int8)
     d = np.diff(b, prepend=0, append=0)
     starts, ends = np.flatnonzero(d == 1), np.flatnonzero(d == -1)  # ends: first good sample after
-    t_end = np.append(t, t[-1])[ends]  # the next good sample's time (the last sample's at the end)
-    ok = np.flatnonzero(t_end - t[starts] >= hold - 1e-9)
+    ok = np.flatnonzero(_ends(t)[ends] - t[starts] >= hold - 1e-9)
     return int(starts[ok[0]]) if ok.size else None
 
 
 def _first_saturated(t: np.ndarray, sat: np.ndarray, hold: float, bound: float) -> tuple[int, float] | None:
     """(index, fraction) of the first window [t_k, t_k + hold) whose saturated share exceeds ``bound``;
-    windows are whole (t_k + hold <= t[-1]) unless the log is shorter than ``hold`` (then one, the log)."""
+    windows are whole (inside the log) unless the log is shorter than ``hold`` (then one: the log)."""
     n = t.shape[0]
     if bound >= 1.0 or not sat.any():
         return None
     c = np.concatenate([[0], np.cumsum(sat, dtype=np.int64)])
-    if t[-1] - t[0] < hold or hold <= 0:
+    t_end = _ends(t)[-1]
+    if t_end - t[0] < hold - 1e-9 or hold <= 0:
         if hold <= 0:
             k = int(np.argmax(sat))
             return k, 1.0
         f = c[-1] / n
         return (0, float(f)) if f > bound else None
     k = np.arange(n)
-    j = np.searchsorted(t, t + hold, "left")
-    whole = t + hold <= t[-1] + 1e-12
+    j = np.searchsorted(t, t + hold - 1e-9, "left")
+    whole = t + hold <= t_end + 1e-9
     k, j = k[whole], j[whole]
     frac = (c[j] - c[k]) / np.maximum(j - k, 1)
     hit = np.flatnonzero(frac > bound)
