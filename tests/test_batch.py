@@ -114,9 +114,9 @@ def _bumper_quad(tmp_path, floor: bool):
     return tmp_path / "scene.xml"
 
 
-def _bumper_cfgs(path, n=3):
-    return [load_config(overrides=[f"model.path={path}", "sim.duration=1", f"disturbance.scale={0.5 + 0.5 * i}"])
-            for i in range(n)]
+def _bumper_cfgs(path, n=3, *more):
+    return [load_config(overrides=[f"model.path={path}", "sim.duration=1", f"disturbance.scale={0.5 + 0.5 * i}",
+                                   *more]) for i in range(n)]
 
 
 def test_vehicles_with_colliding_geoms_do_not_touch_each_other(tmp_path):
@@ -133,7 +133,7 @@ def test_a_vehicle_that_can_touch_the_world_flies_one_per_model(tmp_path):
     a batch is refused naming the geoms, and run_batched and the sweep fly such runs one by one."""
     from quad_mj.groups import LanesCoupledError
 
-    cfgs = _bumper_cfgs(_bumper_quad(tmp_path, floor=True))
+    cfgs = _bumper_cfgs(_bumper_quad(tmp_path, floor=True), 3, "sim.floor_lift=false")  # on the floor
     with pytest.raises(LanesCoupledError, match=r"scene\.xml: its geom 'bumper' can touch geom 'floor'"):
         BatchSimulation(cfgs)
     solo = [Simulation(c).run() for c in cfgs]
@@ -146,7 +146,8 @@ def test_a_vehicle_that_can_touch_the_world_flies_one_per_model(tmp_path):
 
 def test_a_vehicle_that_starts_on_a_floor_is_warned_about(tmp_path, capsys):
     """The helix starts at z = 0: on a floor the airframe's geoms collide with, the run says so
-    (a QuadMjWarning; one line from the CLI) and flies; inspect says what its geoms can touch."""
+    (a QuadMjWarning; one line from the CLI) and flies, lifted clear of it by default
+    (sim.floor_lift: true) or from the floor; inspect says what its geoms can touch."""
     import warnings
 
     from quad_mj.api import run
@@ -156,7 +157,12 @@ def test_a_vehicle_that_starts_on_a_floor_is_warned_about(tmp_path, capsys):
     scene = _bumper_quad(tmp_path, floor=True)
     touching = r"scene\.xml: at t = 0 the vehicle touches: geom 'floor' with geom 'bumper'"
     with pytest.warns(QuadMjWarning, match=touching):
-        run(model=str(scene), overrides=["sim.duration=0.05"])
+        run(model=str(scene), overrides=["sim.duration=0.05", "sim.floor_lift=false"])
+    lifted = (r"scene\.xml: at t = 0 the vehicle would touch: geom 'floor' with geom 'bumper'; the start and the "
+              r"trajectory are raised by 1\.03\d m")  # the bumper's 5 cm radius less the floor's 2 cm, + 1 m
+    with pytest.warns(QuadMjWarning, match=lifted):
+        res = run(model=str(scene), overrides=["sim.duration=0.05"])
+    assert res.log["pos"][0, 2] == pytest.approx(res.config.trajectory.offset[2]) > 1.0
     rc = main(["run", "--model", str(scene), "--set", "sim.duration=0.05", "--out", str(tmp_path / "o"), "--quiet"])
     err = capsys.readouterr().err.strip().splitlines()
     assert rc == 0 and len(err) == 1 and err[0].startswith("quad-mj: warning: ") and "'floor'" in err[0], err

@@ -68,10 +68,11 @@ def test_the_scenario_is_the_papers(runs):
         assert log["mass"][0] == pytest.approx(0.468) and log["mass"][-1] == pytest.approx(0.7 * 0.468)
 
 
-def test_neither_controller_diverges(runs):
+def test_neither_controller_diverges_and_both_track(runs):
     for name, (log, m) in runs.items():
         assert log["status"] == "completed", f"{name}: {log['status']}"
         assert m["diverged"] is False
+        assert m["verdict"] == "tracked", f"{name}: {m['verdict_text']}"
 
 
 def test_gftsm_rbf_tracks_the_helix_within_5_cm(rbf, runs):

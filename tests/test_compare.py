@@ -20,7 +20,8 @@ def test_compare_takes_the_paper_pair_and_the_baselines(tmp_path: Path, capsys: 
     assert header == ["metric", "unit", *FOUR]
     report = (out / "report.md").read_text()
     assert f"| metric | unit | {' | '.join(FOUR)} |" in report
-    assert "Status: " + ", ".join(f"{n}: completed" for n in FOUR) in report
+    for n in FOUR:
+        assert f"\n- {n}: tracked: |e| <= 0.5 m (max " in report
     for n in FOUR:
         assert (out / n / "metrics.json").is_file() and (out / n / "config.yaml").read_text().count(f"name: {n}") == 1
     figs = sorted(p.name for p in out.glob("*.png"))

@@ -173,7 +173,7 @@ def test_every_metric_is_documented_and_tables_render() -> None:
     assert lines[2] == "| rmse_x | m | 0 | 0.01235 |"
     assert lines[3] == "| diverged | - | no | no |"
     text = format_summary({"gftsm_rbf": m, "gftsm": m})
-    assert len(text.splitlines()) == len(METRIC_DOCS) + 2
+    assert len(text.splitlines()) == len(METRIC_DOCS) + 2 - 1  # header, rule; verdict_text is the status line
 
 
 def _att_log(roll: np.ndarray, pitch: np.ndarray, yaw_ref: np.ndarray) -> dict:

@@ -389,7 +389,7 @@ def test_cli_sweep_with_plots_and_summary(tmp_path: Path, capsys: pytest.Capture
     out = tmp_path / "mc"
     assert main(["sweep", str(path), "--out", str(out), "--plot", "--workers", "1"]) == 0
     text = capsys.readouterr().out
-    assert "12 runs" in text and "12 completed" in text
+    assert "12 runs" in text and ": 12 tracked, 0 lost, 0 diverged, 0 errors" in text
     names = {p.name for p in (out / "plots").iterdir()}
     assert names == {"metrics_by_controller.png", "vs_trajectory.kind.png", "vs_disturbance.scale.png",
                      "paired.png", "recovery_cdf.png"}

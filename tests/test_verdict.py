@@ -110,7 +110,7 @@ def test_a_diverged_status_is_diverged_at_its_time():
     ("verdict.max_error=.inf", "verdict.max_error", "must be finite"),
     ("verdict.hold=soon", "verdict.hold", "expected a number"),
     ("verdict.max_eror=1", "verdict.max_eror", "unknown key (did you mean 'verdict.max_error'?)"),
-    ("sim.floor_start=up", "sim.floor_start", "'up' is not one of lift, off"),
+    ("sim.floor_lift=up", "sim.floor_lift", "true/false"),
     ("sim.floor_clearance=-1", "sim.floor_clearance", "must be in [0, 100] m"),
     ("sim.initial_position=[0, 0, 60]", "sim.initial_position", "beyond verdict.diverge_error = 50 m"),
     ("trajectory.offset=[0, 1]", "trajectory.offset", "expected 3 values"),
@@ -213,7 +213,7 @@ def test_sweep_exits_1_when_a_run_diverged_and_0_with_allow_lost(tmp_path, capsy
     assert {c: (r["status"], r["verdict"]) for c, r in rows.items()} == {
         "tracks": ("completed", "tracked"), "box": ("diverged", "diverged"), "far": ("completed", "lost")}
     assert rows["far"]["message"] == rows["far"]["verdict_text"] and rows["far"]["lost_at"] == 0.0
-    assert rows["tracks"]["message"] is None and rows["tracks"]["verdict_text"].startswith("tracked: ")
+    assert rows["tracks"]["message"] == "" and rows["tracks"]["verdict_text"].startswith("tracked: ")
     assert main(["sweep", str(path), "--out", str(tmp_path / "p"), "--workers", "1", "--quiet",
                  "--allow-lost"]) == 0
 
@@ -258,9 +258,9 @@ def test_a_start_on_the_floor_is_lifted_clear_and_flies_the_paper_scenario(tmp_p
     assert saved.trajectory.offset == res.config.trajectory.offset and saved.sim.initial_position[2] == dz
 
 
-def test_floor_start_off_flies_from_the_floor_and_says_so(tmp_path):
+def test_without_floor_lift_it_flies_from_the_floor_and_says_so(tmp_path):
     p = tmp_path / "floor_quad.xml"
     p.write_text(FLOOR_QUAD)
     with pytest.warns(QuadMjWarning, match="the flight feels those contacts"):
-        res = quad_mj.run(model=p, overrides={"sim.duration": 0.5, "sim.floor_start": "off"})
+        res = quad_mj.run(model=p, overrides={"sim.duration": 0.5, "sim.floor_lift": False})
     assert res.config.trajectory.offset == [0.0, 0.0, 0.0] and res.log["pos_ref"][0, 2] == 0.0

@@ -250,8 +250,8 @@ def check_flyable(cfg: Config) -> None:
       were measured on that helix: for another trajectory (a hover, a user's path) the
       verdict is a :class:`QuadMjWarning` and the run flies;
     * a :class:`QuadMjWarning` when the vehicle starts in contact with something (a floor its
-      geoms collide with: the paper's helix starts at z = 0): with ``sim.floor_start: lift`` (the
-      default) it says how far the start and the trajectory are raised, with ``off`` that the
+      geoms collide with: the paper's helix starts at z = 0): with ``sim.floor_lift`` (the
+      default) it says how far the start and the trajectory are raised, without it that the
       flight starts touching it.
 
     Raises:
@@ -282,14 +282,14 @@ def check_flyable(cfg: Config) -> None:
     touching = start_contacts(m, root, cfg.sim.initial_position, cfg.sim.initial_yaw)
     if touching:
         more = f" (and {len(touching) - 1} more)" if len(touching) > 1 else ""
-        if cfg.sim.floor_start == "lift":
+        if cfg.sim.floor_lift:
             dz = floor_lift(m, root, cfg.sim.initial_position, cfg.sim.initial_yaw, cfg.sim.floor_clearance)
             warnings.warn(f"{path}: at t = 0 the vehicle would touch: {touching[0]}{more}; the start and the "
-                          f"trajectory are raised by {dz:.3f} m (sim.floor_start: lift, {cfg.sim.floor_clearance:g} m "
+                          f"trajectory are raised by {dz:.3f} m (sim.floor_lift, {cfg.sim.floor_clearance:g} m "
                           "clear; docs/verdicts.md)", QuadMjWarning, stacklevel=3)
         else:
             warnings.warn(f"{path}: at t = 0 the vehicle touches: {touching[0]}{more}; the flight feels those "
-                          "contacts (sim.floor_start: lift raises the start and the trajectory clear of them; "
+                          "contacts (sim.floor_lift raises the start and the trajectory clear of them; "
                           "docs/verdicts.md)", QuadMjWarning, stacklevel=3)
 
 
@@ -299,7 +299,7 @@ def _simulate(cfg: Config, progress: Callable[[float], None] | None) -> Result:
 
     sim = Simulation(cfg)
     log = sim.run(progress=progress)
-    return Result(sim.cfg, log, compute_metrics(log, sim.cfg))  # sim.cfg: lifted off a floor (sim.floor_start)
+    return Result(sim.cfg, log, compute_metrics(log, sim.cfg))  # sim.cfg: lifted off a floor (sim.floor_lift)
 
 
 def run(config: ConfigLike = None, *, model: str | os.PathLike[str] | None = None, controller: str | None = None,

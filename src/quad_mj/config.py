@@ -170,11 +170,11 @@ class SimCfg:
     lower bound; gym tasks set one). Divergence from the reference is ``verdict.diverge_error``."""
     box_max: list[float] | None = None
     """The world box's upper corner [x, y, z], m (null: no upper bound)."""
-    floor_start: Literal["lift", "off"] = "lift"
+    floor_lift: bool = True
     """A vehicle that would start touching the world (a floor under the paper's helix, which starts
-    at z = 0): 'lift' raises the start and the whole trajectory (``trajectory.offset``) until it is
+    at z = 0): true raises the start and the whole trajectory (``trajectory.offset``) until it is
     ``floor_clearance`` above the contact, so the flight starts hovering at the reference and is
-    judged from t = 0; 'off' flies it from the floor as configured (docs/verdicts.md)."""
+    judged from t = 0; false flies it from the floor as configured (docs/verdicts.md)."""
     floor_clearance: float = 1.0
     """m: the height the lift leaves between the vehicle and what it touched (above ground effect)."""
     seed: int = 0

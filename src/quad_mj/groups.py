@@ -115,7 +115,7 @@ def floor_lift(m: mujoco.MjModel, root: int, position: list[float], yaw: float, 
     The touching height is found to 1 mm (doubling, then bisection on :func:`start_contacts`).
 
     Raises:
-      ConfigError: naming sim.floor_start, when 100 m up still touches.
+      ConfigError: naming sim.floor_lift, when 100 m up still touches.
     """
     x, y, z = (float(v) for v in position)
 
@@ -128,8 +128,8 @@ def floor_lift(m: mujoco.MjModel, root: int, position: list[float], yaw: float, 
     while touches(hi):
         hi *= 2.0
         if hi > 100.0:
-            raise ConfigError(f"sim.floor_start: the start at {list(position)} still touches something 100 m up; "
-                              "set sim.floor_start: off or move sim.initial_position")
+            raise ConfigError(f"sim.floor_lift: the start at {list(position)} still touches something 100 m up; "
+                              "set sim.floor_lift: false or move sim.initial_position")
     lo = 0.0
     while hi - lo > 1e-3:
         mid = 0.5 * (lo + hi)

@@ -295,7 +295,7 @@ class TrajectoryCfg:
     figure8: Figure8Cfg = field(default_factory=Figure8Cfg)
     waypoints: WaypointsCfg = field(default_factory=WaypointsCfg)
     offset: list[float] = field(default_factory=lambda: [0.0, 0.0, 0.0])
-    """[dx, dy, dz], m (world): added to every position of the reference (``sim.floor_start: lift``
+    """[dx, dy, dz], m (world): added to every position of the reference (``sim.floor_lift``
     raises dz for a start on the floor)."""
 
     def validate(self, path: str) -> None:

@@ -67,7 +67,8 @@ def _shape(f: Field) -> str:
 LOG_FIELDS: dict[str, tuple[str, str, str]] = {f.name: (_shape(f), f.unit, f.doc) for f in LOG.fields} | {
     "ctrl_range": ("(n_act, 2)", "command units", "actuator command limits [lo, hi]"),
     "actuator_names": ("(n_act,)", "-", "actuator names, in the order of the thrust columns"),
-    "status": ("str", "-", "'completed' or 'diverged at t=... s: <reason>'"),
+    "status": ("str", "-", "how the simulation ended: 'completed' (it reached its duration, tracked or not: see "
+                           "the `verdict` metric) or 'diverged at t=... s: <reason>'"),
     "controller": ("str", "-", "controller name (gftsm_rbf, gftsm, ...)"),
     "meta": ("str or dict, optional", "-", "free-form run metadata (a dict is stored as JSON text)"),
 }

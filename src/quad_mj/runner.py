@@ -218,13 +218,13 @@ def spin_up(m: mujoco.MjModel, d: mujoco.MjData, ca: int, nu: int) -> None:
 
 
 def lifted(m: mujoco.MjModel, af: Airframe, cfg: Config) -> Config:
-    """``cfg``, or with ``sim.floor_start: lift`` and a start that touches the world (a floor), a copy
+    """``cfg``, or with ``sim.floor_lift`` and a start that touches the world (a floor), a copy
     whose start and trajectory (``trajectory.offset``) are raised by :func:`quad_mj.groups.floor_lift`.
 
     Raises:
-      ConfigError: naming sim.floor_start, when no height up to 100 m clears the start.
+      ConfigError: naming sim.floor_lift, when no height up to 100 m clears the start.
     """
-    if cfg.sim.floor_start != "lift":
+    if not cfg.sim.floor_lift:
         return cfg
     root = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_BODY, af.body_name)
     dz = floor_lift(m, root, cfg.sim.initial_position, cfg.sim.initial_yaw, cfg.sim.floor_clearance)

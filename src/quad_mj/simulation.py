@@ -42,7 +42,7 @@ class Simulation(Runner):
         self.cfg = cfg
         super().__init__([cfg], [controller], native=native)
         lane = self.lane = self.lanes[0]
-        self.cfg = lane.cfg  # lifted off the floor (sim.floor_start), else cfg itself
+        self.cfg = lane.cfg  # lifted off the floor (sim.floor_lift), else cfg itself
         self.controller: Controller = lane.controller
         self.reference = lane.reference
         self.disturbance = lane.disturbance

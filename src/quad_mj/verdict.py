@@ -114,18 +114,14 @@ def _first_held(t: np.ndarray, bad: np.ndarray, hold: float) -> int | None:
 
 def _first_saturated(t: np.ndarray, sat: np.ndarray, hold: float, bound: float) -> tuple[int, float] | None:
     """(index, fraction) of the first window [t_k, t_k + hold) whose saturated share exceeds ``bound``;
-    windows are whole (inside the log) unless the log is shorter than ``hold`` (then one: the log)."""
+    windows lie inside the log (as for the error, a log shorter than ``hold`` is too short to lose)."""
     n = t.shape[0]
     if bound >= 1.0 or not sat.any():
         return None
+    if hold <= 0:
+        return int(np.argmax(sat)), 1.0
     c = np.concatenate([[0], np.cumsum(sat, dtype=np.int64)])
     t_end = _ends(t)[-1]
-    if t_end - t[0] < hold - 1e-9 or hold <= 0:
-        if hold <= 0:
-            k = int(np.argmax(sat))
-            return k, 1.0
-        f = c[-1] / n
-        return (0, float(f)) if f > bound else None
     k = np.arange(n)
     j = np.searchsorted(t, t + hold - 1e-9, "left")
     whole = t + hold <= t_end + 1e-9
