@@ -162,7 +162,8 @@ def test_a_vehicle_that_starts_on_a_floor_is_warned_about(tmp_path, capsys):
               r"trajectory are raised by 1\.03\d m")  # the bumper's 5 cm radius less the floor's 2 cm, + 1 m
     with pytest.warns(QuadMjWarning, match=lifted):
         res = run(model=str(scene), overrides=["sim.duration=0.05"])
-    assert res.log["pos"][0, 2] == pytest.approx(res.config.trajectory.offset[2]) > 1.0
+    dz = res.config.trajectory.offset[2]
+    assert dz > 1.0 and res.log["pos"][0, 2] == pytest.approx(dz)
     rc = main(["run", "--model", str(scene), "--set", "sim.duration=0.05", "--out", str(tmp_path / "o"), "--quiet"])
     err = capsys.readouterr().err.strip().splitlines()
     assert rc == 0 and len(err) == 1 and err[0].startswith("quad-mj: warning: ") and "'floor'" in err[0], err
