@@ -23,11 +23,13 @@ from collections.abc import Callable, Iterator, Sequence
 from concurrent.futures import Executor, ProcessPoolExecutor, ThreadPoolExecutor, as_completed
 from typing import Any
 
+import numpy as np
+
 from quad_mj.config import Config
 from quad_mj.controllers.base import Controller
 from quad_mj.errors import ConfigError
 from quad_mj.groups import LanesCoupledError
-from quad_mj.runner import Runner, group_key
+from quad_mj.runner import Runner, group_key, rows_dict
 
 __all__ = ["BatchSimulation", "group_key", "run_batched"]
 
@@ -40,8 +42,30 @@ class BatchSimulation(Runner):
     """
 
     def __init__(self, cfgs: Sequence[Config], controllers: Sequence[Controller | None] | None = None, *,
-                 native: bool | None = None) -> None:
-        super().__init__(cfgs, controllers, native=native)
+                 native: bool | None = None, stream: int | None = None) -> None:
+        super().__init__(cfgs, controllers, native=native, stream=stream)
+
+    def run_metrics(self, progress: Callable[[float], None] | None = None) -> list[dict[str, Any]]:
+        """Fly every vehicle to the end (a runner made with ``stream=N``), reducing each lane's rows
+        to its metrics after every stretch of N steps (:class:`quad_mj.metrics.MetricsReducer`):
+        no whole-run log is kept. Returns each lane's metrics, in order (their statuses are the
+        lanes' ``status``); the same numbers as ``compute_metrics`` of the logs but for a sum's last bits."""
+        from quad_mj.metrics import MetricsReducer
+
+        reducers = [MetricsReducer(mass_drop_time=lane.cfg.events.mass_drop.drop_time,
+                                   ctrl_range=np.stack([lane.airframe.lo, lane.airframe.hi], axis=1))
+                    for lane in self.lanes]
+        while not self.done:
+            self.advance(self.stream or self.n_steps)
+            for lane, red, rows in zip(self.lanes, reducers, self.drain()):
+                if len(rows):
+                    red.feed(rows_dict(rows, lane.cols))
+            if progress is not None:
+                progress(self.step_index / self.n_steps)
+        for lane in self.lanes:
+            if lane.status == "running":
+                lane.status = "completed"
+        return [red.result(lane.status) for lane, red in zip(self.lanes, reducers)]
 
     def run(self, progress: Callable[[float], None] | None = None, chunk: int = 2000,
             copy: bool = True) -> list[dict[str, Any]]:

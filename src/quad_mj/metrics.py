@@ -21,7 +21,7 @@ from quad_mj.results import samples_2d
 if TYPE_CHECKING:
     from quad_mj.config import Config
 
-__all__ = ["METRIC_DOCS", "compute_metrics", "format_summary", "metrics_table", "wrap_angle"]
+__all__ = ["METRIC_DOCS", "MetricsReducer", "compute_metrics", "format_summary", "metrics_table", "wrap_angle"]
 
 _AXES = ("x", "y", "z")
 _ANGLES = ("roll", "pitch", "yaw")
@@ -158,38 +158,269 @@ class _Windows:
         return (t >= lo) & (t < hi)
 
 
-def _recovery(win: _Windows, ez_abs: np.ndarray, t_drop: float, band: float,
-              t_end: float = math.inf) -> tuple[float | None, float | None]:
-    """(time s from ``t_drop`` until |ez| < band for good, peak |ez|) over t_drop <= t < t_end;
-    ``ez_abs``: |ez| per sample of ``win.t``.
+class _Recovery:
+    """Streaming settling time and peak of ``|e|`` samples over ``lo <= t < hi``, fed in time order.
 
-    The settling time is 0 if |ez| never leaves the band, None if it is outside at the
-    window's last sample (or the window is empty); the band crossing is interpolated.
+    The settling time (from ``lo``) is 0 if |e| never leaves ``band``, None if it is outside at
+    the window's last sample (or the window is empty); the band crossing is interpolated
+    between the last sample out of band and the one after it. Only those two samples are kept."""
+
+    __slots__ = ("lo", "hi", "band", "n", "peak", "e0", "t0", "e1", "t1")
+
+    def __init__(self, lo: float, hi: float, band: float) -> None:
+        self.lo, self.hi, self.band = lo, hi, band
+        self.n = 0
+        self.peak: Any = None
+        self.e0: Any = None  # the last sample out of band (|e|, t) ...
+        self.t0: Any = None
+        self.e1: Any = None  # ... and the one after it (None: not seen yet)
+        self.t1: Any = None
+
+    def feed(self, win: _Windows, e_abs: np.ndarray) -> None:
+        """The samples of one chunk: ``win`` over its times, ``e_abs`` its |e| per sample."""
+        sel = win(self.lo, self.hi)
+        ta, ea = win.t[sel], e_abs[sel]
+        if not ta.size:
+            return
+        self.n += ta.size
+        m = ea.max()
+        self.peak = m if self.peak is None else np.maximum(self.peak, m)  # (NaN stays NaN)
+        out = ~(ea < self.band)  # NaN counts as out of band
+        if out.any():
+            k = len(out) - 1 - int(np.argmax(out[::-1]))  # the last sample out of band
+            self.e0, self.t0 = ea[k], ta[k]
+            self.e1, self.t1 = (ea[k + 1], ta[k + 1]) if k + 1 < len(ea) else (None, None)
+        elif self.e0 is not None and self.e1 is None:
+            self.e1, self.t1 = ea[0], ta[0]
+
+    def result(self) -> tuple[float | None, float | None]:
+        """(settling time s from ``lo``, peak |e|)."""
+        if not self.n:
+            return None, None
+        peak = _num(self.peak)
+        if self.e0 is None:
+            return 0.0, peak
+        if self.e1 is None:
+            return None, peak
+        # linear interpolation of the band crossing between the sample out (e0) and the next (e1)
+        e0, e1, band = self.e0, self.e1, self.band
+        frac = (e0 - band) / (e0 - e1) if math.isfinite(e0) and e0 > e1 else 1.0
+        t_in = self.t0 + min(max(frac, 0.0), 1.0) * (self.t1 - self.t0)
+        return _num(max(t_in - self.lo, 0.0)), peak
+
+
+class _Variation:
+    """Streaming total variation sum_k |u[k+1] - u[k]| of (n, k) blocks fed in time order."""
+
+    __slots__ = ("total", "last")
+
+    def __init__(self) -> None:
+        self.total: Any = 0.0
+        self.last: np.ndarray | None = None
+
+    def feed(self, u: np.ndarray) -> None:
+        if not len(u):
+            return
+        if self.last is not None:  # the step across the chunk boundary
+            u = np.concatenate([self.last, u])
+        if len(u) >= 2:
+            d = np.subtract(u[1:], u[:-1])  # np.diff, as one (n-1, k) block: the same sum
+            self.total = self.total + np.abs(d, out=d).sum()
+        self.last = u[-1:].copy()
+
+    def result(self, n: int, duration: float) -> float | None:
+        """Divided by ``duration`` (s); None for fewer than 2 samples or no duration."""
+        if self.last is None or n < 2 or duration <= 0.0:
+            return None
+        return _num(self.total / duration)
+
+
+class MetricsReducer:
+    """:func:`compute_metrics`, streamed: the one place that defines how a log reduces to metrics.
+
+    Feed the log's rows in time order, in chunks of any size (:meth:`feed`: a dict of arrays
+    as in a log), then :meth:`result`. Only running sums, extremes, counts, the two samples
+    around a band crossing and the last ``steady_window`` seconds of the position error are
+    kept, so a sweep reduces each run as it flies without keeping its log. One chunk gives
+    exactly :func:`compute_metrics`'s numbers; more chunks change a sum's rounding only (the
+    sums of squares and variations are added chunk by chunk), in the last bits.
+
+    A new metric: its entry in :data:`METRIC_DOCS`, its accumulator in :meth:`feed` and its
+    value in :meth:`result`.
+
+    Args: as :func:`compute_metrics` (``ctrl_range``: (nu, 2) actuator limits, as the log's).
     """
-    after = win(t_drop, t_end)
-    ta, ea = win.t[after], ez_abs[after]
-    if not ta.size:
-        return None, None
-    peak = _num(ea.max())
-    out = ~(ea < band)  # NaN counts as out of band
-    if not out.any():
-        return 0.0, peak
-    k = len(out) - 1 - int(np.argmax(out[::-1]))  # the last sample out of band
-    if k == len(ea) - 1:
-        return None, peak
-    # linear interpolation of the band crossing between samples k (out) and k + 1 (in)
-    e0, e1 = ea[k], ea[k + 1]
-    frac = (e0 - band) / (e0 - e1) if math.isfinite(e0) and e0 > e1 else 1.0
-    t_in = ta[k] + min(max(frac, 0.0), 1.0) * (ta[k + 1] - ta[k])
-    return _num(max(t_in - t_drop, 0.0)), peak
 
+    def __init__(self, *, mass_drop_time: float | None = None, ctrl_range: Any = None, warmup: float = 2.0,
+                 transient_window: float = 2.0, recovery_band: float = 0.02, steady_window: float = 5.0,
+                 sat_tol: float = 1e-6) -> None:
+        self.td = None if mass_drop_time is None else float(mass_drop_time)
+        self.ctrl_range = None if ctrl_range is None else np.asarray(ctrl_range, dtype=float).reshape(-1, 2)
+        self.warmup, self.transient, self.band = warmup, transient_window, recovery_band
+        self.steady, self.sat_tol = steady_window, sat_tol
+        self.n = 0
+        self.t_first: Any = None
+        self.t_last: Any = None
+        self.has: dict[str, bool] = {}
+        # position error: sums of squares over t >= warmup (x, y, z, |e|^2), max |e|, the tail
+        self.n_w = 0
+        self.sq = [0.0, 0.0, 0.0]
+        self.sq_pos: Any = 0.0
+        self.max_e: list[Any] = [None, None, None]
+        self.tail: list[tuple[np.ndarray, np.ndarray]] = []
+        self.z_rec = _Recovery(self.td, math.inf, recovery_band) if self.td is not None else None
+        # attitude error
+        self.att_sq = [0.0, 0.0, 0.0]
+        self.n_start = 0
+        self.start_sq = [0.0, 0.0, 0.0]
+        self.start_peak: list[Any] = [None, None, None]
+        self.settle: list[list[_Recovery]] = []  # per axis, per band (from t[0] to the drop)
+        self.settle_drop: list[list[_Recovery]] = []  # per axis, per band (from the drop)
+        self.n_drop = 0
+        self.drop_sq = [0.0, 0.0, 0.0]
+        # actuators
+        self.var = {k: _Variation() for k in ("thrust", "thrust_applied", *(f"wrench{i}" for i in range(4)))}
+        self.n_sat = 0
+        self.sat_counted = False
 
-def _total_variation(u: np.ndarray | None, duration: float) -> float | None:
-    """sum over columns of sum_k |u[k+1] - u[k]|, divided by ``duration``."""
-    if u is None or u.shape[0] < 2 or duration <= 0.0:
-        return None
-    d = np.subtract(u[1:], u[:-1])  # np.diff, as one (n-1, k) block: the same sum
-    return _num(np.abs(d, out=d).sum() / duration)
+    def _present(self, chunk: Mapping[str, Any], n: int, *keys: str) -> list[np.ndarray] | None:
+        """The fields ``keys`` of ``chunk`` as (n, k) arrays, or None if one is missing (decided by the
+        first chunk: a field missing there is left out of every later one)."""
+        name = "+".join(keys)
+        arrs = [samples_2d(chunk, k, n) for k in keys]
+        ok = all(a is not None for a in arrs)
+        ok = self.has.setdefault(name, ok) and ok
+        return arrs if ok else None  # type: ignore[return-value]
+
+    def feed(self, chunk: Mapping[str, Any]) -> None:
+        """The next rows of the log: ``chunk['t']`` (n,) and the per-sample fields, n rows each."""
+        t = np.asarray(chunk.get("t", np.empty(0)), dtype=float).reshape(-1)
+        n = t.shape[0]
+        if n == 0:
+            return
+        first = self.n == 0
+        if first:
+            self.t_first = t[0]
+            hi = self.td if self.td is not None else math.inf
+            self.settle = [[_Recovery(float(t[0]), hi, math.radians(deg)) for _, deg, _ in _ATT_BANDS] for _ in _AXES]
+            if self.td is not None:
+                self.settle_drop = [[_Recovery(self.td, math.inf, math.radians(deg)) for _, deg, _ in _ATT_BANDS]
+                                    for _ in _AXES]
+        self.t_last = t[-1]
+        self.n += n
+        win = _Windows(t)
+        warm = win(self.warmup)
+        n_w = len(t[warm])
+        self.n_w += n_w
+
+        pe = self._present(chunk, n, "pos", "pos_ref")
+        if pe is not None:
+            e = pe[0] - pe[1]
+            ew = e[warm]
+            if ew.size:
+                for i in range(3):
+                    c = ew[:, i]
+                    self.sq[i] = self.sq[i] + np.sum(np.square(c))
+                    m = np.abs(c).max()
+                    self.max_e[i] = m if self.max_e[i] is None else np.maximum(self.max_e[i], m)
+                self.sq_pos = self.sq_pos + np.sum(np.sum(ew**2, axis=1))
+            keep = win(t[-1] - self.steady)  # the tail that can be part of the last steady_window
+            self.tail.append((t[keep].copy(), e[keep].copy()))
+            while len(self.tail) > 1 and self.tail[0][0][-1] < t[-1] - self.steady:
+                self.tail.pop(0)
+            if self.z_rec is not None:
+                self.z_rec.feed(win, np.abs(e[:, 2]))
+
+        pa = self._present(chunk, n, "att", "att_ref")
+        if pa is not None:
+            err = wrap_angle(pa[0] - pa[1])
+            ea = err[warm]
+            start = win(hi=self.t_first + self.transient)
+            n_start = len(t[start])
+            self.n_start += n_start
+            drop = win(self.td, self.td + self.transient) if self.td is not None else None
+            n_drop = len(t[drop]) if drop is not None else 0
+            self.n_drop += n_drop
+            for i in range(3):
+                abs_i = np.abs(err[:, i])
+                if ea.size:
+                    self.att_sq[i] = self.att_sq[i] + np.sum(np.square(ea[:, i]))
+                if n_start:
+                    self.start_sq[i] = self.start_sq[i] + np.sum(np.square(err[start, i]))
+                    m = abs_i[start].max()
+                    self.start_peak[i] = m if self.start_peak[i] is None else np.maximum(self.start_peak[i], m)
+                for r in self.settle[i]:
+                    r.feed(win, abs_i)
+                if drop is not None:
+                    for r in self.settle_drop[i]:
+                        r.feed(win, abs_i)
+                    if n_drop:
+                        self.drop_sq[i] = self.drop_sq[i] + np.sum(np.square(err[drop, i]))
+
+        u = self._present(chunk, n, "thrust")
+        if u is not None:
+            self.var["thrust"].feed(u[0])
+            rng = self.ctrl_range
+            if rng is not None and rng.shape[0] == u[0].shape[1]:
+                at_limit = np.zeros(n, dtype=bool)  # any actuator at a limit, column by column (fast)
+                for j in range(u[0].shape[1]):
+                    at_limit |= (u[0][:, j] <= rng[j, 0] + self.sat_tol) | (u[0][:, j] >= rng[j, 1] - self.sat_tol)
+                self.n_sat += np.count_nonzero(at_limit)
+                self.sat_counted = True
+        ua = self._present(chunk, n, "thrust_applied")
+        if ua is not None:
+            self.var["thrust_applied"].feed(ua[0])
+        w = self._present(chunk, n, "wrench")
+        if w is not None:
+            for i in range(min(4, w[0].shape[1])):
+                self.var[f"wrench{i}"].feed(w[0][:, i : i + 1])
+
+    def result(self, status: str = "") -> dict[str, Any]:
+        """Every metric of :data:`METRIC_DOCS` for the rows fed so far; ``status``: the run's."""
+        n = self.n
+        out: dict[str, Any] = dict.fromkeys(METRIC_DOCS)
+        out["samples"] = n
+        out["diverged"] = str(status).startswith("diverged")
+        out["duration"] = _num(self.t_last - self.t_first) if n >= 2 else 0.0
+        duration = out["duration"] or 0.0
+
+        def rms(s: Any, count: int) -> float | None:
+            return _num(np.sqrt(s / count)) if count else None
+
+        if n and self.has.get("pos+pos_ref"):
+            for i, a in enumerate(_AXES):
+                out[f"rmse_{a}"] = rms(self.sq[i], self.n_w)
+                out[f"max_err_{a}"] = _num(self.max_e[i]) if self.n_w else None
+            out["rmse_pos"] = rms(self.sq_pos, self.n_w)
+            tt = np.concatenate([t for t, _ in self.tail])
+            te = np.concatenate([e for _, e in self.tail])
+            tail = te[_Windows(tt)(self.t_last - self.steady)]
+            for i, a in enumerate(_AXES):
+                out[f"steady_err_{a}"] = _num(np.abs(tail[:, i]).mean())
+            if self.z_rec is not None:
+                out["z_recovery_time"], out["z_peak_after_drop"] = self.z_rec.result()
+
+        if n and self.has.get("att+att_ref"):
+            for i, a in enumerate(_ANGLES):
+                out[f"att_rmse_{a}"] = rms(self.att_sq[i], self.n_w)
+                out[f"att_rms_start_{a}"] = rms(self.start_sq[i], self.n_start)
+                out[f"att_peak_start_{a}"] = _num(self.start_peak[i])
+                for (b, _, _), r in zip(_ATT_BANDS, self.settle[i]):
+                    out[f"att_settle_{b}_{a}"] = r.result()[0]
+                if self.td is not None:
+                    peak = None
+                    for (b, _, _), r in zip(_ATT_BANDS, self.settle_drop[i]):
+                        out[f"att_settle_{b}_drop_{a}"], peak = r.result()
+                    out[f"att_peak_drop_{a}"] = peak
+                    out[f"att_rms_drop_{a}"] = rms(self.drop_sq[i], self.n_drop)
+
+        out["chattering_index"] = self.var["thrust"].result(n, duration)
+        out["chattering_index_applied"] = self.var["thrust_applied"].result(n, duration)
+        for i, w in enumerate(_WRENCH):
+            out[f"chattering_index_wrench_{w}"] = self.var[f"wrench{i}"].result(n, duration)
+        if n and self.sat_counted:
+            out["saturation_fraction"] = _num(self.n_sat / n)
+        return out
 
 
 def compute_metrics(
@@ -213,73 +444,17 @@ def compute_metrics(
     steady_window: s, the tail
     used for steady_err_*. sat_tol: command units, distance to a limit counted as saturated.
     Values are floats or None (``samples`` an int, ``diverged`` a bool); never NaN.
+    The log is reduced as one chunk of :class:`MetricsReducer`.
     """
     if config is not None:
         if mass_drop_time is not None:
             raise TypeError("compute_metrics: give config or mass_drop_time, not both")
         mass_drop_time = config.events.mass_drop.drop_time
-    t = np.asarray(log.get("t", np.empty(0)), dtype=float).reshape(-1)
-    n = t.shape[0]
-    status = str(log.get("status", ""))
-    out: dict[str, Any] = dict.fromkeys(METRIC_DOCS)
-    out["samples"] = n
-    out["diverged"] = status.startswith("diverged")
-    out["duration"] = _num(t[-1] - t[0]) if n >= 2 else 0.0
-    duration = out["duration"] or 0.0
-
-    win = _Windows(t)
-    pos, pos_ref = samples_2d(log, "pos", n), samples_2d(log, "pos_ref", n)
-    if pos is not None and pos_ref is not None and n:
-        e = pos - pos_ref
-        ew = e[win(warmup)]
-        for i, a in enumerate(_AXES):
-            out[f"rmse_{a}"] = _rms(ew[:, i])
-            out[f"max_err_{a}"] = _num(np.abs(ew[:, i]).max()) if ew.size else None
-        out["rmse_pos"] = _num(np.sqrt(np.mean(np.sum(ew**2, axis=1)))) if ew.size else None
-        tail = e[win(t[-1] - steady_window)]
-        for i, a in enumerate(_AXES):
-            out[f"steady_err_{a}"] = _num(np.abs(tail[:, i]).mean())
-        if mass_drop_time is not None:
-            out["z_recovery_time"], out["z_peak_after_drop"] = _recovery(
-                win, np.abs(e[:, 2]), float(mass_drop_time), recovery_band
-            )
-
-    att, att_ref = samples_2d(log, "att", n), samples_2d(log, "att_ref", n)
-    if att is not None and att_ref is not None and n:
-        err = wrap_angle(att - att_ref)
-        ea = err[win(warmup)]
-        t_first = float(mass_drop_time) if mass_drop_time is not None else math.inf
-        start = win(hi=t[0] + transient_window)
-        for i, a in enumerate(_ANGLES):
-            abs_i = np.abs(err[:, i])
-            out[f"att_rmse_{a}"] = _rms(ea[:, i])
-            out[f"att_rms_start_{a}"] = _rms(err[start, i])
-            out[f"att_peak_start_{a}"] = _num(abs_i[start].max())
-            for b, deg, _ in _ATT_BANDS:
-                out[f"att_settle_{b}_{a}"] = _recovery(win, abs_i, float(t[0]), math.radians(deg), t_first)[0]
-            if mass_drop_time is not None:
-                td = float(mass_drop_time)
-                for b, deg, _ in _ATT_BANDS:
-                    out[f"att_settle_{b}_drop_{a}"], peak = _recovery(win, abs_i, td, math.radians(deg))
-                out[f"att_peak_drop_{a}"] = peak
-                out[f"att_rms_drop_{a}"] = _rms(err[win(td, td + transient_window), i])
-
-    u = samples_2d(log, "thrust", n)
-    out["chattering_index"] = _total_variation(u, duration)
-    out["chattering_index_applied"] = _total_variation(samples_2d(log, "thrust_applied", n), duration)
-    wrench = samples_2d(log, "wrench", n)
-    for i, w in enumerate(_WRENCH):
-        col = wrench[:, i : i + 1] if wrench is not None and wrench.shape[1] > i else None
-        out[f"chattering_index_wrench_{w}"] = _total_variation(col, duration)
-
-    if u is not None and n and "ctrl_range" in log:
-        rng = np.asarray(log["ctrl_range"], dtype=float).reshape(-1, 2)
-        if rng.shape[0] == u.shape[1]:
-            at_limit = np.zeros(n, dtype=bool)  # any actuator at a limit, column by column (fast)
-            for j in range(u.shape[1]):
-                at_limit |= (u[:, j] <= rng[j, 0] + sat_tol) | (u[:, j] >= rng[j, 1] - sat_tol)
-            out["saturation_fraction"] = _num(np.count_nonzero(at_limit) / n)
-    return out
+    r = MetricsReducer(mass_drop_time=mass_drop_time, ctrl_range=log.get("ctrl_range"), warmup=warmup,
+                       transient_window=transient_window, recovery_band=recovery_band,
+                       steady_window=steady_window, sat_tol=sat_tol)
+    r.feed(log)
+    return r.result(str(log.get("status", "")))
 
 
 # --------------------------------------------------------------------------- tables

@@ -86,8 +86,8 @@ from quad_mj.stepgen import step_module
 from quad_mj.types import RefSample, State
 from quad_mj.wind import GustCfg
 
-__all__ = ["Runner", "Lane", "control_callback", "log_dict", "check_memory", "available_memory", "group_key",
-           "INTEGRATORS"]
+__all__ = ["Runner", "Lane", "control_callback", "log_dict", "rows_dict", "check_memory", "available_memory",
+           "group_key", "INTEGRATORS"]
 
 INTEGRATORS = {
     "euler": mujoco.mjtIntegrator.mjINT_EULER,
@@ -231,6 +231,15 @@ def log_dict(buf: np.ndarray, cols: dict[str, slice], af: Airframe, status: str,
     return out
 
 
+def rows_dict(rows: np.ndarray, cols: dict[str, slice]) -> dict[str, np.ndarray]:
+    """Views of log rows (n, n_cols) laid out by ``cols``, by field (``t`` and ``mass`` (n,), the others (n, k))."""
+    out = {}
+    for name, sl in cols.items():
+        v = rows[:, sl]
+        out[name] = v[:, 0] if name in ("t", "mass") else v
+    return out
+
+
 def group_key(cfg: Config) -> tuple:
     """Configs with equal keys can fly as lanes of one runner (one airframe file, one time base)."""
     s = cfg.sim
@@ -280,6 +289,10 @@ class Lane:
         self.mj_warnings = 0
         """MuJoCo warnings raised while this lane stepped alone (the first one ends the run)."""
         self.reason: tuple[str, float] | None = None
+        self.t_last: float | None = None
+        """A streaming runner's lane: the time of the last row drained, s (None: none yet)."""
+        self.drained = False
+        """A streaming runner's lane: its last rows were drained (it stopped)."""
         m = runner.model
         self._mass0 = float(m.body_mass[body])
         self._inertia0 = m.body_inertia[body].copy()
@@ -430,7 +443,8 @@ class Lane:
     def status_text(self, what: str, t: float) -> str:
         """The status of a lane that diverged at ``t`` (s) because of ``what``."""
         n = self.n_logged
-        end = f"the log ends at t={self.buf[n - 1, 0]:.4f} s" if n else "nothing was logged"
+        t_end = self.buf[n - 1, 0] if n else self.t_last  # (a streaming runner: the last drained row)
+        end = f"the log ends at t={t_end:.4f} s" if t_end is not None else "nothing was logged"
         w = self.mj_warnings
         warn = f", {w} MuJoCo warning{'s' if w != 1 else ''}" if w else ""
         return f"diverged at t={t:.4f} s: {what} ({end}{warn})"
@@ -448,7 +462,13 @@ class Lane:
     def log(self, copy: bool = True) -> dict[str, Any]:
         """The log so far as the documented dict of arrays: copies, or (``copy=False``) views of the
         runner's arena, valid until the runner is reset or gone (a worker reducing it to metrics:
-        copying a 20 s, 1 kHz log costs more than its metrics)."""
+        copying a 20 s, 1 kHz log costs more than its metrics).
+
+        Raises:
+          QuadMjError: a streaming runner (``stream=...``) keeps no whole-run log.
+        """
+        if self.runner.stream is not None:
+            raise QuadMjError("runner: a streaming runner keeps no log (its rows are drained as it flies)")
         return log_dict(self.buf[: self.n_logged], self.cols, self.airframe,
                         self.status if self.status != "running" else "incomplete", self.cfg.controller.name,
                         copy)
@@ -468,8 +488,14 @@ class Runner:
     """
 
     def __init__(self, cfgs: Sequence[Config], controllers: Sequence[Controller | None] | None = None, *,
-                 native: bool | None = None) -> None:
+                 native: bool | None = None, stream: int | None = None) -> None:
         self._native_wanted = native
+        if stream is not None and (isinstance(stream, bool) or not isinstance(stream, int) or stream < 1):
+            raise ConfigError(f"runner: stream must be an integer >= 1 (physics steps), got {stream!r}")
+        self.stream = stream
+        """None: the log holds the whole run; else physics steps per :meth:`advance` at most, the log
+        holds that many steps' rows and :meth:`drain` hands them over after each call (a caller
+        that reduces the log as it goes, such as a sweep, keeps no whole-run log)."""
         if not cfgs:
             raise ConfigError("batch: no configs")
         if len({group_key(c) for c in cfgs}) > 1:
@@ -495,6 +521,9 @@ class Runner:
         self.dt_control = self.substeps / sc.physics_hz
         self.n_steps = int(round(sc.duration * sc.physics_hz))
         self.n_log = (self.n_steps // self.substeps) // sc.log_every + 1
+        if stream is not None:  # the most rows one advance(stream) can log: ceil(ceil(stream / sub) / every)
+            ticks = -(-stream // self.substeps)
+            self.n_log = min(self.n_log, -(-ticks // sc.log_every))
         ncols = plant.row_width(af.nu)
         check_memory(self.n_log, ncols, G)
         for cfg in cfgs:  # refuse a CoM offset the vehicle cannot hover with, before touching the model
@@ -595,6 +624,8 @@ class Runner:
             lane.status = "running"
             lane.reason = None
             lane.mj_warnings = 0
+            lane.t_last = None
+            lane.drained = False
         T[:, L_CODE] = 0
         T[:, L_DIVROW] = 0
         self.step_index = 0
@@ -606,6 +637,25 @@ class Runner:
     def n_logged(self) -> int:
         """Log rows written so far (by every lane still flying)."""
         return int(self.clock[plant.C_NLOGGED])
+
+    def drain(self) -> list[np.ndarray]:
+        """A streaming runner's new log rows: per lane, the rows (n, n_cols) logged by the last
+        :meth:`advance` (views, valid until the next advance; none once a lane has stopped), laid
+        out by ``lane.cols``; the log buffer is then free for the next stretch."""
+        if self.stream is None:
+            raise QuadMjError("runner: drain() is for a runner made with stream=...")
+        out = []
+        for lane in self.lanes:
+            if lane.drained:
+                out.append(lane.buf[:0])
+                continue
+            rows = lane.buf[: lane.n_logged]
+            if len(rows):
+                lane.t_last = float(rows[-1, 0])
+            lane.drained = lane.code != 0  # a lane that diverged logs no more rows
+            out.append(rows)
+        self.clock[plant.C_NLOGGED] = 0
+        return out
 
     @property
     def time(self) -> float:
@@ -721,9 +771,11 @@ class Runner:
         """
         if self.done:
             return
+        if self.stream is not None and self.n_logged:
+            raise QuadMjError("runner: a streaming runner's rows must be drained after every advance")
         m, d = self.model, self.data
         k = self.step_index
-        end = min(k + n, self.n_steps)
+        end = min(k + min(n, self.stream or n), self.n_steps)
         self._prepare_inputs(k, end)
         clock = self.clock
         reg = None

@@ -624,6 +624,29 @@ def _one_line(text: str) -> str:
     return " ".join(str(text).split())
 
 
+#: physics steps a sweep's runner flies between two reductions of its rows (its log buffer holds
+#: the rows of that many steps, not the run's: :meth:`quad_mj.batch.BatchSimulation.run_metrics`)
+STREAM_STEPS = 2000
+
+
+def _fly(specs: list[RunSpec], cfgs: list[Any], made: list[Any] | None = None
+         ) -> tuple[Any, list[dict[str, Any]], list[dict[str, Any] | None]]:
+    """Fly ``cfgs`` as one runner: (runner, metrics per run, log per run or None; ``made`` gets the
+    runner once built). A run that writes or returns its log keeps it whole; otherwise its rows are
+    reduced as the runner flies (:data:`STREAM_STEPS`)."""
+    from quad_mj.batch import BatchSimulation
+    from quad_mj.metrics import compute_metrics
+
+    whole = any(s.log_dir or s.return_log for s in specs)
+    sim = BatchSimulation(cfgs, stream=None if whole else STREAM_STEPS)
+    if made is not None:
+        made.append(sim)
+    if not whole:
+        return sim, sim.run_metrics(), [None] * len(cfgs)
+    logs: list[dict[str, Any] | None] = list(sim.run(copy=False))  # views of the runner's arena
+    return sim, [compute_metrics(lg, c) for lg, c in zip(logs, cfgs)], logs  # type: ignore[arg-type]
+
+
 def run_one(spec: RunSpec) -> dict[str, Any]:
     """Simulate one run and return its row (never raises for a failing run).
 
@@ -632,16 +655,15 @@ def run_one(spec: RunSpec) -> dict[str, Any]:
     after ``failed at t=... s:`` when it escaped the simulation loop).
     """
     t0 = time.perf_counter()
-    sim = None
+    made: list[Any] = []
     try:
         from quad_mj.config import load_config
-        from quad_mj.simulation import Simulation
 
         cfg = load_config(data=spec.config)
-        sim = Simulation(cfg)
-        return _row(spec, cfg, sim.run(), time.perf_counter() - t0)
+        sim, metrics, logs = _fly([spec], [cfg], made)
+        return _row(spec, cfg, sim.lanes[0].status, metrics[0], logs[0], time.perf_counter() - t0)
     except Exception as e:  # a failing run is a result, not a crash of the sweep
-        status = str(getattr(sim, "status", ""))
+        status = str(made[0].lanes[0].status) if made else ""
         text = status if status.startswith("failed at") else f"{type(e).__name__}: {e}"
         row: dict[str, Any] = {"run_id": spec.run_id, "sample": spec.sample, **spec.varied}
         row.update(status="error", message=_one_line(text), wall_time_s=time.perf_counter() - t0)
@@ -656,24 +678,21 @@ def run_group(specs: list[RunSpec]) -> list[dict[str, Any]]:
         return [run_one(specs[0])]
     t0 = time.perf_counter()
     try:
-        from quad_mj.batch import BatchSimulation
         from quad_mj.config import load_config
 
         cfgs = [load_config(data=s.config) for s in specs]
-        logs = BatchSimulation(cfgs).run(copy=False)  # reduced to rows here: views of the group's arena
+        sim, metrics, logs = _fly(specs, cfgs)
     except Exception:  # noqa: BLE001 (each run then records its own error, if any)
         return [run_one(s) for s in specs]
     wall = (time.perf_counter() - t0) / len(specs)
-    return [_row(s, c, log, wall) for s, c, log in zip(specs, cfgs, logs)]
+    return [_row(s, c, lane.status, m, lg, wall)
+            for s, c, lane, m, lg in zip(specs, cfgs, sim.lanes, metrics, logs)]
 
 
-def _row(spec: RunSpec, cfg: Any, log: dict[str, Any], wall: float) -> dict[str, Any]:
-    """The results row of a finished run (and its files, if asked for)."""
-    from quad_mj.metrics import compute_metrics
-
+def _row(spec: RunSpec, cfg: Any, status: str, metrics: dict[str, Any], log: dict[str, Any] | None,
+         wall: float) -> dict[str, Any]:
+    """The results row of a finished run (and its files, if asked for: ``log``, the whole log)."""
     row: dict[str, Any] = {"run_id": spec.run_id, "sample": spec.sample, **spec.varied}
-    metrics = compute_metrics(log, cfg)
-    status = str(log["status"])
     if status == "completed":
         row.update(status="completed", message="")
     elif status.startswith("diverged"):
@@ -681,11 +700,12 @@ def _row(spec: RunSpec, cfg: Any, log: dict[str, Any], wall: float) -> dict[str,
     else:
         row.update(status="error", message=_one_line(f"run ended with status '{status}'"))
     row.update(metrics)
-    log["meta"] = {"run_id": spec.run_id, "sample": spec.sample, "varied": spec.varied}
-    if spec.log_dir:
-        write_run_files(Path(spec.log_dir), cfg, log, metrics)
-    if spec.return_log:
-        row["_log"] = log
+    if log is not None:
+        log["meta"] = {"run_id": spec.run_id, "sample": spec.sample, "varied": spec.varied}
+        if spec.log_dir:
+            write_run_files(Path(spec.log_dir), cfg, log, metrics)
+        if spec.return_log:
+            row["_log"] = log
     row["wall_time_s"] = wall
     return row
 
