@@ -158,54 +158,70 @@ class _Windows:
         return (t >= lo) & (t < hi)
 
 
+def _field(log: Mapping[str, Any], key: str, n: int) -> np.ndarray | None:
+    """:func:`quad_mj.results.samples_2d`, without its conversions for an (n, k) float array (a runner's rows)."""
+    a = log.get(key)
+    if isinstance(a, np.ndarray) and a.ndim == 2 and a.shape[0] == n and a.dtype == np.float64:
+        return a
+    return samples_2d(log, key, n)
+
+
 class _Recovery:
-    """Streaming settling time and peak of ``|e|`` samples over ``lo <= t < hi``, fed in time order.
+    """Streaming settling times and peaks of ``|e|`` samples (n, k) over ``lo <= t < hi``, per
+    column and per band of ``bands``, fed in time order.
 
-    The settling time (from ``lo``) is 0 if |e| never leaves ``band``, None if it is outside at
+    A settling time (from ``lo``) is 0 if |e| never leaves the band, None if it is outside at
     the window's last sample (or the window is empty); the band crossing is interpolated
-    between the last sample out of band and the one after it. Only those two samples are kept."""
+    between the last sample out of band and the one after it. Only those two samples are kept
+    (per column and band)."""
 
-    __slots__ = ("lo", "hi", "band", "n", "peak", "e0", "t0", "e1", "t1")
-
-    def __init__(self, lo: float, hi: float, band: float) -> None:
-        self.lo, self.hi, self.band = lo, hi, band
+    def __init__(self, lo: float, hi: float, bands: tuple[float, ...], k: int) -> None:
+        self.lo, self.hi, self.bands, self.k = lo, hi, bands, k
         self.n = 0
-        self.peak: Any = None
-        self.e0: Any = None  # the last sample out of band (|e|, t) ...
-        self.t0: Any = None
-        self.e1: Any = None  # ... and the one after it (None: not seen yet)
-        self.t1: Any = None
+        self.peak: Any = None  # (k,) max |e| so far
+        # per band, per column: the last sample out of band (|e|, t) and the one after it (None: not seen yet)
+        self.before: list[list[Any]] = [[None] * k for _ in bands]
+        self.after: list[list[Any]] = [[None] * k for _ in bands]
 
     def feed(self, win: _Windows, e_abs: np.ndarray) -> None:
-        """The samples of one chunk: ``win`` over its times, ``e_abs`` its |e| per sample."""
-        sel = win(self.lo, self.hi)
-        ta, ea = win.t[sel], e_abs[sel]
-        if not ta.size:
+        """The samples of one chunk: ``win`` over its times, ``e_abs`` (n, k) their |e|."""
+        t = win.t
+        if win.sorted and (t[-1] < self.lo or t[0] >= self.hi):  # (a chunk outside the window)
             return
-        self.n += ta.size
-        m = ea.max()
-        self.peak = m if self.peak is None else np.maximum(self.peak, m)  # (NaN stays NaN)
-        out = ~(ea < self.band)  # NaN counts as out of band
-        if out.any():
-            k = len(out) - 1 - int(np.argmax(out[::-1]))  # the last sample out of band
-            self.e0, self.t0 = ea[k], ta[k]
-            self.e1, self.t1 = (ea[k + 1], ta[k + 1]) if k + 1 < len(ea) else (None, None)
-        elif self.e0 is not None and self.e1 is None:
-            self.e1, self.t1 = ea[0], ta[0]
+        sel = win(self.lo, self.hi)
+        ta, ea = t[sel], e_abs[sel]
+        m = len(ta)
+        if not m:
+            return
+        self.n += m
+        top = ea.max(axis=0)
+        self.peak = top if self.peak is None else np.maximum(self.peak, top)  # (NaN stays NaN)
+        for band, before, after in zip(self.bands, self.before, self.after):
+            out = ~(ea < band)  # NaN counts as out of band
+            last = m - 1 - np.argmax(out[::-1], axis=0)  # per column, the last sample out of band
+            any_out = out[last, range(self.k)]
+            for j in range(self.k):
+                if any_out[j]:
+                    i = int(last[j])
+                    before[j] = (ea[i, j], ta[i])
+                    after[j] = (ea[i + 1, j], ta[i + 1]) if i + 1 < m else None
+                elif before[j] is not None and after[j] is None:
+                    after[j] = (ea[0, j], ta[0])
 
-    def result(self) -> tuple[float | None, float | None]:
-        """(settling time s from ``lo``, peak |e|)."""
+    def result(self, band: int, j: int) -> tuple[float | None, float | None]:
+        """(settling time s from ``lo``, peak |e|) of column ``j`` for band number ``band``."""
         if not self.n:
             return None, None
-        peak = _num(self.peak)
-        if self.e0 is None:
+        peak = _num(self.peak[j])
+        if self.before[band][j] is None:
             return 0.0, peak
-        if self.e1 is None:
+        if self.after[band][j] is None:
             return None, peak
         # linear interpolation of the band crossing between the sample out (e0) and the next (e1)
-        e0, e1, band = self.e0, self.e1, self.band
-        frac = (e0 - band) / (e0 - e1) if math.isfinite(e0) and e0 > e1 else 1.0
-        t_in = self.t0 + min(max(frac, 0.0), 1.0) * (self.t1 - self.t0)
+        (e0, t0), (e1, t1) = self.before[band][j], self.after[band][j]
+        b = self.bands[band]
+        frac = (e0 - b) / (e0 - e1) if math.isfinite(e0) and e0 > e1 else 1.0
+        t_in = t0 + min(max(frac, 0.0), 1.0) * (t1 - t0)
         return _num(max(t_in - self.lo, 0.0)), peak
 
 
@@ -222,7 +238,7 @@ class _Variation:
         if not len(u):
             return
         if self.last is not None:  # the step across the chunk boundary
-            u = np.concatenate([self.last, u])
+            self.total = self.total + np.abs(u[0] - self.last[0]).sum()
         if len(u) >= 2:
             d = np.subtract(u[1:], u[:-1])  # np.diff, as one (n-1, k) block: the same sum
             self.total = self.total + np.abs(d, out=d).sum()
@@ -268,14 +284,14 @@ class MetricsReducer:
         self.sq_pos: Any = 0.0
         self.max_e: list[Any] = [None, None, None]
         self.tail: list[tuple[np.ndarray, np.ndarray]] = []
-        self.z_rec = _Recovery(self.td, math.inf, recovery_band) if self.td is not None else None
+        self.z_rec = _Recovery(self.td, math.inf, (recovery_band,), 1) if self.td is not None else None
         # attitude error
         self.att_sq = [0.0, 0.0, 0.0]
         self.n_start = 0
         self.start_sq = [0.0, 0.0, 0.0]
         self.start_peak: list[Any] = [None, None, None]
-        self.settle: list[list[_Recovery]] = []  # per axis, per band (from t[0] to the drop)
-        self.settle_drop: list[list[_Recovery]] = []  # per axis, per band (from the drop)
+        self.settle: _Recovery | None = None  # per axis and band, from t[0] to the drop
+        self.settle_drop: _Recovery | None = None  # per axis and band, from the drop
         self.n_drop = 0
         self.drop_sq = [0.0, 0.0, 0.0]
         # actuators
@@ -287,7 +303,7 @@ class MetricsReducer:
         """The fields ``keys`` of ``chunk`` as (n, k) arrays, or None if one is missing (decided by the
         first chunk: a field missing there is left out of every later one)."""
         name = "+".join(keys)
-        arrs = [samples_2d(chunk, k, n) for k in keys]
+        arrs = [_field(chunk, k, n) for k in keys]
         ok = all(a is not None for a in arrs)
         ok = self.has.setdefault(name, ok) and ok
         return arrs if ok else None  # type: ignore[return-value]
@@ -302,10 +318,10 @@ class MetricsReducer:
         if first:
             self.t_first = t[0]
             hi = self.td if self.td is not None else math.inf
-            self.settle = [[_Recovery(float(t[0]), hi, math.radians(deg)) for _, deg, _ in _ATT_BANDS] for _ in _AXES]
+            bands = tuple(math.radians(deg) for _, deg, _ in _ATT_BANDS)
+            self.settle = _Recovery(float(t[0]), hi, bands, 3)
             if self.td is not None:
-                self.settle_drop = [[_Recovery(self.td, math.inf, math.radians(deg)) for _, deg, _ in _ATT_BANDS]
-                                    for _ in _AXES]
+                self.settle_drop = _Recovery(self.td, math.inf, bands, 3)
         self.t_last = t[-1]
         self.n += n
         win = _Windows(t)
@@ -329,7 +345,7 @@ class MetricsReducer:
             while len(self.tail) > 1 and self.tail[0][0][-1] < t[-1] - self.steady:
                 self.tail.pop(0)
             if self.z_rec is not None:
-                self.z_rec.feed(win, np.abs(e[:, 2]))
+                self.z_rec.feed(win, np.abs(e[:, 2:3]))
 
         pa = self._present(chunk, n, "att", "att_ref")
         if pa is not None:
@@ -341,21 +357,22 @@ class MetricsReducer:
             drop = win(self.td, self.td + self.transient) if self.td is not None else None
             n_drop = len(t[drop]) if drop is not None else 0
             self.n_drop += n_drop
+            abs_e = np.abs(err)
+            assert self.settle is not None
+            self.settle.feed(win, abs_e)
+            if self.settle_drop is not None:
+                self.settle_drop.feed(win, abs_e)
+            if n_start:
+                top = abs_e[start].max(axis=0)
             for i in range(3):
-                abs_i = np.abs(err[:, i])
                 if ea.size:
                     self.att_sq[i] = self.att_sq[i] + np.sum(np.square(ea[:, i]))
                 if n_start:
                     self.start_sq[i] = self.start_sq[i] + np.sum(np.square(err[start, i]))
-                    m = abs_i[start].max()
-                    self.start_peak[i] = m if self.start_peak[i] is None else np.maximum(self.start_peak[i], m)
-                for r in self.settle[i]:
-                    r.feed(win, abs_i)
-                if drop is not None:
-                    for r in self.settle_drop[i]:
-                        r.feed(win, abs_i)
-                    if n_drop:
-                        self.drop_sq[i] = self.drop_sq[i] + np.sum(np.square(err[drop, i]))
+                    sp = self.start_peak[i]
+                    self.start_peak[i] = top[i] if sp is None else np.maximum(sp, top[i])
+                if n_drop:
+                    self.drop_sq[i] = self.drop_sq[i] + np.sum(np.square(err[drop, i]))
 
         u = self._present(chunk, n, "thrust")
         if u is not None:
@@ -398,19 +415,19 @@ class MetricsReducer:
             for i, a in enumerate(_AXES):
                 out[f"steady_err_{a}"] = _num(np.abs(tail[:, i]).mean())
             if self.z_rec is not None:
-                out["z_recovery_time"], out["z_peak_after_drop"] = self.z_rec.result()
+                out["z_recovery_time"], out["z_peak_after_drop"] = self.z_rec.result(0, 0)
 
         if n and self.has.get("att+att_ref"):
             for i, a in enumerate(_ANGLES):
                 out[f"att_rmse_{a}"] = rms(self.att_sq[i], self.n_w)
                 out[f"att_rms_start_{a}"] = rms(self.start_sq[i], self.n_start)
                 out[f"att_peak_start_{a}"] = _num(self.start_peak[i])
-                for (b, _, _), r in zip(_ATT_BANDS, self.settle[i]):
-                    out[f"att_settle_{b}_{a}"] = r.result()[0]
-                if self.td is not None:
+                for j, (b, _, _) in enumerate(_ATT_BANDS):
+                    out[f"att_settle_{b}_{a}"] = self.settle.result(j, i)[0] if self.settle else None
+                if self.settle_drop is not None:
                     peak = None
-                    for (b, _, _), r in zip(_ATT_BANDS, self.settle_drop[i]):
-                        out[f"att_settle_{b}_drop_{a}"], peak = r.result()
+                    for j, (b, _, _) in enumerate(_ATT_BANDS):
+                        out[f"att_settle_{b}_drop_{a}"], peak = self.settle_drop.result(j, i)
                     out[f"att_peak_drop_{a}"] = peak
                     out[f"att_rms_drop_{a}"] = rms(self.drop_sq[i], self.n_drop)
 

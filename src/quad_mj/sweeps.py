@@ -626,7 +626,7 @@ def _one_line(text: str) -> str:
 
 #: physics steps a sweep's runner flies between two reductions of its rows (its log buffer holds
 #: the rows of that many steps, not the run's: :meth:`quad_mj.batch.BatchSimulation.run_metrics`)
-STREAM_STEPS = 2000
+STREAM_STEPS = 5000
 
 
 def _fly(specs: list[RunSpec], cfgs: list[Any], made: list[Any] | None = None
