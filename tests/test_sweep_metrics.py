@@ -1,0 +1,142 @@
+"""Sweeps reduce each run as it flies (a streaming runner and :class:`quad_mj.metrics.MetricsReducer`):
+the rows are main's, the metrics are the whole log's but for a sum's last bits.
+
+``tests/data/sweep_metrics_expected.csv`` is the results.csv of ``tests/data/sweep_metrics.yaml``
+written by the code before the streaming reducer (every metric computed from the whole 1 kHz log),
+so the comparison is against today's values, not against the new code itself.
+"""
+
+from __future__ import annotations
+
+import csv
+import math
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from quad_mj import sweeps as sw
+from quad_mj.batch import BatchSimulation
+from quad_mj.config import load_config
+from quad_mj.errors import ConfigError, QuadMjError
+from quad_mj.executors import LocalExecutor
+from quad_mj.metrics import METRIC_DOCS, MetricsReducer, compute_metrics
+from quad_mj.runner import rows_dict
+
+DATA = Path(__file__).parent / "data"
+#: largest relative difference allowed between a streamed metric and the whole log's: the sums of
+#: squares and of variations are added stretch by stretch (measured: 5.1e-16 over the 200-run Monte
+#: Carlo, 3.4e-16 here; the README's Speed section)
+REL = 1e-14
+
+
+def _rows(path: Path) -> dict[str, dict[str, str]]:
+    with open(path, newline="", encoding="utf-8") as f:
+        return {r["run_id"]: r for r in csv.DictReader(f)}
+
+
+def _close(a: str, b: str) -> bool:
+    if a == b:
+        return True
+    try:
+        x, y = float(a), float(b)
+    except ValueError:
+        return False
+    return math.isfinite(x) and abs(x - y) <= REL * max(abs(x), abs(y))
+
+
+@pytest.mark.parametrize("batch", [1, 4])
+def test_the_streamed_sweep_writes_the_stored_results_of_the_whole_log_metrics(tmp_path: Path, batch: int) -> None:
+    """Every row of the stored results.csv: the same run ids, varied values, statuses and messages
+    (4 of the 8 runs diverge after the first stretch), every metric within REL."""
+    plan = sw.plan(sw.load_sweep(DATA / "sweep_metrics.yaml"), tmp_path / "out")
+    sw.execute(plan, LocalExecutor(workers=1), batch=batch)
+    want, got = _rows(DATA / "sweep_metrics_expected.csv"), _rows(tmp_path / "out" / "results.csv")
+    assert list(got) and got.keys() == want.keys()
+    assert {r["status"] for r in got.values()} == {"completed", "diverged"}
+    for rid, w in want.items():
+        g = got[rid]
+        assert list(g) == list(w)
+        for k in w:
+            if k == "wall_time_s":
+                continue
+            if k in METRIC_DOCS:
+                assert _close(w[k], g[k]), (rid, k, w[k], g[k])
+            else:
+                assert g[k] == w[k], (rid, k)
+
+
+def _cfgs() -> list:
+    over = ["sim.duration=3", "events.mass_drop.time=1.3"]
+    return [load_config(overrides=over), load_config(overrides=[*over, "controller.name=gftsm",
+                                                                 "sim.box_max=[50,50,0.3]"])]
+
+
+def test_a_streaming_runner_drains_exactly_the_rows_of_the_whole_log_and_keeps_none() -> None:
+    """stream=N: the log buffer holds N steps' rows, drain() after each advance gives them; joined they
+    are the whole log bit for bit (also for a lane that diverges mid-run), and no whole log is kept."""
+    cfgs = _cfgs()
+    whole = BatchSimulation(cfgs).run()
+    sim = BatchSimulation(cfgs, stream=700)
+    assert all(lane.buf.shape[0] == 700 for lane in sim.lanes)
+    parts: list[list[np.ndarray]] = [[], []]
+    while not sim.done:
+        sim.advance(10_000)  # (capped at the stream's 700 steps)
+        for p, rows in zip(parts, sim.drain()):
+            p.append(rows.copy())
+    for lane, p, lg in zip(sim.lanes, parts, whole):
+        rows = np.concatenate(p)
+        assert np.array_equal(rows[:, 0], lg["t"])
+        assert np.array_equal(rows[:, lane.cols["pos"]], lg["pos"])
+        assert np.array_equal(rows[:, lane.cols["thrust"]], lg["thrust"])
+    assert sim.lanes[1].status.startswith("diverged") and sim.lanes[1].status == whole[1]["status"]
+    with pytest.raises(QuadMjError, match="keeps no log"):
+        sim.lanes[0].log()
+
+
+def test_run_metrics_are_compute_metrics_of_the_whole_logs_but_for_last_bits() -> None:
+    cfgs = _cfgs()
+    logs = BatchSimulation(cfgs).run()
+    sim = BatchSimulation(cfgs, stream=900)
+    streamed = sim.run_metrics()
+    for c, lg, m, lane in zip(cfgs, logs, streamed, sim.lanes):
+        want = compute_metrics(lg, c)
+        assert lane.status == lg["status"]
+        assert m.keys() == want.keys()
+        for k, v in want.items():
+            if isinstance(v, float):
+                assert m[k] is not None and abs(m[k] - v) <= REL * abs(v), k
+            else:
+                assert m[k] == v, k
+
+
+@pytest.mark.parametrize("chunk", [1, 7, 1000])
+def test_the_reducer_in_any_chunks_gives_the_metrics_of_one(chunk: int) -> None:
+    """Chunks of 1, 7, 1000 rows: every metric that one chunk defines, within REL (None where it is None)."""
+    cfg = load_config(overrides=["sim.duration=3", "events.mass_drop.time=1.3", "sim.log_every=3"])
+    sim = BatchSimulation([cfg])
+    log = sim.run()[0]
+    lane = sim.lanes[0]
+    rows = lane.buf[: lane.n_logged]
+    r = MetricsReducer(mass_drop_time=1.3, ctrl_range=log["ctrl_range"])
+    for i in range(0, len(rows), chunk):
+        r.feed(rows_dict(rows[i : i + chunk], lane.cols))
+    got, want = r.result(log["status"]), compute_metrics(log, cfg)
+    assert got.keys() == want.keys()
+    for k, v in want.items():
+        if isinstance(v, float):
+            assert got[k] is not None and abs(got[k] - v) <= REL * abs(v), (k, got[k], v)
+        else:
+            assert got[k] == v, k
+
+
+def test_a_streaming_runner_refuses_a_bad_stretch_and_an_undrained_advance() -> None:
+    cfg = _cfgs()[0]
+    with pytest.raises(ConfigError, match="stream must be an integer >= 1"):
+        BatchSimulation([cfg], stream=0)
+    sim = BatchSimulation([cfg], stream=100)
+    sim.advance(100)
+    with pytest.raises(QuadMjError, match="drained after every advance"):
+        sim.advance(100)
+    with pytest.raises(QuadMjError, match="stream="):
+        BatchSimulation([cfg]).drain()
