@@ -59,7 +59,11 @@ written to ``DIR/sweep.yaml``; ``save_logs`` adds ``DIR/runs/<run_id>/`` (log.np
 log.csv, metrics.json, config.yaml) per run.
 
 Every run goes through the same pure function :func:`run_one`, whichever executor
-(:mod:`quad_mj.executors`) runs it, so results do not depend on the executor.
+(:mod:`quad_mj.executors`) runs it, so results do not depend on the executor. A run's rows are
+reduced to its metrics in the worker as it flies (a streaming runner of :data:`STREAM_STEPS`-step
+stretches and :class:`~quad_mj.metrics.MetricsReducer`): no whole-run log is kept unless
+``save_logs`` asks for one. The metrics are those of ``compute_metrics`` of the whole log but for
+the last bits of a sum (the sums are added stretch by stretch).
 """
 
 from __future__ import annotations

@@ -1,0 +1,170 @@
+"""Sweep wall time, this checkout against another one side by side, and where a sweep's CPU time goes.
+
+Each round runs, old then new (``--old PYTHON``: the Python of another checkout's venv; without
+it only this checkout runs):
+
+* a two-run sweep of 1 s flights (the paper's scenario, GFTSM-RBF and GFTSM) on the default workers;
+* with ``--mc``: the 200-run Monte Carlo (``configs/sweeps/monte_carlo.yaml --batch 8``), whose
+  two results.csv are then compared (every column but wall_time_s: the cells that differ and the
+  largest relative difference of a number).
+
+``--profile`` runs the Monte Carlo once more under py-spy (``pip install py-spy``; every process of
+the command, 100 samples/s) and prints the share of its CPU samples (threads waiting in a poll or
+a lock left out) inside the compiled closed loop: MuJoCo's ``mj_step``, which calls the controllers,
+the plant's loads and the log rows natively, against the rest (imports, building the models, the
+metrics, the parent's bookkeeping).
+
+    python benchmarks/bench_sweep.py [--old ../main/.venv/bin/python] [--rounds 3] [--mc] [--profile]
+"""
+
+from __future__ import annotations
+
+import argparse
+import collections
+import csv
+import inspect
+import re
+import shutil
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parent.parent
+MC = ROOT / "configs" / "sweeps" / "monte_carlo.yaml"
+TWO = """base: paper
+set:
+  sim.duration: 1.0
+repeat_over:
+  controller.name: [gftsm_rbf, gftsm]
+"""
+IDLE = ("wait_pidfd", "select (selectors", "Condition.wait", "_recv_bytes", "poll (", "wait (threading",
+        "_wait_for_tstate_lock", "accept (socket")
+
+
+def sweep(python: str, spec: Path, out: Path, *extra: str) -> float:
+    """Wall seconds of ``python -m quad_mj.apps.cli sweep spec --out out --quiet extra``."""
+    t0 = time.perf_counter()
+    subprocess.run([python, "-m", "quad_mj.apps.cli", "sweep", str(spec), "--out", str(out), "--quiet", *extra],
+                   check=True, stdout=subprocess.DEVNULL, cwd=ROOT)
+    return time.perf_counter() - t0
+
+
+def compare(a: Path, b: Path) -> tuple[int, int, float]:
+    """(cells, cells that differ, largest relative difference) of two results.csv, wall_time_s left out.
+
+    Raises:
+      SystemExit: other run ids or columns, or a text cell that differs.
+    """
+    def rows(p: Path) -> dict[str, dict[str, str]]:
+        with open(p, newline="", encoding="utf-8") as f:
+            return {r["run_id"]: r for r in csv.DictReader(f)}
+
+    ra, rb = rows(a), rows(b)
+    if ra.keys() != rb.keys():
+        raise SystemExit(f"{a} and {b}: other run ids")
+    cells = differ = 0
+    worst = 0.0
+    for rid, x in ra.items():
+        y = rb[rid]
+        if list(x) != list(y):
+            raise SystemExit(f"{a} and {b}: other columns")
+        for k in x:
+            if k == "wall_time_s":
+                continue
+            cells += 1
+            if x[k] == y[k]:
+                continue
+            differ += 1
+            try:
+                fx, fy = float(x[k]), float(y[k])
+            except ValueError:
+                raise SystemExit(f"run {rid}, {k}: {x[k]!r} against {y[k]!r}") from None
+            worst = max(worst, abs(fx - fy) / max(abs(fx), abs(fy)))
+    return cells, differ, worst
+
+
+def _loop_line() -> str:
+    """``Runner.advance (quad_mj/runner.py:N)``: the frame of the mj_step call, as py-spy names it."""
+    from quad_mj.runner import Runner
+
+    lines, first = inspect.getsourcelines(Runner.advance)
+    n = next(first + i for i, ln in enumerate(lines) if "mj_step(m, d" in ln)
+    return f"Runner.advance (quad_mj/runner.py:{n})"
+
+
+def profile(out: Path) -> None:
+    """The Monte Carlo under py-spy: the share of CPU samples in the compiled closed loop."""
+    spy = shutil.which("py-spy") or str(Path(sys.executable).parent / "py-spy")
+    if not Path(spy).exists():
+        raise SystemExit("--profile: py-spy not found (pip install py-spy)")
+    raw = out / "profile.txt"
+    subprocess.run([spy, "record", "--subprocesses", "--rate", "100", "--format", "raw", "-o", str(raw), "--",
+                    sys.executable, "-m", "quad_mj.apps.cli", "sweep", str(MC), "--out", str(out / "mc_prof"),
+                    "--batch", "8", "--quiet"], check=True, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
+                   cwd=ROOT)
+    loop = _loop_line()
+    parts: collections.Counter[str] = collections.Counter()
+    for line in raw.read_text(encoding="utf-8", errors="replace").splitlines():
+        m = re.search(r" (\d+)$", line)
+        if not m:
+            continue
+        n, frames = int(m.group(1)), [f for f in line[: m.start()].split(";") if not f.startswith("process ")]
+        if frames and any(k in frames[-1] for k in IDLE):
+            continue
+        stack = ";".join(frames)
+        if loop in stack:
+            parts["compiled closed loop (mj_step)"] += n
+        elif "MetricsReducer" in stack or "compute_metrics" in stack:
+            parts["metrics"] += n
+        elif "Runner.__init__" in stack:
+            parts["building the runners"] += n
+        elif "_find_and_load" in stack:
+            parts["imports"] += n
+        elif "Runner.advance" in stack:
+            parts["the rest of advance (events, inputs, native callback load)"] += n
+        else:
+            parts["the rest (parent, config, expand, pool)"] += n
+    total = sum(parts.values())
+    print(f"\nprofile of the Monte Carlo (py-spy, {total} CPU samples of every process):")
+    for k, v in parts.most_common():
+        print(f"  {100 * v / total:5.1f} %  {k}")
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--old", metavar="PYTHON", help="the Python of another checkout's venv, run side by side")
+    ap.add_argument("--rounds", type=int, default=3)
+    ap.add_argument("--mc", action="store_true", help="also the 200-run Monte Carlo (--batch 8)")
+    ap.add_argument("--profile", action="store_true", help="profile the Monte Carlo with py-spy")
+    args = ap.parse_args()
+    tmp = Path(tempfile.mkdtemp(prefix="bench_sweep_"))
+    two = tmp / "two.yaml"
+    two.write_text(TWO, encoding="utf-8")
+    sides = [("old", args.old), ("new", sys.executable)] if args.old else [("new", sys.executable)]
+    times: dict[str, dict[str, list[float]]] = {"two-run sweep, 1 s flights": {}, "Monte Carlo, 200 runs": {}}
+    try:
+        for r in range(args.rounds):
+            for name, py in sides:
+                times["two-run sweep, 1 s flights"].setdefault(name, []).append(sweep(py, two, tmp / f"two_{name}_{r}"))
+                if args.mc:
+                    t = sweep(py, MC, tmp / f"mc_{name}_{r}", "--batch", "8")
+                    times["Monte Carlo, 200 runs"].setdefault(name, []).append(t)
+        print("wall s per round" + (" (old, new)" if args.old else ""))
+        for what, by in times.items():
+            for name, ts in by.items():
+                print(f"  {what:28s} {name}: " + ", ".join(f"{t:.2f}" for t in ts))
+        if args.mc and args.old:
+            for r in range(args.rounds):
+                cells, differ, worst = compare(tmp / f"mc_old_{r}" / "results.csv", tmp / f"mc_new_{r}" / "results.csv")
+                print(f"  results.csv round {r + 1}: {cells} cells, {differ} differ, largest relative difference "
+                      f"{worst:.2g} (text cells all equal)")
+        if args.profile:
+            profile(tmp)
+    finally:
+        shutil.rmtree(tmp, ignore_errors=True)
+
+
+if __name__ == "__main__":
+    main()
