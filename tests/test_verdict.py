@@ -145,7 +145,9 @@ HOSTILE = {
     "rotors at half force": ({"model.thrust_scale": 0.5, "sim.duration": 3.0}, "lost", "|e| > 0.5 m for 1 s"),
     "30 m/s wind": ({**WIND30, "sim.duration": 5.0}, "diverged", "m from the reference"),
     "100x disturbances": ({"disturbance.scale": 100.0, "sim.duration": 3.0}, "lost", "actuators at a limit"),
-    "50 ms motors": ({"plant.motor_tau": 0.05, "sim.duration": 3.0}, "lost", "actuators at a limit"),
+    # the printed gains on 50 ms motors (the actuator rule off; with it on they track: tests/test_lag_rule.py)
+    "50 ms motors": ({"plant.motor_tau": 0.05, "controller.actuators.rule": False, "sim.duration": 3.0}, "lost",
+                     "actuators at a limit"),
     "a start 40 m away": ({"sim.initial_position": [40.0, 0.0, 0.0], "sim.duration": 2.0}, "lost",
                           "lost at t = 0.00 s: |e| > 0.5 m for 1 s"),
     "thrust-to-weight 1.02, saturated": ({"model.thrust_scale": 0.47, "controller.limits.max_thrust_frac": 1.0,
