@@ -10,6 +10,7 @@ import argparse
 import contextlib
 import math
 import os
+import shlex
 import signal
 import sys
 import time
@@ -85,7 +86,7 @@ def cmd_compare(args: argparse.Namespace) -> int:
     if args.force:
         base.model.force = True
     folder = RunFolder(args.out, "compare")  # claimed (or refused) before flying
-    cmd = "quad-mj " + " ".join(sys.argv[1:]) if sys.argv and "quad-mj" in sys.argv[0] else "quad-mj compare"
+    cmd = "quad-mj " + shlex.join(getattr(args, "argv", None) or ["compare"])  # the real command line (main's)
     bars: dict[str, _Progress] = {}
 
     def progress(name: str, frac: float) -> None:
@@ -378,6 +379,7 @@ def _capped(msg: str, limit: int = 1000) -> str:
 def main(argv: list[str] | None = None) -> int:
     """The ``quad-mj`` command; returns the exit code (SIGTERM: 143, Ctrl-C: 130, one line each)."""
     args = _parser().parse_args(argv)
+    args.argv = list(sys.argv[1:] if argv is None else argv)  # for report.md's Command line
     warnings.showwarning = _show_warning
     prev = None
     try:

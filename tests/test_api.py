@@ -141,16 +141,23 @@ def test_to_dataframe_without_pandas_says_how_to_get_it(monkeypatch):
         res.to_dataframe()
 
 
-def test_compare_writes_what_the_cli_writes(tmp_path):
+def test_compare_writes_what_the_cli_writes(tmp_path, monkeypatch):
+    # pytest run from a clone in a folder named quad-mj (git clone's default): argv[0] is
+    # <clone>/.venv/.../pytest/__main__.py; neither report may take pytest's arguments for its own
+    monkeypatch.setattr(sys, "argv", [str(tmp_path / "quad-mj/.venv/lib/pytest/__main__.py"), "-q", "--durations=15"])
     over = {**SHORT, "sim.duration": 1.5}
-    cmp = quad_mj.compare(overrides=over, out=tmp_path / "api", command="quad-mj compare")
+    cmp = quad_mj.compare(overrides=over, out=tmp_path / "api")
     args = ["compare", "--quiet", "--out", str(tmp_path / "cli")]
     for k, v in over.items():
         args += ["--set", f"{k}={v}"]
     assert main(args) == 0
     api, cli = tmp_path / "api", tmp_path / "cli"
     assert sorted(p.name for p in api.iterdir()) == sorted(p.name for p in cli.iterdir())
-    assert (api / "report.md").read_text() == (cli / "report.md").read_text()
+    rep_api, rep_cli = (api / "report.md").read_text(), (cli / "report.md").read_text()
+    cmd_api, cmd_cli = (re.search(r"^Command: `(.*)`$", r, re.M).group(1) for r in (rep_api, rep_cli))
+    assert cmd_api == "quad_mj.compare(controllers=['gftsm_rbf', 'gftsm']) (Python API)"
+    assert cmd_cli == "quad-mj " + " ".join(args)
+    assert rep_api.replace(cmd_api, "") == rep_cli.replace(cmd_cli, "")
     assert len(cmp.figures) >= 5 and all(p.parent == api and p.is_file() for p in cmp.figures)
     for n in ("gftsm_rbf", "gftsm"):
         assert (api / n / "log.csv").read_bytes() == (cli / n / "log.csv").read_bytes()

@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import copy
 import os
+import re
 import subprocess
 import sys
 import warnings
@@ -407,18 +408,46 @@ def test_vector_expert_matches_single_experts():
     assert np.stack(sobs).tobytes() == obs.tobytes()
 
 
-@pytest.mark.filterwarnings("ignore::UserWarning")  # glfw: no DISPLAY
-def test_render_without_gl_says_how():
-    env = qg.QuadEnv(render_mode="rgb_array")
-    env.reset(seed=0)
-    if os.environ.get("MUJOCO_GL") in ("egl", "osmesa"):
-        pytest.skip("a headless GL backend is configured in this process")
-    try:
-        frame = env.render()
-    except RuntimeError as e:
-        assert "MUJOCO_GL=egl or osmesa" in str(e) and "\n" not in str(e)
-    else:  # a display is available
-        assert frame.shape == (240, 320, 3)
+def _headless_env(**extra: str) -> dict[str, str]:
+    """This process's environment as a machine without a display and without MUJOCO_GL has it."""
+    env = {k: v for k, v in os.environ.items() if k not in ("DISPLAY", "WAYLAND_DISPLAY", "MUJOCO_GL",
+                                                              "PYOPENGL_PLATFORM")}
+    return {**env, "QUAD_MJ_NO_JIT": "1", **extra}
+
+
+def test_headless_rendering_picks_a_backend_and_check_env_passes():
+    from quad_mj import _gl
+
+    if not (_gl._egl_works() or _gl._osmesa_works()):
+        pytest.skip("neither EGL nor OSMesa works on this machine")
+    code = ("import warnings; warnings.simplefilter('always')\n"
+            "from gymnasium.utils.env_checker import check_env\n"
+            "import quad_mj.gym as qg\n"
+            "env = qg.QuadEnv('hover', render_mode='rgb_array', render_size=(48, 64), duration=0.5)\n"
+            "check_env(env, skip_render_check=False)\n"
+            "env.reset(seed=0); print(env.render().shape, env.render().shape)\n")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, env=_headless_env(),
+                         timeout=300)
+    assert out.returncode == 0, out.stderr
+    assert out.stdout.strip() == "(48, 64, 3) (48, 64, 3)"
+    said = [ln for ln in out.stderr.splitlines() if "rendering headless with MUJOCO_GL=" in ln]
+    assert len(said) == 1 and re.search(r"MUJOCO_GL=(egl|osmesa) ", said[0]), out.stderr
+
+
+def test_rendering_without_a_display_never_aborts():
+    # mujoco imported before quad_mj: too late to choose a backend, GLFW it is; each render()
+    # raises the same one line (the second used to abort the process in GLFW: SIGABRT, exit 134)
+    code = ("import mujoco, quad_mj.gym as qg\n"
+            "env = qg.QuadEnv('hover', render_mode='rgb_array', duration=0.5); env.reset(seed=0)\n"
+            "for _ in range(3):\n"
+            "    try: env.render()\n"
+            "    except RuntimeError as e: print('error:', e)\n")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, env=_headless_env(),
+                         timeout=300)
+    assert out.returncode == 0, out.stderr
+    lines = out.stdout.splitlines()
+    assert len(lines) == 3 and len(set(lines)) == 1, out.stdout
+    assert "no display" in lines[0] and "MUJOCO_GL=egl or osmesa" in lines[0]
 
 
 def test_render_with_egl():

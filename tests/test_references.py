@@ -397,3 +397,26 @@ def test_every_default_sub_config_is_valid() -> None:
     cfg.validate("trajectory")
     for kind in REFERENCE_KINDS:
         getattr(cfg, kind).validate(f"trajectory.{kind}")
+
+
+def test_min_snap_through_2500_waypoints_is_solved_on_the_band() -> None:
+    # the dense (20000 x 20000) solve of this system hung for minutes; the banded one is linear
+    rng = np.random.default_rng(25)
+    pts = np.round(rng.uniform(-3, 3, (2500, 3)), 3).tolist()
+    ref = _waypoints("min_snap", pts, None)
+    assert len(ref.knots) == 2500 and ref.end_time == 2 * 2499
+    knots = np.array(ref.knots)
+    np.testing.assert_allclose(ref.sample_array(knots)[:, :3], pts, atol=1e-9)
+    inner = knots[1:-1]
+    np.testing.assert_allclose(ref.sample_array(inner - 1e-9), ref.sample_array(inner + 1e-9), atol=1e-6)
+
+
+@pytest.mark.parametrize("method", ["min_jerk", "min_snap"])
+def test_the_banded_solve_gives_the_dense_solve_s_spline(method: str, monkeypatch: pytest.MonkeyPatch) -> None:
+    import quad_mj.references as R
+
+    dense = _waypoints(method, UNEVEN_POINTS, UNEVEN_TIMES)
+    monkeypatch.setattr(R, "_DENSE_MAX", 0)
+    banded = _waypoints(method, UNEVEN_POINTS, UNEVEN_TIMES)
+    t = np.linspace(-0.5, 7.5, 801)
+    np.testing.assert_allclose(banded.sample_array(t), dense.sample_array(t), rtol=1e-9, atol=1e-10)

@@ -7,6 +7,8 @@ From Python (docs/api.md)::
     res.metrics["rmse_z"], res.status, res.to_dataframe()
 
 The functions are imported on first use, so ``import quad_mj`` loads neither MuJoCo nor numba.
+On Linux without a display it sets ``MUJOCO_GL`` (if unset) to a headless backend that works
+here, EGL or OSMesa, so that rendering never needs one (``quad_mj._gl``).
 """
 
 from __future__ import annotations
@@ -14,7 +16,10 @@ from __future__ import annotations
 from importlib import import_module
 from typing import TYPE_CHECKING, Any
 
+from quad_mj._gl import choose_headless_gl
 from quad_mj.errors import ConfigError, DivergenceError, ModelError, QuadMjError
+
+choose_headless_gl()  # before anything imports mujoco: EGL or OSMesa where there is no display (quad_mj._gl)
 
 __version__: str  # read from the package metadata on first access
 

@@ -380,14 +380,16 @@ class Comparison:
         rows = [{"controller": n, "status": r.status, **r.metrics} for n, r in self.results.items()]
         return pd.DataFrame(rows).set_index("controller")
 
-    def save(self, folder: str | os.PathLike[str], *, command: str = "quad-mj compare") -> Path:
+    def save(self, folder: str | os.PathLike[str], *, command: str | None = None) -> Path:
         """Write ``folder/`` one run folder per controller, the comparison figures (the
-        paper's Figures 5-10) and report.md (its ``Command:`` line shows ``command``).
+        paper's Figures 5-10) and report.md (its ``Command:`` line shows ``command``;
+        default: ``Comparison.save(...) (Python API)``).
 
         Raises:
           QuadMjError: the folder exists and is not empty, or no folder can be made there.
         """
         figs: list[Path] = []
+        command = command if command is not None else "Comparison.save(...) (Python API)"
         self.folder = _saved(_run_folder(folder, "compare"), lambda tmp: figs.extend(self._write(tmp, command)))
         self.figures = [self.folder / p.name for p in figs]
         return self.folder
@@ -437,13 +439,15 @@ def _report(cfg: Config, metrics: dict[str, Any], logs: dict[str, Any], figs: li
 
 def compare(config: ConfigLike = None, *, controllers: Iterable[str] | str = ("gftsm_rbf", "gftsm"),
             model: str | os.PathLike[str] | None = None, overrides: Overrides = None,
-            out: str | os.PathLike[str] | RunFolder | None = None, command: str = "quad-mj compare",
+            out: str | os.PathLike[str] | RunFolder | None = None, command: str | None = None,
             progress: Callable[[str, float], None] | None = None) -> Comparison:
     """Fly each controller on the same scenario (``quad-mj compare``).
 
     controllers: names, or one comma-separated string. config, model, overrides: see
     :func:`make_config` (``controller.name`` is set per run). out: also save there (run
     folders, figures, report.md; checked before flying). progress: ``progress(name, fraction)``.
+    command: report.md's ``Command:`` line (default: this call, marked as made through the
+    Python API: ``quad_mj.compare(controllers=[...]) (Python API)``).
 
     Raises:
       ConfigError, ModelError: bad config, airframe or controller name (before any run).
@@ -454,6 +458,8 @@ def compare(config: ConfigLike = None, *, controllers: Iterable[str] | str = ("g
     _callable(progress, "progress")
     base = make_config(config, model=model, overrides=overrides)
     names = _controller_names(controllers)
+    if command is None:
+        command = f"quad_mj.compare(controllers={list(names)!r}) (Python API)"
     cfgs = {n: load_config(data=base.to_dict(), overrides=[f"controller.name={n}"]) for n in names}
     check_flyable(base)
     folder = None if out is None else _run_folder(out, "compare")

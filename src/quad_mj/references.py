@@ -632,10 +632,18 @@ def _horner_np(c: np.ndarray, t: np.ndarray) -> np.ndarray:
     return r
 
 
+_DENSE_MAX = 1600
+"""Spline systems up to this many unknowns (200 min_snap segments) are solved densely, as they
+always were (the same bits); larger ones by :func:`_solve_banded`, in time linear in the size."""
+
+
 def _spline_coefficients(durations: np.ndarray, values: np.ndarray, n: int) -> np.ndarray:
     """Coefficients (M, n, D) in normalized time s in [0, 1] of the piecewise polynomial of
     n coefficients through values (M + 1, D): continuous through derivative n - 2 at
-    interior knots, derivatives 1 .. (n - 2) / 2 zero at both ends."""
+    interior knots, derivatives 1 .. (n - 2) / 2 zero at both ends.
+
+    The rows are ordered segment by segment (its start conditions, its two values, its
+    continuity with the next), so the (n M, n M) system is banded: lower bandwidth < 2 n."""
     m = len(durations)
     r = n - 2
     e = r // 2
@@ -644,26 +652,78 @@ def _spline_coefficients(durations: np.ndarray, values: np.ndarray, n: int) -> n
         return np.array([math.factorial(i) / math.factorial(i - k) * s ** (i - k) if i >= k else 0.0
                          for i in range(n)])
 
-    a = np.zeros((n * m, n * m))
+    d0 = [row(k, 0.0) for k in range(r + 1)]
+    d1 = [row(k, 1.0) for k in range(r + 1)]
+    rows: list[tuple[int, int, np.ndarray]] = []  # (first column, row block)
     b = np.zeros((n * m, values.shape[1]))
-    i = 0
+
+    def add(col: int, coeffs: np.ndarray, rhs: np.ndarray | None = None) -> None:
+        if rhs is not None:
+            b[len(rows)] = rhs
+        rows.append((col, coeffs))
+
     for j in range(m):
-        a[i, j * n:(j + 1) * n] = row(0, 0.0)
-        b[i] = values[j]
-        a[i + 1, j * n:(j + 1) * n] = row(0, 1.0)
-        b[i + 1] = values[j + 1]
-        i += 2
-    for k in range(1, e + 1):
-        a[i, 0:n] = row(k, 0.0)
-        a[i + 1, (m - 1) * n:m * n] = row(k, 1.0)
-        i += 2
-    for j in range(m - 1):
-        ratio = durations[j] / durations[j + 1]
-        for k in range(1, r + 1):  # p_j^(k)(T_j) = p_{j+1}^(k)(0), scaled by T_j^k
-            a[i, j * n:(j + 1) * n] = row(k, 1.0)
-            a[i, (j + 1) * n:(j + 2) * n] = -(ratio ** k) * row(k, 0.0)
-            i += 1
-    return np.linalg.solve(a, b).reshape(m, n, values.shape[1])
+        if j == 0:
+            for k in range(1, e + 1):
+                add(0, d0[k])
+        add(j * n, d0[0], values[j])
+        add(j * n, d1[0], values[j + 1])
+        if j < m - 1:
+            ratio = durations[j] / durations[j + 1]
+            for k in range(1, r + 1):  # p_j^(k)(T_j) = p_{j+1}^(k)(0), scaled by T_j^k
+                add(j * n, np.concatenate([d1[k], -(ratio ** k) * d0[k]]))
+        else:
+            for k in range(1, e + 1):
+                add(j * n, d1[k])
+    if n * m <= _DENSE_MAX:
+        a = np.zeros((n * m, n * m))
+        for i, (c, v) in enumerate(rows):
+            a[i, c:c + len(v)] = v
+        return np.linalg.solve(a, b).reshape(m, n, values.shape[1])
+    return _solve_banded(rows, b).reshape(m, n, values.shape[1])
+
+
+def _solve_banded(rows: list[tuple[int, np.ndarray]], b: np.ndarray) -> np.ndarray:
+    """x (N, D) with A x = b for a banded A given as rows (first column, values) (N rows), b (N, D).
+
+    Gaussian elimination with partial pivoting (LAPACK's gbsv scheme) on the band only:
+    O(N l (l + u)) time and O(N (2 l + u)) memory, l and u the lower and upper bandwidths.
+
+    Raises:
+      numpy.linalg.LinAlgError: A is singular.
+    """
+    nr = len(rows)
+    lo = max(i - c for i, (c, _) in enumerate(rows))
+    up = max(c + len(v) - 1 - i for i, (c, v) in enumerate(rows))
+    w = lo + up + 1  # the columns k .. k + lo + up a row can hold at step k (fill from pivoting)
+    band = np.zeros((nr + lo + 1, 2 * lo + up + 1))  # row i holds columns i - lo .. i + lo + up
+    for i, (c, v) in enumerate(rows):
+        band[i, c - i + lo:c - i + lo + len(v)] = v
+    rhs = np.zeros((nr + lo + 1, b.shape[1]))
+    rhs[:nr] = b
+    ut = np.zeros((nr, w))  # row k of U: columns k .. k + lo + up
+    span = np.arange(w)
+    off = np.arange(lo + 1)
+    for k in range(nr):
+        idx = (lo - off)[:, None] + span  # rows k .. k + lo, columns k .. k + lo + up
+        blk = band[k + off[:, None], idx]
+        bb = rhs[k:k + lo + 1].copy()
+        p = int(np.argmax(np.abs(blk[:, 0])))
+        if blk[p, 0] == 0.0:
+            raise np.linalg.LinAlgError("Singular matrix")
+        if p:
+            blk[[0, p]] = blk[[p, 0]]
+            bb[[0, p]] = bb[[p, 0]]
+        f = blk[1:, 0] / blk[0, 0]
+        blk[1:] -= f[:, None] * blk[0]
+        bb[1:] -= f[:, None] * bb[0]
+        ut[k] = blk[0]
+        band[k + off[:, None], idx] = blk
+        rhs[k:k + lo + 1] = bb
+    x = np.zeros((nr + w, b.shape[1]))
+    for k in range(nr - 1, -1, -1):
+        x[k] = (rhs[k] - ut[k, 1:] @ x[k + 1:k + w]) / ut[k, 0]
+    return x[:nr]
 
 
 class Waypoints(Reference):

@@ -367,7 +367,8 @@ class QuadEnv(gym.Env):
     # ---- rendering and watching ----------------------------------------------------------
     def render(self) -> np.ndarray | None:
         """An RGB frame (H, W, 3) uint8 of the vehicle and its reference point, when
-        ``render_mode="rgb_array"``; needs an OpenGL backend (``MUJOCO_GL=egl`` or ``osmesa``).
+        ``render_mode="rgb_array"``; needs an OpenGL backend (``MUJOCO_GL``; chosen by
+        ``import quad_mj`` on a headless Linux machine, see ``quad_mj.gym.render``).
 
         Raises:
           RuntimeError: no OpenGL context can be made (the message says how to get one).

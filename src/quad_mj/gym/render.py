@@ -2,33 +2,68 @@
 
 MuJoCo picks the backend from ``MUJOCO_GL`` when it is first imported: ``egl`` (a GPU or
 Mesa's EGL) or ``osmesa`` (software) render without a display; the default (``glfw``)
-needs one. The frame is drawn from a private ``MjData`` (the simulation's is never touched)
+needs one. On Linux without a display ``import quad_mj`` sets ``MUJOCO_GL`` to the first
+of ``egl``, ``osmesa`` that works here (``quad_mj._gl``), and the first renderer says so in
+one warning line. A backend that fails is not tried a second time (GLFW aborts the process
+on its second failed initialisation): each later renderer raises the same one-line error.
+
+The frame is drawn from a private ``MjData`` (the simulation's is never touched)
 with a camera that follows the vehicle, and the reference point as a small red sphere.
 """
 
 from __future__ import annotations
 
 import os
+import warnings
 
 import mujoco
 import numpy as np
 
+from quad_mj import _gl
 from quad_mj.airframe import Airframe
+from quad_mj.errors import QuadMjWarning
 
 __all__ = ["Frames"]
+
+_FAILED: str | None = None  # the error of the first renderer that could not get a context
+_SAID = False  # the backend quad-mj chose was named once
+
+
+def _backend() -> str:
+    """The GL context MuJoCo loaded when it was imported: ``glfw``, ``egl``, ``osmesa``, ... (module name)."""
+    ctx = getattr(mujoco, "GLContext", None)
+    return getattr(ctx, "__module__", "none").rsplit(".", 1)[-1]
+
+
+def _renderer(model: mujoco.MjModel, height: int, width: int) -> mujoco.Renderer:
+    """A ``mujoco.Renderer``, or one line saying why there is none (raised again, untried, after a failure)."""
+    global _FAILED, _SAID
+    if _FAILED is not None:
+        raise RuntimeError(_FAILED)
+    gl = os.environ.get("MUJOCO_GL", "<unset: glfw>")
+    how = "set MUJOCO_GL=egl or osmesa (with libEGL or libOSMesa installed) before importing mujoco or quad_mj"
+    if _backend() == "glfw" and _gl.headless():
+        _FAILED = (f"render: no display (DISPLAY unset) and MuJoCo was imported with MUJOCO_GL={gl}, which needs "
+                   f"one; {how}")
+        raise RuntimeError(_FAILED)
+    try:
+        r = mujoco.Renderer(model, height, width)
+    except Exception as e:
+        _FAILED = (f"render: no OpenGL context with MUJOCO_GL={gl} ({type(e).__name__}: {' '.join(str(e).split())}); "
+                   f"{how}")
+        raise RuntimeError(_FAILED) from None
+    if _gl.CHOSEN is not None and not _SAID:
+        _SAID = True
+        warnings.warn(f"render: no display, so rendering headless with MUJOCO_GL={_gl.CHOSEN} "
+                      "(set MUJOCO_GL to choose another backend)", QuadMjWarning, stacklevel=3)
+    return r
 
 
 class Frames:
     """A renderer for one airframe's model: :meth:`frame` returns (height, width, 3) uint8."""
 
     def __init__(self, model: mujoco.MjModel, airframe: Airframe, height: int, width: int) -> None:
-        try:
-            self.renderer = mujoco.Renderer(model, height, width)
-        except Exception as e:
-            gl = os.environ.get("MUJOCO_GL", "<unset: glfw>")
-            raise RuntimeError(f"render: no OpenGL context with MUJOCO_GL={gl} ({type(e).__name__}: "
-                               f"{' '.join(str(e).split())}); set MUJOCO_GL=egl or osmesa before importing "
-                               "mujoco") from None
+        self.renderer = _renderer(model, height, width)
         self.data = mujoco.MjData(model)
         self.airframe = airframe
         self.camera = mujoco.MjvCamera()
