@@ -3,7 +3,10 @@ back out of the bundled model, and models that cannot fly are rejected by name."
 
 from __future__ import annotations
 
+import os
 import re
+import subprocess
+import sys
 
 import mujoco
 import numpy as np
@@ -248,3 +251,21 @@ def test_a_motor_that_never_responds_is_refused(write_mjcf):
     p = write_mjcf(quad_mjcf(actuator_attr='dyntype="filterexact" dynprm="1e300"'), "slow.xml")
     with pytest.raises(ModelError, match=r"dynprm\[0\] \(the motor time constant\) must be in \(0, 10\] s, got 1e"):
         _load(p)
+
+
+@pytest.mark.parametrize("where", ["mesh", "include"])
+def test_a_fifo_the_model_names_is_refused_not_read(tmp_path, where):
+    # a FIFO as a mesh (or an included file) blocked MuJoCo's read for ever: inspect and run hung
+    os.mkfifo(tmp_path / "fifo.stl")
+    if where == "mesh":
+        asset = '<asset><mesh name="m" file="fifo.stl"/></asset>\n  <worldbody>'
+        text = quad_mjcf().replace("<worldbody>", asset, 1)
+    else:
+        text = quad_mjcf().replace("<worldbody>", '<include file="fifo.stl"/>\n  <worldbody>', 1)
+    (tmp_path / "model.xml").write_text(text)
+    out = subprocess.run([sys.executable, "-m", "quad_mj.apps.cli", "inspect", str(tmp_path / "model.xml")],
+                         capture_output=True, text=True, timeout=120)
+    assert out.returncode == 2, out.stderr
+    assert out.stderr.strip().splitlines() == [
+        f"quad-mj: error: {tmp_path / 'model.xml'}: {'asset' if where == 'mesh' else 'included'} file "
+        f"{tmp_path / 'fifo.stl'} is a FIFO; MJCF files and the assets they name must be regular files"]

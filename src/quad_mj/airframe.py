@@ -18,6 +18,9 @@ from __future__ import annotations
 import copy
 import dataclasses
 import math
+import os
+import re
+import stat
 from pathlib import Path
 
 import mujoco
@@ -210,12 +213,70 @@ def set_motor_dynamics(spec: mujoco.MjSpec, tau: float, dyntype: str = "filterex
         a.dynprm[0] = tau
 
 
+_FILE_ATTR = re.compile(rb"""\b(file|meshdir|texturedir|assetdir)\s*=\s*(?:"([^"]*)"|'([^']*)')""")
+_INCLUDE = re.compile(rb"""<\s*include\b[^>]*?\bfile\s*=\s*(?:"([^"]*)"|'([^']*)')""")
+
+
+def _check_regular(p: Path, what: str, top: Path) -> None:
+    """Refuse an existing path that is not a regular readable file (a FIFO would block the reader)."""
+    try:
+        st = p.stat()
+    except OSError:
+        return  # missing: MuJoCo says so, naming it
+    if not stat.S_ISREG(st.st_mode):
+        kind = "a FIFO" if stat.S_ISFIFO(st.st_mode) else ("a folder" if stat.S_ISDIR(st.st_mode) else
+                                                           "not a regular file")
+        raise ModelError(f"{top}: {what} {p} is {kind}; MJCF files and the assets they name must be regular files")
+    if not os.access(p, os.R_OK):
+        raise ModelError(f"{top}: {what} {p} is not readable")
+
+
+def check_named_files(path: Path) -> None:
+    """Check that every file the MJCF at ``path`` names (includes, meshes, textures, height
+    fields, skins; relative to the file's folder and its compiler's meshdir / texturedir /
+    assetdir) that exists is a regular, readable file, before MuJoCo opens any of them.
+
+    Raises:
+      ModelError: one of them is a FIFO, a folder, a device or unreadable (naming it).
+    """
+    top = path
+    seen: set[Path] = set()
+    todo = [path]
+    files: list[bytes] = []
+    dirs: list[bytes] = []
+    while todo:
+        p = todo.pop()
+        if p in seen:
+            continue
+        seen.add(p)
+        _check_regular(p, "included file" if p != top else "MJCF", top)
+        try:
+            text = p.read_bytes()
+        except OSError:
+            return  # MuJoCo reports it
+        for m in _INCLUDE.finditer(text):
+            todo.append(top.parent / os.fsdecode(m.group(1) if m.group(1) is not None else m.group(2)))
+        for m in _FILE_ATTR.finditer(text):
+            val = m.group(2) if m.group(2) is not None else m.group(3)
+            (files if m.group(1) == b"file" else dirs).append(val)
+    bases = [top.parent] + [top.parent / os.fsdecode(d) for d in dirs]
+    for f in files:
+        name = os.fsdecode(f)
+        if not name:
+            continue
+        for b in bases:
+            q = b / name
+            if q not in seen:
+                _check_regular(q, "asset file", top)
+
+
 def load_model(path: str | Path, motor_tau: float = 0.0, motor_dyntype: str = "filterexact") -> mujoco.MjModel:
     """Compile an MJCF file (a fresh copy of a per-process cache keyed on path, mtime and the
     motor settings). motor_tau > 0 (s): :func:`set_motor_dynamics` on the file's spec first.
 
     Raises:
-      ModelError: the file is missing, MuJoCo cannot load it or warns while loading it
+      ModelError: the file is missing, a file it names is not a regular readable file
+        (:func:`check_named_files`), MuJoCo cannot load it or warns while loading it
         (MuJoCo's own message, on one line).
     """
     p = Path(path)
@@ -224,6 +285,7 @@ def load_model(path: str | Path, motor_tau: float = 0.0, motor_dyntype: str = "f
     key = (str(p.resolve()), p.stat().st_mtime, float(motor_tau), motor_dyntype)
     cached = _MODELS.get(key)
     if cached is None:
+        check_named_files(p)
         warned: list[str] = []  # MuJoCo's parser warnings (a NaN in the XML) are not printed
         prev = mujoco.get_mju_user_warning()
         mujoco.set_mju_user_warning(warned.append)
