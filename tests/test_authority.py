@@ -246,9 +246,9 @@ def test_scale_keys_scale_the_airframe():
 
 
 @pytest.mark.parametrize("key", ["model.thrust_scale", "model.inertia_scale"])
-@pytest.mark.parametrize("value", [0, -1, 1000])
+@pytest.mark.parametrize("value", [0, -1, 1000, 1e-300, 0.001])
 def test_scale_keys_are_validated(key, value):
-    with pytest.raises(ConfigError, match=re.escape(f"--set: {key}: must be in (0, 100], got {value}")):
+    with pytest.raises(ConfigError, match=re.escape(f"--set: {key}: must be in [0.01, 100], got {value}")):
         load_config(None, [f"{key}={value}"])
 
 

@@ -209,6 +209,11 @@ class SimCfg:
         return int(round(self.physics_hz / self.control_hz))
 
 
+MIN_AIRFRAME_SCALE = 0.01
+"""Lower bound of model.thrust_scale and model.inertia_scale (the upper is 100): a hundredth of
+the inertia is 100 times the authority, beyond any airframe a study means."""
+
+
 @dataclasses.dataclass
 class ModelCfg:
     """Which airframe flies."""
@@ -227,9 +232,9 @@ class ModelCfg:
     """Fly even when ``quad-mj inspect`` judges the airframe unable to fly the scenario."""
 
     def validate(self, path: str) -> None:
-        for k in ("thrust_scale", "inertia_scale"):
+        for k in ("thrust_scale", "inertia_scale"):  # 1e-300 made a vehicle no controller can fly
             v = getattr(self, k)
-            check(0 < v <= 100, f"{path}.{k}", f"must be in (0, 100], got {v}")
+            check(MIN_AIRFRAME_SCALE <= v <= 100, f"{path}.{k}", f"must be in [{MIN_AIRFRAME_SCALE:g}, 100], got {v}")
 
 
 @dataclasses.dataclass
