@@ -251,3 +251,27 @@ def test_rotor_drag_on_an_airframe_without_a_coefficient_exits_2_naming_the_file
                    "(set drag.rotor_coef, s/m)\n")
     assert not (tmp_path / "r").exists()
     assert main([*args, "--set", "drag.rotor_coef=0.05"]) == 0
+
+
+def test_a_huge_list_index_is_one_line_naming_the_key(tmp_path, capsys):
+    from quad_mj.apps.cli import main
+
+    big = "9" * 5000  # past Python's int-from-str limit (4300 digits): was a ValueError traceback
+    assert main(["run", "--out", str(tmp_path / "r"), "--set", f"wind.gusts[{big}].amplitude=1"]) == 2
+    err = capsys.readouterr().err
+    assert err == ("quad-mj: error: --set wind.gusts[<5000 digits>].amplitude: 'gusts' has 0 entries; "
+                   "index of 5000 digits is past the end (index 0 adds one)\n")
+    assert not (tmp_path / "r").exists()
+
+
+def test_a_sweep_key_longer_than_yaml_allows_is_named(tmp_path, capsys):
+    from quad_mj.apps.cli import main
+
+    key = f"wind.gusts[{'9' * 5000}].amplitude"
+    spec = tmp_path / "s.yaml"
+    spec.write_text(f"set:\n  sim.duration: 0.2\ngrid:\n  {key}: [1.0, 2.0]\n")
+    assert main(["sweep", str(spec), "--out", str(tmp_path / "o")]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and err.startswith(f"quad-mj: error: {spec}: line 4: ")
+    assert f"a key of {len(key)} characters ('wind.gusts[9999" in err and "YAML allows at most 1024" in err
+    assert not (tmp_path / "o").exists()

@@ -232,12 +232,17 @@ def set_dotted(data: dict[str, Any], dotted: str, value: Any) -> None:
                 raise ConfigError(f"--set {dotted}: '{k}' is a value, not a section")
             node = nxt
             continue
-        name, i = m.group(1), int(m.group(2))
+        name, digits = m.group(1), m.group(2)
         lst = node.get(name)
         if lst is None:
             lst = node[name] = []
         if not isinstance(lst, list):
             raise ConfigError(f"--set {dotted}: '{name}' is not a list")
+        if len(digits) > 18:  # int() refuses more than 4300 digits; any such index is past the end
+            short = ".".join(keys[:n] + [f"{name}[<{len(digits)} digits>]"] + keys[n + 1:])
+            raise ConfigError(f"--set {short}: '{name}' has {len(lst)} entries; index of {len(digits)} digits is "
+                              f"past the end (index {len(lst)} adds one)")
+        i = int(digits)
         if i > len(lst):
             raise ConfigError(f"--set {dotted}: '{name}' has {len(lst)} entries; index {i} is past the end "
                               f"(index {len(lst)} adds one)")

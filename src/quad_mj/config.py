@@ -376,6 +376,19 @@ def parse_overrides(items: list[str]) -> list[tuple[str, Any]]:
     return out
 
 
+def _long_key(text: str, mark: Any) -> str | None:
+    """What a "mapping values are not allowed here" error at ``mark`` means when the line's key is
+    longer than YAML allows in a key (1024 characters), else None."""
+    if mark is None:
+        return None
+    lines = text.splitlines()
+    line = lines[mark.line] if mark.line < len(lines) else ""
+    key = line[:mark.column].strip()
+    if len(key) <= 1024:
+        return None
+    return f"a key of {len(key)} characters ({key[:20]!r}...): YAML allows at most 1024 in a key"
+
+
 def read_yaml(path: Path) -> dict[str, Any]:
     """A YAML mapping from ``path``.
 
@@ -397,7 +410,8 @@ def read_yaml(path: Path) -> dict[str, Any]:
     except yaml.YAMLError as e:
         mark = getattr(e, "problem_mark", None)
         where = f": line {mark.line + 1}" if mark is not None else ""
-        raise ConfigError(f"{path}{where}: not valid YAML ({getattr(e, 'problem', None) or e})") from None
+        raise ConfigError(f"{path}{where}: {_long_key(text, mark) or 'not valid YAML'} "
+                          f"({getattr(e, 'problem', None) or e})") from None
     if data is None:
         raise ConfigError(f"{path}: the file is empty (write at least one section, e.g. 'sim: {{}}')")
     if not isinstance(data, dict):
