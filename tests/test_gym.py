@@ -485,6 +485,28 @@ def test_watch_streams_pose_and_reference():
         env.close()
 
 
+@pytest.mark.parametrize("kw, piece", [
+    ({"port": -1}, "watch(): port -1: must be in 0..65535"),
+    ({"port": 70000}, "watch(): port 70000: must be in 0..65535"),
+    ({"port": "abc"}, "watch(): port 'abc': must be an integer"),
+    ({"host": "192.0.2.1"}, "watch(): host 192.0.2.1: 192.0.2.1 is not an address of this machine"),
+    ({"fps": 0}, "watch(): fps: must be a finite rate in (0, 1000] Hz, got 0"),
+    ({"fps": float("nan")}, "watch(): fps: must be a finite rate in (0, 1000] Hz, got nan"),
+    ({"fps": "x"}, "watch(): fps: must be a finite rate in (0, 1000] Hz, got 'x'"),
+])
+def test_watch_refuses_a_bad_address_or_rate_in_one_line(kw, piece):
+    # these hung after viser's OverflowError (port, host) or failed later in ZeroDivisionError (fps=0)
+    env = qg.QuadEnv("hover", duration=0.5)
+    env.reset(seed=0)
+    try:
+        with pytest.raises(ConfigError) as ei:
+            env.watch(**kw)
+        assert str(ei.value) == piece or str(ei.value).startswith(piece), str(ei.value)
+        assert "\n" not in str(ei.value) and env.unwrapped._watcher is None
+    finally:
+        env.close()
+
+
 @pytest.mark.parametrize("reference", ["figure8", "waypoints"])
 def test_expert_tracks_every_reference(reference):
     env = qg.QuadEnv("track", reference=reference, duration=4.0)

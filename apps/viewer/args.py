@@ -13,6 +13,8 @@ import re
 import socket
 import threading
 
+import numpy as np
+
 from quad_mj.errors import QuadMjError
 
 __all__ = ["check_address", "exposure_warning"]
@@ -20,7 +22,7 @@ __all__ = ["check_address", "exposure_warning"]
 RESOLVE_TIMEOUT_S = 0.8
 
 
-def _resolve(host: str) -> list[tuple[int, str]]:
+def _resolve(host: str, prefix: str = "--") -> list[tuple[int, str]]:
     """(family, address) of ``host``, within RESOLVE_TIMEOUT_S (a name server that does not
     answer would otherwise hold the command for 30 s and more)."""
     try:
@@ -29,7 +31,7 @@ def _resolve(host: str) -> list[tuple[int, str]]:
     except ValueError:
         pass
     if re.fullmatch(r"[0-9.]+", host):
-        raise QuadMjError(f"--host {host}: not a valid IPv4 address")
+        raise QuadMjError(f"{prefix}host {host}: not a valid IPv4 address")
     box: dict[str, object] = {}
 
     def lookup() -> None:
@@ -45,22 +47,25 @@ def _resolve(host: str) -> list[tuple[int, str]]:
         return [(fam, str(sa[0])) for fam, _, _, _, sa in box["ok"]]  # type: ignore[attr-defined]
     if "err" in box:
         why = getattr(box["err"], "strerror", None) or box["err"]
-        raise QuadMjError(f"--host {host}: cannot resolve this name ({why})")
-    raise QuadMjError(f"--host {host}: cannot resolve this name (no answer within {RESOLVE_TIMEOUT_S:g} s)")
+        raise QuadMjError(f"{prefix}host {host}: cannot resolve this name ({why})")
+    raise QuadMjError(f"{prefix}host {host}: cannot resolve this name (no answer within {RESOLVE_TIMEOUT_S:g} s)")
 
 
-def check_address(host: str, port: int) -> bool:
+def check_address(host: str, port: int, prefix: str = "--") -> bool:
     """Check that the viewer can listen at ``host``:``port``; True if it is loopback only.
+    ``prefix`` starts the names in the messages (``--`` for the CLI's ``--port``).
 
     Raises:
-      QuadMjError: a port outside 0..65535 or in use, a host that does not resolve (within
-        a second) or is not an address of this machine; one line.
+      QuadMjError: a port that is not an integer in 0..65535 or is in use, a host that does not
+        resolve (within a second) or is not an address of this machine; one line.
     """
+    if isinstance(port, bool) or not isinstance(port, (int, np.integer)):
+        raise QuadMjError(f"{prefix}port {port!r}: must be an integer in 0..65535 (0: any free port)")
     if not 0 <= int(port) <= 65535:
-        raise QuadMjError(f"--port {port}: must be in 0..65535 (0: any free port)")
-    if not host:
-        raise QuadMjError("--host: empty")
-    addrs = _resolve(host)
+        raise QuadMjError(f"{prefix}port {port}: must be in 0..65535 (0: any free port)")
+    if not isinstance(host, str) or not host:
+        raise QuadMjError(f"{prefix}host: {'empty' if host == '' else f'expected a host name, got {host!r}'}")
+    addrs = _resolve(host, prefix)
     fam, addr = addrs[0]
     s = socket.socket(fam, socket.SOCK_STREAM)
     try:
@@ -68,12 +73,12 @@ def check_address(host: str, port: int) -> bool:
         s.bind((addr, int(port)))
     except OSError as e:
         if e.errno == errno.EADDRINUSE:
-            raise QuadMjError(f"--port {port}: already in use on {host}") from None
+            raise QuadMjError(f"{prefix}port {port}: already in use on {host}") from None
         if e.errno == errno.EADDRNOTAVAIL:
-            raise QuadMjError(f"--host {host}: {addr} is not an address of this machine") from None
+            raise QuadMjError(f"{prefix}host {host}: {addr} is not an address of this machine") from None
         if e.errno == errno.EACCES:
-            raise QuadMjError(f"--port {port}: permission denied (ports below 1024 need privileges)") from None
-        raise QuadMjError(f"--host {host} --port {port}: cannot listen there: {e.strerror}") from None
+            raise QuadMjError(f"{prefix}port {port}: permission denied (ports below 1024 need privileges)") from None
+        raise QuadMjError(f"{prefix}host {host} {prefix}port {port}: cannot listen there: {e.strerror}") from None
     finally:
         s.close()
     return all(ipaddress.ip_address(a.split("%")[0]).is_loopback for _, a in addrs)

@@ -9,24 +9,51 @@ step). Meshes are sent once; a new episode resends only the path.
 
 from __future__ import annotations
 
+import math
 import time
 from typing import Any
 
 import numpy as np
 import viser
 
+from quad_mj.errors import ConfigError, QuadMjError
 from quad_mj.scene_mesh import vehicle_meshes
 
-__all__ = ["Watcher"]
+__all__ = ["Watcher", "check_watch_args", "MAX_FPS"]
+
+MAX_FPS = 1000.0
+"""Highest pose rate ``watch()`` takes, Hz (a browser draws at most its screen's rate)."""
+
+
+def check_watch_args(host: Any, port: Any, fps: Any) -> None:
+    """Check ``watch()``'s arguments before any server starts (viser hangs on a bad port or host).
+
+    Raises:
+      ConfigError: a port not an integer in 0..65535 or in use, a host not of this machine, an
+        fps not a finite rate in (0, MAX_FPS] Hz; one line.
+    """
+    from quad_mj.apps.viewer.args import check_address
+
+    ok = isinstance(fps, (int, float, np.integer, np.floating)) and not isinstance(fps, bool)
+    if not (ok and math.isfinite(fps) and 0 < fps <= MAX_FPS):
+        raise ConfigError(f"watch(): fps: must be a finite rate in (0, {MAX_FPS:g}] Hz, got {fps!r}")
+    try:
+        check_address(host, port, prefix="watch(): ")
+    except QuadMjError as e:
+        raise ConfigError(str(e)) from None
 
 
 class Watcher:
     """The viser stream of one env (see the module docstring)."""
 
     def __init__(self, env: Any, host: str = "127.0.0.1", port: int = 0, fps: float = 30.0) -> None:
+        check_watch_args(host, port, fps)
         self.env = env
         self.server = viser.ViserServer(host=host, port=port, label="quad-mj gym", verbose=False)
         self.port: int = self.server.get_port()
+        if port and self.port != int(port):  # viser moves on to the next port when the bind fails
+            self.server.stop()
+            raise ConfigError(f"watch(): port {port}: already in use on {host}")
         self.url = f"http://{host}:{self.port}"
         self.period = 1.0 / fps
         self._last = -np.inf
