@@ -294,6 +294,14 @@ def cmd_view(args: argparse.Namespace) -> int:
     return 0
 
 
+def _int_or_text(text: str) -> int | str:
+    """``--port``'s value as an int, or as given when it is not one (refused by the command, in one line)."""
+    try:
+        return int(text)
+    except ValueError:
+        return text
+
+
 def _parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(prog="quad-mj", description=__doc__.splitlines()[0])
     sub = p.add_subparsers(dest="cmd", required=True)
@@ -340,7 +348,7 @@ def _parser() -> argparse.ArgumentParser:
     common(v)
     v.add_argument("--controller", help="controller name")
     v.add_argument("--host", default="127.0.0.1", help="bind address (0.0.0.0 to view from another machine)")
-    v.add_argument("--port", type=int, default=8080)
+    v.add_argument("--port", type=_int_or_text, default=8080)  # not an int: check_address says so in one line
     v.set_defaults(fn=cmd_view)
 
     from quad_mj.apps.sweep_cli import add_commands

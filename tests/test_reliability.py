@@ -651,3 +651,68 @@ def test_sweep_plot_into_a_summary_folder_is_refused_before_the_sweep_runs(tmp_p
     assert rc == 2 and "running" not in out
     _one_error_line(err, "o/summary.md: exists and is not a file")
     assert (tmp_path / "o" / "results.csv").read_bytes() == before and not (tmp_path / "o" / "plots").exists()
+
+
+# ---------------------------------------------------------------------------- 8. the viewer's process
+def _free_port() -> int:
+    import socket
+
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+def _start_viewer(tmp_path: Path, port: int) -> subprocess.Popen:
+    env = {**os.environ, "QUAD_MJ_NO_JIT": "1"}  # no compile: the test is about the process, not the flight
+    return subprocess.Popen([QUAD_MJ, "view", "--port", str(port), "--set", "sim.duration=2"], cwd=tmp_path,
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=env)
+
+
+def _wait_banner(p: subprocess.Popen) -> str:
+    seen = []
+    for _ in range(40):  # viser's own box comes first
+        line = p.stdout.readline()  # "quad-mj viewer: http://127.0.0.1:PORT"
+        seen.append(line)
+        if line.startswith("quad-mj viewer: http://") or not line:
+            break
+    assert line.startswith("quad-mj viewer: http://"), (seen, p.poll())
+    return line
+
+
+@pytest.mark.parametrize("sig, code, said", [(signal.SIGTERM, 143, "quad-mj: terminated (SIGTERM)"),
+                                             (signal.SIGINT, 130, "quad-mj: interrupted")])
+def test_a_signalled_viewer_exits_as_run_does(tmp_path, sig, code, said):
+    p = _start_viewer(tmp_path, 0)
+    try:
+        _wait_banner(p)
+        p.send_signal(sig)
+        _, err = p.communicate(timeout=60)
+    finally:
+        p.kill()
+    assert p.returncode == code and err.strip().splitlines() == [said], (p.returncode, err)
+
+
+def test_two_viewers_started_at_once_on_one_port_the_second_is_refused(tmp_path):
+    port = _free_port()
+    ps = [_start_viewer(tmp_path, port) for _ in range(2)]  # the same instant: both pass the pre-check
+    try:
+        deadline = time.monotonic() + 120
+        while time.monotonic() < deadline and all(p.poll() is None for p in ps):
+            time.sleep(0.1)
+        done = [p for p in ps if p.poll() is not None]
+        assert len(done) == 1, "both viewers are serving"
+        err = done[0].stderr.read()
+        assert done[0].returncode == 2
+        _one_error_line(err, f"--port {port}: already in use on 127.0.0.1")
+        alive = next(p for p in ps if p is not done[0])
+        assert _wait_banner(alive).strip() == f"quad-mj viewer: http://127.0.0.1:{port}"
+    finally:
+        for p in ps:
+            p.kill()
+            p.communicate()
+
+
+def test_a_port_that_is_not_a_number_is_one_line(tmp_path, capsys):
+    rc, out, err = _cli(capsys, "view", "--port", "abc")
+    assert rc == 2 and out == ""
+    assert err == "quad-mj: error: --port 'abc': must be an integer in 0..65535 (0: any free port)\n"

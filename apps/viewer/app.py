@@ -16,6 +16,7 @@ import dataclasses
 import math
 import sys
 import time
+import warnings
 from collections.abc import Callable, Sequence
 from typing import Any
 
@@ -65,6 +66,9 @@ class ViewerApp(PlantActions):
         self.fps = float(fps)
         self.server = viser.ViserServer(host=host, port=port, label="quad-mj", verbose=False)
         self.port: int = self.server.get_port()
+        if port and self.port != int(port):  # the real bind failed (another viewer took the port since
+            self.server.stop()  # check_address): viser moved on to the next port; refuse as check_address does
+            raise QuadMjError(f"--port {port}: already in use on {host}")
         self.paused = bool(paused)
         self.message = ""
         """The last error or notice shown in the GUI (a bad setting, a divergence)."""
@@ -154,6 +158,8 @@ class ViewerApp(PlantActions):
             return
         self._stopped = True
         self.loop.stop(timeout)  # fails whatever is still queued
+        # a GUI value set while the server closes is never delivered, which is what stopping means
+        warnings.filterwarnings("ignore", message="Queued a GuiUpdate", category=UserWarning)
         self.server.stop()
 
     # ---- actions (any thread) ----------------------------------------------------------
@@ -358,10 +364,8 @@ def serve(cfg: Config, host: str = "127.0.0.1", port: int = 8080, *, checked: bo
     print(f"quad-mj viewer: http://{host}:{app.port}", flush=True)
     if host in ("0.0.0.0", "::"):
         print(f"  (listening on all interfaces: open http://<this-host>:{app.port})", flush=True)
-    try:
+    try:  # Ctrl-C and SIGTERM go on to the caller (the CLI exits 130 / 143, as run does)
         while app.running:
             time.sleep(0.2)
-    except KeyboardInterrupt:
-        pass
     finally:
         app.stop()

@@ -11,9 +11,8 @@ import errno
 import ipaddress
 import re
 import socket
+import operator
 import threading
-
-import numpy as np
 
 from quad_mj.errors import QuadMjError
 
@@ -59,9 +58,13 @@ def check_address(host: str, port: int, prefix: str = "--") -> bool:
       QuadMjError: a port that is not an integer in 0..65535 or is in use, a host that does not
         resolve (within a second) or is not an address of this machine; one line.
     """
-    if isinstance(port, bool) or not isinstance(port, (int, np.integer)):
-        raise QuadMjError(f"{prefix}port {port!r}: must be an integer in 0..65535 (0: any free port)")
-    if not 0 <= int(port) <= 65535:
+    try:
+        if isinstance(port, bool):
+            raise TypeError
+        port = operator.index(port)  # an int, a numpy integer
+    except TypeError:
+        raise QuadMjError(f"{prefix}port {port!r}: must be an integer in 0..65535 (0: any free port)") from None
+    if not 0 <= port <= 65535:
         raise QuadMjError(f"{prefix}port {port}: must be in 0..65535 (0: any free port)")
     if not isinstance(host, str) or not host:
         raise QuadMjError(f"{prefix}host: {'empty' if host == '' else f'expected a host name, got {host!r}'}")
