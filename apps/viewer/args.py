@@ -9,9 +9,9 @@ from __future__ import annotations
 
 import errno
 import ipaddress
+import operator
 import re
 import socket
-import operator
 import threading
 
 from quad_mj.errors import QuadMjError
