@@ -34,7 +34,7 @@ from __future__ import annotations
 import dataclasses
 from typing import Any
 
-from quad_mj.cfgbase import check
+from quad_mj.cfgbase import MAX_GAIN, check
 from quad_mj.controllers.base import register
 from quad_mj.controllers.cascade import MODE_MODEL, CascadeGFTSM
 
@@ -53,9 +53,10 @@ class GFTSMCfg:
     """Use the filter's phi_d'', theta_d'' as Eq (2.12)'s x_1d'', x_3d'' (see the module docstring)."""
 
     def validate(self, path: str) -> None:
-        check(self.k_position >= 0, f"{path}.k_position", f"must be >= 0, got {self.k_position}")
-        check(self.k_attitude >= 0, f"{path}.k_attitude", f"must be >= 0, got {self.k_attitude}")
-        check(self.eps > 0, f"{path}.eps", f"must be > 0, got {self.eps}")
+        for k in ("k_position", "k_attitude"):
+            v = getattr(self, k)
+            check(0 <= v <= MAX_GAIN, f"{path}.{k}", f"must be in [0, {MAX_GAIN:g}], got {v}")
+        check(0 < self.eps <= 1e3, f"{path}.eps", f"must be in (0, 1000], got {self.eps}")
 
 
 @register("gftsm")

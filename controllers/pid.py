@@ -57,7 +57,7 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from quad_mj.cfgbase import check
+from quad_mj.cfgbase import MAX_GAIN, check
 from quad_mj.controllers.base import CompiledController, register
 from quad_mj.controllers.cascade import fill_model_and_limits
 from quad_mj.jit import njit
@@ -106,8 +106,8 @@ I_FACTOR_RATE = math.radians(400.0)
 
 def _vec3(path: str, v: list[float], lo: float = 0.0, strict: bool = False) -> None:
     check(len(v) == 3, path, f"needs 3 values, got {len(v)}")
-    ok = all(math.isfinite(x) and (x > lo if strict else x >= lo) for x in v)
-    check(ok, path, f"every value must be {'>' if strict else '>='} {lo:g}, got {v}")
+    ok = all(math.isfinite(x) and (x > lo if strict else x >= lo) and x <= MAX_GAIN for x in v)
+    check(ok, path, f"every value must be {'>' if strict else '>='} {lo:g} and <= {MAX_GAIN:g}, got {v}")
 
 
 @dataclasses.dataclass

@@ -33,7 +33,7 @@ import math
 
 import numpy as np
 
-from quad_mj.cfgbase import check
+from quad_mj.cfgbase import MAX_GAIN, check
 from quad_mj.jit import njit
 
 __all__ = ["RBFCfg", "RBFNetwork", "PAPER_CENTERS", "rbf_eval", "rbf_adapt", "rbf_step"]
@@ -60,11 +60,16 @@ class RBFCfg:
 
     def validate(self, path: str) -> None:
         check(len(self.centers) >= 1, f"{path}.centers", "needs at least one centre")
+        for k in ("centers", "input_scale"):
+            v = getattr(self, k)
+            check(all(math.isfinite(x) and abs(x) <= MAX_GAIN for x in v), f"{path}.{k}",
+                  f"must be finite and within +-{MAX_GAIN:g}, got {v}")
         check(1e-6 <= self.sigma <= 1e6, f"{path}.sigma", f"must be in [1e-6, 1e6], got {self.sigma}")
         check(len(self.input_scale) == 2, f"{path}.input_scale", f"needs 2 values, got {len(self.input_scale)}")
-        check(self.w_max >= 0, f"{path}.w_max", f"must be >= 0, got {self.w_max}")
-        check(self.leakage >= 0, f"{path}.leakage", f"must be >= 0, got {self.leakage}")
-        check(self.eta_scale > 0, f"{path}.eta_scale", f"must be > 0, got {self.eta_scale}")
+        for k in ("w_max", "leakage"):
+            v = getattr(self, k)
+            check(0 <= v <= MAX_GAIN, f"{path}.{k}", f"must be in [0, {MAX_GAIN:g}], got {v}")
+        check(0 < self.eta_scale <= MAX_GAIN, f"{path}.eta_scale", f"must be in (0, {MAX_GAIN:g}], got {self.eta_scale}")
 
 
 # The kernels work on one flat float64 buffer holding the centres C (n,) at oC and the

@@ -50,7 +50,7 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from quad_mj.cfgbase import check
+from quad_mj.cfgbase import MAX_GAIN, check
 from quad_mj.controllers.base import CompiledController, register
 from quad_mj.controllers.cascade import fill_model_and_limits, limit_tilt
 from quad_mj.jit import njit
@@ -109,7 +109,8 @@ WS_SIZE = SE3_WS.size
 
 def _vec3(path: str, v: list[float]) -> None:
     check(len(v) == 3, path, f"needs 3 values (x, y, z), got {len(v)}")
-    check(all(math.isfinite(x) and x > 0 for x in v), path, f"every gain must be > 0, got {v}")
+    check(all(math.isfinite(x) and 0 < x <= MAX_GAIN for x in v), path,
+          f"every gain must be > 0 and <= {MAX_GAIN:g}, got {v}")
 
 
 @dataclasses.dataclass

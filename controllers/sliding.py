@@ -15,7 +15,7 @@ from __future__ import annotations
 import dataclasses
 import math
 
-from quad_mj.cfgbase import check
+from quad_mj.cfgbase import MAX_GAIN, check
 from quad_mj.jit import njit
 
 __all__ = ["ChannelGains", "sig", "sig_lz", "sig_lz_k", "surface", "switching", "singular_term", "reaching_time"]
@@ -48,10 +48,13 @@ class ChannelGains:
 
     def validate(self, path: str) -> None:
         for k in ("alpha", "lam", "eta"):
-            check(getattr(self, k) > 0, f"{path}.{k}", f"must be > 0, got {getattr(self, k)}")
+            v = getattr(self, k)
+            check(0 < v <= MAX_GAIN, f"{path}.{k}", f"must be in (0, {MAX_GAIN:g}], got {v}")
         for k in ("beta", "delta"):
-            check(getattr(self, k) >= 0, f"{path}.{k}", f"must be >= 0, got {getattr(self, k)}")
-        check(self.linear_zone >= 0, f"{path}.linear_zone", f"must be >= 0, got {self.linear_zone}")
+            v = getattr(self, k)
+            check(0 <= v <= MAX_GAIN, f"{path}.{k}", f"must be in [0, {MAX_GAIN:g}], got {v}")
+        check(0 <= self.linear_zone <= 1e3, f"{path}.linear_zone", f"must be in [0, 1000], got {self.linear_zone}")
+        check(self.r <= 1e3, f"{path}.r", f"must be in (q, 1000], got {self.r}")
         check(0 < self.q < self.r, f"{path}.q", f"need 0 < q < r, got q={self.q}, r={self.r}")
 
     @property

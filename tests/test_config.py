@@ -77,10 +77,10 @@ BAD = [
     (["sim.box_max=[1, 2]"], "sim.box_max", "needs 3 values"),
     (["sim.initial_position=[0, 0, 60]"], "sim.initial_position", "inside the divergence box"),
     (["controller.position.q=9"], "controller.position.q", "need 0 < q < r"),
-    (["controller.attitude.lam=0"], "controller.attitude.lam", "must be > 0"),
+    (["controller.attitude.lam=0"], "controller.attitude.lam", r"must be in \(0, 1e\+06\]"),
     (["controller.limits.max_tilt_deg=95"], "controller.limits.max_tilt_deg", r"must be in \(0, 90\)"),
     (["controller.attitude_filter.omega=0"], "controller.attitude_filter.omega", r"must be in \(0, 1e6\] rad/s"),
-    (["controller.gftsm.eps=0"], "controller.gftsm.eps", "must be > 0"),
+    (["controller.gftsm.eps=0"], "controller.gftsm.eps", r"must be in \(0, 1000\]"),
     (["controller.module=no_such_module_xyz"], "controller.module", "cannot import 'no_such_module_xyz'"),
     (["controller.params.gain=1"], "controller.params", "takes no params"),
     (["sim=3"], "sim", "expected a mapping"),
@@ -234,9 +234,26 @@ def test_a_dict_that_contains_itself_is_refused():
     ("trajectory.hover.position=[0, 0, 1e300]", "must be finite and within +-1e+06"),
     ("trajectory.step.duration=1e-300", "must be 0 or >= 1e-06 s"),
     ("trajectory.waypoints.segment_time=1e-300", "must be >= 1e-06 s"),
+    # controller gains: 1e300 was accepted and flown
+    *((f"controller.{loop}.{k}=1e300", "must be in ") for loop in ("position", "attitude")
+      for k in ("alpha", "beta", "lam", "delta", "eta", "linear_zone", "r")),
+    ("controller.gftsm.k_position=1e300", "must be in [0, 1e+06]"),
+    ("controller.gftsm.eps=1e300", "must be in (0, 1000]"),
+    ("controller.rbf.w_max=1e300", "must be in [0, 1e+06]"),
+    ("controller.rbf.leakage=1e300", "must be in [0, 1e+06]"),
+    ("controller.rbf.eta_scale=1e300", "must be in (0, 1e+06]"),
+    ("controller.rbf.centers=[0, 1e300]", "must be finite and within +-1e+06"),
+    ("controller.rbf.input_scale=[1, 1e300]", "must be finite and within +-1e+06"),
 ])
 def test_absurd_values_are_refused_naming_the_key(setting, why):
     key = setting.split("=")[0].split("[")[0]
     with pytest.raises(ConfigError) as e:
         load_config(overrides=[setting])
     assert str(e.value).startswith(f"--set: {key}") and why in str(e.value), str(e.value)
+
+
+@pytest.mark.parametrize("name, key", [("pid", "vel_p"), ("pid", "rate_i"), ("se3", "k_R"), ("se3", "k_x")])
+def test_baseline_gains_have_a_usable_range(name, key):
+    with pytest.raises(ConfigError) as e:
+        load_config(overrides=[f"controller.name={name}", f"controller.params.{key}=[1, 1, 1e300]"])
+    assert str(e.value).startswith(f"--set: controller.params.{key}") and "<= 1e+06" in str(e.value), str(e.value)

@@ -23,7 +23,7 @@ from quad_mj.errors import ConfigError
 
 T = TypeVar("T")
 
-__all__ = ["from_dict", "to_dict", "set_dotted", "check", "closest", "field_paths", "plain_copy"]
+__all__ = ["from_dict", "to_dict", "set_dotted", "check", "closest", "field_paths", "plain_copy", "MAX_GAIN"]
 
 
 def plain_copy(d: Any, where: str = "config", tuples: bool = False) -> Any:
@@ -260,6 +260,11 @@ def set_dotted(data: dict[str, Any], dotted: str, value: Any) -> None:
 
 
 _INDEXED = re.compile(r"^([A-Za-z_][A-Za-z0-9_]*)\[(\d+)\]$")
+
+
+MAX_GAIN = 1e6
+"""Largest controller gain accepted (1/s, 1/s^2, ... in the gain's units): a gain past it gives a
+step that no control rate resolves, and 1e300 overflows to inf within a tick."""
 
 
 def check(ok: bool, path: str, message: str) -> None:
