@@ -69,7 +69,8 @@ class RBFCfg:
         for k in ("w_max", "leakage"):
             v = getattr(self, k)
             check(0 <= v <= MAX_GAIN, f"{path}.{k}", f"must be in [0, {MAX_GAIN:g}], got {v}")
-        check(0 < self.eta_scale <= MAX_GAIN, f"{path}.eta_scale", f"must be in (0, {MAX_GAIN:g}], got {self.eta_scale}")
+        check(0 < self.eta_scale <= MAX_GAIN, f"{path}.eta_scale",
+              f"must be in (0, {MAX_GAIN:g}], got {self.eta_scale}")
 
 
 # The kernels work on one flat float64 buffer holding the centres C (n,) at oC and the
