@@ -381,6 +381,29 @@ def test_resume_over_a_binary_results_file_is_one_line(tmp_path, monkeypatch, ca
     _one_error_line(err, "o/results.csv: not a results file")
 
 
+def test_resume_over_one_line_of_text_is_refused_and_the_file_kept(tmp_path, monkeypatch, capsys):
+    # one line without a newline read as a torn header: the file was silently replaced
+    monkeypatch.chdir(tmp_path)
+    _sweep_file(tmp_path / "s.yaml")
+    (tmp_path / "o").mkdir()
+    mine = b"my notes about this sweep, 40 bytes long"
+    (tmp_path / "o" / "results.csv").write_bytes(mine)
+    rc, _, err = _cli(capsys, "sweep", "s.yaml", "--out", "o", "--resume", "--workers", "1")
+    assert rc == 2
+    _one_error_line(err, "o/results.csv: not a results file")
+    assert (tmp_path / "o" / "results.csv").read_bytes() == mine
+    assert sorted(p.name for p in (tmp_path / "o").iterdir()) == ["results.csv"]
+
+
+def test_resume_over_a_torn_header_starts_again(tmp_path, monkeypatch, capsys):
+    monkeypatch.chdir(tmp_path)
+    _sweep_file(tmp_path / "s.yaml")
+    (tmp_path / "o").mkdir()
+    (tmp_path / "o" / "results.csv").write_text("run_id,disturbance.sc")  # killed while writing its header
+    rc, _, _ = _cli(capsys, "sweep", "s.yaml", "--out", "o", "--resume", "--workers", "1")
+    assert rc == 0 and len((tmp_path / "o" / "results.csv").read_text().splitlines()) == 3
+
+
 @pytest.mark.parametrize("value", [".nan", ".inf"])
 def test_a_sweep_grid_with_non_finite_values_is_refused_before_the_first_run(tmp_path, monkeypatch, capsys, value):
     monkeypatch.chdir(tmp_path)

@@ -763,6 +763,14 @@ def _read_csv(path: Path) -> tuple[list[str], list[dict[str, str]], bool]:
     return header, rows, torn
 
 
+def _torn_header(path: Path, cols: list[str]) -> bool:
+    """Whether the file's only (unfinished) line is the start of the header ``cols``: a sweep
+    killed while writing it, which resume may replace (any other text is the user's)."""
+    cells = next(csv.reader([path.read_text(encoding="utf-8")]), [])
+    n = len(cells)
+    return 0 < n <= len(cols) and cells[:-1] == cols[:n - 1] and cols[n - 1].startswith(cells[-1])
+
+
 def read_results(path: str | Path) -> list[dict[str, Any]]:
     """The rows of a ``results.csv``, cells parsed with :func:`parse_cell` (run_id, status, message stay text).
 
@@ -891,6 +899,9 @@ def _plan(spec: SweepSpec, runs: list[RunSpec], out: Path, resume: bool, lock: _
         if not results.is_file():
             raise QuadMjError(f"--resume: {out} has no {RESULTS_FILE} (not a sweep folder)")
         header, rows, torn = _read_csv(results)
+        if not header and torn and not _torn_header(results, cols):  # one line, and not our header's start
+            raise QuadMjError(f"--resume: {results}: not a results file (one line of text, not the start of a "
+                              "results header); left as it is")
         if header and header != cols:
             raise QuadMjError(f"--resume: {results} has other columns than this sweep "
                               f"(varied keys differ); use a new --out")
