@@ -241,6 +241,8 @@ def load_module(spec: str, key: str = "controller.module") -> None:
             importlib.import_module(spec)
     except ConfigError:
         raise
+    except SystemExit as e:  # sys.exit() at import would end the caller with the module's code
+        raise ConfigError(f"{key}: cannot import '{spec}': SystemExit: {e.code} (the module exited)") from None
     except Exception as e:
         raise ConfigError(f"{key}: cannot import '{spec}': {type(e).__name__}: {e}") from None
 

@@ -257,3 +257,20 @@ def test_baseline_gains_have_a_usable_range(name, key):
     with pytest.raises(ConfigError) as e:
         load_config(overrides=[f"controller.name={name}", f"controller.params.{key}=[1, 1, 1e300]"])
     assert str(e.value).startswith(f"--set: controller.params.{key}") and "<= 1e+06" in str(e.value), str(e.value)
+
+
+@pytest.mark.parametrize("code, why", [("import sys\nsys.exit(3)\n", "SystemExit: 3"),
+                                       ("raise KeyboardInterrupt\n", None)])
+def test_a_controller_module_that_exits_at_import_is_exit_2_naming_the_key(tmp_path, capsys, code, why):
+    from quad_mj.apps.cli import main
+
+    mod = tmp_path / "quits.py"
+    mod.write_text(code)
+    if why is None:  # a real Ctrl-C while importing is still an interrupt
+        with pytest.raises(KeyboardInterrupt):
+            load_config(overrides=[f"controller.module={mod}"])
+        return
+    assert main(["run", "--out", str(tmp_path / "r"), "--set", f"controller.module={mod}"]) == 2
+    err = capsys.readouterr().err
+    assert err == f"quad-mj: error: --set: controller.module: cannot import '{mod}': {why} (the module exited)\n"
+    assert not (tmp_path / "r").exists()
