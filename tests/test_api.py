@@ -90,6 +90,29 @@ def test_overrides_in_every_form_give_the_same_config():
     assert quad_mj.make_config(base.to_dict(), overrides={"sim.seed": 3}).sim.seed == 3  # a dict
 
 
+def test_numpy_numbers_and_arrays_are_taken_as_the_python_values():
+    plain = quad_mj.make_config(overrides={"sim.duration": 1.0, "sim.log_every": 2,
+                                           "sim.initial_position": [0.0, 0.0, 0.1], "drag.rotor": True})
+    npv = quad_mj.make_config(overrides={"sim.duration": np.float32(1.0), "sim.log_every": np.int64(2),
+                                         "sim.initial_position": np.array([0, 0, 0.1]), "drag.rotor": np.bool_(True)})
+    assert npv.to_dict() == plain.to_dict()
+    assert type(npv.sim.duration) is float and type(npv.sim.log_every) is int
+    assert quad_mj.make_config({"sim": {"duration": np.float64(1.0)}}).sim.duration == 1.0
+    with pytest.raises(quad_mj.ConfigError, match="sim.initial_position: needs 3 values"):
+        quad_mj.make_config(overrides={"sim.initial_position": np.zeros(2)})
+
+
+def test_a_config_changed_after_validation_is_validated_again_by_simulation():
+    from quad_mj.simulation import Simulation
+
+    for key, value, piece in [("physics_hz", 0, "sim.physics_hz: must be in"),
+                              ("log_every", 0, "sim.log_every: must be >= 1")]:
+        cfg = quad_mj.make_config(overrides={"sim.duration": 0.2})
+        setattr(cfg.sim, key, value)  # was a ZeroDivisionError
+        with pytest.raises(quad_mj.ConfigError, match=re.escape(piece)):
+            Simulation(cfg)
+
+
 @pytest.mark.parametrize("kwargs, cli, message", [
     ({"overrides": {"controller.rbf.sigmaa": 1}}, ["--set", "controller.rbf.sigmaa=1"],
      "--set: controller.rbf.sigmaa: unknown key (did you mean 'controller.rbf.sigma'?)"),

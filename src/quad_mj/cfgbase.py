@@ -82,8 +82,17 @@ def _type_name(tp: Any) -> str:
     return str(tp).replace("typing.", "")
 
 
+def _plain(value: Any) -> Any:
+    """A numpy scalar or array as the Python number or list it holds (``np.float32(1.0)``,
+    ``np.array([0, 0, 0.1])`` from an API user); anything else as it is."""
+    if type(value).__module__ == "numpy" and hasattr(value, "tolist"):
+        return value.tolist()  # a 0-d array or a scalar gives a Python scalar, an array a (nested) list
+    return value
+
+
 def _convert(value: Any, tp: Any, path: str) -> Any:
     """Check ``value`` against annotation ``tp`` and return the converted value."""
+    value = _plain(value)
     origin = get_origin(tp)
     if origin in (Union, types.UnionType):
         args = get_args(tp)

@@ -457,6 +457,18 @@ def load_config(path: str | Path | None = None, overrides: list[str] | list[tupl
         raise ConfigError(f"--set: {e}") from None
 
 
+def revalidate(cfg: Config) -> None:
+    """Validate ``cfg`` again, as :func:`load_config` did: a Config is a mutable dataclass, and one
+    changed since (``cfg.sim.physics_hz = 0``) must fail here, naming the key, not deep in a run.
+
+    Raises:
+      ConfigError: ``cfg`` is not a Config, or a value it now holds is refused (named by its key).
+    """
+    if not isinstance(cfg, Config):
+        raise ConfigError(f"expected a quad_mj Config, got {type(cfg).__name__}")
+    from_dict(Config, plain_copy(cfg.to_dict(), "config"), "")
+
+
 def absolute_paths(cfg: dict[str, Any]) -> dict[str, Any]:
     """A config dict's relative file paths (model.path, a controller.module .py) made absolute, in
     place, so that a worker, or a later run from another working directory, finds the same files."""

@@ -50,7 +50,7 @@ from quad_mj.airframe import (
     mass_properties,
     scale_model,
 )
-from quad_mj.config import Config
+from quad_mj.config import Config, revalidate
 from quad_mj.controllers.base import Controller, get_controller, load_module, make_controller, runs_compiled
 from quad_mj.disturbances import Disturbance
 from quad_mj.effects import Effects, disable_native_fluid, uses_native_fluid
@@ -472,6 +472,8 @@ class Runner:
         self._native_wanted = native
         if not cfgs:
             raise ConfigError("batch: no configs")
+        for c in cfgs:  # a Config changed after load_config fails here, naming the key
+            revalidate(c)
         if len({group_key(c) for c in cfgs}) > 1:
             raise ConfigError(f"batch: configs differ in airframe or time base ({_GROUP_KEYS})")
         G = len(cfgs)
