@@ -485,6 +485,28 @@ def test_watch_streams_pose_and_reference():
         env.close()
 
 
+def test_a_non_finite_action_ends_the_episode_naming_the_action():
+    env = qg.QuadEnv("hover", duration=0.5)
+    env.reset(seed=0)
+    _, rew, terminated, _, info = env.step(np.array([np.inf, 0.0, 0.0, 0.0], dtype=np.float32))
+    assert terminated and rew == 0.0
+    assert "action [inf, 0, 0, 0] is not finite" in info["status"] and "left the box" not in info["status"], info
+
+
+@pytest.mark.parametrize("options, piece", [
+    ({"target": [0, 0, 1]}, "reset(options=...): unknown key 'target' (QuadEnv takes none: pass task options "
+                            "to QuadEnv(...))"),
+    ([1, 2], "reset(options=...): expected a dict or None, got list"),
+])
+def test_reset_options_it_cannot_use_are_refused(options, piece):
+    env = qg.QuadEnv("hover", duration=0.5)
+    with pytest.raises(ConfigError) as ei:
+        env.reset(seed=0, options=options)
+    assert str(ei.value) == piece
+    env.reset(seed=0, options={})  # an empty dict (what wrappers pass) is fine
+    env.reset(seed=0, options=None)
+
+
 @pytest.mark.parametrize("kw, piece", [
     ({"port": -1}, "watch(): port -1: must be in 0..65535"),
     ({"port": 70000}, "watch(): port 70000: must be in 0..65535"),

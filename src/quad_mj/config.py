@@ -466,7 +466,20 @@ def revalidate(cfg: Config) -> None:
     """
     if not isinstance(cfg, Config):
         raise ConfigError(f"expected a quad_mj Config, got {type(cfg).__name__}")
-    from_dict(Config, plain_copy(cfg.to_dict(), "config"), "")
+
+    def walk(obj: Any, path: str) -> None:  # each section's validate(), children first, as from_dict runs them
+        for f in dataclasses.fields(obj):
+            v = getattr(obj, f.name)
+            if dataclasses.is_dataclass(v):
+                walk(v, f"{path}.{f.name}" if path else f.name)
+        validate = getattr(obj, "validate", None)
+        if validate is not None:
+            try:
+                validate(path)
+            except TypeError as e:  # a value of another type put in by hand
+                raise ConfigError(f"{path or 'config'}: a value of the wrong type ({e})") from None
+
+    walk(cfg, "")
 
 
 def absolute_paths(cfg: dict[str, Any]) -> dict[str, Any]:

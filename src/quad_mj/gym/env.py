@@ -261,7 +261,19 @@ class QuadEnv(gym.Env):
         return self.episode.cfg
 
     def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None) -> tuple[np.ndarray, dict]:
-        """Draw a new episode (all randomness from the env's generator, seeded by ``seed``)."""
+        """Draw a new episode (all randomness from the env's generator, seeded by ``seed``).
+
+        options: None or an empty dict; the task's options are given to ``QuadEnv(...)``.
+
+        Raises:
+          ConfigError: ``options`` is not a dict or None, or holds a key (naming it).
+        """
+        if options is not None:
+            if not isinstance(options, dict):
+                raise ConfigError(f"reset(options=...): expected a dict or None, got {type(options).__name__}")
+            if options:
+                raise ConfigError(f"reset(options=...): unknown key {next(iter(options))!r} (QuadEnv takes none: "
+                                  "pass task options to QuadEnv(...))")
         super().reset(seed=seed)
         ep_seed = int(self.np_random.integers(0, 2**63 - 1))
         ep = draw_episode(self._base, self.options, ep_seed)
@@ -338,6 +350,9 @@ class QuadEnv(gym.Env):
         if terminated:
             if diverged:
                 info["status"] = sim.status
+            elif not np.isfinite(a).all():  # the cause, not the position it threw out of the box
+                info["status"] = (f"diverged at t={self.time:.4f} s: the action "
+                                  f"[{', '.join(f'{v:g}' for v in a)}] is not finite")
             else:
                 p = self.state[1:4]
                 b = self._box
