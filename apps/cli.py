@@ -63,7 +63,7 @@ def cmd_run(args: argparse.Namespace) -> int:
     cfg = _load_cfg(args)
     if args.force:
         cfg.model.force = True
-    folder = RunFolder(args.out, cfg.controller.name)  # claimed (or refused) before flying
+    folder = RunFolder(args.out, cfg.controller.name, overwrite=args.overwrite)  # claimed (or refused) before flying
     bar = _Progress(cfg.controller.name, None if not args.quiet else False)
     try:
         res = run(cfg, out=folder, figures=args.figures, progress=bar)
@@ -317,6 +317,8 @@ def _parser() -> argparse.ArgumentParser:
     r.add_argument("--controller", help="controller name (gftsm_rbf, gftsm, pid, se3, or your own)")
     r.add_argument("--out", help="output folder (default: runs/<timestamp>-<controller>)")
     r.add_argument("--figures", action="store_true", help="also write the single-run figures")
+    r.add_argument("--overwrite", action="store_true",
+                   help="replace the run folder at --out (only one quad-mj wrote), once the new results are written")
     r.add_argument("--quiet", action="store_true", help="no progress bar")
     r.add_argument("--force", action="store_true",
                    help="fly even an airframe inspect judges unable to fly the scenario (same as model.force)")

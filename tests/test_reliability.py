@@ -103,6 +103,27 @@ def test_an_out_in_use_is_refused_before_simulating(tmp_path, monkeypatch, capsy
     assert rc == 0 and {p.name for p in (tmp_path / "res").iterdir()} == RUN_FILES
 
 
+def test_run_overwrite_replaces_a_run_folder_and_only_a_run_folder(tmp_path, monkeypatch, capsys):
+    monkeypatch.chdir(tmp_path)
+    fast = ("--quiet", "--set", "sim.duration=0.2")
+    assert _cli(capsys, "run", *fast, "--out", "res")[0] == 0
+    (tmp_path / "res" / "note.txt").write_text("old")
+    rc, _, err = _cli(capsys, "run", *fast, "--out", "res")
+    assert rc == 2
+    _one_error_line(err, "--out res: folder exists and is not empty (--overwrite replaces a run folder)")
+    rc, _, _ = _cli(capsys, "run", *fast, "--set", "sim.seed=7", "--out", "res", "--overwrite")
+    assert rc == 0 and {p.name for p in (tmp_path / "res").iterdir()} == RUN_FILES
+    assert "seed: 7" in (tmp_path / "res" / "config.yaml").read_text()
+    assert [p.name for p in tmp_path.iterdir() if p.name.startswith(".")] == []  # no staging or old copy left
+    (tmp_path / "mine").mkdir()
+    (tmp_path / "mine" / "thesis.tex").write_text("years of work")
+    rc, _, err = _cli(capsys, "run", *fast, "--out", "mine", "--overwrite")
+    assert rc == 2
+    _one_error_line(err, "--out mine: --overwrite replaces only a quad-mj run folder (one with config.yaml or "
+                         "report.md); this one has neither")
+    assert [p.name for p in (tmp_path / "mine").iterdir()] == ["thesis.tex"]
+
+
 def test_the_final_move_never_merges_into_a_folder_filled_meanwhile(tmp_path, monkeypatch, capsys):
     """Something writes into the (empty) --out while the run simulates: its files stay, and the
     results go to a free sibling name instead."""

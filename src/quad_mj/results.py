@@ -451,8 +451,11 @@ class RunFolder:
         another quad-mj command is writing, or a place where no folder can be made (one line).
     """
 
-    def __init__(self, out: str | Path | None, tag: str, root: Path = Path("runs")) -> None:
+    def __init__(self, out: str | Path | None, tag: str, root: Path = Path("runs"), *,
+                 overwrite: bool = False) -> None:
         self.explicit = out is not None
+        self.overwrite = overwrite and out is not None
+        """Replace an existing run folder at ``out`` (``--overwrite``), in one rename once the results are written."""
         self._claim_sock: socket.socket | None = None
         self.tmp: Path | None = None
         self._made: list[Path] = []
@@ -479,7 +482,11 @@ class RunFolder:
         releases it when the process ends, however it ends, and nothing is left on disk)."""
         final = self.final
         if final.is_dir() and any(final.iterdir()):
-            raise QuadMjError(f"--out {final}: folder exists and is not empty")
+            if not self.overwrite:
+                raise QuadMjError(f"--out {final}: folder exists and is not empty (--overwrite replaces a run folder)")
+            if not ((final / "config.yaml").is_file() or (final / "report.md").is_file()):
+                raise QuadMjError(f"--out {final}: --overwrite replaces only a quad-mj run folder (one with "
+                                  "config.yaml or report.md); this one has neither")
         key = hashlib.sha256(os.fsencode(os.path.realpath(final))).hexdigest()[:40]
         sock = None
         if hasattr(socket, "AF_UNIX") and sys.platform.startswith("linux"):
@@ -518,6 +525,8 @@ class RunFolder:
         """Move the staged results into place; returns the folder they are in now."""
         tmp = self.stage()
         try:
+            if self.overwrite and self.final.is_dir() and any(self.final.iterdir()):
+                return self._replace(tmp)
             if self.explicit and self.final.is_dir():
                 try:
                     os.rename(tmp, self.final)  # onto an empty folder (never a non-empty one: ENOTEMPTY)
@@ -529,6 +538,16 @@ class RunFolder:
             return self._move_to_free_name(tmp)
         finally:
             self.release()
+
+    def _replace(self, tmp: Path) -> Path:
+        """``--overwrite``: the old folder aside under a staging name (removed, or by the next command
+        if this one is killed), the new one into its place."""
+        old = self.parent / f".{self.final.name}.staging-{os.getpid()}-{secrets.token_hex(4)}"
+        os.rename(self.final, old)
+        os.rename(tmp, self.final)
+        self.tmp = None
+        shutil.rmtree(old, ignore_errors=True)
+        return self.final
 
     def _move_to_free_name(self, tmp: Path) -> Path:
         base = self.final
