@@ -232,3 +232,17 @@ def test_pandas_reads_log_csv_with_no_options(tmp_path: Path) -> None:
                                                                           float_precision="round_trip")
     assert np.array_equal(exact["pos_y"].to_numpy(), log["pos"][:, 1])  # %.17g: exact
     assert np.array_equal(exact["thrust_rotor_rl"].to_numpy(), log["thrust"][:, 3])
+
+
+@pytest.mark.parametrize("n", [1, 2])
+def test_figures_of_a_one_sample_log_are_drawn_quietly(tmp_path: Path, n: int) -> None:
+    # a run that diverged at t = 0 or a one-step log: matplotlib warned "identical low and high xlims"
+    import warnings
+
+    log = make_log("pid", n=n)
+    if n == 2:  # two samples at one time (diverged at t = 0)
+        log["t"] = np.zeros(2)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        paths = single_run_figures(log, tmp_path, None)
+    assert len(paths) == 6 and all(p.stat().st_size > 0 for p in paths)

@@ -157,7 +157,10 @@ def _stacked(
         ax.set_ylabel(ylabels[i])
         ax.grid(True, alpha=0.35)
         if t_all:
-            ax.set_xlim(min(float(t[0]) for t in t_all), max(float(t[-1]) for t in t_all))
+            lo, hi = min(float(t[0]) for t in t_all), max(float(t[-1]) for t in t_all)
+            if hi <= lo:  # one instant (a run that diverged at t = 0): a 1 s window around it
+                lo, hi = lo - 0.5, lo + 0.5
+            ax.set_xlim(lo, hi)
     for ax in axes[-ncols:]:
         ax.set_xlabel("t [s]")
     if not t_all:
