@@ -206,7 +206,7 @@ def _bomb(levels: int) -> str:
 
 
 @pytest.mark.parametrize(("text", "why"), [
-    (_bomb(7), "the document expands to more than 100,000 values"),  # a "billion laughs": 9^6 x 2 values
+    (_bomb(7), "the document expands to more than 100,000 values (aliases repeated within aliases)"),
     ("sim: {initial_position: &a [*a]}\n", "an alias refers to a value that contains it"),
     ("sim: &a {x: *a}\n", "an alias refers to a value that contains it"),
     ("sim: {initial_position: " + "[" * 5000 + "]" * 5000 + "}\n", "nested too deeply"),
@@ -218,6 +218,19 @@ def test_hostile_yaml_is_refused_in_one_line_naming_the_file(tmp_path, text, why
         load_config(p)
     msg = str(e.value)
     assert msg.startswith(f"{p}") and "not valid YAML" in msg and why in msg and "\n" not in msg, msg
+
+
+def test_a_long_plain_list_is_refused_as_too_many_values_not_as_aliases(tmp_path, monkeypatch):
+    # a 300k-value list (no alias) was refused after 19 s as "aliases repeated within aliases";
+    # the limit lowered here so that the test reads 3,000 values, not 300,000
+    import quad_mj.config as C
+
+    monkeypatch.setattr(C, "MAX_YAML_VALUES", 1000)
+    p = tmp_path / "long.yaml"
+    p.write_text("sim: {initial_position: [" + ", ".join(["0"] * 3000) + "]}\n")
+    with pytest.raises(ConfigError) as e:
+        load_config(p)
+    assert str(e.value) == f"{p}: line 1: not valid YAML (the document holds more than 1,000 values)"
 
 
 def test_a_dict_that_contains_itself_is_refused():

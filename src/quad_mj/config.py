@@ -51,6 +51,14 @@ class _Loader(yaml.SafeLoader):
     """YAML 1.1 safe loading with two fixes: floats in every common form (``1e-3``, ``2e0``,
     ``1E6``, not only ``1.0e+3``) and duplicate keys refused (instead of the last one winning)."""
 
+    def compose_node(self, parent: Any, index: Any) -> Any:
+        """Count the values while composing: a long plain list stops at the limit, not after it is all read."""
+        self._values = getattr(self, "_values", 0) + 1
+        if self._values > MAX_YAML_VALUES:
+            raise yaml.composer.ComposerError(None, None, f"the document holds more than {MAX_YAML_VALUES:,} values",
+                                              self.peek_event().start_mark)
+        return super().compose_node(parent, index)
+
     def construct_document(self, node: yaml.Node) -> Any:
         _check_expansion(node)
         return super().construct_document(node)
@@ -410,7 +418,8 @@ def read_yaml(path: Path) -> dict[str, Any]:
     except yaml.YAMLError as e:
         mark = getattr(e, "problem_mark", None)
         where = f": line {mark.line + 1}" if mark is not None else ""
-        raise ConfigError(f"{path}{where}: {_long_key(text, mark) or 'not valid YAML'} "
+        long = _long_key(text, mark) if getattr(e, "problem", None) == "mapping values are not allowed here" else None
+        raise ConfigError(f"{path}{where}: {long or 'not valid YAML'} "
                           f"({getattr(e, 'problem', None) or e})") from None
     if data is None:
         raise ConfigError(f"{path}: the file is empty (write at least one section, e.g. 'sim: {{}}')")
