@@ -124,6 +124,22 @@ def test_run_overwrite_replaces_a_run_folder_and_only_a_run_folder(tmp_path, mon
     assert [p.name for p in (tmp_path / "mine").iterdir()] == ["thesis.tex"]
 
 
+def test_a_full_disk_names_the_file_it_could_not_write(tmp_path, monkeypatch, capsys):
+    import errno
+
+    monkeypatch.chdir(tmp_path)
+
+    def full(fd: int) -> None:
+        raise OSError(errno.ENOSPC, "No space left on device")  # as a write or fsync on a full disk: no filename
+
+    monkeypatch.setattr("quad_mj.results.os.fsync", full)
+    rc, _, err = _cli(capsys, "run", "--quiet", "--set", "sim.duration=0.2", "--out", "res")
+    assert rc == 2
+    _one_error_line(err, "log.npz: No space left on device")
+    assert str(tmp_path) in err or ".res.staging" in err
+    assert not (tmp_path / "res").exists() or not any((tmp_path / "res").iterdir())
+
+
 def test_the_final_move_never_merges_into_a_folder_filled_meanwhile(tmp_path, monkeypatch, capsys):
     """Something writes into the (empty) --out while the run simulates: its files stay, and the
     results go to a free sibling name instead."""

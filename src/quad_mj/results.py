@@ -102,9 +102,11 @@ def _atomic_write(path: Path, write: Callable[[IO[bytes]], None]) -> None:
             f.flush()
             os.fsync(f.fileno())
         os.replace(tmp, path)
-    except BaseException:
+    except BaseException as e:
         with contextlib.suppress(OSError):
             os.unlink(tmp)
+        if isinstance(e, OSError) and e.filename is None:  # a write or fsync failing (a full disk) names no file
+            raise OSError(e.errno, e.strerror or str(e), str(path)) from None
         raise
 
 
