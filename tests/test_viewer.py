@@ -252,3 +252,11 @@ def test_viewer_flight_equals_headless_flight(make_app):
         assert np.array_equal(log_v[k], log_h[k]), k
     # and with an odd chunk size: chunking never changes the flight
     assert np.array_equal(Simulation(cfg).run(chunk=7)["pos"], log_h["pos"])
+
+
+def test_reference_and_actual_attitude_curves_have_distinct_colours(make_app):
+    # roll and roll_d were both red, yaw and yaw_d both blue
+    app = make_app(load_config(None, ["sim.duration=0.5"]))
+    chart = next(h for h, _ in app.plots.handles if "Attitude" in h.title)
+    strokes = {s["label"]: s["stroke"] for s in chart.series[1:]}
+    assert len(set(strokes.values())) == len(strokes) == 6, strokes

@@ -26,6 +26,7 @@ PLOT_HZ = 8.0
 """Plot refresh rate, Hz of wall time."""
 
 _AXIS_COLORS = ("#d62728", "#2ca02c", "#1f77b4")  # x, y, z (single-vehicle plots)
+_REF_COLORS = ("#ff9896", "#98df8a", "#9edae5")  # roll_d, pitch_d, yaw_d: the axis's light tint, dashed
 _DASHES: tuple[tuple[float, ...], ...] = ((), (6.0, 3.0), (2.0, 2.0), (8.0, 2.0, 2.0, 2.0))
 _ROTOR_COLORS = ("#1f77b4", "#ff7f0e", "#2ca02c", "#d62728", "#9467bd", "#8c564b", "#e377c2", "#7f7f7f")
 
@@ -78,7 +79,7 @@ class Plots:
                 stroke, dash = (tr.color, _DASHES[j]) if multi else (_AXIS_COLORS[j], ())
                 att.append((col + 3 + j, uplot.Series(label=f"{pre}{a}", stroke=stroke, dash=dash, width=1.5)))
                 if not multi or tr.index == 0:
-                    ref_stroke = CONTROLLER_COLORS["reference"] if multi else _AXIS_COLORS[j]
+                    ref_stroke = CONTROLLER_COLORS["reference"] if multi else _REF_COLORS[j]
                     att.append((col + 6 + j, uplot.Series(label=f"{a}_d", stroke=ref_stroke,
                                                           dash=(5.0, 3.0) if not multi else _DASHES[j], width=1.0)))
             nu = tr.sim.airframe.nu
