@@ -260,3 +260,33 @@ def test_reference_and_actual_attitude_curves_have_distinct_colours(make_app):
     chart = next(h for h, _ in app.plots.handles if "Attitude" in h.title)
     strokes = {s["label"]: s["stroke"] for s in chart.series[1:]}
     assert len(set(strokes.values())) == len(strokes) == 6, strokes
+
+
+def test_junk_on_the_websocket_is_one_line_per_bad_client(make_app, caplog):
+    # each bad client printed websockets' "connection handler failed" traceback
+    import asyncio
+    import logging
+    import os
+
+    import viser
+    import websockets
+
+    app = make_app(load_config(None, ["sim.duration=0.5"]))
+
+    async def junk() -> None:
+        for payload in (os.urandom(64), "a text frame", b"\x81\x05junk!"):
+            try:
+                async with websockets.connect(f"ws://127.0.0.1:{app.port}",
+                                              subprotocols=[f"viser-v{viser.__version__}"]) as ws:
+                    await ws.send(payload)
+                    await asyncio.sleep(0.3)
+            except websockets.ConnectionClosed:
+                pass
+
+    with caplog.at_level(logging.ERROR, logger="websockets.server"):
+        asyncio.run(junk())
+        wait_until(lambda: len([r for r in caplog.records if r.name == "websockets.server"]) >= 3, T)
+    recs = [r for r in caplog.records if r.name == "websockets.server"]
+    assert len(recs) == 3 and all(r.exc_info is None and "\n" not in r.getMessage() for r in recs), recs
+    assert all(r.getMessage().startswith("quad-mj viewer: dropped a client that sent") for r in recs)
+    urllib.request.urlopen(f"http://127.0.0.1:{app.port}", timeout=10).read()  # still serving

@@ -64,6 +64,9 @@ class ViewerApp(PlantActions):
         self.cfg = cfg
         self.host = host
         self.fps = float(fps)
+        from .args import quiet_bad_clients
+
+        quiet_bad_clients()  # junk on the websocket: one line per bad client, not a traceback
         self.server = viser.ViserServer(host=host, port=port, label="quad-mj", verbose=False)
         self.port: int = self.server.get_port()
         if port and self.port != int(port):  # the real bind failed (another viewer took the port since

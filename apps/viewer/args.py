@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import errno
 import ipaddress
+import logging
 import operator
 import re
 import socket
@@ -16,7 +17,7 @@ import threading
 
 from quad_mj.errors import QuadMjError
 
-__all__ = ["check_address", "exposure_warning"]
+__all__ = ["check_address", "exposure_warning", "quiet_bad_clients"]
 
 RESOLVE_TIMEOUT_S = 0.8
 
@@ -92,3 +93,24 @@ def exposure_warning(host: str, port: int) -> str:
     return (f"quad-mj: warning: --host {host}: the viewer has no authentication; anyone who can reach "
             f"port {port} of this machine can watch and control the simulation (an SSH tunnel to "
             "127.0.0.1 is the safe way to view from elsewhere, docs/viewer.md)")
+
+
+class _OneLinePerBadClient(logging.Filter):
+    """websockets logs a traceback when a connection's handler fails (viser's, on a frame it cannot
+    decode: random bytes, a text frame, an unknown message); the viewer goes on serving, so one
+    line naming the cause is what the terminal needs."""
+
+    def filter(self, record: logging.LogRecord) -> bool:
+        if record.exc_info and record.exc_info[1] is not None:
+            e = record.exc_info[1]
+            why = " ".join(f"{type(e).__name__}: {e}".split()).rstrip(":")[:200]
+            record.msg, record.args, record.exc_info, record.exc_text = (
+                f"quad-mj viewer: dropped a client that sent what the viewer cannot read ({why})", (), None, None)
+        return True
+
+
+def quiet_bad_clients() -> None:
+    """Install :class:`_OneLinePerBadClient` on websockets' server logger (once per process)."""
+    log = logging.getLogger("websockets.server")
+    if not any(isinstance(f, _OneLinePerBadClient) for f in log.filters):
+        log.addFilter(_OneLinePerBadClient())

@@ -48,6 +48,9 @@ class Watcher:
 
     def __init__(self, env: Any, host: str = "127.0.0.1", port: int = 0, fps: float = 30.0) -> None:
         check_watch_args(host, port, fps)
+        from quad_mj.apps.viewer.args import quiet_bad_clients
+
+        quiet_bad_clients()
         self.env = env
         self.server = viser.ViserServer(host=host, port=port, label="quad-mj gym", verbose=False)
         self.port: int = self.server.get_port()
