@@ -290,3 +290,13 @@ def test_junk_on_the_websocket_is_one_line_per_bad_client(make_app, caplog):
     assert len(recs) == 3 and all(r.exc_info is None and "\n" not in r.getMessage() for r in recs), recs
     assert all(r.getMessage().startswith("quad-mj viewer: dropped a client that sent") for r in recs)
     urllib.request.urlopen(f"http://127.0.0.1:{app.port}", timeout=10).read()  # still serving
+
+
+def test_a_finished_flight_says_how_to_fly_again(make_app):
+    # "Loop at end" stays off (the end of a flight stays on screen to be read); the readout says so
+    from quad_mj.apps.viewer import readout
+
+    app = make_app(load_config(None, ["sim.duration=0.2"]), speed=math.inf)
+    app.start()
+    wait_until(lambda: app.state == "done", T)
+    assert "done: Reset flies it again (or tick Loop at end)" in readout.markdown(app)

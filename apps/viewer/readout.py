@@ -66,7 +66,10 @@ def markdown(app: ViewerApp) -> str:
     sims, tracks = app.sims, app.tracks
     dur = sims[0].cfg.sim.duration if sims else 0.0
     spd = "max" if app.speed == math.inf else f"{app.speed:g}x"
-    lines = [f"**t = {app.sim_time:.2f} s** / {dur:g} s · {app.state} · speed {spd} · RTF {app.rtf:.2f}", ""]
+    state = app.state
+    if state == "done":  # the end stays on screen to be read (trail, errors); say how to fly again
+        state = "done: Reset flies it again (or tick Loop at end)"
+    lines = [f"**t = {app.sim_time:.2f} s** / {dur:g} s · {state} · speed {spd} · RTF {app.rtf:.2f}", ""]
     air = air_line(sims[0]) if sims else ""
     if air:
         lines += [air, ""]
