@@ -11,6 +11,7 @@ import argparse
 import contextlib
 import math
 import os
+import shlex
 import signal
 import sys
 import time
@@ -66,7 +67,7 @@ def cmd_run(args: argparse.Namespace) -> int:
     cfg = _load_cfg(args)
     if args.force:
         cfg.model.force = True
-    folder = RunFolder(args.out, cfg.controller.name)  # claimed (or refused) before flying
+    folder = RunFolder(args.out, cfg.controller.name, overwrite=args.overwrite)  # claimed (or refused) before flying
     bar = _Progress(cfg.controller.name, None if not args.quiet else False)
     try:
         res = run(cfg, out=folder, figures=args.figures, progress=bar)
@@ -89,7 +90,7 @@ def cmd_compare(args: argparse.Namespace) -> int:
     if args.force:
         base.model.force = True
     folder = RunFolder(args.out, "compare")  # claimed (or refused) before flying
-    cmd = "quad-mj " + " ".join(sys.argv[1:]) if sys.argv and "quad-mj" in sys.argv[0] else "quad-mj compare"
+    cmd = "quad-mj " + shlex.join(getattr(args, "argv", None) or ["compare"])  # the real command line (main's)
     bars: dict[str, _Progress] = {}
 
     def progress(name: str, frac: float) -> None:
@@ -313,6 +314,14 @@ def cmd_view(args: argparse.Namespace) -> int:
     return 0
 
 
+def _int_or_text(text: str) -> int | str:
+    """``--port``'s value as an int, or as given when it is not one (refused by the command, in one line)."""
+    try:
+        return int(text)
+    except ValueError:
+        return text
+
+
 def _parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(prog="quad-mj", description=__doc__.splitlines()[0])
     sub = p.add_subparsers(dest="cmd", required=True)
@@ -328,6 +337,8 @@ def _parser() -> argparse.ArgumentParser:
     r.add_argument("--controller", help="controller name (gftsm_rbf, gftsm, pid, se3, or your own)")
     r.add_argument("--out", help="output folder (default: runs/<timestamp>-<controller>)")
     r.add_argument("--figures", action="store_true", help="also write the single-run figures")
+    r.add_argument("--overwrite", action="store_true",
+                   help="replace the run folder at --out (only one quad-mj wrote), once the new results are written")
     r.add_argument("--quiet", action="store_true", help="no progress bar")
     r.add_argument("--force", action="store_true",
                    help="fly even an airframe inspect judges unable to fly the scenario (same as model.force)")
@@ -362,7 +373,7 @@ def _parser() -> argparse.ArgumentParser:
     common(v)
     v.add_argument("--controller", help="controller name")
     v.add_argument("--host", default="127.0.0.1", help="bind address (0.0.0.0 to view from another machine)")
-    v.add_argument("--port", type=int, default=8080)
+    v.add_argument("--port", type=_int_or_text, default=8080)  # not an int: check_address says so in one line
     v.set_defaults(fn=cmd_view)
 
     from quad_mj.apps.sweep_cli import add_commands
@@ -401,6 +412,7 @@ def _capped(msg: str, limit: int = 1000) -> str:
 def main(argv: list[str] | None = None) -> int:
     """The ``quad-mj`` command; returns the exit code (SIGTERM: 143, Ctrl-C: 130, one line each)."""
     args = _parser().parse_args(argv)
+    args.argv = list(sys.argv[1:] if argv is None else argv)  # for report.md's Command line
     warnings.showwarning = _show_warning
     prev = None
     try:

@@ -90,6 +90,29 @@ def test_overrides_in_every_form_give_the_same_config():
     assert quad_mj.make_config(base.to_dict(), overrides={"sim.seed": 3}).sim.seed == 3  # a dict
 
 
+def test_numpy_numbers_and_arrays_are_taken_as_the_python_values():
+    plain = quad_mj.make_config(overrides={"sim.duration": 1.0, "sim.log_every": 2,
+                                           "sim.initial_position": [0.0, 0.0, 0.1], "drag.rotor": True})
+    npv = quad_mj.make_config(overrides={"sim.duration": np.float32(1.0), "sim.log_every": np.int64(2),
+                                         "sim.initial_position": np.array([0, 0, 0.1]), "drag.rotor": np.bool_(True)})
+    assert npv.to_dict() == plain.to_dict()
+    assert type(npv.sim.duration) is float and type(npv.sim.log_every) is int
+    assert quad_mj.make_config({"sim": {"duration": np.float64(1.0)}}).sim.duration == 1.0
+    with pytest.raises(quad_mj.ConfigError, match="sim.initial_position: needs 3 values"):
+        quad_mj.make_config(overrides={"sim.initial_position": np.zeros(2)})
+
+
+def test_a_config_changed_after_validation_is_validated_again_by_simulation():
+    from quad_mj.simulation import Simulation
+
+    for key, value, piece in [("physics_hz", 0, "sim.physics_hz: must be in"),
+                              ("log_every", 0, "sim.log_every: must be >= 1")]:
+        cfg = quad_mj.make_config(overrides={"sim.duration": 0.2})
+        setattr(cfg.sim, key, value)  # was a ZeroDivisionError
+        with pytest.raises(quad_mj.ConfigError, match=re.escape(piece)):
+            Simulation(cfg)
+
+
 @pytest.mark.parametrize("kwargs, cli, message", [
     ({"overrides": {"controller.rbf.sigmaa": 1}}, ["--set", "controller.rbf.sigmaa=1"],
      "--set: controller.rbf.sigmaa: unknown key (did you mean 'controller.rbf.sigma'?)"),
@@ -141,16 +164,23 @@ def test_to_dataframe_without_pandas_says_how_to_get_it(monkeypatch):
         res.to_dataframe()
 
 
-def test_compare_writes_what_the_cli_writes(tmp_path):
+def test_compare_writes_what_the_cli_writes(tmp_path, monkeypatch):
+    # pytest run from a clone in a folder named quad-mj (git clone's default): argv[0] is
+    # <clone>/.venv/.../pytest/__main__.py; neither report may take pytest's arguments for its own
+    monkeypatch.setattr(sys, "argv", [str(tmp_path / "quad-mj/.venv/lib/pytest/__main__.py"), "-q", "--durations=15"])
     over = {**SHORT, "sim.duration": 1.5}
-    cmp = quad_mj.compare(overrides=over, out=tmp_path / "api", command="quad-mj compare")
+    cmp = quad_mj.compare(overrides=over, out=tmp_path / "api")
     args = ["compare", "--quiet", "--out", str(tmp_path / "cli")]
     for k, v in over.items():
         args += ["--set", f"{k}={v}"]
     assert main(args) == 0
     api, cli = tmp_path / "api", tmp_path / "cli"
     assert sorted(p.name for p in api.iterdir()) == sorted(p.name for p in cli.iterdir())
-    assert (api / "report.md").read_text() == (cli / "report.md").read_text()
+    rep_api, rep_cli = (api / "report.md").read_text(), (cli / "report.md").read_text()
+    cmd_api, cmd_cli = (re.search(r"^Command: `(.*)`$", r, re.M).group(1) for r in (rep_api, rep_cli))
+    assert cmd_api == "quad_mj.compare(controllers=['gftsm_rbf', 'gftsm']) (Python API)"
+    assert cmd_cli == "quad-mj " + " ".join(args)
+    assert rep_api.replace(cmd_api, "") == rep_cli.replace(cmd_cli, "")
     assert len(cmp.figures) >= 5 and all(p.parent == api and p.is_file() for p in cmp.figures)
     for n in ("gftsm_rbf", "gftsm"):
         assert (api / n / "log.csv").read_bytes() == (cli / n / "log.csv").read_bytes()

@@ -103,6 +103,43 @@ def test_an_out_in_use_is_refused_before_simulating(tmp_path, monkeypatch, capsy
     assert rc == 0 and {p.name for p in (tmp_path / "res").iterdir()} == RUN_FILES
 
 
+def test_run_overwrite_replaces_a_run_folder_and_only_a_run_folder(tmp_path, monkeypatch, capsys):
+    monkeypatch.chdir(tmp_path)
+    fast = ("--quiet", "--set", "sim.duration=0.2")
+    assert _cli(capsys, "run", *fast, "--out", "res")[0] == 0
+    (tmp_path / "res" / "note.txt").write_text("old")
+    rc, _, err = _cli(capsys, "run", *fast, "--out", "res")
+    assert rc == 2
+    _one_error_line(err, "--out res: folder exists and is not empty (--overwrite replaces a run folder)")
+    rc, _, _ = _cli(capsys, "run", *fast, "--set", "sim.seed=7", "--out", "res", "--overwrite")
+    assert rc == 0 and {p.name for p in (tmp_path / "res").iterdir()} == RUN_FILES
+    assert "seed: 7" in (tmp_path / "res" / "config.yaml").read_text()
+    assert [p.name for p in tmp_path.iterdir() if p.name.startswith(".")] == []  # no staging or old copy left
+    (tmp_path / "mine").mkdir()
+    (tmp_path / "mine" / "thesis.tex").write_text("years of work")
+    rc, _, err = _cli(capsys, "run", *fast, "--out", "mine", "--overwrite")
+    assert rc == 2
+    _one_error_line(err, "--out mine: --overwrite replaces only a quad-mj run folder (one with config.yaml or "
+                         "report.md); this one has neither")
+    assert [p.name for p in (tmp_path / "mine").iterdir()] == ["thesis.tex"]
+
+
+def test_a_full_disk_names_the_file_it_could_not_write(tmp_path, monkeypatch, capsys):
+    import errno
+
+    monkeypatch.chdir(tmp_path)
+
+    def full(fd: int) -> None:
+        raise OSError(errno.ENOSPC, "No space left on device")  # as a write or fsync on a full disk: no filename
+
+    monkeypatch.setattr("quad_mj.results.os.fsync", full)
+    rc, _, err = _cli(capsys, "run", "--quiet", "--set", "sim.duration=0.2", "--out", "res")
+    assert rc == 2
+    _one_error_line(err, "log.npz: No space left on device")
+    assert str(tmp_path) in err or ".res.staging" in err
+    assert not (tmp_path / "res").exists() or not any((tmp_path / "res").iterdir())
+
+
 def test_the_final_move_never_merges_into_a_folder_filled_meanwhile(tmp_path, monkeypatch, capsys):
     """Something writes into the (empty) --out while the run simulates: its files stay, and the
     results go to a free sibling name instead."""
@@ -381,6 +418,29 @@ def test_resume_over_a_binary_results_file_is_one_line(tmp_path, monkeypatch, ca
     _one_error_line(err, "o/results.csv: not a results file")
 
 
+def test_resume_over_one_line_of_text_is_refused_and_the_file_kept(tmp_path, monkeypatch, capsys):
+    # one line without a newline read as a torn header: the file was silently replaced
+    monkeypatch.chdir(tmp_path)
+    _sweep_file(tmp_path / "s.yaml")
+    (tmp_path / "o").mkdir()
+    mine = b"my notes about this sweep, 40 bytes long"
+    (tmp_path / "o" / "results.csv").write_bytes(mine)
+    rc, _, err = _cli(capsys, "sweep", "s.yaml", "--out", "o", "--resume", "--workers", "1")
+    assert rc == 2
+    _one_error_line(err, "o/results.csv: not a results file")
+    assert (tmp_path / "o" / "results.csv").read_bytes() == mine
+    assert sorted(p.name for p in (tmp_path / "o").iterdir()) == ["results.csv"]
+
+
+def test_resume_over_a_torn_header_starts_again(tmp_path, monkeypatch, capsys):
+    monkeypatch.chdir(tmp_path)
+    _sweep_file(tmp_path / "s.yaml")
+    (tmp_path / "o").mkdir()
+    (tmp_path / "o" / "results.csv").write_text("run_id,disturbance.sc")  # killed while writing its header
+    rc, _, _ = _cli(capsys, "sweep", "s.yaml", "--out", "o", "--resume", "--workers", "1")
+    assert rc == 0 and len((tmp_path / "o" / "results.csv").read_text().splitlines()) == 3
+
+
 @pytest.mark.parametrize("value", [".nan", ".inf"])
 def test_a_sweep_grid_with_non_finite_values_is_refused_before_the_first_run(tmp_path, monkeypatch, capsys, value):
     monkeypatch.chdir(tmp_path)
@@ -651,3 +711,68 @@ def test_sweep_plot_into_a_summary_folder_is_refused_before_the_sweep_runs(tmp_p
     assert rc == 2 and "running" not in out
     _one_error_line(err, "o/summary.md: exists and is not a file")
     assert (tmp_path / "o" / "results.csv").read_bytes() == before and not (tmp_path / "o" / "plots").exists()
+
+
+# ---------------------------------------------------------------------------- 8. the viewer's process
+def _free_port() -> int:
+    import socket
+
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+def _start_viewer(tmp_path: Path, port: int) -> subprocess.Popen:
+    env = {**os.environ, "QUAD_MJ_NO_JIT": "1"}  # no compile: the test is about the process, not the flight
+    return subprocess.Popen([QUAD_MJ, "view", "--port", str(port), "--set", "sim.duration=2"], cwd=tmp_path,
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=env)
+
+
+def _wait_banner(p: subprocess.Popen) -> str:
+    seen = []
+    for _ in range(40):  # viser's own box comes first
+        line = p.stdout.readline()  # "quad-mj viewer: http://127.0.0.1:PORT"
+        seen.append(line)
+        if line.startswith("quad-mj viewer: http://") or not line:
+            break
+    assert line.startswith("quad-mj viewer: http://"), (seen, p.poll())
+    return line
+
+
+@pytest.mark.parametrize("sig, code, said", [(signal.SIGTERM, 143, "quad-mj: terminated (SIGTERM)"),
+                                             (signal.SIGINT, 130, "quad-mj: interrupted")])
+def test_a_signalled_viewer_exits_as_run_does(tmp_path, sig, code, said):
+    p = _start_viewer(tmp_path, 0)
+    try:
+        _wait_banner(p)
+        p.send_signal(sig)
+        _, err = p.communicate(timeout=60)
+    finally:
+        p.kill()
+    assert p.returncode == code and err.strip().splitlines() == [said], (p.returncode, err)
+
+
+def test_two_viewers_started_at_once_on_one_port_the_second_is_refused(tmp_path):
+    port = _free_port()
+    ps = [_start_viewer(tmp_path, port) for _ in range(2)]  # the same instant: both pass the pre-check
+    try:
+        deadline = time.monotonic() + 120
+        while time.monotonic() < deadline and all(p.poll() is None for p in ps):
+            time.sleep(0.1)
+        done = [p for p in ps if p.poll() is not None]
+        assert len(done) == 1, "both viewers are serving"
+        err = done[0].stderr.read()
+        assert done[0].returncode == 2
+        _one_error_line(err, f"--port {port}: already in use on 127.0.0.1")
+        alive = next(p for p in ps if p is not done[0])
+        assert _wait_banner(alive).strip() == f"quad-mj viewer: http://127.0.0.1:{port}"
+    finally:
+        for p in ps:
+            p.kill()
+            p.communicate()
+
+
+def test_a_port_that_is_not_a_number_is_one_line(tmp_path, capsys):
+    rc, out, err = _cli(capsys, "view", "--port", "abc")
+    assert rc == 2 and out == ""
+    assert err == "quad-mj: error: --port 'abc': must be an integer in 0..65535 (0: any free port)\n"

@@ -54,6 +54,14 @@ class _Loader(yaml.SafeLoader):
     """YAML 1.1 safe loading with two fixes: floats in every common form (``1e-3``, ``2e0``,
     ``1E6``, not only ``1.0e+3``) and duplicate keys refused (instead of the last one winning)."""
 
+    def compose_node(self, parent: Any, index: Any) -> Any:
+        """Count the values while composing: a long plain list stops at the limit, not after it is all read."""
+        self._values = getattr(self, "_values", 0) + 1
+        if self._values > MAX_YAML_VALUES:
+            raise yaml.composer.ComposerError(None, None, f"the document holds more than {MAX_YAML_VALUES:,} values",
+                                              self.peek_event().start_mark)
+        return super().compose_node(parent, index)
+
     def construct_document(self, node: yaml.Node) -> Any:
         _check_expansion(node)
         return super().construct_document(node)
@@ -230,6 +238,11 @@ class SimCfg:
         return int(round(self.physics_hz / self.control_hz))
 
 
+MIN_AIRFRAME_SCALE = 0.01
+"""Lower bound of model.thrust_scale and model.inertia_scale (the upper is 100): a hundredth of
+the inertia is 100 times the authority, beyond any airframe a study means."""
+
+
 @dataclasses.dataclass
 class ModelCfg:
     """Which airframe flies."""
@@ -248,9 +261,9 @@ class ModelCfg:
     """Fly even when ``quad-mj inspect`` judges the airframe unable to fly the scenario."""
 
     def validate(self, path: str) -> None:
-        for k in ("thrust_scale", "inertia_scale"):
+        for k in ("thrust_scale", "inertia_scale"):  # 1e-300 made a vehicle no controller can fly
             v = getattr(self, k)
-            check(0 < v <= 100, f"{path}.{k}", f"must be in (0, 100], got {v}")
+            check(MIN_AIRFRAME_SCALE <= v <= 100, f"{path}.{k}", f"must be in [{MIN_AIRFRAME_SCALE:g}, 100], got {v}")
 
 
 @dataclasses.dataclass
@@ -401,6 +414,19 @@ def parse_overrides(items: list[str]) -> list[tuple[str, Any]]:
     return out
 
 
+def _long_key(text: str, mark: Any) -> str | None:
+    """What a "mapping values are not allowed here" error at ``mark`` means when the line's key is
+    longer than YAML allows in a key (1024 characters), else None."""
+    if mark is None:
+        return None
+    lines = text.splitlines()
+    line = lines[mark.line] if mark.line < len(lines) else ""
+    key = line[:mark.column].strip()
+    if len(key) <= 1024:
+        return None
+    return f"a key of {len(key)} characters ({key[:20]!r}...): YAML allows at most 1024 in a key"
+
+
 def read_yaml(path: Path) -> dict[str, Any]:
     """A YAML mapping from ``path``.
 
@@ -422,7 +448,9 @@ def read_yaml(path: Path) -> dict[str, Any]:
     except yaml.YAMLError as e:
         mark = getattr(e, "problem_mark", None)
         where = f": line {mark.line + 1}" if mark is not None else ""
-        raise ConfigError(f"{path}{where}: not valid YAML ({getattr(e, 'problem', None) or e})") from None
+        long = _long_key(text, mark) if getattr(e, "problem", None) == "mapping values are not allowed here" else None
+        raise ConfigError(f"{path}{where}: {long or 'not valid YAML'} "
+                          f"({getattr(e, 'problem', None) or e})") from None
     if data is None:
         raise ConfigError(f"{path}: the file is empty (write at least one section, e.g. 'sim: {{}}')")
     if not isinstance(data, dict):
@@ -466,6 +494,31 @@ def load_config(path: str | Path | None = None, overrides: list[str] | list[tupl
         return cfg
     except ConfigError as e:  # the file was fine: an override is to blame
         raise ConfigError(f"--set: {e}") from None
+
+
+def revalidate(cfg: Config) -> None:
+    """Validate ``cfg`` again, as :func:`load_config` did: a Config is a mutable dataclass, and one
+    changed since (``cfg.sim.physics_hz = 0``) must fail here, naming the key, not deep in a run.
+
+    Raises:
+      ConfigError: ``cfg`` is not a Config, or a value it now holds is refused (named by its key).
+    """
+    if not isinstance(cfg, Config):
+        raise ConfigError(f"expected a quad_mj Config, got {type(cfg).__name__}")
+
+    def walk(obj: Any, path: str) -> None:  # each section's validate(), children first, as from_dict runs them
+        for f in dataclasses.fields(obj):
+            v = getattr(obj, f.name)
+            if dataclasses.is_dataclass(v):
+                walk(v, f"{path}.{f.name}" if path else f.name)
+        validate = getattr(obj, "validate", None)
+        if validate is not None:
+            try:
+                validate(path)
+            except TypeError as e:  # a value of another type put in by hand
+                raise ConfigError(f"{path or 'config'}: a value of the wrong type ({e})") from None
+
+    walk(cfg, "")
 
 
 def absolute_paths(cfg: dict[str, Any]) -> dict[str, Any]:
