@@ -1,7 +1,8 @@
 """``quad-mj``: the command line. Composes config, simulation, metrics and figures.
 
-Exit codes: 0 success; 1 a run diverged (its log is still saved); 2 bad input (one
-line on stderr naming what was wrong and where, nothing written).
+Exit codes: 0 success (every flight tracked); 1 a flight was lost or diverged (its log is
+still saved; ``--allow-lost`` exits 0 for those), or ``inspect`` judged the airframe unable
+to fly; 2 bad input (one line on stderr naming what was wrong and where, nothing written).
 """
 
 from __future__ import annotations
@@ -10,6 +11,7 @@ import argparse
 import contextlib
 import math
 import os
+import shlex
 import signal
 import sys
 import time
@@ -18,7 +20,10 @@ from typing import Any
 
 from quad_mj.errors import QuadMjError
 
-__all__ = ["main"]
+__all__ = ["main", "ALLOW_LOST_HELP"]
+
+ALLOW_LOST_HELP = ("exit 0 even when a flight was lost or diverged (default: exit 1; the verdict is printed and "
+                   "saved either way)")
 
 
 class _Progress:
@@ -62,7 +67,7 @@ def cmd_run(args: argparse.Namespace) -> int:
     cfg = _load_cfg(args)
     if args.force:
         cfg.model.force = True
-    folder = RunFolder(args.out, cfg.controller.name)  # claimed (or refused) before flying
+    folder = RunFolder(args.out, cfg.controller.name, overwrite=args.overwrite)  # claimed (or refused) before flying
     bar = _Progress(cfg.controller.name, None if not args.quiet else False)
     try:
         res = run(cfg, out=folder, figures=args.figures, progress=bar)
@@ -72,8 +77,8 @@ def cmd_run(args: argparse.Namespace) -> int:
     finally:
         bar.close()
     print(format_summary({cfg.controller.name: res.metrics}))
-    print(f"status: {res.status}\nwrote {res.folder}/ (log.npz, log.csv, metrics.json, config.yaml)")
-    return 0 if res.completed else 1
+    print(f"status: {res.verdict_text}\nwrote {res.folder}/ (log.npz, log.csv, metrics.json, config.yaml)")
+    return 0 if res.ok or args.allow_lost else 1
 
 
 def cmd_compare(args: argparse.Namespace) -> int:
@@ -85,7 +90,7 @@ def cmd_compare(args: argparse.Namespace) -> int:
     if args.force:
         base.model.force = True
     folder = RunFolder(args.out, "compare")  # claimed (or refused) before flying
-    cmd = "quad-mj " + " ".join(sys.argv[1:]) if sys.argv and "quad-mj" in sys.argv[0] else "quad-mj compare"
+    cmd = "quad-mj " + shlex.join(getattr(args, "argv", None) or ["compare"])  # the real command line (main's)
     bars: dict[str, _Progress] = {}
 
     def progress(name: str, frac: float) -> None:
@@ -104,8 +109,11 @@ def cmd_compare(args: argparse.Namespace) -> int:
         if bars:
             list(bars.values())[-1].close()
     print(format_summary(comp.metrics))
+    w = max(len(n) for n in comp.results)
+    for n, r in comp.results.items():
+        print(f"status: {n:<{w}}  {r.verdict_text}")
     print(f"wrote {comp.folder}/ (report.md, {len(comp.figures)} figures, one folder per controller)")
-    return 0 if comp.completed else 1
+    return 0 if comp.ok or args.allow_lost else 1
 
 
 def cmd_models(args: argparse.Namespace) -> int:
@@ -242,8 +250,21 @@ def cmd_inspect(args: argparse.Namespace) -> int:
     lim = authority_tilt_limit(af, ccfg.attitude, ccfg.limits.max_tilt_deg, ccfg.limits.hold_collective)
     print(f"tilt limit the cascade will use: {lim:.1f} deg (config {ccfg.limits.max_tilt_deg:g}; "
           "from the roll/pitch authority, README 'Swapping the airframe')")
+    from quad_mj.controllers.lag import crossover, lag_plan
     from quad_mj.mixer import HOLD_LIFT, holds_collective
 
+    tau_max = float(af.motor_tau.max(initial=0.0))
+    plan = lag_plan(tau_max, ccfg.actuators.delay or 0.0, ccfg.position, ccfg.attitude, ccfg.actuators)
+    pg, ag = ccfg.position, ccfg.attitude
+    w_att, w_pos = crossover(ag.lam, ag.lam * ag.alpha), crossover(pg.lam, pg.lam * pg.alpha)
+    if plan.active:
+        print(f"actuator rule: motor tau {1000 * tau_max:.1f} ms: attitude crossover {plan.attitude.w_used:.3g} rad/s "
+              f"(gains x {plan.attitude.k:.3g}; {plan.attitude.w_paper:.3g} with the paper's gains and the "
+              f"layers), x/y {plan.xy.w_used:.3g}, z {plan.z.w_used:.3g} rad/s (x {plan.z.k:.3g}); "
+              f"{ccfg.actuators.phase_margin_deg:g} deg phase margin (docs/airframes.md, 'The actuator rule')")
+    else:
+        print(f"actuator rule: ideal motors: the paper's gains (attitude crossover {w_att:.3g} rad/s, "
+              f"position {w_pos:.3g} rad/s)")
     print("mixer: " + (f"holds the collective (mid-range lift {au.midrange_lift:.3g} >= {HOLD_LIFT:g} weights)"
                        if holds_collective(af) else
                        f"may raise the collective for roll/pitch (mid-range lift {au.midrange_lift:.3g} "
@@ -258,7 +279,7 @@ def cmd_inspect(args: argparse.Namespace) -> int:
         mark = {"ok": "ok  ", "warn": "warn", "fail": "FAIL"}[c.level]
         print(f"  [{mark}] {c.label}" + ("" if c.level == "ok" else f": {c.requirement}"))
     print(f"verdict: {v.summary()}" + ("; run it to see" if v.level == "marginal" else ""))
-    return 0
+    return 1 if v.level == "unable" else 0
 
 
 def _print_options(model: Any) -> None:
@@ -293,6 +314,14 @@ def cmd_view(args: argparse.Namespace) -> int:
     return 0
 
 
+def _int_or_text(text: str) -> int | str:
+    """``--port``'s value as an int, or as given when it is not one (refused by the command, in one line)."""
+    try:
+        return int(text)
+    except ValueError:
+        return text
+
+
 def _parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(prog="quad-mj", description=__doc__.splitlines()[0])
     sub = p.add_subparsers(dest="cmd", required=True)
@@ -308,9 +337,12 @@ def _parser() -> argparse.ArgumentParser:
     r.add_argument("--controller", help="controller name (gftsm_rbf, gftsm, pid, se3, or your own)")
     r.add_argument("--out", help="output folder (default: runs/<timestamp>-<controller>)")
     r.add_argument("--figures", action="store_true", help="also write the single-run figures")
+    r.add_argument("--overwrite", action="store_true",
+                   help="replace the run folder at --out (only one quad-mj wrote), once the new results are written")
     r.add_argument("--quiet", action="store_true", help="no progress bar")
     r.add_argument("--force", action="store_true",
                    help="fly even an airframe inspect judges unable to fly the scenario (same as model.force)")
+    r.add_argument("--allow-lost", action="store_true", help=ALLOW_LOST_HELP)
     r.set_defaults(fn=cmd_run)
 
     c = sub.add_parser("compare", help="controllers on one scenario: the paper's Figures 5-10 and report.md")
@@ -321,6 +353,7 @@ def _parser() -> argparse.ArgumentParser:
     c.add_argument("--quiet", action="store_true")
     c.add_argument("--force", action="store_true",
                    help="fly even an airframe inspect judges unable to fly the scenario (same as model.force)")
+    c.add_argument("--allow-lost", action="store_true", help=ALLOW_LOST_HELP)
     c.set_defaults(fn=cmd_compare, controller=None)
 
     m = sub.add_parser("models", help="list the bundled airframes")
@@ -334,12 +367,13 @@ def _parser() -> argparse.ArgumentParser:
     i.add_argument("--motor-dyntype", choices=("filterexact", "filter"), default="filterexact",
                    help="how MuJoCo integrates that lag (as plant.motor_dyntype)")
     i.set_defaults(fn=cmd_inspect)
+    i.epilog = "exit code 1 when the verdict is 'unable to fly'"
 
     v = sub.add_parser("view", help="live browser viewer (viser)")
     common(v)
     v.add_argument("--controller", help="controller name")
     v.add_argument("--host", default="127.0.0.1", help="bind address (0.0.0.0 to view from another machine)")
-    v.add_argument("--port", type=int, default=8080)
+    v.add_argument("--port", type=_int_or_text, default=8080)  # not an int: check_address says so in one line
     v.set_defaults(fn=cmd_view)
 
     from quad_mj.apps.sweep_cli import add_commands
@@ -378,6 +412,7 @@ def _capped(msg: str, limit: int = 1000) -> str:
 def main(argv: list[str] | None = None) -> int:
     """The ``quad-mj`` command; returns the exit code (SIGTERM: 143, Ctrl-C: 130, one line each)."""
     args = _parser().parse_args(argv)
+    args.argv = list(sys.argv[1:] if argv is None else argv)  # for report.md's Command line
     warnings.showwarning = _show_warning
     prev = None
     try:

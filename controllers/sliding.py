@@ -15,7 +15,7 @@ from __future__ import annotations
 import dataclasses
 import math
 
-from quad_mj.cfgbase import check
+from quad_mj.cfgbase import MAX_GAIN, check
 from quad_mj.jit import njit
 
 __all__ = ["ChannelGains", "sig", "sig_lz", "sig_lz_k", "surface", "switching", "singular_term", "reaching_time"]
@@ -45,13 +45,29 @@ class ChannelGains:
     channel: beta sig(e)^{q/r} in the surface (Eq 2.9) and delta sig(s)^{q/r} in the
     switching term (Eq 2.12). 0 keeps the paper's pure form (README errata: what a layer
     does and does not cure on the position loop)."""
+    boundary_layer: float = 0.0
+    """Robust option (docs/robustness.md, "GFTSM-RBF for real plants"): boundary layer phi of the
+    switching terms only, in the units of s: inside |s| < phi, delta sig(s)^{q/r} becomes the line
+    delta phi^{q/r-1} s and the baseline's -k sign(s) becomes -k s / phi (a saturation). 0: the
+    printed form (or linear_zone's layer, which also acts on the surface)."""
+    derivative_filter: float = 0.0
+    """Robust option: cutoff of a first-order low-pass on the error rate e' (Eq 2.7) before it
+    enters the surface, rad/s (exact discretization; 0: off, the printed e')."""
 
     def validate(self, path: str) -> None:
         for k in ("alpha", "lam", "eta"):
-            check(getattr(self, k) > 0, f"{path}.{k}", f"must be > 0, got {getattr(self, k)}")
+            v = getattr(self, k)
+            check(0 < v <= MAX_GAIN, f"{path}.{k}", f"must be in (0, {MAX_GAIN:g}], got {v}")
         for k in ("beta", "delta"):
-            check(getattr(self, k) >= 0, f"{path}.{k}", f"must be >= 0, got {getattr(self, k)}")
-        check(self.linear_zone >= 0, f"{path}.linear_zone", f"must be >= 0, got {self.linear_zone}")
+            v = getattr(self, k)
+            check(0 <= v <= MAX_GAIN, f"{path}.{k}", f"must be in [0, {MAX_GAIN:g}], got {v}")
+        check(0 <= self.linear_zone <= 1e3, f"{path}.linear_zone", f"must be in [0, 1000], got {self.linear_zone}")
+        check(self.r <= 1e3, f"{path}.r", f"must be in (q, 1000], got {self.r}")
+        check(math.isfinite(self.boundary_layer) and 0 <= self.boundary_layer <= 1e3, f"{path}.boundary_layer",
+              f"must be in [0, 1000] (units of s; 0 = off), got {self.boundary_layer}")
+        check(math.isfinite(self.derivative_filter) and 0 <= self.derivative_filter <= MAX_GAIN,
+              f"{path}.derivative_filter",
+              f"must be in [0, {MAX_GAIN:g}] rad/s (0 = off), got {self.derivative_filter}")
         check(0 < self.q < self.r, f"{path}.q", f"need 0 < q < r, got q={self.q}, r={self.r}")
 
     @property

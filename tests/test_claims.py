@@ -68,10 +68,11 @@ def test_the_scenario_is_the_papers(runs):
         assert log["mass"][0] == pytest.approx(0.468) and log["mass"][-1] == pytest.approx(0.7 * 0.468)
 
 
-def test_neither_controller_diverges(runs):
+def test_neither_controller_diverges_and_both_track(runs):
     for name, (log, m) in runs.items():
         assert log["status"] == "completed", f"{name}: {log['status']}"
         assert m["diverged"] is False
+        assert m["verdict"] == "tracked", f"{name}: {m['verdict_text']}"
 
 
 def test_gftsm_rbf_tracks_the_helix_within_5_cm(rbf, runs):
@@ -247,10 +248,13 @@ _realistic: dict[tuple[str, tuple[str, ...]], dict] = {}
 
 
 def fly(controller: str, *overrides: str) -> dict:
-    """Metrics of the paper scenario flown by ``controller`` with ``overrides`` (cached per session)."""
+    """Metrics of the paper scenario flown by ``controller`` with ``overrides`` (cached per session),
+    with the printed gains: these tests state the paper's claims for the printed controller under a
+    realistic plant (docs/robustness.md), so the actuator rule is off (no effect on ideal motors
+    without delay; PID and SE(3) do not use it). tests/test_lag_rule.py covers the rule."""
     key = (controller, overrides)
     if key not in _realistic:
-        cfg = load_config(overrides=[f"controller.name={controller}", *overrides])
+        cfg = load_config(overrides=[f"controller.name={controller}", "controller.actuators.rule=false", *overrides])
         log = Simulation(cfg).run()
         _realistic[key] = compute_metrics(log, cfg) | {"status": log["status"]}
     return _realistic[key]

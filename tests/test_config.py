@@ -75,12 +75,13 @@ BAD = [
     (["sim.control_hz=300"], "sim.control_hz", "integer divisor"),
     (["sim.log_every=1.5"], "sim.log_every", "expected an integer"),
     (["sim.box_max=[1, 2]"], "sim.box_max", "needs 3 values"),
-    (["sim.initial_position=[0, 0, 60]"], "sim.initial_position", "inside the divergence box"),
+    (["sim.initial_position=[0, 0, 60]"], "sim.initial_position", "beyond verdict.diverge_error = 50 m"),
+    (["sim.box_max=[1, 1, 1]", "sim.initial_position=[0, 0, 2]"], "sim.initial_position", "inside the world box"),
     (["controller.position.q=9"], "controller.position.q", "need 0 < q < r"),
-    (["controller.attitude.lam=0"], "controller.attitude.lam", "must be > 0"),
+    (["controller.attitude.lam=0"], "controller.attitude.lam", r"must be in \(0, 1e\+06\]"),
     (["controller.limits.max_tilt_deg=95"], "controller.limits.max_tilt_deg", r"must be in \(0, 90\)"),
     (["controller.attitude_filter.omega=0"], "controller.attitude_filter.omega", r"must be in \(0, 1e6\] rad/s"),
-    (["controller.gftsm.eps=0"], "controller.gftsm.eps", "must be > 0"),
+    (["controller.gftsm.eps=0"], "controller.gftsm.eps", r"must be in \(0, 1000\]"),
     (["controller.module=no_such_module_xyz"], "controller.module", "cannot import 'no_such_module_xyz'"),
     (["controller.params.gain=1"], "controller.params", "takes no params"),
     (["sim=3"], "sim", "expected a mapping"),
@@ -206,7 +207,7 @@ def _bomb(levels: int) -> str:
 
 
 @pytest.mark.parametrize(("text", "why"), [
-    (_bomb(7), "the document expands to more than 100,000 values"),  # a "billion laughs": 9^6 x 2 values
+    (_bomb(7), "the document expands to more than 100,000 values (aliases repeated within aliases)"),
     ("sim: {initial_position: &a [*a]}\n", "an alias refers to a value that contains it"),
     ("sim: &a {x: *a}\n", "an alias refers to a value that contains it"),
     ("sim: {initial_position: " + "[" * 5000 + "]" * 5000 + "}\n", "nested too deeply"),
@@ -218,6 +219,19 @@ def test_hostile_yaml_is_refused_in_one_line_naming_the_file(tmp_path, text, why
         load_config(p)
     msg = str(e.value)
     assert msg.startswith(f"{p}") and "not valid YAML" in msg and why in msg and "\n" not in msg, msg
+
+
+def test_a_long_plain_list_is_refused_as_too_many_values_not_as_aliases(tmp_path, monkeypatch):
+    # a 300k-value list (no alias) was refused after 19 s as "aliases repeated within aliases";
+    # the limit lowered here so that the test reads 3,000 values, not 300,000
+    import quad_mj.config as C
+
+    monkeypatch.setattr(C, "MAX_YAML_VALUES", 1000)
+    p = tmp_path / "long.yaml"
+    p.write_text("sim: {initial_position: [" + ", ".join(["0"] * 3000) + "]}\n")
+    with pytest.raises(ConfigError) as e:
+        load_config(p)
+    assert str(e.value) == f"{p}: line 1: not valid YAML (the document holds more than 1,000 values)"
 
 
 def test_a_dict_that_contains_itself_is_refused():
@@ -234,9 +248,43 @@ def test_a_dict_that_contains_itself_is_refused():
     ("trajectory.hover.position=[0, 0, 1e300]", "must be finite and within +-1e+06"),
     ("trajectory.step.duration=1e-300", "must be 0 or >= 1e-06 s"),
     ("trajectory.waypoints.segment_time=1e-300", "must be >= 1e-06 s"),
+    # controller gains: 1e300 was accepted and flown
+    *((f"controller.{loop}.{k}=1e300", "must be in ") for loop in ("position", "attitude")
+      for k in ("alpha", "beta", "lam", "delta", "eta", "linear_zone", "r")),
+    ("controller.gftsm.k_position=1e300", "must be in [0, 1e+06]"),
+    ("controller.gftsm.eps=1e300", "must be in (0, 1000]"),
+    ("controller.rbf.w_max=1e300", "must be in [0, 1e+06]"),
+    ("controller.rbf.leakage=1e300", "must be in [0, 1e+06]"),
+    ("controller.rbf.eta_scale=1e300", "must be in (0, 1e+06]"),
+    ("controller.rbf.centers=[0, 1e300]", "must be finite and within +-1e+06"),
+    ("controller.rbf.input_scale=[1, 1e300]", "must be finite and within +-1e+06"),
 ])
 def test_absurd_values_are_refused_naming_the_key(setting, why):
     key = setting.split("=")[0].split("[")[0]
     with pytest.raises(ConfigError) as e:
         load_config(overrides=[setting])
     assert str(e.value).startswith(f"--set: {key}") and why in str(e.value), str(e.value)
+
+
+@pytest.mark.parametrize("name, key", [("pid", "vel_p"), ("pid", "rate_i"), ("se3", "k_R"), ("se3", "k_x")])
+def test_baseline_gains_have_a_usable_range(name, key):
+    with pytest.raises(ConfigError) as e:
+        load_config(overrides=[f"controller.name={name}", f"controller.params.{key}=[1, 1, 1e300]"])
+    assert str(e.value).startswith(f"--set: controller.params.{key}") and "<= 1e+06" in str(e.value), str(e.value)
+
+
+@pytest.mark.parametrize("code, why", [("import sys\nsys.exit(3)\n", "SystemExit: 3"),
+                                       ("raise KeyboardInterrupt\n", None)])
+def test_a_controller_module_that_exits_at_import_is_exit_2_naming_the_key(tmp_path, capsys, code, why):
+    from quad_mj.apps.cli import main
+
+    mod = tmp_path / "quits.py"
+    mod.write_text(code)
+    if why is None:  # a real Ctrl-C while importing is still an interrupt
+        with pytest.raises(KeyboardInterrupt):
+            load_config(overrides=[f"controller.module={mod}"])
+        return
+    assert main(["run", "--out", str(tmp_path / "r"), "--set", f"controller.module={mod}"]) == 2
+    err = capsys.readouterr().err
+    assert err == f"quad-mj: error: --set: controller.module: cannot import '{mod}': {why} (the module exited)\n"
+    assert not (tmp_path / "r").exists()

@@ -23,7 +23,7 @@ from quad_mj.errors import ConfigError
 
 T = TypeVar("T")
 
-__all__ = ["from_dict", "to_dict", "set_dotted", "check", "closest", "field_paths", "plain_copy"]
+__all__ = ["from_dict", "to_dict", "set_dotted", "check", "closest", "field_paths", "plain_copy", "MAX_GAIN"]
 
 
 def plain_copy(d: Any, where: str = "config", tuples: bool = False) -> Any:
@@ -82,8 +82,17 @@ def _type_name(tp: Any) -> str:
     return str(tp).replace("typing.", "")
 
 
+def _plain(value: Any) -> Any:
+    """A numpy scalar or array as the Python number or list it holds (``np.float32(1.0)``,
+    ``np.array([0, 0, 0.1])`` from an API user); anything else as it is."""
+    if type(value).__module__ == "numpy" and hasattr(value, "tolist"):
+        return value.tolist()  # a 0-d array or a scalar gives a Python scalar, an array a (nested) list
+    return value
+
+
 def _convert(value: Any, tp: Any, path: str) -> Any:
     """Check ``value`` against annotation ``tp`` and return the converted value."""
+    value = _plain(value)
     origin = get_origin(tp)
     if origin in (Union, types.UnionType):
         args = get_args(tp)
@@ -232,12 +241,17 @@ def set_dotted(data: dict[str, Any], dotted: str, value: Any) -> None:
                 raise ConfigError(f"--set {dotted}: '{k}' is a value, not a section")
             node = nxt
             continue
-        name, i = m.group(1), int(m.group(2))
+        name, digits = m.group(1), m.group(2)
         lst = node.get(name)
         if lst is None:
             lst = node[name] = []
         if not isinstance(lst, list):
             raise ConfigError(f"--set {dotted}: '{name}' is not a list")
+        if len(digits) > 18:  # int() refuses more than 4300 digits; any such index is past the end
+            short = ".".join(keys[:n] + [f"{name}[<{len(digits)} digits>]"] + keys[n + 1:])
+            raise ConfigError(f"--set {short}: '{name}' has {len(lst)} entries; index of {len(digits)} digits is "
+                              f"past the end (index {len(lst)} adds one)")
+        i = int(digits)
         if i > len(lst):
             raise ConfigError(f"--set {dotted}: '{name}' has {len(lst)} entries; index {i} is past the end "
                               f"(index {len(lst)} adds one)")
@@ -255,6 +269,11 @@ def set_dotted(data: dict[str, Any], dotted: str, value: Any) -> None:
 
 
 _INDEXED = re.compile(r"^([A-Za-z_][A-Za-z0-9_]*)\[(\d+)\]$")
+
+
+MAX_GAIN = 1e6
+"""Largest controller gain accepted (1/s, 1/s^2, ... in the gain's units): a gain past it gives a
+step that no control rate resolves, and 1e300 overflows to inf within a tick."""
 
 
 def check(ok: bool, path: str, message: str) -> None:

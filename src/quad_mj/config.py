@@ -17,6 +17,7 @@ import re
 from pathlib import Path
 from typing import Any, Literal
 
+import numpy as np
 import yaml
 
 from quad_mj.airframe import MAX_MOTOR_TAU
@@ -24,6 +25,7 @@ from quad_mj.cfgbase import check, from_dict, plain_copy, set_dotted, to_dict
 from quad_mj.controllers.cascade import LimitsCfg
 from quad_mj.controllers.filters import FilterCfg
 from quad_mj.controllers.gftsm import GFTSMCfg
+from quad_mj.controllers.lag import ActuatorsCfg
 from quad_mj.controllers.rbf import RBFCfg
 from quad_mj.controllers.sliding import ChannelGains
 from quad_mj.disturbances import DisturbanceCfg
@@ -31,8 +33,9 @@ from quad_mj.drag import DragCfg
 from quad_mj.errors import ConfigError
 from quad_mj.events import EventsCfg
 from quad_mj.paths import resolve_config
-from quad_mj.references import TrajectoryCfg
+from quad_mj.references import TrajectoryCfg, make_reference
 from quad_mj.sensors import SensorsCfg
+from quad_mj.verdict import VerdictCfg
 from quad_mj.wind import WindCfg
 
 __all__ = ["Config", "SimCfg", "ModelCfg", "PlantCfg", "ControllerCfg", "NominalCfg", "load_config", "dump_config",
@@ -50,6 +53,14 @@ MAX_STEPS = 10**9
 class _Loader(yaml.SafeLoader):
     """YAML 1.1 safe loading with two fixes: floats in every common form (``1e-3``, ``2e0``,
     ``1E6``, not only ``1.0e+3``) and duplicate keys refused (instead of the last one winning)."""
+
+    def compose_node(self, parent: Any, index: Any) -> Any:
+        """Count the values while composing: a long plain list stops at the limit, not after it is all read."""
+        self._values = getattr(self, "_values", 0) + 1
+        if self._values > MAX_YAML_VALUES:
+            raise yaml.composer.ComposerError(None, None, f"the document holds more than {MAX_YAML_VALUES:,} values",
+                                              self.peek_event().start_mark)
+        return super().compose_node(parent, index)
 
     def construct_document(self, node: yaml.Node) -> Any:
         _check_expansion(node)
@@ -163,9 +174,18 @@ class SimCfg:
     mass, which an airframe may hold off its frame (Menagerie's X2: 5.4 cm above; `quad-mj inspect` prints it)."""
     initial_yaw: float = 0.0
     """rad."""
-    box_min: list[float] = dataclasses.field(default_factory=lambda: [-50.0, -50.0, -50.0])
-    """Divergence box, m, world: leaving it stops the run."""
-    box_max: list[float] = dataclasses.field(default_factory=lambda: [50.0, 50.0, 50.0])
+    box_min: list[float] | None = None
+    """A world box's lower corner [x, y, z], m: leaving the box stops the run as diverged (null: no
+    lower bound; gym tasks set one). Divergence from the reference is ``verdict.diverge_error``."""
+    box_max: list[float] | None = None
+    """The world box's upper corner [x, y, z], m (null: no upper bound)."""
+    floor_lift: bool = True
+    """A vehicle that would start touching the world (a floor under the paper's helix, which starts
+    at z = 0): true raises the start and the whole trajectory (``trajectory.offset``) until it is
+    ``floor_clearance`` above the contact, so the flight starts hovering at the reference and is
+    judged from t = 0; false flies it from the floor as configured (docs/verdicts.md)."""
+    floor_clearance: float = 1.0
+    """m: the height the lift leaves between the vehicle and what it touched (above ground effect)."""
     seed: int = 0
     """Seed for everything random in a run (wind turbulence, sensor noise): an integer in
     [0, 2**53]; the same seed gives the same bits."""
@@ -189,14 +209,23 @@ class SimCfg:
         check(self.log_every <= max(ticks, 1), f"{path}.log_every",
               f"{self.log_every} is more than the run's {ticks} control ticks (the log would hold one sample)")
         for k in ("initial_position", "box_min", "box_max"):
-            check(len(getattr(self, k)) == 3, f"{path}.{k}", f"needs 3 values, got {len(getattr(self, k))}")
-        check(all(a < b for a, b in zip(self.box_min, self.box_max)), f"{path}.box_max",
-              "must exceed sim.box_min on every axis")
-        check(all(a < p < b for a, p, b in zip(self.box_min, self.initial_position, self.box_max)),
-              f"{path}.initial_position", "must lie inside the divergence box")
+            v = getattr(self, k)
+            check(v is None or len(v) == 3, f"{path}.{k}", f"needs 3 values, got {len(v or [])}")
+        lo, hi = self.box
+        check(all(a < b for a, b in zip(lo, hi)), f"{path}.box_max", "must exceed sim.box_min on every axis")
+        check(all(a < p < b for a, p, b in zip(lo, self.initial_position, hi)),
+              f"{path}.initial_position", "must lie inside the world box (sim.box_min, sim.box_max)")
         check(abs(self.initial_yaw) <= 1e3, f"{path}.initial_yaw",
               f"must be within +-1000 rad, got {self.initial_yaw:g}")
         check(self.seed >= 0, f"{path}.seed", f"must be an integer >= 0, got {self.seed}")
+        check(math.isfinite(self.floor_clearance) and 0 <= self.floor_clearance <= 100, f"{path}.floor_clearance",
+              f"must be in [0, 100] m, got {self.floor_clearance}")
+
+    @property
+    def box(self) -> tuple[list[float], list[float]]:
+        """The world box's corners, m (-inf / inf where sim.box_min / box_max is null)."""
+        return (list(self.box_min) if self.box_min is not None else [-math.inf] * 3,
+                list(self.box_max) if self.box_max is not None else [math.inf] * 3)
 
     @property
     def n_log(self) -> int:
@@ -207,6 +236,11 @@ class SimCfg:
     def substeps(self) -> int:
         """Physics steps per control tick."""
         return int(round(self.physics_hz / self.control_hz))
+
+
+MIN_AIRFRAME_SCALE = 0.01
+"""Lower bound of model.thrust_scale and model.inertia_scale (the upper is 100): a hundredth of
+the inertia is 100 times the authority, beyond any airframe a study means."""
 
 
 @dataclasses.dataclass
@@ -227,9 +261,9 @@ class ModelCfg:
     """Fly even when ``quad-mj inspect`` judges the airframe unable to fly the scenario."""
 
     def validate(self, path: str) -> None:
-        for k in ("thrust_scale", "inertia_scale"):
+        for k in ("thrust_scale", "inertia_scale"):  # 1e-300 made a vehicle no controller can fly
             v = getattr(self, k)
-            check(0 < v <= 100, f"{path}.{k}", f"must be in (0, 100], got {v}")
+            check(MIN_AIRFRAME_SCALE <= v <= 100, f"{path}.{k}", f"must be in [{MIN_AIRFRAME_SCALE:g}, 100], got {v}")
 
 
 @dataclasses.dataclass
@@ -298,6 +332,9 @@ class ControllerCfg:
     """Settings of a user controller, validated against its ``Params`` dataclass."""
     nominal: NominalCfg = dataclasses.field(default_factory=NominalCfg)
     """Model mismatch: the controller's mass and inertia as multiples of the plant's."""
+    actuators: ActuatorsCfg = dataclasses.field(default_factory=ActuatorsCfg)
+    """The actuator rule (gains follow the motors' time constant and the delay) and lag compensation
+    (:mod:`quad_mj.controllers.lag`; docs/airframes.md)."""
 
 
 @dataclasses.dataclass
@@ -317,6 +354,8 @@ class Config:
     """Aerodynamic drag in that air: body (MuJoCo's ellipsoid model) and rotor drag (:mod:`quad_mj.drag`; off)."""
     sensors: SensorsCfg = dataclasses.field(default_factory=SensorsCfg)
     """What the controller sees: noise, gyro bias, delay (:mod:`quad_mj.sensors`; off by default)."""
+    verdict: VerdictCfg = dataclasses.field(default_factory=VerdictCfg)
+    """When a flight counts as tracked, lost or diverged (:mod:`quad_mj.verdict`)."""
 
     def validate(self, path: str) -> None:
         from quad_mj.controllers.base import get_controller, load_module
@@ -331,6 +370,10 @@ class Config:
         if self.wind.enabled and not self.drag.enabled:
             raise ConfigError("wind: the air acts on the vehicle only through drag: set drag.rotor and/or drag.body "
                               "to true (docs/robustness.md)")
+        e0 = math.dist(self.sim.initial_position, make_reference(self.trajectory).sample_array(np.zeros(1))[0, :3])
+        check(e0 < self.verdict.diverge_error, "sim.initial_position",
+              f"{self.sim.initial_position} is {e0:.4g} m from the reference's start, beyond "
+              f"verdict.diverge_error = {self.verdict.diverge_error:g} m (the run would diverge at once)")
         dt = 1.0 / self.sim.physics_hz
         p = self.plant
         if p.motor_dyntype == "filter" and 0 < p.motor_tau < dt * (1 - 1e-12):
@@ -371,6 +414,19 @@ def parse_overrides(items: list[str]) -> list[tuple[str, Any]]:
     return out
 
 
+def _long_key(text: str, mark: Any) -> str | None:
+    """What a "mapping values are not allowed here" error at ``mark`` means when the line's key is
+    longer than YAML allows in a key (1024 characters), else None."""
+    if mark is None:
+        return None
+    lines = text.splitlines()
+    line = lines[mark.line] if mark.line < len(lines) else ""
+    key = line[:mark.column].strip()
+    if len(key) <= 1024:
+        return None
+    return f"a key of {len(key)} characters ({key[:20]!r}...): YAML allows at most 1024 in a key"
+
+
 def read_yaml(path: Path) -> dict[str, Any]:
     """A YAML mapping from ``path``.
 
@@ -392,7 +448,9 @@ def read_yaml(path: Path) -> dict[str, Any]:
     except yaml.YAMLError as e:
         mark = getattr(e, "problem_mark", None)
         where = f": line {mark.line + 1}" if mark is not None else ""
-        raise ConfigError(f"{path}{where}: not valid YAML ({getattr(e, 'problem', None) or e})") from None
+        long = _long_key(text, mark) if getattr(e, "problem", None) == "mapping values are not allowed here" else None
+        raise ConfigError(f"{path}{where}: {long or 'not valid YAML'} "
+                          f"({getattr(e, 'problem', None) or e})") from None
     if data is None:
         raise ConfigError(f"{path}: the file is empty (write at least one section, e.g. 'sim: {{}}')")
     if not isinstance(data, dict):
@@ -436,6 +494,31 @@ def load_config(path: str | Path | None = None, overrides: list[str] | list[tupl
         return cfg
     except ConfigError as e:  # the file was fine: an override is to blame
         raise ConfigError(f"--set: {e}") from None
+
+
+def revalidate(cfg: Config) -> None:
+    """Validate ``cfg`` again, as :func:`load_config` did: a Config is a mutable dataclass, and one
+    changed since (``cfg.sim.physics_hz = 0``) must fail here, naming the key, not deep in a run.
+
+    Raises:
+      ConfigError: ``cfg`` is not a Config, or a value it now holds is refused (named by its key).
+    """
+    if not isinstance(cfg, Config):
+        raise ConfigError(f"expected a quad_mj Config, got {type(cfg).__name__}")
+
+    def walk(obj: Any, path: str) -> None:  # each section's validate(), children first, as from_dict runs them
+        for f in dataclasses.fields(obj):
+            v = getattr(obj, f.name)
+            if dataclasses.is_dataclass(v):
+                walk(v, f"{path}.{f.name}" if path else f.name)
+        validate = getattr(obj, "validate", None)
+        if validate is not None:
+            try:
+                validate(path)
+            except TypeError as e:  # a value of another type put in by hand
+                raise ConfigError(f"{path or 'config'}: a value of the wrong type ({e})") from None
+
+    walk(cfg, "")
 
 
 def absolute_paths(cfg: dict[str, Any]) -> dict[str, Any]:

@@ -17,17 +17,19 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from quad_mj.results import samples_2d
+from quad_mj.verdict import VerdictCfg, judge_log, saturated_samples
 
 if TYPE_CHECKING:
     from quad_mj.config import Config
 
-__all__ = ["METRIC_DOCS", "compute_metrics", "format_summary", "metrics_table", "wrap_angle"]
+__all__ = ["METRIC_DOCS", "MetricsReducer", "compute_metrics", "format_summary", "metrics_table", "wrap_angle"]
 
 _AXES = ("x", "y", "z")
 _ANGLES = ("roll", "pitch", "yaw")
 _ATT_BANDS = (("1deg", 1.0, "1 deg"), ("01deg", 0.1, "0.1 deg"))
 _WRENCH = ("Ut", "tau_x", "tau_y", "tau_z")
 _WRENCH_UNITS = ("N/s", "N m/s", "N m/s", "N m/s")
+_JUDGED = ("t", "pos", "pos_ref", "thrust")  # the log's fields the verdict reads (quad_mj.verdict.judge_log)
 
 #: name -> (unit, one-sentence definition) for every key returned by compute_metrics.
 METRIC_DOCS: dict[str, tuple[str, str]] = {
@@ -116,7 +118,15 @@ METRIC_DOCS: dict[str, tuple[str, str]] = {
     "duration": ("s", "Logged run time t[-1] - t[0] (0 for fewer than two samples)."),
     "samples": ("-", "Number of logged samples N."),
     "diverged": ("-", "True if the run's status reports a divergence."),
+    "verdict": ("-", "tracked, lost or diverged, judged from the log under the config's verdict section "
+                     "(quad_mj.verdict; docs/verdicts.md)."),
+    "lost_at": ("s", "When the flight was lost or diverged (undefined when tracked)."),
+    "verdict_text": ("-", "The verdict in one line: how and from when (e.g. 'lost at t = 8.20 s: |e| > 0.5 m "
+                          "for 1 s; ...')."),
 }
+
+#: metrics left out of the default tables (long text: the CLI prints it as the status line)
+_NOT_IN_TABLES = ("verdict_text",)
 
 
 def wrap_angle(a: np.ndarray) -> np.ndarray:
@@ -158,38 +168,296 @@ class _Windows:
         return (t >= lo) & (t < hi)
 
 
-def _recovery(win: _Windows, ez_abs: np.ndarray, t_drop: float, band: float,
-              t_end: float = math.inf) -> tuple[float | None, float | None]:
-    """(time s from ``t_drop`` until |ez| < band for good, peak |ez|) over t_drop <= t < t_end;
-    ``ez_abs``: |ez| per sample of ``win.t``.
+def _field(log: Mapping[str, Any], key: str, n: int) -> np.ndarray | None:
+    """:func:`quad_mj.results.samples_2d`, without its conversions for an (n, k) float array (a runner's rows)."""
+    a = log.get(key)
+    if isinstance(a, np.ndarray) and a.ndim == 2 and a.shape[0] == n and a.dtype == np.float64:
+        return a
+    return samples_2d(log, key, n)
 
-    The settling time is 0 if |ez| never leaves the band, None if it is outside at the
-    window's last sample (or the window is empty); the band crossing is interpolated.
+
+class _Recovery:
+    """Streaming settling times and peaks of ``|e|`` samples (n, k) over ``lo <= t < hi``, per
+    column and per band of ``bands``, fed in time order.
+
+    A settling time (from ``lo``) is 0 if |e| never leaves the band, None if it is outside at
+    the window's last sample (or the window is empty); the band crossing is interpolated
+    between the last sample out of band and the one after it. Only those two samples are kept
+    (per column and band)."""
+
+    def __init__(self, lo: float, hi: float, bands: tuple[float, ...], k: int) -> None:
+        self.lo, self.hi, self.bands, self.k = lo, hi, bands, k
+        self.n = 0
+        self.peak: Any = None  # (k,) max |e| so far
+        # per band, per column: the last sample out of band (|e|, t) and the one after it (None: not seen yet)
+        self.before: list[list[Any]] = [[None] * k for _ in bands]
+        self.after: list[list[Any]] = [[None] * k for _ in bands]
+
+    def feed(self, win: _Windows, e_abs: np.ndarray) -> None:
+        """The samples of one chunk: ``win`` over its times, ``e_abs`` (n, k) their |e|."""
+        t = win.t
+        if win.sorted and (t[-1] < self.lo or t[0] >= self.hi):  # (a chunk outside the window)
+            return
+        sel = win(self.lo, self.hi)
+        ta, ea = t[sel], e_abs[sel]
+        m = len(ta)
+        if not m:
+            return
+        self.n += m
+        top = ea.max(axis=0)
+        self.peak = top if self.peak is None else np.maximum(self.peak, top)  # (NaN stays NaN)
+        for band, before, after in zip(self.bands, self.before, self.after):
+            out = ~(ea < band)  # NaN counts as out of band
+            last = m - 1 - np.argmax(out[::-1], axis=0)  # per column, the last sample out of band
+            any_out = out[last, range(self.k)]
+            for j in range(self.k):
+                if any_out[j]:
+                    i = int(last[j])
+                    before[j] = (ea[i, j], ta[i])
+                    after[j] = (ea[i + 1, j], ta[i + 1]) if i + 1 < m else None
+                elif before[j] is not None and after[j] is None:
+                    after[j] = (ea[0, j], ta[0])
+
+    def result(self, band: int, j: int) -> tuple[float | None, float | None]:
+        """(settling time s from ``lo``, peak |e|) of column ``j`` for band number ``band``."""
+        if not self.n:
+            return None, None
+        peak = _num(self.peak[j])
+        if self.before[band][j] is None:
+            return 0.0, peak
+        if self.after[band][j] is None:
+            return None, peak
+        # linear interpolation of the band crossing between the sample out (e0) and the next (e1)
+        (e0, t0), (e1, t1) = self.before[band][j], self.after[band][j]
+        b = self.bands[band]
+        frac = (e0 - b) / (e0 - e1) if math.isfinite(e0) and e0 > e1 else 1.0
+        t_in = t0 + min(max(frac, 0.0), 1.0) * (t1 - t0)
+        return _num(max(t_in - self.lo, 0.0)), peak
+
+
+class _Variation:
+    """Streaming total variation sum_k |u[k+1] - u[k]| of (n, k) blocks fed in time order."""
+
+    __slots__ = ("total", "last")
+
+    def __init__(self) -> None:
+        self.total: Any = 0.0
+        self.last: np.ndarray | None = None
+
+    def feed(self, u: np.ndarray) -> None:
+        if not len(u):
+            return
+        if self.last is not None:  # the step across the chunk boundary
+            self.total = self.total + np.abs(u[0] - self.last[0]).sum()
+        if len(u) >= 2:
+            d = np.subtract(u[1:], u[:-1])  # np.diff, as one (n-1, k) block: the same sum
+            self.total = self.total + np.abs(d, out=d).sum()
+        self.last = u[-1:].copy()
+
+    def result(self, n: int, duration: float) -> float | None:
+        """Divided by ``duration`` (s); None for fewer than 2 samples or no duration."""
+        if self.last is None or n < 2 or duration <= 0.0:
+            return None
+        return _num(self.total / duration)
+
+
+class MetricsReducer:
+    """:func:`compute_metrics`, streamed: the one place that defines how a log reduces to metrics.
+
+    Feed the log's rows in time order, in chunks of any size (:meth:`feed`: a dict of arrays
+    as in a log), then :meth:`result`. Only running sums, extremes, counts, the two samples
+    around a band crossing and the last ``steady_window`` seconds of the position error are
+    kept, so a sweep reduces each run as it flies without keeping its log. One chunk gives
+    exactly :func:`compute_metrics`'s numbers; more chunks change a sum's rounding only (the
+    sums of squares and variations are added chunk by chunk), in the last bits.
+
+    A new metric: its entry in :data:`METRIC_DOCS`, its accumulator in :meth:`feed` and its
+    value in :meth:`result`.
+
+    Args: as :func:`compute_metrics` (``ctrl_range``: (nu, 2) actuator limits, as the log's).
     """
-    after = win(t_drop, t_end)
-    ta, ea = win.t[after], ez_abs[after]
-    if not ta.size:
-        return None, None
-    peak = _num(ea.max())
-    out = ~(ea < band)  # NaN counts as out of band
-    if not out.any():
-        return 0.0, peak
-    k = len(out) - 1 - int(np.argmax(out[::-1]))  # the last sample out of band
-    if k == len(ea) - 1:
-        return None, peak
-    # linear interpolation of the band crossing between samples k (out) and k + 1 (in)
-    e0, e1 = ea[k], ea[k + 1]
-    frac = (e0 - band) / (e0 - e1) if math.isfinite(e0) and e0 > e1 else 1.0
-    t_in = ta[k] + min(max(frac, 0.0), 1.0) * (ta[k + 1] - ta[k])
-    return _num(max(t_in - t_drop, 0.0)), peak
 
+    def __init__(self, *, mass_drop_time: float | None = None, ctrl_range: Any = None, warmup: float = 2.0,
+                 transient_window: float = 2.0, recovery_band: float = 0.02, steady_window: float = 5.0,
+                 sat_tol: float = 1e-6, verdict: VerdictCfg | None = None) -> None:
+        self.td = None if mass_drop_time is None else float(mass_drop_time)
+        self.vcfg = verdict
+        self.judged: dict[str, list[np.ndarray]] = {k: [] for k in _JUDGED}  # what judge_log reads, kept
+        self.ctrl_range = None if ctrl_range is None else np.asarray(ctrl_range, dtype=float).reshape(-1, 2)
+        self.warmup, self.transient, self.band = warmup, transient_window, recovery_band
+        self.steady, self.sat_tol = steady_window, sat_tol
+        self.n = 0
+        self.t_first: Any = None
+        self.t_last: Any = None
+        self.has: dict[str, bool] = {}
+        # position error: sums of squares over t >= warmup (x, y, z, |e|^2), max |e|, the tail
+        self.n_w = 0
+        self.sq = [0.0, 0.0, 0.0]
+        self.sq_pos: Any = 0.0
+        self.max_e: list[Any] = [None, None, None]
+        self.tail: list[tuple[np.ndarray, np.ndarray]] = []
+        self.z_rec = _Recovery(self.td, math.inf, (recovery_band,), 1) if self.td is not None else None
+        # attitude error
+        self.att_sq = [0.0, 0.0, 0.0]
+        self.n_start = 0
+        self.start_sq = [0.0, 0.0, 0.0]
+        self.start_peak: list[Any] = [None, None, None]
+        self.settle: _Recovery | None = None  # per axis and band, from t[0] to the drop
+        self.settle_drop: _Recovery | None = None  # per axis and band, from the drop
+        self.n_drop = 0
+        self.drop_sq = [0.0, 0.0, 0.0]
+        # actuators
+        self.var = {k: _Variation() for k in ("thrust", "thrust_applied", *(f"wrench{i}" for i in range(4)))}
+        self.n_sat = 0
+        self.sat_counted = False
 
-def _total_variation(u: np.ndarray | None, duration: float) -> float | None:
-    """sum over columns of sum_k |u[k+1] - u[k]|, divided by ``duration``."""
-    if u is None or u.shape[0] < 2 or duration <= 0.0:
-        return None
-    d = np.subtract(u[1:], u[:-1])  # np.diff, as one (n-1, k) block: the same sum
-    return _num(np.abs(d, out=d).sum() / duration)
+    def _present(self, chunk: Mapping[str, Any], n: int, *keys: str) -> list[np.ndarray] | None:
+        """The fields ``keys`` of ``chunk`` as (n, k) arrays, or None if one is missing (decided by the
+        first chunk: a field missing there is left out of every later one)."""
+        name = "+".join(keys)
+        arrs = [_field(chunk, k, n) for k in keys]
+        ok = all(a is not None for a in arrs)
+        ok = self.has.setdefault(name, ok) and ok
+        return arrs if ok else None  # type: ignore[return-value]
+
+    def feed(self, chunk: Mapping[str, Any]) -> None:
+        """The next rows of the log: ``chunk['t']`` (n,) and the per-sample fields, n rows each."""
+        t = np.asarray(chunk.get("t", np.empty(0)), dtype=float).reshape(-1)
+        n = t.shape[0]
+        if n == 0:
+            return
+        first = self.n == 0
+        if first:
+            self.t_first = t[0]
+            hi = self.td if self.td is not None else math.inf
+            bands = tuple(math.radians(deg) for _, deg, _ in _ATT_BANDS)
+            self.settle = _Recovery(float(t[0]), hi, bands, 3)
+            if self.td is not None:
+                self.settle_drop = _Recovery(self.td, math.inf, bands, 3)
+        self.t_last = t[-1]
+        self.n += n
+        for k, col in self.judged.items():
+            a = t if k == "t" else _field(chunk, k, n)
+            if a is not None:
+                col.append(np.array(a, copy=True))
+        win = _Windows(t)
+        warm = win(self.warmup)
+        n_w = len(t[warm])
+        self.n_w += n_w
+
+        pe = self._present(chunk, n, "pos", "pos_ref")
+        if pe is not None:
+            e = pe[0] - pe[1]
+            ew = e[warm]
+            if ew.size:
+                for i in range(3):
+                    c = ew[:, i]
+                    self.sq[i] = self.sq[i] + np.sum(np.square(c))
+                    m = np.abs(c).max()
+                    self.max_e[i] = m if self.max_e[i] is None else np.maximum(self.max_e[i], m)
+                self.sq_pos = self.sq_pos + np.sum(np.sum(ew**2, axis=1))
+            keep = win(t[-1] - self.steady)  # the tail that can be part of the last steady_window
+            self.tail.append((t[keep].copy(), e[keep].copy()))
+            while len(self.tail) > 1 and self.tail[0][0][-1] < t[-1] - self.steady:
+                self.tail.pop(0)
+            if self.z_rec is not None:
+                self.z_rec.feed(win, np.abs(e[:, 2:3]))
+
+        pa = self._present(chunk, n, "att", "att_ref")
+        if pa is not None:
+            err = wrap_angle(pa[0] - pa[1])
+            ea = err[warm]
+            start = win(hi=self.t_first + self.transient)
+            n_start = len(t[start])
+            self.n_start += n_start
+            drop = win(self.td, self.td + self.transient) if self.td is not None else None
+            n_drop = len(t[drop]) if drop is not None else 0
+            self.n_drop += n_drop
+            abs_e = np.abs(err)
+            assert self.settle is not None
+            self.settle.feed(win, abs_e)
+            if self.settle_drop is not None:
+                self.settle_drop.feed(win, abs_e)
+            if n_start:
+                top = abs_e[start].max(axis=0)
+            for i in range(3):
+                if ea.size:
+                    self.att_sq[i] = self.att_sq[i] + np.sum(np.square(ea[:, i]))
+                if n_start:
+                    self.start_sq[i] = self.start_sq[i] + np.sum(np.square(err[start, i]))
+                    sp = self.start_peak[i]
+                    self.start_peak[i] = top[i] if sp is None else np.maximum(sp, top[i])
+                if n_drop:
+                    self.drop_sq[i] = self.drop_sq[i] + np.sum(np.square(err[drop, i]))
+
+        u = self._present(chunk, n, "thrust")
+        if u is not None:
+            self.var["thrust"].feed(u[0])
+            rng = self.ctrl_range
+            if rng is not None and rng.shape[0] == u[0].shape[1]:
+                self.n_sat += np.count_nonzero(saturated_samples(u[0], rng, self.sat_tol))
+                self.sat_counted = True
+        ua = self._present(chunk, n, "thrust_applied")
+        if ua is not None:
+            self.var["thrust_applied"].feed(ua[0])
+        w = self._present(chunk, n, "wrench")
+        if w is not None:
+            for i in range(min(4, w[0].shape[1])):
+                self.var[f"wrench{i}"].feed(w[0][:, i : i + 1])
+
+    def result(self, status: str = "") -> dict[str, Any]:
+        """Every metric of :data:`METRIC_DOCS` for the rows fed so far; ``status``: the run's."""
+        n = self.n
+        out: dict[str, Any] = dict.fromkeys(METRIC_DOCS)
+        out["samples"] = n
+        out["diverged"] = str(status).startswith("diverged")
+        out["duration"] = _num(self.t_last - self.t_first) if n >= 2 else 0.0
+        duration = out["duration"] or 0.0
+
+        def rms(s: Any, count: int) -> float | None:
+            return _num(np.sqrt(s / count)) if count else None
+
+        if n and self.has.get("pos+pos_ref"):
+            for i, a in enumerate(_AXES):
+                out[f"rmse_{a}"] = rms(self.sq[i], self.n_w)
+                out[f"max_err_{a}"] = _num(self.max_e[i]) if self.n_w else None
+            out["rmse_pos"] = rms(self.sq_pos, self.n_w)
+            tt = np.concatenate([t for t, _ in self.tail])
+            te = np.concatenate([e for _, e in self.tail])
+            tail = te[_Windows(tt)(self.t_last - self.steady)]
+            for i, a in enumerate(_AXES):
+                out[f"steady_err_{a}"] = _num(np.abs(tail[:, i]).mean())
+            if self.z_rec is not None:
+                out["z_recovery_time"], out["z_peak_after_drop"] = self.z_rec.result(0, 0)
+
+        if n and self.has.get("att+att_ref"):
+            for i, a in enumerate(_ANGLES):
+                out[f"att_rmse_{a}"] = rms(self.att_sq[i], self.n_w)
+                out[f"att_rms_start_{a}"] = rms(self.start_sq[i], self.n_start)
+                out[f"att_peak_start_{a}"] = _num(self.start_peak[i])
+                for j, (b, _, _) in enumerate(_ATT_BANDS):
+                    out[f"att_settle_{b}_{a}"] = self.settle.result(j, i)[0] if self.settle else None
+                if self.settle_drop is not None:
+                    peak = None
+                    for j, (b, _, _) in enumerate(_ATT_BANDS):
+                        out[f"att_settle_{b}_drop_{a}"], peak = self.settle_drop.result(j, i)
+                    out[f"att_peak_drop_{a}"] = peak
+                    out[f"att_rms_drop_{a}"] = rms(self.drop_sq[i], self.n_drop)
+
+        out["chattering_index"] = self.var["thrust"].result(n, duration)
+        out["chattering_index_applied"] = self.var["thrust_applied"].result(n, duration)
+        for i, w in enumerate(_WRENCH):
+            out[f"chattering_index_wrench_{w}"] = self.var[f"wrench{i}"].result(n, duration)
+        if n and self.sat_counted:
+            out["saturation_fraction"] = _num(self.n_sat / n)
+        judged: dict[str, Any] = {k: np.concatenate(v) for k, v in self.judged.items() if v and len(v) == len(
+            self.judged["t"])}
+        judged["status"] = status
+        if self.ctrl_range is not None:
+            judged["ctrl_range"] = self.ctrl_range
+        v = judge_log(judged, self.vcfg, self.sat_tol)
+        out["verdict"], out["lost_at"], out["verdict_text"] = v.level, v.since, v.text
+        return out
 
 
 def compute_metrics(
@@ -212,74 +480,22 @@ def compute_metrics(
     (from t = 0) and att_rms_drop_* (from the drop). recovery_band: m, for z_recovery_time.
     steady_window: s, the tail
     used for steady_err_*. sat_tol: command units, distance to a limit counted as saturated.
-    Values are floats or None (``samples`` an int, ``diverged`` a bool); never NaN.
+    Values are floats or None (``samples`` an int, ``diverged`` a bool, ``verdict`` and
+    ``verdict_text`` strings); never NaN. The verdict's thresholds are the config's ``verdict``
+    section (without a config: :class:`~quad_mj.verdict.VerdictCfg`'s defaults).
+    The log is reduced as one chunk of :class:`MetricsReducer`.
     """
+    vcfg = None
     if config is not None:
         if mass_drop_time is not None:
             raise TypeError("compute_metrics: give config or mass_drop_time, not both")
         mass_drop_time = config.events.mass_drop.drop_time
-    t = np.asarray(log.get("t", np.empty(0)), dtype=float).reshape(-1)
-    n = t.shape[0]
-    status = str(log.get("status", ""))
-    out: dict[str, Any] = dict.fromkeys(METRIC_DOCS)
-    out["samples"] = n
-    out["diverged"] = status.startswith("diverged")
-    out["duration"] = _num(t[-1] - t[0]) if n >= 2 else 0.0
-    duration = out["duration"] or 0.0
-
-    win = _Windows(t)
-    pos, pos_ref = samples_2d(log, "pos", n), samples_2d(log, "pos_ref", n)
-    if pos is not None and pos_ref is not None and n:
-        e = pos - pos_ref
-        ew = e[win(warmup)]
-        for i, a in enumerate(_AXES):
-            out[f"rmse_{a}"] = _rms(ew[:, i])
-            out[f"max_err_{a}"] = _num(np.abs(ew[:, i]).max()) if ew.size else None
-        out["rmse_pos"] = _num(np.sqrt(np.mean(np.sum(ew**2, axis=1)))) if ew.size else None
-        tail = e[win(t[-1] - steady_window)]
-        for i, a in enumerate(_AXES):
-            out[f"steady_err_{a}"] = _num(np.abs(tail[:, i]).mean())
-        if mass_drop_time is not None:
-            out["z_recovery_time"], out["z_peak_after_drop"] = _recovery(
-                win, np.abs(e[:, 2]), float(mass_drop_time), recovery_band
-            )
-
-    att, att_ref = samples_2d(log, "att", n), samples_2d(log, "att_ref", n)
-    if att is not None and att_ref is not None and n:
-        err = wrap_angle(att - att_ref)
-        ea = err[win(warmup)]
-        t_first = float(mass_drop_time) if mass_drop_time is not None else math.inf
-        start = win(hi=t[0] + transient_window)
-        for i, a in enumerate(_ANGLES):
-            abs_i = np.abs(err[:, i])
-            out[f"att_rmse_{a}"] = _rms(ea[:, i])
-            out[f"att_rms_start_{a}"] = _rms(err[start, i])
-            out[f"att_peak_start_{a}"] = _num(abs_i[start].max())
-            for b, deg, _ in _ATT_BANDS:
-                out[f"att_settle_{b}_{a}"] = _recovery(win, abs_i, float(t[0]), math.radians(deg), t_first)[0]
-            if mass_drop_time is not None:
-                td = float(mass_drop_time)
-                for b, deg, _ in _ATT_BANDS:
-                    out[f"att_settle_{b}_drop_{a}"], peak = _recovery(win, abs_i, td, math.radians(deg))
-                out[f"att_peak_drop_{a}"] = peak
-                out[f"att_rms_drop_{a}"] = _rms(err[win(td, td + transient_window), i])
-
-    u = samples_2d(log, "thrust", n)
-    out["chattering_index"] = _total_variation(u, duration)
-    out["chattering_index_applied"] = _total_variation(samples_2d(log, "thrust_applied", n), duration)
-    wrench = samples_2d(log, "wrench", n)
-    for i, w in enumerate(_WRENCH):
-        col = wrench[:, i : i + 1] if wrench is not None and wrench.shape[1] > i else None
-        out[f"chattering_index_wrench_{w}"] = _total_variation(col, duration)
-
-    if u is not None and n and "ctrl_range" in log:
-        rng = np.asarray(log["ctrl_range"], dtype=float).reshape(-1, 2)
-        if rng.shape[0] == u.shape[1]:
-            at_limit = np.zeros(n, dtype=bool)  # any actuator at a limit, column by column (fast)
-            for j in range(u.shape[1]):
-                at_limit |= (u[:, j] <= rng[j, 0] + sat_tol) | (u[:, j] >= rng[j, 1] - sat_tol)
-            out["saturation_fraction"] = _num(np.count_nonzero(at_limit) / n)
-    return out
+        vcfg = config.verdict
+    r = MetricsReducer(mass_drop_time=mass_drop_time, ctrl_range=log.get("ctrl_range"), warmup=warmup,
+                       transient_window=transient_window, recovery_band=recovery_band,
+                       steady_window=steady_window, sat_tol=sat_tol, verdict=vcfg)
+    r.feed(log)
+    return r.result(str(log.get("status", "")))
 
 
 # --------------------------------------------------------------------------- tables
@@ -304,7 +520,7 @@ def _rows(metrics_by_name: Mapping[str, Mapping[str, Any]], keys: Iterable[str] 
     if keys is None:
         present = {k for m in metrics_by_name.values() for k in m}
         extra = [k for m in metrics_by_name.values() for k in m if k not in METRIC_DOCS]
-        keys = [k for k in METRIC_DOCS if k in present] + list(dict.fromkeys(extra))
+        keys = [k for k in METRIC_DOCS if k in present and k not in _NOT_IN_TABLES] + list(dict.fromkeys(extra))
     return [
         [k, METRIC_DOCS.get(k, ("", ""))[0], *(_fmt(m.get(k)) for m in metrics_by_name.values())]
         for k in keys

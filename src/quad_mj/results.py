@@ -67,7 +67,8 @@ def _shape(f: Field) -> str:
 LOG_FIELDS: dict[str, tuple[str, str, str]] = {f.name: (_shape(f), f.unit, f.doc) for f in LOG.fields} | {
     "ctrl_range": ("(n_act, 2)", "command units", "actuator command limits [lo, hi]"),
     "actuator_names": ("(n_act,)", "-", "actuator names, in the order of the thrust columns"),
-    "status": ("str", "-", "'completed' or 'diverged at t=... s: <reason>'"),
+    "status": ("str", "-", "how the simulation ended: 'completed' (it reached its duration, tracked or not: see "
+                           "the `verdict` metric) or 'diverged at t=... s: <reason>'"),
     "controller": ("str", "-", "controller name (gftsm_rbf, gftsm, ...)"),
     "meta": ("str or dict, optional", "-", "free-form run metadata (a dict is stored as JSON text)"),
 }
@@ -102,9 +103,11 @@ def _atomic_write(path: Path, write: Callable[[IO[bytes]], None]) -> None:
             f.flush()
             os.fsync(f.fileno())
         os.replace(tmp, path)
-    except BaseException:
+    except BaseException as e:
         with contextlib.suppress(OSError):
             os.unlink(tmp)
+        if isinstance(e, OSError) and e.filename is None:  # a write or fsync failing (a full disk) names no file
+            raise OSError(e.errno, e.strerror or str(e), str(path)) from None
         raise
 
 
@@ -451,8 +454,11 @@ class RunFolder:
         another quad-mj command is writing, or a place where no folder can be made (one line).
     """
 
-    def __init__(self, out: str | Path | None, tag: str, root: Path = Path("runs")) -> None:
+    def __init__(self, out: str | Path | None, tag: str, root: Path = Path("runs"), *,
+                 overwrite: bool = False) -> None:
         self.explicit = out is not None
+        self.overwrite = overwrite and out is not None
+        """Replace an existing run folder at ``out`` (``--overwrite``), in one rename once the results are written."""
         self._claim_sock: socket.socket | None = None
         self.tmp: Path | None = None
         self._made: list[Path] = []
@@ -479,7 +485,11 @@ class RunFolder:
         releases it when the process ends, however it ends, and nothing is left on disk)."""
         final = self.final
         if final.is_dir() and any(final.iterdir()):
-            raise QuadMjError(f"--out {final}: folder exists and is not empty")
+            if not self.overwrite:
+                raise QuadMjError(f"--out {final}: folder exists and is not empty (--overwrite replaces a run folder)")
+            if not ((final / "config.yaml").is_file() or (final / "report.md").is_file()):
+                raise QuadMjError(f"--out {final}: --overwrite replaces only a quad-mj run folder (one with "
+                                  "config.yaml or report.md); this one has neither")
         key = hashlib.sha256(os.fsencode(os.path.realpath(final))).hexdigest()[:40]
         sock = None
         if hasattr(socket, "AF_UNIX") and sys.platform.startswith("linux"):
@@ -518,6 +528,8 @@ class RunFolder:
         """Move the staged results into place; returns the folder they are in now."""
         tmp = self.stage()
         try:
+            if self.overwrite and self.final.is_dir() and any(self.final.iterdir()):
+                return self._replace(tmp)
             if self.explicit and self.final.is_dir():
                 try:
                     os.rename(tmp, self.final)  # onto an empty folder (never a non-empty one: ENOTEMPTY)
@@ -529,6 +541,16 @@ class RunFolder:
             return self._move_to_free_name(tmp)
         finally:
             self.release()
+
+    def _replace(self, tmp: Path) -> Path:
+        """``--overwrite``: the old folder aside under a staging name (removed, or by the next command
+        if this one is killed), the new one into its place."""
+        old = self.parent / f".{self.final.name}.staging-{os.getpid()}-{secrets.token_hex(4)}"
+        os.rename(self.final, old)
+        os.rename(tmp, self.final)
+        self.tmp = None
+        shutil.rmtree(old, ignore_errors=True)
+        return self.final
 
     def _move_to_free_name(self, tmp: Path) -> Path:
         base = self.final

@@ -19,7 +19,8 @@ step of :mod:`quad_mj.stepgen` when a controller comes from the user's module); 
 it calls that step's two halves and the Python ``update``s between them. Either way the
 numbers are the same (``tests/test_runner.py``). Timed events (the mass drop) fire between
 steps; the reference is sampled once per chunk of steps. A lane that diverges (non-finite
-state or output, leaving the box, a MuJoCo warning) stops with its log up to that moment
+state or output, farther than ``verdict.diverge_error`` from the reference, leaving the world
+box, a MuJoCo warning) stops with its log up to that moment
 and a status naming the time and the quantity; the others fly on. Nothing in the per-step
 path allocates: every buffer lives in one arena allocated here.
 
@@ -31,6 +32,7 @@ from __future__ import annotations
 
 import contextlib
 import copy
+import dataclasses
 import math
 import threading
 from collections.abc import Callable, Iterator, Sequence
@@ -50,13 +52,13 @@ from quad_mj.airframe import (
     mass_properties,
     scale_model,
 )
-from quad_mj.config import Config
+from quad_mj.config import Config, ControllerCfg, revalidate
 from quad_mj.controllers.base import Controller, get_controller, load_module, make_controller, runs_compiled
 from quad_mj.disturbances import Disturbance
 from quad_mj.effects import Effects, disable_native_fluid, uses_native_fluid
 from quad_mj.errors import ConfigError, QuadMjError
 from quad_mj.events import set_body_mass
-from quad_mj.groups import LanesCoupledError, group_model, lane_coupling
+from quad_mj.groups import LanesCoupledError, floor_lift, group_model, lane_coupling
 from quad_mj.groups import lane_prefix as _prefix
 from quad_mj.mixer import Mixer, fill_mixer
 from quad_mj.paths import resolve_model
@@ -86,8 +88,8 @@ from quad_mj.stepgen import step_module
 from quad_mj.types import RefSample, State
 from quad_mj.wind import GustCfg
 
-__all__ = ["Runner", "Lane", "control_callback", "log_dict", "check_memory", "available_memory", "group_key",
-           "INTEGRATORS"]
+__all__ = ["Runner", "Lane", "control_callback", "log_dict", "rows_dict", "lifted", "check_memory", "available_memory",
+           "group_key", "INTEGRATORS"]
 
 INTEGRATORS = {
     "euler": mujoco.mjtIntegrator.mjINT_EULER,
@@ -216,6 +218,25 @@ def spin_up(m: mujoco.MjModel, d: mujoco.MjData, ca: int, nu: int) -> None:
             d.act[adr] = d.ctrl[a]
 
 
+def lifted(m: mujoco.MjModel, af: Airframe, cfg: Config) -> Config:
+    """``cfg``, or with ``sim.floor_lift`` and a start that touches the world (a floor), a copy
+    whose start and trajectory (``trajectory.offset``) are raised by :func:`quad_mj.groups.floor_lift`.
+
+    Raises:
+      ConfigError: naming sim.floor_lift, when no height up to 100 m clears the start.
+    """
+    if not cfg.sim.floor_lift:
+        return cfg
+    root = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_BODY, af.body_name)
+    dz = floor_lift(m, root, cfg.sim.initial_position, cfg.sim.initial_yaw, cfg.sim.floor_clearance)
+    if dz == 0.0:
+        return cfg
+    out = copy.deepcopy(cfg)
+    out.sim.initial_position[2] += dz
+    out.trajectory.offset[2] += dz
+    return out
+
+
 def log_dict(buf: np.ndarray, cols: dict[str, slice], af: Airframe, status: str, controller: str,
              copy: bool = True) -> dict[str, Any]:
     """The documented log dict from rows ``buf`` (N, n_cols) laid out by ``cols``: copies, or
@@ -231,6 +252,15 @@ def log_dict(buf: np.ndarray, cols: dict[str, slice], af: Airframe, status: str,
     return out
 
 
+def rows_dict(rows: np.ndarray, cols: dict[str, slice]) -> dict[str, np.ndarray]:
+    """Views of log rows (n, n_cols) laid out by ``cols``, by field (``t`` and ``mass`` (n,), the others (n, k))."""
+    out = {}
+    for name, sl in cols.items():
+        v = rows[:, sl]
+        out[name] = v[:, 0] if name in ("t", "mass") else v
+    return out
+
+
 def group_key(cfg: Config) -> tuple:
     """Configs with equal keys can fly as lanes of one runner (one airframe file, one time base)."""
     s = cfg.sim
@@ -241,6 +271,17 @@ def group_key(cfg: Config) -> tuple:
 
 _GROUP_KEYS = ("model.path, model.body, model.thrust_scale, model.inertia_scale, sim.physics_hz, sim.control_hz, "
                "sim.duration, sim.integrator, sim.log_every, plant.motor_tau, plant.motor_dyntype, drag.body")
+
+
+def controller_cfg(cfg: Config, dt_control: float) -> ControllerCfg:
+    """``cfg.controller`` as the controller is built with: ``actuators.delay`` None (the default)
+    becomes the sensors' delay, ``sensors.delay_ticks`` control periods of dt_control s (the actuator
+    rule needs it; :mod:`quad_mj.controllers.lag`)."""
+    c = cfg.controller
+    if c.actuators.delay is None:
+        c = dataclasses.replace(c, actuators=dataclasses.replace(c.actuators,
+                                                                 delay=cfg.sensors.delay_ticks * dt_control))
+    return c
 
 
 def _controller_class(cfg: Config) -> type[Controller]:
@@ -280,6 +321,10 @@ class Lane:
         self.mj_warnings = 0
         """MuJoCo warnings raised while this lane stepped alone (the first one ends the run)."""
         self.reason: tuple[str, float] | None = None
+        self.t_last: float | None = None
+        """A streaming runner's lane: the time of the last row drained, s (None: none yet)."""
+        self.drained = False
+        """A streaming runner's lane: its last rows were drained (it stopped)."""
         m = runner.model
         self._mass0 = float(m.body_mass[body])
         self._inertia0 = m.body_inertia[body].copy()
@@ -314,7 +359,8 @@ class Lane:
         off = af.com_offset
         p.com_on[0] = 0.0 if np.allclose(off, 0) else 1.0
         p.com[:] = off
-        p.box_min[:], p.box_max[:] = cfg.sim.box_min, cfg.sim.box_max
+        p.box_min[:], p.box_max[:] = cfg.sim.box
+        p.div_err2[0] = cfg.verdict.diverge_error ** 2
 
     # ---- the plant's mass properties ----------------------------------------------------
     def restore_plant(self) -> None:
@@ -422,6 +468,13 @@ class Lane:
             (bx0, by0, bz0), (bx1, by1, bz1) = self.p.box_min.tolist(), self.p.box_max.tolist()
             return (f"position ({ST[1]:.3g}, {ST[2]:.3g}, {ST[3]:.3g}) m left the box "
                     f"[{bx0:g}, {bx1:g}] x [{by0:g}, {by1:g}] x [{bz0:g}, {bz1:g}]")
+        if code == plant.OFF_TRACK:
+            t = float(self.p.div_t[0])
+            r = self.reference.sample_array(np.array([t]))[0, :3]
+            e = math.dist(ST[1:4], r)
+            return (f"position ({ST[1]:.3g}, {ST[2]:.3g}, {ST[3]:.3g}) m is {e:.4g} m from the reference "
+                    f"({r[0]:.3g}, {r[1]:.3g}, {r[2]:.3g}) m, beyond verdict.diverge_error = "
+                    f"{self.cfg.verdict.diverge_error:g} m")
         c = self.controller
         if self.compiled:
             c.read_outputs()  # type: ignore[attr-defined]
@@ -430,7 +483,8 @@ class Lane:
     def status_text(self, what: str, t: float) -> str:
         """The status of a lane that diverged at ``t`` (s) because of ``what``."""
         n = self.n_logged
-        end = f"the log ends at t={self.buf[n - 1, 0]:.4f} s" if n else "nothing was logged"
+        t_end = self.buf[n - 1, 0] if n else self.t_last  # (a streaming runner: the last drained row)
+        end = f"the log ends at t={t_end:.4f} s" if t_end is not None else "nothing was logged"
         w = self.mj_warnings
         warn = f", {w} MuJoCo warning{'s' if w != 1 else ''}" if w else ""
         return f"diverged at t={t:.4f} s: {what} ({end}{warn})"
@@ -448,7 +502,13 @@ class Lane:
     def log(self, copy: bool = True) -> dict[str, Any]:
         """The log so far as the documented dict of arrays: copies, or (``copy=False``) views of the
         runner's arena, valid until the runner is reset or gone (a worker reducing it to metrics:
-        copying a 20 s, 1 kHz log costs more than its metrics)."""
+        copying a 20 s, 1 kHz log costs more than its metrics).
+
+        Raises:
+          QuadMjError: a streaming runner (``stream=...``) keeps no whole-run log.
+        """
+        if self.runner.stream is not None:
+            raise QuadMjError("runner: a streaming runner keeps no log (its rows are drained as it flies)")
         return log_dict(self.buf[: self.n_logged], self.cols, self.airframe,
                         self.status if self.status != "running" else "incomplete", self.cfg.controller.name,
                         copy)
@@ -468,10 +528,18 @@ class Runner:
     """
 
     def __init__(self, cfgs: Sequence[Config], controllers: Sequence[Controller | None] | None = None, *,
-                 native: bool | None = None) -> None:
+                 native: bool | None = None, stream: int | None = None) -> None:
         self._native_wanted = native
+        if stream is not None and (isinstance(stream, bool) or not isinstance(stream, int) or stream < 1):
+            raise ConfigError(f"runner: stream must be an integer >= 1 (physics steps), got {stream!r}")
+        self.stream = stream
+        """None: the log holds the whole run; else physics steps per :meth:`advance` at most, the log
+        holds that many steps' rows and :meth:`drain` hands them over after each call (a caller
+        that reduces the log as it goes, such as a sweep, keeps no whole-run log)."""
         if not cfgs:
             raise ConfigError("batch: no configs")
+        for c in cfgs:  # a Config changed after load_config fails here, naming the key
+            revalidate(c)
         if len({group_key(c) for c in cfgs}) > 1:
             raise ConfigError(f"batch: configs differ in airframe or time base ({_GROUP_KEYS})")
         G = len(cfgs)
@@ -480,6 +548,7 @@ class Runner:
         self.model_path = path = resolve_model(cfg0.model.path)
         solo = self._vehicle_model(cfg0, path)
         self.airframe = af = airframe_from_model(solo, str(path), cfg0.model.body)
+        cfgs = [lifted(solo, af, cfg) for cfg in cfgs]
         if G == 1:
             self.model = m = solo
         else:
@@ -495,6 +564,9 @@ class Runner:
         self.dt_control = self.substeps / sc.physics_hz
         self.n_steps = int(round(sc.duration * sc.physics_hz))
         self.n_log = (self.n_steps // self.substeps) // sc.log_every + 1
+        if stream is not None:  # the most rows one advance(stream) can log: ceil(ceil(stream / sub) / every)
+            ticks = -(-stream // self.substeps)
+            self.n_log = min(self.n_log, -(-ticks // sc.log_every))
         ncols = plant.row_width(af.nu)
         check_memory(self.n_log, ncols, G)
         for cfg in cfgs:  # refuse a CoM offset the vehicle cannot hover with, before touching the model
@@ -505,7 +577,7 @@ class Runner:
         ctrls = list(controllers) if controllers is not None else [None] * G
         ctrls = [c or make_controller(_controller_class(cfg), af.nominal(cfg.controller.nominal.mass_scale,
                                                                          cfg.controller.nominal.inertia_scale),
-                                      cfg.controller, self.dt_control)
+                                      controller_cfg(cfg, self.dt_control), self.dt_control)
                  for c, cfg in zip(ctrls, cfgs)]
         self.lanes = [Lane(self, v, cfg, c, self._body(v)) for v, (cfg, c) in enumerate(zip(cfgs, ctrls))]
         # ---- the arena: per lane [PLANT | controller workspace | log rows] ------------------
@@ -595,6 +667,8 @@ class Runner:
             lane.status = "running"
             lane.reason = None
             lane.mj_warnings = 0
+            lane.t_last = None
+            lane.drained = False
         T[:, L_CODE] = 0
         T[:, L_DIVROW] = 0
         self.step_index = 0
@@ -606,6 +680,25 @@ class Runner:
     def n_logged(self) -> int:
         """Log rows written so far (by every lane still flying)."""
         return int(self.clock[plant.C_NLOGGED])
+
+    def drain(self) -> list[np.ndarray]:
+        """A streaming runner's new log rows: per lane, the rows (n, n_cols) logged by the last
+        :meth:`advance` (views, valid until the next advance; none once a lane has stopped), laid
+        out by ``lane.cols``; the log buffer is then free for the next stretch."""
+        if self.stream is None:
+            raise QuadMjError("runner: drain() is for a runner made with stream=...")
+        out = []
+        for lane in self.lanes:
+            if lane.drained:
+                out.append(lane.buf[:0])
+                continue
+            rows = lane.buf[: lane.n_logged]
+            if len(rows):
+                lane.t_last = float(rows[-1, 0])
+            lane.drained = lane.code != 0  # a lane that diverged logs no more rows
+            out.append(rows)
+        self.clock[plant.C_NLOGGED] = 0
+        return out
 
     @property
     def time(self) -> float:
@@ -721,9 +814,11 @@ class Runner:
         """
         if self.done:
             return
+        if self.stream is not None and self.n_logged:
+            raise QuadMjError("runner: a streaming runner's rows must be drained after every advance")
         m, d = self.model, self.data
         k = self.step_index
-        end = min(k + n, self.n_steps)
+        end = min(k + min(n, self.stream or n), self.n_steps)
         self._prepare_inputs(k, end)
         clock = self.clock
         reg = None

@@ -50,16 +50,21 @@ one row per finished run to ``DIR/results.csv`` (appended and flushed by the par
 process) with the columns of :func:`columns`: ``run_id``, ``sample`` (the random draw's
 index, when there is a ``random`` section), every varied key (with ``cases``: ``case``, the
 case's name, and every key some case sets, empty where this case does not), ``status``
-(``completed``, ``diverged`` or ``error``), ``message`` (the divergence or the
-exception), every metric of :data:`~quad_mj.metrics.METRIC_DOCS` and
-``wall_time_s``. With ``resume`` the finished ids (completed or diverged) of an
+(``completed``, ``diverged`` or ``error``: how the simulation ended), ``message`` (the
+divergence, the exception, or how a completed flight was lost), every metric of
+:data:`~quad_mj.metrics.METRIC_DOCS` (``verdict``: tracked, lost or diverged, and
+``verdict_text``, ``lost_at``) and ``wall_time_s``. With ``resume`` the finished ids (completed or diverged) of an
 existing ``results.csv`` are skipped; rows with status ``error`` (an exception may be
 transient: a killed worker, memory) are dropped and run again. The resolved spec is
 written to ``DIR/sweep.yaml``; ``save_logs`` adds ``DIR/runs/<run_id>/`` (log.npz,
 log.csv, metrics.json, config.yaml) per run.
 
 Every run goes through the same pure function :func:`run_one`, whichever executor
-(:mod:`quad_mj.executors`) runs it, so results do not depend on the executor.
+(:mod:`quad_mj.executors`) runs it, so results do not depend on the executor. A run's rows are
+reduced to its metrics in the worker as it flies (a streaming runner of :data:`STREAM_STEPS`-step
+stretches and :class:`~quad_mj.metrics.MetricsReducer`): no whole-run log is kept unless
+``save_logs`` asks for one. The metrics are those of ``compute_metrics`` of the whole log but for
+the last bits of a sum (the sums are added stretch by stretch).
 """
 
 from __future__ import annotations
@@ -624,6 +629,29 @@ def _one_line(text: str) -> str:
     return " ".join(str(text).split())
 
 
+#: physics steps a sweep's runner flies between two reductions of its rows (its log buffer holds
+#: the rows of that many steps, not the run's: :meth:`quad_mj.batch.BatchSimulation.run_metrics`)
+STREAM_STEPS = 5000
+
+
+def _fly(specs: list[RunSpec], cfgs: list[Any], made: list[Any] | None = None
+         ) -> tuple[Any, list[dict[str, Any]], list[dict[str, Any] | None]]:
+    """Fly ``cfgs`` as one runner: (runner, metrics per run, log per run or None; ``made`` gets the
+    runner once built). A run that writes or returns its log keeps it whole; otherwise its rows are
+    reduced as the runner flies (:data:`STREAM_STEPS`)."""
+    from quad_mj.batch import BatchSimulation
+    from quad_mj.metrics import compute_metrics
+
+    whole = any(s.log_dir or s.return_log for s in specs)
+    sim = BatchSimulation(cfgs, stream=None if whole else STREAM_STEPS)
+    if made is not None:
+        made.append(sim)
+    if not whole:
+        return sim, sim.run_metrics(), [None] * len(cfgs)
+    logs: list[dict[str, Any] | None] = list(sim.run(copy=False))  # views of the runner's arena
+    return sim, [compute_metrics(lg, lane.cfg) for lg, lane in zip(logs, sim.lanes)], logs  # type: ignore[arg-type]
+
+
 def run_one(spec: RunSpec) -> dict[str, Any]:
     """Simulate one run and return its row (never raises for a failing run).
 
@@ -632,16 +660,16 @@ def run_one(spec: RunSpec) -> dict[str, Any]:
     after ``failed at t=... s:`` when it escaped the simulation loop).
     """
     t0 = time.perf_counter()
-    sim = None
+    made: list[Any] = []
     try:
         from quad_mj.config import load_config
-        from quad_mj.simulation import Simulation
 
         cfg = load_config(data=spec.config)
-        sim = Simulation(cfg)
-        return _row(spec, cfg, sim.run(), time.perf_counter() - t0)
+        sim, metrics, logs = _fly([spec], [cfg], made)
+        lane = sim.lanes[0]  # lane.cfg: lifted off a floor (sim.floor_lift)
+        return _row(spec, lane.cfg, lane.status, metrics[0], logs[0], time.perf_counter() - t0)
     except Exception as e:  # a failing run is a result, not a crash of the sweep
-        status = str(getattr(sim, "status", ""))
+        status = str(made[0].lanes[0].status) if made else ""
         text = status if status.startswith("failed at") else f"{type(e).__name__}: {e}"
         row: dict[str, Any] = {"run_id": spec.run_id, "sample": spec.sample, **spec.varied}
         row.update(status="error", message=_one_line(text), wall_time_s=time.perf_counter() - t0)
@@ -656,36 +684,33 @@ def run_group(specs: list[RunSpec]) -> list[dict[str, Any]]:
         return [run_one(specs[0])]
     t0 = time.perf_counter()
     try:
-        from quad_mj.batch import BatchSimulation
         from quad_mj.config import load_config
 
         cfgs = [load_config(data=s.config) for s in specs]
-        logs = BatchSimulation(cfgs).run(copy=False)  # reduced to rows here: views of the group's arena
+        sim, metrics, logs = _fly(specs, cfgs)
     except Exception:  # noqa: BLE001 (each run then records its own error, if any)
         return [run_one(s) for s in specs]
     wall = (time.perf_counter() - t0) / len(specs)
-    return [_row(s, c, log, wall) for s, c, log in zip(specs, cfgs, logs)]
+    return [_row(s, lane.cfg, lane.status, m, lg, wall) for s, lane, m, lg in zip(specs, sim.lanes, metrics, logs)]
 
 
-def _row(spec: RunSpec, cfg: Any, log: dict[str, Any], wall: float) -> dict[str, Any]:
-    """The results row of a finished run (and its files, if asked for)."""
-    from quad_mj.metrics import compute_metrics
-
+def _row(spec: RunSpec, cfg: Any, status: str, metrics: dict[str, Any], log: dict[str, Any] | None,
+         wall: float) -> dict[str, Any]:
+    """The results row of a finished run (and its files, if asked for: ``log``, the whole log)."""
     row: dict[str, Any] = {"run_id": spec.run_id, "sample": spec.sample, **spec.varied}
-    metrics = compute_metrics(log, cfg)
-    status = str(log["status"])
     if status == "completed":
-        row.update(status="completed", message="")
+        row.update(status="completed", message="" if metrics["verdict"] == "tracked" else metrics["verdict_text"])
     elif status.startswith("diverged"):
         row.update(status="diverged", message=_one_line(status))
     else:
         row.update(status="error", message=_one_line(f"run ended with status '{status}'"))
     row.update(metrics)
-    log["meta"] = {"run_id": spec.run_id, "sample": spec.sample, "varied": spec.varied}
-    if spec.log_dir:
-        write_run_files(Path(spec.log_dir), cfg, log, metrics)
-    if spec.return_log:
-        row["_log"] = log
+    if log is not None:
+        log["meta"] = {"run_id": spec.run_id, "sample": spec.sample, "varied": spec.varied}
+        if spec.log_dir:
+            write_run_files(Path(spec.log_dir), cfg, log, metrics)
+        if spec.return_log:
+            row["_log"] = log
     row["wall_time_s"] = wall
     return row
 
@@ -761,6 +786,14 @@ def _read_csv(path: Path) -> tuple[list[str], list[dict[str, str]], bool]:
             continue
         rows.append(dict(zip(header, cells)))
     return header, rows, torn
+
+
+def _torn_header(path: Path, cols: list[str]) -> bool:
+    """Whether the file's only (unfinished) line is the start of the header ``cols``: a sweep
+    killed while writing it, which resume may replace (any other text is the user's)."""
+    cells = next(csv.reader([path.read_text(encoding="utf-8")]), [])
+    n = len(cells)
+    return 0 < n <= len(cols) and cells[:-1] == cols[:n - 1] and cols[n - 1].startswith(cells[-1])
 
 
 def read_results(path: str | Path) -> list[dict[str, Any]]:
@@ -844,6 +877,8 @@ class SweepOutcome:
     counts: Counter[str]
     """status -> rows written by this call."""
     wall_time_s: float
+    verdicts: Counter[str] = dataclasses.field(default_factory=Counter)
+    """verdict (tracked, lost, diverged) -> rows written by this call (runs that raised have none)."""
 
 
 def plan(spec: SweepSpec, out: str | Path, *, resume: bool = False, force: bool = False) -> Plan:
@@ -891,6 +926,9 @@ def _plan(spec: SweepSpec, runs: list[RunSpec], out: Path, resume: bool, lock: _
         if not results.is_file():
             raise QuadMjError(f"--resume: {out} has no {RESULTS_FILE} (not a sweep folder)")
         header, rows, torn = _read_csv(results)
+        if not header and torn and not _torn_header(results, cols):  # one line, and not our header's start
+            raise QuadMjError(f"--resume: {results}: not a results file (one line of text, not the start of a "
+                              "results header); left as it is")
         if header and header != cols:
             raise QuadMjError(f"--resume: {results} has other columns than this sweep "
                               f"(varied keys differ); use a new --out")
@@ -1094,6 +1132,7 @@ def _execute(p: Plan, executor: Executor, save_logs: bool, progress: Callable[[i
             else:
                 r.return_log = True
     counts: Counter[str] = Counter()
+    verdicts: Counter[str] = Counter()
     by_id = {r.run_id: r for r in todo}
     with open(results, "a", encoding="utf-8", newline="") as f:
         w = csv.writer(f, lineterminator="\n")
@@ -1110,10 +1149,12 @@ def _execute(p: Plan, executor: Executor, save_logs: bool, progress: Callable[[i
             w.writerow([_cell(row.get(c)) for c in p.columns])
             f.flush()
             counts[str(row.get("status"))] += 1
+            if row.get("verdict") is not None:
+                verdicts[str(row["verdict"])] += 1
             if progress is not None:
                 progress(n, len(todo))
     return SweepOutcome(out, len(p.runs), len(p.runs) - len(todo), len(todo), counts,
-                        time.perf_counter() - t0)
+                        time.perf_counter() - t0, verdicts)
 
 
 def _results(executor: Executor, todo: list[RunSpec], batch: int) -> Iterator[tuple[RunSpec, Any]]:
