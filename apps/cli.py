@@ -59,6 +59,54 @@ def _load_cfg(args: argparse.Namespace) -> Any:
                        controller=getattr(args, "controller", None) or None, overrides=list(args.set or []))
 
 
+def add_gate_args(sp: argparse.ArgumentParser, sweep: bool = False) -> None:
+    """The CI gate's options (docs/ci.md) on ``run``, ``compare`` and ``sweep``."""
+    g = sp.add_argument_group("CI gate (docs/ci.md: exit 1 when a check fails or a metric regresses)")
+    g.add_argument("--check", action="append", metavar="EXPR",
+                   help="METRIC OP NUMBER [UNIT], e.g. 'rmse_z < 2 cm' (repeatable; with the config's checks:"
+                        + (" and the sweep's, which may be aggregates: 'max rmse_z < 5 cm', '95%% z_recovery_time"
+                           " <= 2 s')" if sweep else ")"))
+    g.add_argument("--baseline", metavar="PATH",
+                   help="compare the metrics with a stored run, compare or sweep folder (or its results.csv)")
+    g.add_argument("--tol", action="append", metavar="METRIC=TOL",
+                   help="baseline tolerance: 'rmse_z=5%%' relative, 'rmse_z=1mm' absolute, '*=...' every metric "
+                        "(default rel 1e-6, abs 1e-9)")
+    if sweep:
+        g.add_argument("--baseline-test", choices=("paired", "mannwhitney"), default="paired",
+                       help="paired: row by row (default); mannwhitney: the distributions, for unpaired draws")
+    g.add_argument("--junit", metavar="FILE", help="write a JUnit XML report (one test case per flight and check)")
+    g.add_argument("--summary", metavar="FILE",
+                   help="append a markdown job summary (default: the file $GITHUB_STEP_SUMMARY names, if set)")
+
+
+def gate_spec(args: argparse.Namespace, spec_checks: Any = (), aggregates: bool = False) -> Any:
+    """The command's gate, parsed and validated before anything flies (:func:`quad_mj.checks.gate.prepare`)."""
+    from quad_mj.checks.gate import prepare
+
+    return prepare(cli_checks=args.check, spec_checks=spec_checks, aggregates=aggregates, baseline=args.baseline,
+                   tolerances=args.tol, test=getattr(args, "baseline_test", "paired"), junit=args.junit,
+                   summary=args.summary)
+
+
+def finish_gate(args: argparse.Namespace, gs: Any, flights: list[Any], out: Any, *, rows: Any = None,
+                figures: Any = (), single: bool = False) -> bool:
+    """Judge what flew (verdicts, checks, baseline), write the reports, print one line per failure;
+    True when everything passed."""
+    from quad_mj.checks.gate import judge, write_reports
+
+    cmd = "quad-mj " + shlex.join(getattr(args, "argv", None) or [args.cmd])
+    g = judge(gs, cmd, flights, rows=rows, figures=figures, single=single)
+    for line in write_reports(gs, g, out):
+        print(line)
+    return g.ok
+
+
+def _flight(name: str, res: Any, allow_lost: bool) -> Any:
+    from quad_mj.checks.gate import Flight
+
+    return Flight(name, res.metrics, res.ok or allow_lost, res.verdict_text)
+
+
 def cmd_run(args: argparse.Namespace) -> int:
     from quad_mj.api import run
     from quad_mj.metrics import format_summary
@@ -67,6 +115,7 @@ def cmd_run(args: argparse.Namespace) -> int:
     cfg = _load_cfg(args)
     if args.force:
         cfg.model.force = True
+    gs = gate_spec(args, _config_checks(cfg))
     folder = RunFolder(args.out, cfg.controller.name, overwrite=args.overwrite)  # claimed (or refused) before flying
     bar = _Progress(cfg.controller.name, None if not args.quiet else False)
     try:
@@ -78,7 +127,14 @@ def cmd_run(args: argparse.Namespace) -> int:
         bar.close()
     print(format_summary({cfg.controller.name: res.metrics}))
     print(f"status: {res.verdict_text}\nwrote {res.folder}/ (log.npz, log.csv, metrics.json, config.yaml)")
-    return 0 if res.ok or args.allow_lost else 1
+    ok = finish_gate(args, gs, [_flight(cfg.controller.name, res, args.allow_lost)], res.folder, single=True)
+    return 0 if ok else 1
+
+
+def _config_checks(cfg: Any) -> list[Any]:
+    from quad_mj.checks import parse_checks
+
+    return parse_checks(cfg.checks, "checks", aggregates=False)
 
 
 def cmd_compare(args: argparse.Namespace) -> int:
@@ -89,6 +145,7 @@ def cmd_compare(args: argparse.Namespace) -> int:
     base = _load_cfg(args)
     if args.force:
         base.model.force = True
+    gs = gate_spec(args, _config_checks(base))
     folder = RunFolder(args.out, "compare")  # claimed (or refused) before flying
     cmd = "quad-mj " + shlex.join(getattr(args, "argv", None) or ["compare"])  # the real command line (main's)
     bars: dict[str, _Progress] = {}
@@ -113,7 +170,8 @@ def cmd_compare(args: argparse.Namespace) -> int:
     for n, r in comp.results.items():
         print(f"status: {n:<{w}}  {r.verdict_text}")
     print(f"wrote {comp.folder}/ (report.md, {len(comp.figures)} figures, one folder per controller)")
-    return 0 if comp.ok or args.allow_lost else 1
+    flights = [_flight(n, r, args.allow_lost) for n, r in comp.results.items()]
+    return 0 if finish_gate(args, gs, flights, comp.folder, figures=comp.figures) else 1
 
 
 def cmd_models(args: argparse.Namespace) -> int:
@@ -343,6 +401,7 @@ def _parser() -> argparse.ArgumentParser:
     r.add_argument("--force", action="store_true",
                    help="fly even an airframe inspect judges unable to fly the scenario (same as model.force)")
     r.add_argument("--allow-lost", action="store_true", help=ALLOW_LOST_HELP)
+    add_gate_args(r)
     r.set_defaults(fn=cmd_run)
 
     c = sub.add_parser("compare", help="controllers on one scenario: the paper's Figures 5-10 and report.md")
@@ -354,6 +413,7 @@ def _parser() -> argparse.ArgumentParser:
     c.add_argument("--force", action="store_true",
                    help="fly even an airframe inspect judges unable to fly the scenario (same as model.force)")
     c.add_argument("--allow-lost", action="store_true", help=ALLOW_LOST_HELP)
+    add_gate_args(c)
     c.set_defaults(fn=cmd_compare, controller=None)
 
     m = sub.add_parser("models", help="list the bundled airframes")

@@ -11,7 +11,9 @@ row is recorded all the same); 2 bad input (one line, nothing written).
 from __future__ import annotations
 
 import argparse
+import os
 from pathlib import Path
+from typing import Any
 
 from quad_mj.errors import ConfigError, QuadMjError
 
@@ -42,6 +44,9 @@ def add_commands(sub: argparse._SubParsersAction) -> None:
     s.add_argument("--allow-lost", action="store_true",
                    help="exit 0 even when flights were lost or diverged (a study of where a controller fails; "
                         "default: exit 1)")
+    from quad_mj.apps.cli import add_gate_args
+
+    add_gate_args(s, sweep=True)
     s.set_defaults(fn=cmd_sweep)
 
     p = sub.add_parser("sweep-plot", help="summary figures of a sweep folder into DIR/plots/",
@@ -107,6 +112,9 @@ def cmd_sweep(args: argparse.Namespace) -> int:
     spec = load_sweep(args.sweep)
     if args.force and not args.resume:
         raise QuadMjError("--force: only with --resume")
+    from quad_mj.apps.cli import gate_spec
+
+    gs = gate_spec(args, _sweep_checks(spec), aggregates=True)
     p = plan(spec, args.out, resume=args.resume, force=args.force)
     if args.plot:
         try:
@@ -153,7 +161,39 @@ def cmd_sweep(args: argparse.Namespace) -> int:
     if failed and not args.allow_lost:
         print(f"exit 1: {failed} flight{'s' if failed != 1 else ''} lost or diverged (results.csv column verdict; "
               "--allow-lost exits 0)")
-    return 1 if c["error"] or (failed and not args.allow_lost) else 0
+    ok = _judge_rows(args, gs, p.out)
+    return 1 if c["error"] or (failed and not args.allow_lost) or not ok else 0
+
+
+def _sweep_checks(spec: Any) -> list[Any]:
+    """The sweep's checks: its ``checks:`` section and its base config's (run checks, on every row)."""
+    from quad_mj.checks import parse_checks
+    from quad_mj.config import load_config
+
+    own = list(spec.checks)
+    if spec.base_path is not None:
+        own += parse_checks(load_config(spec.base_path).checks, f"{spec.base_path}: checks", aggregates=False)
+    return own
+
+
+def _judge_rows(args: argparse.Namespace, gs: Any, out: Path) -> bool:
+    """The gate over every row of ``out/results.csv`` (a resumed sweep's earlier rows included)."""
+    from quad_mj.apps.cli import finish_gate
+    from quad_mj.checks.gate import Flight
+    from quad_mj.checks.report import SUMMARY_ENV
+    from quad_mj.sweeps import read_results
+
+    if not (gs.checks or gs.baseline_rows is not None or gs.junit or gs.summary or os.environ.get(SUMMARY_ENV)):
+        return True
+    rows = read_results(out / "results.csv")
+    flights = []
+    for r in rows:
+        tracked = r.get("verdict") == "tracked" and r.get("status") == "completed"
+        text = str(r.get("verdict_text") or r.get("message") or r.get("status"))
+        flights.append(Flight(str(r["run_id"]), r, tracked or (args.allow_lost and r.get("status") != "error"),
+                              text, float(r.get("wall_time_s") or 0.0)))
+    figures = sorted((out / "plots").glob("*.png")) if (out / "plots").is_dir() else []
+    return finish_gate(args, gs, flights, out, rows=rows, figures=figures)
 
 
 def cmd_sweep_plot(args: argparse.Namespace) -> int:

@@ -356,9 +356,15 @@ class Config:
     """What the controller sees: noise, gyro bias, delay (:mod:`quad_mj.sensors`; off by default)."""
     verdict: VerdictCfg = dataclasses.field(default_factory=VerdictCfg)
     """When a flight counts as tracked, lost or diverged (:mod:`quad_mj.verdict`)."""
+    checks: list[Any] = dataclasses.field(default_factory=list)
+    """Checks on the run's metrics that make ``quad-mj run``/``compare`` exit 1 when one fails, e.g.
+    ``['rmse_z < 2 cm', 'z_recovery_time <= 2 s']`` (:mod:`quad_mj.checks`, docs/ci.md)."""
 
     def validate(self, path: str) -> None:
+        from quad_mj.checks import parse_checks
         from quad_mj.controllers.base import get_controller, load_module
+
+        parse_checks(self.checks, f"{path}.checks" if path else "checks", aggregates=False)
 
         if self.controller.module:
             load_module(self.controller.module)

@@ -122,7 +122,7 @@ RESULTS_FILE = "results.csv"
 SPEC_FILE = "sweep.yaml"
 RUNS_DIR = "runs"
 
-TOP_LEVEL = ("base", "set", "grid", "cases", "random", "repeat_over")
+TOP_LEVEL = ("base", "set", "grid", "cases", "random", "repeat_over", "checks")
 RANDOM_KEYS = ("samples", "seed", "params")
 DISTRIBUTIONS = ("uniform", "loguniform", "choice", "uniform_vector", "integers")
 #: statuses of a row; "completed" and "diverged" are final, "error" is retried by resume
@@ -192,6 +192,10 @@ class SweepSpec:
     repeat_over: dict[str, list[Any]] = dataclasses.field(default_factory=dict)
     source: str = "<sweep>"
     """Where the spec came from (error messages start with it)."""
+    checks: list[Any] = dataclasses.field(default_factory=list)
+    """The ``checks`` section, parsed (:class:`quad_mj.checks.Check`): what makes ``quad-mj sweep`` exit 1
+    (docs/ci.md). Not part of the study: left out of :meth:`to_data` and the spec hash, so a resumed
+    sweep may change them."""
 
     @property
     def varied_keys(self) -> list[str]:
@@ -375,6 +379,11 @@ def parse_sweep(data: Mapping[str, Any], source: str = "<sweep>", root: Path | N
 
     _check_overlaps(spec, err)
     check_size(spec)
+    if data.get("checks") is not None:
+        from quad_mj.checks import parse_checks, validate_columns
+
+        spec.checks = parse_checks(data["checks"], f"{source}: checks", aggregates=True)
+        validate_columns(spec.checks, columns(spec), "results.csv")
     return spec
 
 
