@@ -13,7 +13,7 @@ import yaml
 
 from quad_mj.apps.cli import main
 
-SHORT = ["--set", "sim.duration=2", "--set", "events.mass_drop.time=1"]
+SHORT = ["--set", "sim.duration=4", "--set", "events.mass_drop.time=2.5"]
 
 
 def _run(tmp_path: Path, name: str, *args: str) -> int:
@@ -89,7 +89,7 @@ def test_compare_judges_each_controller(tmp_path, capsys):
 
 
 def _sweep(tmp_path: Path, checks: list) -> Path:
-    spec = {"base": "paper", "set": {"sim.duration": 2.0, "events.mass_drop.time": 1.0},
+    spec = {"base": "paper", "set": {"sim.duration": 4.0, "events.mass_drop.time": 2.5},
             "repeat_over": {"controller.name": ["gftsm_rbf", "gftsm"]}, "checks": checks}
     p = tmp_path / "sweep.yaml"
     p.write_text(yaml.safe_dump(spec))
