@@ -29,6 +29,7 @@ class _Progress:
         self.enabled = sys.stderr.isatty() if enabled is None else enabled
         self.t0 = time.perf_counter()
         self.shown = False
+        self.first: tuple[float, float] | None = None
 
     def __call__(self, frac: float) -> None:
         if not self.enabled:
@@ -38,8 +39,12 @@ class _Progress:
             return
         self.shown = True
         n = int(30 * frac)
-        eta = el / frac * (1 - frac) if frac > 0 else 0.0
-        sys.stderr.write(f"\r{self.label} [{'#' * n}{'.' * (30 - n)}] {100 * frac:5.1f}%  eta {eta:4.1f}s")
+        # the rate since the first report: the first chunk also loaded (or compiled) the step
+        if self.first is None:
+            self.first = (el, frac)
+        t1, f1 = self.first
+        eta = f"eta {(el - t1) / (frac - f1) * (1 - frac):4.1f}s" if frac > f1 else "eta  ..."
+        sys.stderr.write(f"\r{self.label} [{'#' * n}{'.' * (30 - n)}] {100 * frac:5.1f}%  {eta}")
         sys.stderr.flush()
 
     def close(self) -> None:
@@ -293,6 +298,20 @@ def cmd_view(args: argparse.Namespace) -> int:
     return 0
 
 
+def cmd_warmup(args: argparse.Namespace) -> int:
+    """``quad-mj warmup``: compile ahead what the given configs (or, with --all, any run) will use."""
+    from quad_mj.warmup import all_steps, steps_of, warm
+
+    steps = [s for src in args.configs for s in steps_of(src)]
+    if args.all:
+        steps += all_steps()
+    elif not args.configs:
+        steps = steps_of("paper")
+    n, cached, secs = warm(steps, report=lambda line: print(line, flush=True))
+    print(f"warmup: {n} step(s) compiled in {secs:.1f} s, {cached} cached already")
+    return 0
+
+
 def _parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(prog="quad-mj", description=__doc__.splitlines()[0])
     sub = p.add_subparsers(dest="cmd", required=True)
@@ -342,6 +361,13 @@ def _parser() -> argparse.ArgumentParser:
     v.add_argument("--port", type=int, default=8080)
     v.set_defaults(fn=cmd_view)
 
+    w = sub.add_parser("warmup", help="compile ahead what runs will use (first runs then load machine code)",
+                       description="Compile and cache the closed loops that CONFIGs (configs or sweep files) "
+                                   "use; --all: every built-in controller with every effect (docs/speed.md).")
+    w.add_argument("configs", nargs="*", metavar="CONFIG", help="config or sweep file (default: paper)")
+    w.add_argument("--all", action="store_true", help="every step quad-mj's own controllers can need (16)")
+    w.set_defaults(fn=cmd_warmup)
+
     from quad_mj.apps.sweep_cli import add_commands
 
     add_commands(sub)  # sweep, sweep-plot
@@ -384,8 +410,11 @@ def main(argv: list[str] | None = None) -> int:
         prev = signal.signal(signal.SIGTERM, _on_sigterm)
     except ValueError:  # not the main thread (tests calling main from a thread)
         pass
+    from quad_mj.notices import listen
+
     try:
-        return int(args.fn(args))
+        with listen(lambda msg: print(f"quad-mj: {msg}", file=sys.stderr, flush=True)):
+            return int(args.fn(args))
     except QuadMjError as e:
         print(f"quad-mj: error: {_capped(str(e))}", file=sys.stderr)
         return 2

@@ -122,6 +122,7 @@ class SimLoop:
         """Step every running sim by ``n`` physics steps (one ``step`` call each); the clock
         advance. The chunk size never changes the flight (Simulation.step is chunk-free)."""
         app = self.app
+        self._compile_first()
         k = self._clock
         w = time.perf_counter()
         for tr in app.tracks:
@@ -136,6 +137,25 @@ class SimLoop:
         if self._clock > k:
             self._step_cost = 0.7 * self._step_cost + 0.3 * (time.perf_counter() - w) / (self._clock - k)
         return self._clock - k
+
+    def _compile_first(self) -> None:
+        """Compile (or load) the sims' steps before their first physics step; a compile (first run
+        on this machine of these controllers and effects) is said in the read-out while it lasts,
+        instead of a flight that seems stuck at t = 0."""
+        app = self.app
+        fresh = [tr.sim for tr in app.tracks if tr.sim.needs_compile]
+        if fresh:
+            keep = app.message
+            secs = sum(sim.compile_estimate() for sim in fresh)
+            app.message = f"compiling the controller (first run only, about {secs:.0f} s)"
+            self.readout._t_text = 0.0  # due now
+            self._push(False)
+            for sim in fresh:
+                sim.compile()
+            app.message = keep
+            self.readout._t_text = 0.0
+        for tr in app.tracks:  # the cached ones load in well under a second
+            tr.sim.compile()
 
     def _harvest(self) -> None:
         """Trail points and plot rows from the log rows logged since the last call, one every

@@ -6,41 +6,116 @@ compiled; with Python controllers the runner calls its two halves, :func:`step_b
 (output check, mixer, log, clock), and runs the Python ``update``s in between. One
 orchestration, two ways to enter it.
 
-Code generation: this file is also the template of the step for controller kernels that
-are not quad-mj's (:mod:`quad_mj.stepgen`): the line marked ``DISPATCH`` is replaced by a
-``controller_tick`` that dispatches to them too, and the result is compiled and cached as
-its own module. Keep the marked line as it is.
+Code generation: this file is the template of the step a run compiles
+(:mod:`quad_mj.stepgen`): the line marked ``DISPATCH`` is replaced by a ``controller_tick``
+that names only the run's controller kernels (quad-mj's and the user's), and the lines
+marked ``DRAG`` and ``SENSORS`` by the effects' no-op stand-ins when no lane of the run has
+them on; the result is compiled and cached as its own module. Keep the marked lines as
+they are. Compiled as it is (``quad_mj._step.runner_step``), the template runs every
+built-in controller and every effect.
 """
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
+from quad_mj.effects import NOISE_PER_TICK
 from quad_mj.jit import njit
+from quad_mj.mixer import mix_kernel
 from quad_mj.plant import (
+    C_K0,
     C_RI,
     C_STEP,
+    C_TICKS,
+    L_BODY,
+    L_CA,
     L_CO,
     L_CODE,
+    L_EFF,
     L_KIND,
+    L_LOG,
+    L_NCOL,
+    L_NOISE,
+    L_NU,
+    L_OUT,
+    L_QA,
     L_REF,
     L_SO,
+    L_VA,
+    L_WIND,
     NO_TICK,
+    NONFINITE_OUTPUT,
     NOT_PENDING,
+    O_UT,
     OK,
+    P_CLIPPED,
+    P_DIST_ON,
+    P_MIX,
     P_ST,
     REF_W,
+    apply_loads,
+    check_state,
     claim_tick,
     end_tick,
-    lane_act,
     lane_diverge,
-    lane_sense,
+    log_row,
+    read_state,
     step_time,
 )
 
+from quad_mj.effects import effects_loads  # DRAG  # isort: skip
+from quad_mj.effects import effects_sense, effects_unsense  # SENSORS  # isort: skip
+
 from quad_mj.controllers.ticks import controller_tick  # DISPATCH  # isort: skip
 
-__all__ = ["runner_step", "step_begin", "step_end", "controller_tick", "NOT_PENDING", "NO_TICK"]
+__all__ = ["runner_step", "step_begin", "step_end", "controller_tick", "lane_sense", "lane_act", "NOT_PENDING",
+           "NO_TICK"]
+
+
+@njit(inline=True)
+def lane_sense(tick: bool, t: float, v: int, qpos: np.ndarray, qvel: np.ndarray, xmat: np.ndarray,
+               xfrc: np.ndarray, afrc: np.ndarray, lanes: np.ndarray, W: np.ndarray, X: np.ndarray,
+               clock: np.ndarray) -> int:
+    """The first half of lane v's physics step: the loads (every step: the paper's disturbances,
+    the gyroscopic torque, then the drag in the lane's wind, :func:`quad_mj.effects.effects_loads`);
+    on a control tick the state read-out, its check, then what the controller sees in its place
+    (:func:`quad_mj.effects.effects_sense`, the true state kept). Returns OK or a divergence code."""
+    so, b, va = lanes[v, L_SO], lanes[v, L_BODY], lanes[v, L_VA]
+    fa = 6 * b
+    apply_loads(t, qvel, va, xmat, 9 * b, W, so, xfrc, fa)
+    eo = lanes[v, L_EFF]
+    if eo >= 0:
+        if W[so + P_DIST_ON] == 0.0:  # apply_loads leaves the force alone then: the drag adds to zero
+            xfrc[fa], xfrc[fa + 1], xfrc[fa + 2] = 0.0, 0.0, 0.0
+        k = clock[C_STEP] - 1 - clock[C_K0]  # this physics step's row in the chunk
+        effects_loads(qvel, va, xmat, 9 * b, X, lanes[v, L_WIND] + 3 * k, afrc, lanes[v, L_CA], W, eo, xfrc, fa)
+    if not tick:
+        return OK
+    read_state(t, qpos, lanes[v, L_QA], qvel, va, xmat, 9 * b, W, so)
+    code = check_state(W, so)
+    if code == OK and eo >= 0:
+        effects_sense(W, so + P_ST, W, eo, X, lanes[v, L_NOISE] + NOISE_PER_TICK * clock[C_RI], clock[C_TICKS] - 1)
+    return code
+
+
+@njit(inline=True)
+def lane_act(v: int, li: int, ri: int, ctrl: np.ndarray, afrc: np.ndarray, lanes: np.ndarray, W: np.ndarray,
+             X: np.ndarray) -> int:
+    """The second half of lane v's control tick, after its controller: check the wrench, mix it
+    into ctrl, log row li (< 0: none) with the chunk's reference row ri. OK or a divergence code."""
+    out, so, ca, nu = lanes[v, L_OUT], lanes[v, L_SO], lanes[v, L_CA], lanes[v, L_NU]
+    if lanes[v, L_EFF] >= 0:  # the log and the checks see the true state again
+        effects_unsense(W, so + P_ST, W, lanes[v, L_EFF])
+    ut, tx, ty, tz = W[out + O_UT], W[out + O_UT + 1], W[out + O_UT + 2], W[out + O_UT + 3]
+    if not math.isfinite(ut + tx + ty + tz):
+        return NONFINITE_OUTPUT
+    W[so + P_CLIPPED] = 1.0 if mix_kernel(W, so + P_MIX, nu, ut, tx, ty, tz, ctrl, ca) else 0.0
+    if li >= 0:
+        log_row(W, lanes[v, L_LOG] + li * lanes[v, L_NCOL], so, X, lanes[v, L_REF] + ri * REF_W, out, ctrl, afrc,
+                ca, nu)
+    return OK
 
 
 @njit

@@ -47,8 +47,8 @@ from quad_mj.wind import GustCfg, Wind
 if TYPE_CHECKING:
     from quad_mj.config import Config
 
-__all__ = ["Effects", "effects_loads", "effects_sense", "effects_unsense", "TRUE", "EH", "NOISE_PER_TICK",
-           "uses_native_fluid", "disable_native_fluid"]
+__all__ = ["Effects", "effects_loads", "effects_sense", "effects_unsense", "no_loads", "no_sense", "no_unsense",
+           "TRUE", "EH", "NOISE_PER_TICK", "uses_native_fluid", "disable_native_fluid"]
 
 TRUE, EH = 10, 30
 """Start of the true-state stash (20 slots) and length of the block's header."""
@@ -212,3 +212,22 @@ def effects_unsense(SW: np.ndarray, so: int, E: np.ndarray, eo: int) -> None:
     t = eo + TRUE
     for i in range(20):
         SW[so + i] = E[t + i]
+
+
+# The stand-ins the generated step (quad_mj.stepgen) calls for an effect no lane of the run has on:
+# nothing to do and nothing to compile (the drag and sensor kernels are not reached).
+
+@njit(inline=True)
+def no_loads(qvel: np.ndarray, va: int, xmat: np.ndarray, xa: int, wind: np.ndarray, wo: int, afrc: np.ndarray,
+             ca: int, E: np.ndarray, eo: int, xfrc: np.ndarray, fa: int) -> None:
+    """:func:`effects_loads` of a run whose lanes all have drag off."""
+
+
+@njit(inline=True)
+def no_sense(SW: np.ndarray, so: int, E: np.ndarray, eo: int, noise: np.ndarray, no: int, tick: int) -> None:
+    """:func:`effects_sense` of a run whose lanes all have the sensors off."""
+
+
+@njit(inline=True)
+def no_unsense(SW: np.ndarray, so: int, E: np.ndarray, eo: int) -> None:
+    """:func:`effects_unsense` of a run whose lanes all have the sensors off."""

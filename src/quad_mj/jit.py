@@ -60,31 +60,78 @@ def cache_dir() -> str:
     return str(base / f"numba-{h.hexdigest()[:16]}")
 
 
+def active_dir() -> str:
+    """The folder this process caches in: :func:`cache_dir` as it was when quad-mj was imported
+    (numba's locators hold it from then on); :func:`cache_dir` now with numba off."""
+    return _CACHE_DIR if JIT else cache_dir()
+
+
 if JIT:
     import numba
     from numba.core import caching
 
     _CACHE_DIR = cache_dir()
+    READ_ONLY_MISSES: list[str] = []
+    """Functions compiled in this process that a read-only cache folder could not keep."""
+
+    _OWN = {*_source_roots(), Path(_CACHE_DIR, "steps").resolve()}
+
+    def _subpath(py_file: str) -> str | None:
+        """The cache sub-folder of a quad-mj source file or generated step: its folder's name."""
+        d = Path(py_file).resolve().parent
+        return d.name if d in _OWN else None
     # numba's locator of a user-given folder (public from numba 0.60 on, underscored before)
     _UserDir: Any = getattr(caching, "UserProvidedCacheLocator", None) or caching._UserProvidedCacheLocator
 
     class _Locator(_UserDir):
-        """numba's user-directory locator, pointed at quad-mj's folder instead of ``numba.config.CACHE_DIR``."""
+        """numba's user-directory locator, pointed at quad-mj's folder instead of ``numba.config.CACHE_DIR``.
+
+        Two changes to numba's for a folder that is copied between machines (a CI cache): a file
+        of quad-mj's (or a generated step) is cached under its folder's name, not a hash of its
+        absolute path, so a checkout elsewhere finds it (the folder's own name is already the hash
+        of every source, and numba's index checks each file's content); and a folder that exists
+        but cannot be written (a read-only warm cache) is used for loading (what is not in it is
+        compiled in memory, see :meth:`_Cache.save_overload`)."""
 
         def __init__(self, py_func: Any, py_file: str) -> None:
             super().__init__(py_func, py_file)
-            self._cache_path = os.path.join(_CACHE_DIR, self.get_suitable_cache_subpath(py_file))
+            self._cache_path = os.path.join(_CACHE_DIR, _subpath(py_file) or self.get_suitable_cache_subpath(py_file))
 
         @classmethod
         def from_function(cls, py_func: Any, py_file: str) -> Any:
             # skip UserProvidedCacheLocator's own check of numba.config.CACHE_DIR: ours is always set
             return super(_UserDir, cls).from_function(py_func, py_file)
 
+        def ensure_cache_path(self) -> None:
+            try:
+                super().ensure_cache_path()
+            except OSError:
+                if not os.path.isdir(self.get_cache_path()):
+                    raise
+
     class _Impl(caching.CompileResultCacheImpl):
         _locator_classes = [_Locator, *caching.CompileResultCacheImpl._locator_classes]
 
     class _Cache(caching.FunctionCache):
         _impl_class = _Impl
+
+        def load_overload(self, sig: Any, target_context: Any) -> Any:
+            """numba's, without its first step: ``target_context.refresh()`` imports and registers
+            every implementation numba could compile with (about a second in a fresh process),
+            which loading machine code does not use; a compile (on a miss) refreshes by itself.
+            Only numba's runtime is set up, which the loaded code calls."""
+            from numba.core.runtime import rtsys
+
+            rtsys.initialize(target_context)
+            return self._load_overload(sig, target_context)
+
+        def save_overload(self, sig: Any, data: Any) -> None:
+            """numba's, except that a cache folder that cannot be written (read-only) keeps the
+            compiled code in memory for this process instead of failing the run."""
+            try:
+                super().save_overload(sig, data)
+            except OSError:
+                READ_ONLY_MISSES.append(getattr(self._py_func, "__qualname__", "?"))
 
     def njit(fn: F | None = None, *, inline: bool = False) -> Any:
         """Compile ``fn`` in nopython mode (GIL released), cached in quad-mj's own folder.
@@ -103,4 +150,4 @@ else:
         return fn if fn is not None else (lambda f: f)
 
 
-__all__ = ["njit", "JIT", "cache_dir"]
+__all__ = ["njit", "JIT", "cache_dir", "active_dir"]

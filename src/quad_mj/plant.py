@@ -13,11 +13,10 @@ declared workspaces (:mod:`quad_mj.workspace`), so no kernel holds a literal off
 * :data:`CLOCK` (int64, the runner's): which callback call starts a physics step, which
   step is a control tick, which tick is logged, and whether every lane has stopped.
 
-The kernels here are the pieces of one physics step for one lane: :func:`lane_sense`
-(loads every step; on a control tick the state read-out and its check), then the
-controller's compiled tick (dispatched by :mod:`quad_mj._step`), then :func:`lane_act`
-(output check, mixer, log row). :mod:`quad_mj._step` composes them over all lanes into
-the runner's one compiled step; Python controllers run between its two halves.
+The kernels here are the pieces of one physics step for one lane (the loads, the state
+read-out and its check, the log row, the divergence); :mod:`quad_mj._step` composes them,
+with the effects of :mod:`quad_mj.effects` and the controllers' compiled ticks, over all
+lanes into the runner's one compiled step; Python controllers run between its two halves.
 """
 
 from __future__ import annotations
@@ -26,7 +25,6 @@ import math
 
 import numpy as np
 
-from quad_mj.effects import NOISE_PER_TICK, effects_loads, effects_sense, effects_unsense
 from quad_mj.jit import njit
 from quad_mj.logspec import (
     L_ATT,
@@ -43,7 +41,7 @@ from quad_mj.logspec import (
     log_columns,
     row_width,
 )
-from quad_mj.mixer import mix_kernel, mixer_size
+from quad_mj.mixer import mixer_size
 from quad_mj.types import (
     R_X,
     S_DPITCH,
@@ -71,7 +69,7 @@ from quad_mj.types import (
 from quad_mj.workspace import Field, Workspace
 
 __all__ = ["PLANT", "LANE", "CLOCK", "OUT", "plant_layout", "row_width", "log_columns", "read_state", "apply_loads",
-           "check_state", "log_row", "lane_sense", "lane_act", "lane_diverge", "OK", "NONFINITE_STATE",
+           "check_state", "log_row", "lane_diverge", "OK", "NONFINITE_STATE",
            "MUJOCO_WARNING", "OUT_OF_BOX", "NONFINITE_OUTPUT", "claim_tick", "end_tick", "new_clock", "reset_clock",
            "step_time", "NOT_PENDING", "NO_TICK"]
 
@@ -287,50 +285,6 @@ def log_row(W: np.ndarray, lo: int, so: int, X: np.ndarray, ro: int, out: int, c
     for i in range(4):
         W[lw + i] = W[out + O_UT + i]
     W[lw + L_MASS_AFTER_WRENCH] = W[so + P_MASS]
-
-
-@njit(inline=True)
-def lane_sense(tick: bool, t: float, v: int, qpos: np.ndarray, qvel: np.ndarray, xmat: np.ndarray,
-               xfrc: np.ndarray, afrc: np.ndarray, lanes: np.ndarray, W: np.ndarray, X: np.ndarray,
-               clock: np.ndarray) -> int:
-    """The first half of lane v's physics step: the loads (every step: the paper's disturbances,
-    the gyroscopic torque, then the drag in the lane's wind, :func:`quad_mj.effects.effects_loads`);
-    on a control tick the state read-out, its check, then what the controller sees in its place
-    (:func:`quad_mj.effects.effects_sense`, the true state kept). Returns OK or a divergence code."""
-    so, b, va = lanes[v, L_SO], lanes[v, L_BODY], lanes[v, L_VA]
-    fa = 6 * b
-    apply_loads(t, qvel, va, xmat, 9 * b, W, so, xfrc, fa)
-    eo = lanes[v, L_EFF]
-    if eo >= 0:
-        if W[so + P_DIST_ON] == 0.0:  # apply_loads leaves the force alone then: the drag adds to zero
-            xfrc[fa], xfrc[fa + 1], xfrc[fa + 2] = 0.0, 0.0, 0.0
-        k = clock[C_STEP] - 1 - clock[C_K0]  # this physics step's row in the chunk
-        effects_loads(qvel, va, xmat, 9 * b, X, lanes[v, L_WIND] + 3 * k, afrc, lanes[v, L_CA], W, eo, xfrc, fa)
-    if not tick:
-        return OK
-    read_state(t, qpos, lanes[v, L_QA], qvel, va, xmat, 9 * b, W, so)
-    code = check_state(W, so)
-    if code == OK and eo >= 0:
-        effects_sense(W, so + P_ST, W, eo, X, lanes[v, L_NOISE] + NOISE_PER_TICK * clock[C_RI], clock[C_TICKS] - 1)
-    return code
-
-
-@njit(inline=True)
-def lane_act(v: int, li: int, ri: int, ctrl: np.ndarray, afrc: np.ndarray, lanes: np.ndarray, W: np.ndarray,
-             X: np.ndarray) -> int:
-    """The second half of lane v's control tick, after its controller: check the wrench, mix it
-    into ctrl, log row li (< 0: none) with the chunk's reference row ri. OK or a divergence code."""
-    out, so, ca, nu = lanes[v, L_OUT], lanes[v, L_SO], lanes[v, L_CA], lanes[v, L_NU]
-    if lanes[v, L_EFF] >= 0:  # the log and the checks see the true state again
-        effects_unsense(W, so + P_ST, W, lanes[v, L_EFF])
-    ut, tx, ty, tz = W[out + O_UT], W[out + O_UT + 1], W[out + O_UT + 2], W[out + O_UT + 3]
-    if not math.isfinite(ut + tx + ty + tz):
-        return NONFINITE_OUTPUT
-    W[so + P_CLIPPED] = 1.0 if mix_kernel(W, so + P_MIX, nu, ut, tx, ty, tz, ctrl, ca) else 0.0
-    if li >= 0:
-        log_row(W, lanes[v, L_LOG] + li * lanes[v, L_NCOL], so, X, lanes[v, L_REF] + ri * REF_W, out, ctrl, afrc,
-                ca, nu)
-    return OK
 
 
 @njit

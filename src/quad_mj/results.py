@@ -246,7 +246,8 @@ def save_log(log: Mapping[str, Any], out_dir: Path) -> None:
     out_dir = Path(out_dir)
     n = _check_shapes(log)
     arrays = _npz_arrays(log)
-    _atomic_write(out_dir / LOG_FILE, lambda f: np.savez_compressed(f, **arrays))
+    # uncompressed: a run's float64 samples shrink by ~4 % compressed, for 15x the time (zlib)
+    _atomic_write(out_dir / LOG_FILE, lambda f: np.savez(f, **arrays))
     write_text(out_dir / CSV_FILE, _csv_text(log, n))
 
 

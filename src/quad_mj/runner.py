@@ -33,6 +33,7 @@ import contextlib
 import copy
 import math
 import threading
+import time
 from collections.abc import Callable, Iterator, Sequence
 from pathlib import Path
 from typing import Any
@@ -40,7 +41,7 @@ from typing import Any
 import mujoco
 import numpy as np
 
-from quad_mj import plant
+from quad_mj import notices, plant
 from quad_mj.airframe import (
     Airframe,
     airframe_from_model,
@@ -58,6 +59,7 @@ from quad_mj.errors import ConfigError, QuadMjError
 from quad_mj.events import set_body_mass
 from quad_mj.groups import LanesCoupledError, group_model, lane_coupling
 from quad_mj.groups import lane_prefix as _prefix
+from quad_mj.jit import JIT, active_dir
 from quad_mj.mixer import Mixer, fill_mixer
 from quad_mj.paths import resolve_model
 from quad_mj.plant import (
@@ -82,7 +84,7 @@ from quad_mj.plant import (
     LANE,
 )
 from quad_mj.references import Reference, make_reference
-from quad_mj.stepgen import step_module
+from quad_mj.stepgen import compiled, mark_compiled, step_module
 from quad_mj.types import RefSample, State
 from quad_mj.wind import GustCfg
 
@@ -253,6 +255,14 @@ def _controller_class(cfg: Config) -> type[Controller]:
             raise
         load_module(cfg.controller.module)
         return get_controller(cfg.controller.name)
+
+
+def step_needs(lanes: Sequence[Lane]) -> tuple[list[Any], bool, bool]:
+    """What the compiled step of these lanes must reach (:func:`quad_mj.stepgen.step_module`'s
+    arguments): the compiled lanes' controller kernels, whether any lane has drag on, any the sensors."""
+    kernels = [type(lane.controller).compiled_kernel() for lane in lanes if lane.compiled]
+    fx = [lane.effects for lane in lanes if lane.effects is not None]
+    return kernels, any(e.drag_on for e in fx), any(e.sensing for e in fx)
 
 
 class Lane:
@@ -470,6 +480,7 @@ class Runner:
     def __init__(self, cfgs: Sequence[Config], controllers: Sequence[Controller | None] | None = None, *,
                  native: bool | None = None) -> None:
         self._native_wanted = native
+        self._compiled = False
         if not cfgs:
             raise ConfigError("batch: no configs")
         if len({group_key(c) for c in cfgs}) > 1:
@@ -515,7 +526,7 @@ class Runner:
         total = sum(S + c + self.n_log * ncols + e for c, e in zip(sizes, esz))
         self.arena = W = np.zeros(total)
         self.lanes_table = T = np.zeros((G, LANE.size), dtype=np.int64)
-        self._step_mod = step_module([type(lane.controller).compiled_kernel() for lane in self.lanes if lane.compiled])
+        self._step_mod = step_module(*step_needs(self.lanes))
         o = 0
         for v, (lane, C) in enumerate(zip(self.lanes, sizes)):
             so, co, lo = o, o + S, o + S + C
@@ -638,6 +649,51 @@ class Runner:
             return False
         return _native_callback(self._step_mod.runner_step) is not None
 
+    @property
+    def needs_compile(self) -> bool:
+        """Will the first :meth:`advance` compile (this combination of controllers and effects is not
+        in the cache folder's index, :func:`quad_mj.stepgen.compiled`) rather than load machine code?"""
+        return not self._compiled and not compiled(self._step_mod.name)
+
+    def compile_estimate(self) -> float:
+        """Rough seconds :meth:`compile` takes when it compiles (:func:`quad_mj.notices.estimate`)."""
+        mod = self._step_mod
+        return notices.estimate(mod.kinds, mod.n_user, mod.drag, mod.sensors)
+
+    def compile_description(self) -> str:
+        """What :meth:`compile` compiles, in words, and roughly for how long (a first run only)."""
+        mod = self._step_mod
+        names = sorted({lane.cfg.controller.name for lane in self.lanes if lane.compiled})
+        fx = [w for w, on in (("drag", mod.drag), ("sensors", mod.sensors)) if on]
+        what = (f"the closed loop for {', '.join(names) or 'Python controllers'}"
+                + (f" with {' and '.join(fx)}" if fx else ""))
+        return (f"compiling {what} (first run on this machine only, about {self.compile_estimate():.0f} s on 2 cores; "
+                f"cached in {active_dir()}; `quad-mj warmup` compiles ahead)")
+
+    def compile(self) -> None:
+        """Compile this runner's step now, or load it from the cache (the first :meth:`advance` does);
+        a compile is announced first (:mod:`quad_mj.notices`) and entered in the cache folder's index."""
+        if self._compiled:
+            return
+        fresh = self.needs_compile
+        if fresh:
+            notices.announce(self.compile_description())
+        t0 = time.perf_counter()
+        if not self.native and JIT:  # the callback calls the step's compiled halves (or runner_step) from Python
+            import numba
+
+            mod = self._step_mod
+            args = (*self._dargs, self.lanes_table, self.arena, self._X, self.clock, self._dt)
+            if self._py_lanes:
+                mod.step_begin.compile(tuple(numba.typeof(a) for a in args))
+                li = numba.typeof(0)
+                mod.step_end.compile((li, *(numba.typeof(a) for a in (*args[:2], *args[4:]))))
+            else:
+                mod.runner_step.compile(tuple(numba.typeof(a) for a in args))
+        if fresh:
+            mark_compiled(self._step_mod.name, time.perf_counter() - t0)
+        self._compiled = True
+
     def _python_callback(self) -> Callable[[mujoco.MjModel, mujoco.MjData], None]:
         """Some lanes run a Python ``update``: the step's two compiled halves around them."""
         mod = self._step_mod
@@ -721,6 +777,7 @@ class Runner:
         """
         if self.done:
             return
+        self.compile()
         m, d = self.model, self.data
         k = self.step_index
         end = min(k + n, self.n_steps)

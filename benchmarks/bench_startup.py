@@ -1,0 +1,102 @@
+"""Whole-process start-up times of quad-mj's commands, optionally beside another checkout.
+
+    python benchmarks/bench_startup.py [--repeat 3] [--cold] [--viewer] [--baseline DIR]
+
+Each case is a fresh process timed from launch to exit (wall seconds), in turns with the
+baseline's when ``--baseline`` names another checkout with its own ``.venv`` (e.g. main
+checked out beside this one: ``git worktree add /tmp/main-base main`` and its
+``scripts/setup.sh``); the table gives every run, the medians and new / baseline.
+
+* ``help``: ``quad-mj --help``;
+* ``run warm``: ``quad-mj run --quiet --out TMP`` of the paper's 20 s scenario, cache warm;
+* ``run cold`` (``--cold``): the same with ``QUAD_MJ_CACHE_DIR`` a fresh empty folder (the
+  first run on a new machine; about a minute per run on main);
+* ``viewer warm`` (``--viewer``): a process that starts the viewer's server and loop
+  (apps.viewer.app.ViewerApp on a free port) and exits when the vehicle has moved (sim time
+  > 0): launch to a flying vehicle, without a browser.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import shutil
+import statistics
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+
+VIEWER = """
+import sys, time
+from quad_mj.api import make_config
+from quad_mj.apps.viewer.app import ViewerApp
+app = ViewerApp(make_config(None), port=0)
+app.start()
+while app.sim_time <= 0.0:
+    time.sleep(0.01)
+app.stop()
+"""
+
+
+def _timed(cmd: list[str], env: dict[str, str], cwd: str) -> float:
+    t0 = time.perf_counter()
+    out = subprocess.run(cmd, env=env, cwd=cwd, capture_output=True, text=True)
+    dt = time.perf_counter() - t0
+    if out.returncode != 0:
+        raise SystemExit(f"{' '.join(cmd)} failed ({out.returncode}): {out.stderr[-800:]}")
+    return dt
+
+
+def _case(checkout: Path, case: str, tmp: Path) -> float:
+    bin_ = checkout / ".venv" / "bin"
+    env = {k: v for k, v in os.environ.items() if k != "QUAD_MJ_CACHE_DIR"}
+    if case == "help":
+        return _timed([str(bin_ / "quad-mj"), "--help"], env, str(tmp))
+    if case == "viewer warm":
+        return _timed([str(bin_ / "python"), "-c", VIEWER], env, str(tmp))
+    out = Path(tempfile.mkdtemp(dir=tmp)) / "run"
+    if case == "run cold":
+        env["QUAD_MJ_CACHE_DIR"] = tempfile.mkdtemp(dir=tmp)
+    return _timed([str(bin_ / "quad-mj"), "run", "--quiet", "--out", str(out)], env, str(tmp))
+
+
+def main() -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--repeat", type=int, default=3)
+    ap.add_argument("--cold", action="store_true", help="also the cold first run (fresh cache folder)")
+    ap.add_argument("--viewer", action="store_true", help="also launch to a moving vehicle in the viewer")
+    ap.add_argument("--baseline", type=Path, help="another checkout with its own .venv, run in turns")
+    a = ap.parse_args()
+    cases = ["help", "run warm"] + (["viewer warm"] if a.viewer else []) + (["run cold"] if a.cold else [])
+    trees = [("new", ROOT)] + ([("baseline", a.baseline.resolve())] if a.baseline else [])
+    tmp = Path(tempfile.mkdtemp(prefix="bench_startup_"))
+    try:
+        for _, tree in trees:  # warm each checkout's cache (and the OS's file cache) first
+            _case(tree, "run warm", tmp)
+            if a.viewer:
+                _case(tree, "viewer warm", tmp)
+        res: dict[tuple[str, str], list[float]] = {}
+        for _ in range(a.repeat):
+            for case in cases:
+                for label, tree in trees:
+                    res.setdefault((case, label), []).append(_case(tree, case, tmp))
+    finally:
+        shutil.rmtree(tmp, ignore_errors=True)
+    print(f"whole-process wall s, {a.repeat} runs each, in turns ({os.cpu_count()} CPUs)")
+    print(f"{'case':<12} {'checkout':<9} {'runs':<28} {'median':>7}" + ("  new/baseline" if a.baseline else ""))
+    for case in cases:
+        for label, _ in trees:
+            v = res[(case, label)]
+            line = f"{case:<12} {label:<9} {', '.join(f'{x:.2f}' for x in v):<28} {statistics.median(v):7.2f}"
+            if a.baseline and label == "new":
+                line += f"  {statistics.median(v) / statistics.median(res[(case, 'baseline')]):.2f}"
+            print(line)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,43 @@
+"""First-run notices: what quad-mj is about to compile, and roughly for how long.
+
+Light on purpose (no numpy, MuJoCo or numba): the command line listens before it knows
+whether a command compiles. The runner announces a compile only when its step is not in
+the cache folder's index (:func:`quad_mj.stepgen.compiled`), i.e. on the first run of that
+combination of controllers and effects on a machine (or after quad-mj's sources changed).
+"""
+
+from __future__ import annotations
+
+import contextlib
+from collections.abc import Callable, Iterator
+
+__all__ = ["listen", "announce", "estimate"]
+
+_LISTENERS: list[Callable[[str], None]] = []
+
+#: cold-compile seconds on a 2-core machine (benchmarks/bench_startup.py --cold): the step and
+#: native callback around it, each built-in controller kernel, each effect (docs/speed.md)
+BASE_S, KIND_S, DRAG_S, SENSORS_S = 8.0, {0: 6.0, 1: 3.0, 2: 3.0}, 3.0, 3.0
+USER_S = 3.0
+
+
+@contextlib.contextmanager
+def listen(fn: Callable[[str], None]) -> Iterator[None]:
+    """Call ``fn(message)`` for every notice announced inside the ``with`` block."""
+    _LISTENERS.append(fn)
+    try:
+        yield
+    finally:
+        _LISTENERS.remove(fn)
+
+
+def announce(message: str) -> None:
+    """Give ``message`` to every listener (nothing happens without one)."""
+    for fn in list(_LISTENERS):
+        fn(message)
+
+
+def estimate(kinds: list[int], n_user: int, drag: bool, sensors: bool) -> float:
+    """Rough cold-compile seconds of a step with built-in kinds ``kinds``, ``n_user`` user kernels, the effects."""
+    return (BASE_S + sum(KIND_S.get(k, USER_S) for k in kinds) + USER_S * n_user + DRAG_S * drag
+            + SENSORS_S * sensors)

@@ -1,0 +1,200 @@
+"""Start-up: a run compiles only what it uses, says so the first time, and the light paths stay light.
+
+* the generated step names only the run's controller kernels and the effects that are on
+  (quad_mj.stepgen), and its name (the cache key) changes with any of them;
+* the first run of a step announces the compile (quad_mj.notices) and enters it in the
+  cache folder's index; later ones load it silently;
+* ``quad-mj warmup`` compiles what configs need; a read-only warm cache runs;
+* ``quad-mj --help`` and argument errors import neither numpy, MuJoCo nor numba.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import shutil
+import stat
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+from quad_mj import notices, stepgen
+from quad_mj.config import load_config
+from quad_mj.controllers.ticks import BUILTIN
+from quad_mj.jit import JIT, active_dir
+from quad_mj.simulation import Simulation
+
+ROOT = Path(__file__).resolve().parents[1]
+HEAVY = ("numpy", "mujoco", "numba")
+
+
+def _modules_after(argv: list[str]) -> tuple[int, list[str]]:
+    code = ("import sys, json\nfrom quad_mj.apps.cli import main\n"
+            f"try:\n    rc = main({argv!r})\nexcept SystemExit as e:\n    rc = e.code\n"
+            f"print(json.dumps([rc, [m for m in {HEAVY!r} if m in sys.modules]]))")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120, check=True)
+    rc, mods = json.loads(out.stdout.strip().splitlines()[-1])
+    return rc, mods
+
+
+@pytest.mark.parametrize("argv", [["--help"], ["run", "--help"], ["warmup", "--help"], ["run", "--bogus"],
+                                  ["nosuchcommand"], []])
+def test_help_and_argument_errors_import_no_numpy_mujoco_or_numba(argv: list[str]) -> None:
+    rc, mods = _modules_after(argv)
+    assert rc in (0, 2)
+    assert mods == [], f"quad-mj {' '.join(argv)} imported {mods}"
+
+
+# ----------------------------------------------------------------------------------- what is compiled
+def _source(kernels: list, drag: bool, sensors: bool) -> str:
+    name = stepgen.variant(kernels, drag, sensors)
+    kinds, user = stepgen._split(kernels)
+    got_name, src = stepgen._source(kinds, user, drag, sensors)
+    assert got_name == name
+    return src
+
+
+def test_the_generated_step_names_only_the_runs_controllers_and_effects() -> None:
+    cascade, pid, se3 = BUILTIN
+    src = _source([pid, pid], drag=False, sensors=False)
+    assert "import pid_step as _kind1" in src and "cascade_tick" not in src and "se3_step" not in src
+    assert "no_loads as effects_loads" in src and "no_sense as effects_sense" in src
+    assert "import effects_loads" not in src
+    src = _source([cascade, se3], drag=True, sensors=False)
+    assert "_kind0(" in src and "_kind2(" in src and "pid_step" not in src
+    assert "from quad_mj.effects import effects_loads" in src and "no_sense as effects_sense" in src
+    src = _source([], drag=False, sensors=True)  # Python controllers only
+    assert "_kind" not in src and "effects_sense, effects_unsense" in src
+
+
+def test_every_combination_has_its_own_step_name_and_repeats_or_order_do_not_matter() -> None:
+    cascade, pid, se3 = BUILTIN
+    names = {stepgen.variant(k, d, s) for k in ([cascade], [pid], [se3], [cascade, pid, se3], [])
+             for d in (False, True) for s in (False, True)}
+    assert len(names) == 20
+    assert stepgen.variant([se3, cascade, se3], True, False) == stepgen.variant([cascade, se3], True, False)
+
+
+def test_a_run_uses_the_step_of_its_controller_and_effects() -> None:
+    sim = Simulation(load_config(None, ["controller.name=pid", "sim.duration=0.01"]))
+    mod = sim._step_mod
+    assert (mod.kinds, mod.drag, mod.sensors) == ([1], False, False)
+    sim = Simulation(load_config(None, ["sim.duration=0.01", "drag.body=true", "sensors.preset=mocap"]))
+    mod = sim._step_mod
+    assert (mod.kinds, mod.drag, mod.sensors) == ([0], True, True)
+    assert mod.name == stepgen.variant([BUILTIN[0]], True, True)
+
+
+# ----------------------------------------------------------------------------------- the first-run notice
+def test_a_first_run_announces_its_compile_once_and_enters_it_in_the_index(tmp_path: Path,
+                                                                           monkeypatch: pytest.MonkeyPatch) -> None:
+    monkeypatch.setattr(stepgen, "_index", lambda name: tmp_path / f"{name}.compiled")  # an empty index
+    heard: list[str] = []
+    sim = Simulation(load_config(None, ["sim.duration=0.01"]))
+    with notices.listen(heard.append):
+        assert sim.needs_compile == JIT
+        sim.run()
+        again = Simulation(load_config(None, ["sim.duration=0.01"]))
+        assert not again.needs_compile
+        again.run()
+    if JIT:
+        assert len(heard) == 1 and heard[0].startswith("compiling the closed loop for gftsm_rbf (first run")
+        assert (tmp_path / f"{sim._step_mod.name}.compiled").exists()
+    else:
+        assert heard == []
+
+
+def test_the_progress_eta_ignores_the_first_chunk() -> None:
+    from quad_mj.apps.cli import _Progress
+
+    bar = _Progress("x", enabled=True)
+    bar.t0 -= 60.0  # a first chunk that took a minute (compiling)
+    import io
+
+    err = io.StringIO()
+    real, sys.stderr = sys.stderr, err
+    try:
+        bar(0.1)
+        bar(0.2)
+    finally:
+        sys.stderr = real
+    first, second = err.getvalue().split("\r")[1:]
+    assert first.endswith("eta  ...")
+    assert float(second.split("eta")[1].strip().rstrip("s")) < 10.0  # not 540 s extrapolated from the compile
+
+
+# ----------------------------------------------------------------------------------- warmup
+def test_warmup_names_the_steps_of_a_config_and_of_a_sweep() -> None:
+    from quad_mj.warmup import all_steps, steps_of, warm
+
+    steps = steps_of("paper")
+    assert len(steps) == 1 and steps[0].cfgs[0].controller.name == "gftsm_rbf"
+    sweep = steps_of(str(ROOT / "configs" / "sweeps" / "robustness.yaml"))
+    assert len(sweep) > 1
+    every = all_steps()
+    lines: list[str] = []
+    warm(every[:0], report=lines.append)
+    assert len(every) == 16
+    names = set()
+    for s in every:
+        from quad_mj.warmup import _runner
+
+        names.add(_runner(s)._step_mod.name)
+    assert len(names) == 16
+
+
+def test_warmup_of_a_cached_config_compiles_nothing() -> None:
+    from quad_mj.warmup import steps_of, warm
+
+    sim = Simulation(load_config(None, ["sim.duration=0.01"]))
+    sim.compile()  # (cached by now, or compiled here)
+    lines: list[str] = []
+    n, cached, _ = warm(steps_of("paper"), report=lines.append)
+    if JIT:
+        assert (n, cached) == (0, 1) and "1 cached already" in lines[0]
+
+
+def test_warmup_refuses_a_bad_config_in_one_line(tmp_path: Path) -> None:
+    bad = tmp_path / "bad.yaml"
+    bad.write_text("sim:\n  duration: -1\n")
+    out = subprocess.run([sys.executable, "-m", "quad_mj.apps.cli", "warmup", str(bad)], capture_output=True,
+                         text=True, timeout=300)
+    assert out.returncode == 2
+    assert out.stderr.startswith("quad-mj: error:") and "sim.duration" in out.stderr
+    assert len(out.stderr.strip().splitlines()) == 1
+
+
+# ----------------------------------------------------------------------------------- read-only warm cache
+def _as_nobody() -> object:
+    """preexec_fn dropping root (root writes through a read-only mode) to the 'nobody' user."""
+    def drop() -> None:
+        os.setgid(65534)
+        os.setuid(65534)
+    return drop
+
+
+@pytest.mark.skipif(not JIT, reason="numba off: nothing is cached")
+def test_a_read_only_warm_cache_runs_without_compiling_or_writing(tmp_path_factory: pytest.TempPathFactory) -> None:
+    Simulation(load_config(None, ["sim.duration=0.01"])).compile()  # the paper step is in this process's cache
+    base = Path(tmp_path_factory.mktemp("ro"))
+    os.chmod(base, 0o755)
+    for p in [base, *base.parents]:
+        if p == Path("/"):
+            break
+        os.chmod(p, os.stat(p).st_mode | stat.S_IXOTH)
+    warm = base / Path(active_dir()).name
+    shutil.copytree(active_dir(), warm)
+    for p in [warm, *warm.rglob("*")]:
+        os.chmod(p, (0o555 if p.is_dir() else 0o444))
+    before = sorted(str(p) for p in warm.rglob("*"))
+    env = {**os.environ, "QUAD_MJ_CACHE_DIR": str(base), "HOME": str(base)}
+    code = ("import quad_mj, sys\nfrom quad_mj import jit\nr = quad_mj.run('paper', overrides={'sim.duration': 0.2})\n"
+            "print(r.status, jit.READ_ONLY_MISSES)")
+    root = os.geteuid() == 0
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=600, env=env,
+                         cwd=base, preexec_fn=_as_nobody() if root else None)  # noqa: PLW1509
+    assert out.returncode == 0, out.stderr[-2000:]
+    assert out.stdout.strip() == "completed []", out.stdout + out.stderr[-2000:]
+    assert sorted(str(p) for p in warm.rglob("*")) == before
