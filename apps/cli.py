@@ -404,6 +404,9 @@ def _capped(msg: str, limit: int = 1000) -> str:
 def main(argv: list[str] | None = None) -> int:
     """The ``quad-mj`` command; returns the exit code (SIGTERM: 143, Ctrl-C: 130, one line each)."""
     args = _parser().parse_args(argv)
+    # no command draws with MuJoCo's OpenGL (figures: matplotlib; the viewer: the browser): skip loading
+    # its windowing library (GLFW) on import; a MUJOCO_GL the user set is kept
+    os.environ.setdefault("MUJOCO_GL", "disable")
     warnings.showwarning = _show_warning
     prev = None
     try:

@@ -10,6 +10,7 @@
 from __future__ import annotations
 
 import argparse
+import sys
 from pathlib import Path
 
 from quad_mj.errors import ConfigError, QuadMjError
@@ -120,6 +121,11 @@ def cmd_sweep(args: argparse.Namespace) -> int:
           + f"; running {len(p.todo)} on {ex.workers} {where} worker{'s' if ex.workers != 1 else ''}")
     if p.stale:
         print(f"note: {p.stale} rows of {p.out / 'results.csv'} are not runs of this sweep (kept)")
+    from quad_mj.warmup import sweep_notice
+
+    notice = sweep_notice(p.todo)
+    if notice:
+        print(f"quad-mj: {notice}", file=sys.stderr, flush=True)
     bar = _Progress("sweep", False if args.quiet else None)
 
     def progress(done: int, total: int) -> None:

@@ -198,3 +198,12 @@ def test_a_read_only_warm_cache_runs_without_compiling_or_writing(tmp_path_facto
     assert out.returncode == 0, out.stderr[-2000:]
     assert out.stdout.strip() == "completed []", out.stdout + out.stderr[-2000:]
     assert sorted(str(p) for p in warm.rglob("*")) == before
+
+
+def test_the_modules_left_out_of_the_cache_key_hold_no_kernel() -> None:
+    """quad_mj.jit leaves them out of the folder's hash: a kernel in them would not invalidate it."""
+    from quad_mj import jit
+
+    for name in jit._NEVER_COMPILED:
+        text = (ROOT / "src" / "quad_mj" / name).read_text()
+        assert "njit" not in text and "numba" not in text, name

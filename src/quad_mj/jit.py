@@ -48,11 +48,19 @@ def _source_roots() -> list[Path]:
     return roots
 
 
+_NEVER_COMPILED = frozenset({"notices.py", "warmup.py"})
+"""quad-mj modules numba never compiles (no kernel, and no kernel imports them): left out of the
+cache key, so that their wording and compile-time estimates change no machine code. Keep any
+``njit`` out of them."""
+
+
 def cache_dir() -> str:
     """quad-mj's numba cache folder: ``<base>/numba-<hash of every quad-mj source file>``."""
     h = hashlib.sha256()
     for root in _source_roots():
         for f in sorted(root.glob("*.py")):
+            if f.name in _NEVER_COMPILED:
+                continue
             h.update(f.name.encode())
             h.update(f.read_bytes())
     default = Path(os.environ.get("XDG_CACHE_HOME", Path.home() / ".cache")) / "quad-mj"

@@ -130,3 +130,37 @@ def warm(steps: Sequence[Step], report: Callable[[str], None] = print) -> tuple[
         r.compile()
         report(f"[{i}/{len(todo)}] {s.label}: {time.perf_counter() - t0:.1f} s")
     return len(todo), len(runners) - len(todo), time.perf_counter() - t_all
+
+
+def sweep_notice(runs: Sequence[Any]) -> str | None:
+    """The first-run line of a sweep whose workers will compile (None when every step its runs need
+    is cached): the runs' distinct (controller, effects) combinations, each checked in the cache
+    folder's index without compiling. ``runs``: :class:`quad_mj.sweeps.RunSpec` s."""
+    import json
+
+    from quad_mj.config import load_config
+    from quad_mj.jit import JIT
+
+    if not JIT:
+        return None
+    seen: dict[str, Any] = {}
+    for r in runs:
+        c = r.config
+        key = json.dumps([c.get("controller", {}).get("name"), c.get("controller", {}).get("module"),
+                          c.get("drag"), c.get("sensors"), c.get("wind")], sort_keys=True, default=str)
+        if key not in seen:
+            seen[key] = load_config(data=c)
+    todo, secs = [], 0.0
+    for cfg in seen.values():
+        try:
+            r = _runner(Step("", [cfg]))
+        except Exception:  # noqa: BLE001  (the run reports its own error)
+            continue
+        if r.needs_compile:
+            todo.append(_label([cfg]))
+            secs += r.compile_estimate()
+    if not todo:
+        return None
+    return (f"compiling the closed loop{'s' if len(todo) > 1 else ''} for {'; '.join(todo)} in the workers (first "
+            f"run on this machine only, about {secs:.0f} s on 2 cores in all; `quad-mj warmup SWEEP.yaml` compiles "
+            "ahead)")
