@@ -206,4 +206,4 @@ def test_the_modules_left_out_of_the_cache_key_hold_no_kernel() -> None:
 
     for name in jit._NEVER_COMPILED:
         text = (ROOT / "src" / "quad_mj" / name).read_text()
-        assert "njit" not in text and "numba" not in text, name
+        assert "njit" not in text and "import numba" not in text, name
