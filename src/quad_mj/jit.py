@@ -141,6 +141,40 @@ if JIT:
             except OSError:
                 READ_ONLY_MISSES.append(getattr(self._py_func, "__qualname__", "?"))
 
+    def _one_copy_per_inline() -> bool:
+        """Make numba's inliner copy a callee's IR in one ``deepcopy`` instead of one per block.
+
+        ``InlineWorker.inline_ir`` copies the callee block by block, each with a fresh memo, so
+        every block copies the function's whole scope (every variable) again: quadratic in the
+        size of the callee, and the callees of ``njit(inline=True)`` grow as they inline theirs
+        (in the step's cold compile this copying was about a quarter of numba's time). One
+        ``deepcopy`` of the blocks shares one copy of the scope: the same IR, variable for
+        variable. Applied only when numba's source has the expected lines (else left alone);
+        the compiled code is the same (``benchmarks/golden.py check``)."""
+        import inspect
+        import textwrap
+
+        from numba.core import inline_closurecall as icc
+
+        try:
+            src = textwrap.dedent(inspect.getsource(icc.InlineWorker.inline_ir))
+        except (OSError, TypeError):
+            return False
+        per_block = ("        for block_label, block in the_ir.blocks.items():\n"
+                     "            new_block = copy.deepcopy(the_ir.blocks[block_label])\n"
+                     "            kernel_copy.blocks[block_label] = new_block\n")
+        if src.count(per_block) != 1 or src.count("def copy_ir(the_ir):") != 1:
+            return False
+        src = src.replace(per_block, "        kernel_copy.blocks = copy.deepcopy(the_ir.blocks)\n")
+        ns: dict[str, Any] = {}
+        exec(compile(src, icc.__file__, "exec"), icc.__dict__, ns)  # noqa: S102  (numba's own function, one line changed)
+        icc.InlineWorker.numba_inline_ir = icc.InlineWorker.inline_ir  # numba's own (for comparisons)
+        icc.InlineWorker.inline_ir = ns["inline_ir"]
+        return True
+
+    FAST_INLINE = _one_copy_per_inline()
+    """Whether numba's inliner copies each callee once (:func:`_one_copy_per_inline`)."""
+
     def njit(fn: F | None = None, *, inline: bool = False) -> Any:
         """Compile ``fn`` in nopython mode (GIL released), cached in quad-mj's own folder.
 
