@@ -127,10 +127,16 @@ def test_a_batch_mixes_compiled_and_python_lanes_and_each_flies_as_alone():
         assert _same(Simulation(c).run(), lg), c.controller.name
 
 
-def test_every_builtin_runs_compiled_in_one_step_module():
-    sims = [Simulation(load_config(None, [f"controller.name={n}", "sim.duration=0.01"])) for n in BUILTINS]
-    assert all(s.compiled for s in sims)
-    assert len({id(s._step_mod) for s in sims}) == 1  # noqa: SLF001  (one compiled step serves all four)
+def test_every_builtin_runs_compiled_in_the_step_of_its_own_kernel():
+    """A run compiles only its controller's kernel (quad_mj.stepgen): the two GFTSM controllers share
+    the cascade's step, pid and se3 have their own; a batch of all four has one step with all three."""
+    sims = {n: Simulation(load_config(None, [f"controller.name={n}", "sim.duration=0.01"])) for n in BUILTINS}
+    assert all(s.compiled for s in sims.values())
+    mods = {n: s._step_mod for n, s in sims.items()}  # noqa: SLF001
+    assert mods["gftsm"] is mods["gftsm_rbf"] and mods["gftsm"].kinds == [0]
+    assert mods["pid"].kinds == [1] and mods["se3"].kinds == [2]
+    batch = BatchSimulation([load_config(None, [f"controller.name={n}", "sim.duration=0.01"]) for n in BUILTINS])
+    assert batch._step_mod.kinds == [0, 1, 2]  # noqa: SLF001
 
 
 def test_reset_is_the_one_reset_of_every_lane():

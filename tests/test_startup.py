@@ -167,37 +167,82 @@ def test_warmup_refuses_a_bad_config_in_one_line(tmp_path: Path) -> None:
 
 
 # ----------------------------------------------------------------------------------- read-only warm cache
-def _as_nobody() -> object:
-    """preexec_fn dropping root (root writes through a read-only mode) to the 'nobody' user."""
-    def drop() -> None:
-        os.setgid(65534)
-        os.setuid(65534)
-    return drop
+# root writes through a read-only mode: as root, the flight's process also refuses itself every write
+# under the folder (what a read-only mount does: EACCES / EROFS)
+_READ_ONLY = """
+import builtins, errno, io, os
+RO = os.path.realpath(os.environ["QUAD_MJ_CACHE_DIR"])
+def _ro(path):
+    try:
+        return os.path.realpath(os.fspath(path)).startswith(RO)
+    except TypeError:
+        return False
+def _refuse(path):
+    raise PermissionError(errno.EROFS, "Read-only file system", os.fspath(path))
+_open, _osopen, _replace, _mkdir = builtins.open, os.open, os.replace, os.mkdir
+def open_(file, mode="r", *a, **k):
+    if any(c in mode for c in "wax+") and _ro(file):
+        _refuse(file)
+    return _open(file, mode, *a, **k)
+def osopen(path, flags, *a, **k):
+    if flags & (os.O_WRONLY | os.O_RDWR | os.O_CREAT) and _ro(path):
+        _refuse(path)
+    return _osopen(path, flags, *a, **k)
+def replace(src, dst, *a, **k):
+    if _ro(dst):
+        _refuse(dst)
+    return _replace(src, dst, *a, **k)
+def mkdir(path, *a, **k):
+    if _ro(path):
+        _refuse(path)
+    return _mkdir(path, *a, **k)
+builtins.open = io.open = open_
+os.open, os.replace, os.mkdir = osopen, replace, mkdir
+"""
 
 
 @pytest.mark.skipif(not JIT, reason="numba off: nothing is cached")
-def test_a_read_only_warm_cache_runs_without_compiling_or_writing(tmp_path_factory: pytest.TempPathFactory) -> None:
+def test_a_read_only_warm_cache_runs_without_compiling_or_writing(tmp_path: Path) -> None:
     Simulation(load_config(None, ["sim.duration=0.01"])).compile()  # the paper step is in this process's cache
-    base = Path(tmp_path_factory.mktemp("ro"))
-    os.chmod(base, 0o755)
-    for p in [base, *base.parents]:
-        if p == Path("/"):
-            break
-        os.chmod(p, os.stat(p).st_mode | stat.S_IXOTH)
+    base = tmp_path / "ro"
     warm = base / Path(active_dir()).name
     shutil.copytree(active_dir(), warm)
     for p in [warm, *warm.rglob("*")]:
         os.chmod(p, (0o555 if p.is_dir() else 0o444))
-    before = sorted(str(p) for p in warm.rglob("*"))
-    env = {**os.environ, "QUAD_MJ_CACHE_DIR": str(base), "HOME": str(base)}
-    code = ("import quad_mj, sys\nfrom quad_mj import jit\nr = quad_mj.run('paper', overrides={'sim.duration': 0.2})\n"
-            "print(r.status, jit.READ_ONLY_MISSES)")
-    root = os.geteuid() == 0
-    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=600, env=env,
-                         cwd=base, preexec_fn=_as_nobody() if root else None)  # noqa: PLW1509
+    before = sorted((str(p), p.stat().st_mtime_ns) for p in warm.rglob("*"))
+    env = {**os.environ, "QUAD_MJ_CACHE_DIR": str(base)}
+    code = ((_READ_ONLY if os.geteuid() == 0 else "") + "import quad_mj, sys\nfrom quad_mj import jit, notices\n"
+            "heard = []\nwith notices.listen(heard.append):\n"
+            "    r = quad_mj.run('paper', overrides={'sim.duration': 0.2})\n"
+            "print(r.status, jit.READ_ONLY_MISSES, heard)")
+    try:
+        out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=600, env=env,
+                             cwd=tmp_path)
+    finally:
+        for p in [warm, *warm.rglob("*")]:
+            os.chmod(p, stat.S_IRWXU)  # (so that pytest can remove it)
     assert out.returncode == 0, out.stderr[-2000:]
-    assert out.stdout.strip() == "completed []", out.stdout + out.stderr[-2000:]
-    assert sorted(str(p) for p in warm.rglob("*")) == before
+    assert out.stdout.strip() == "completed [] []", out.stdout + out.stderr[-2000:]
+    assert sorted((str(p), p.stat().st_mtime_ns) for p in warm.rglob("*")) == before
+
+
+@pytest.mark.skipif(not JIT, reason="numba off: nothing is cached")
+def test_a_read_only_cache_without_the_step_compiles_in_memory_and_writes_nothing(tmp_path: Path) -> None:
+    base = tmp_path / "ro"
+    (base / Path(active_dir()).name).mkdir(parents=True)
+    os.chmod(base / Path(active_dir()).name, 0o555)
+    env = {**os.environ, "QUAD_MJ_CACHE_DIR": str(base)}
+    code = ((_READ_ONLY if os.geteuid() == 0 else "") + "import quad_mj\nfrom quad_mj import jit\n"
+            "from quad_mj.controllers.sliding import sig\n"
+            "print(sig(2.0, 0.5), bool(jit.READ_ONLY_MISSES))")
+    try:
+        out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=600, env=env,
+                             cwd=tmp_path)
+    finally:
+        os.chmod(base / Path(active_dir()).name, stat.S_IRWXU)
+    assert out.returncode == 0, out.stderr[-2000:]
+    assert out.stdout.split()[-1] == "True"  # compiled, not kept
+    assert list((base / Path(active_dir()).name).rglob("*")) == []
 
 
 def test_the_modules_left_out_of_the_cache_key_hold_no_kernel() -> None:

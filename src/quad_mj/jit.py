@@ -24,6 +24,7 @@ other numba code in the same process caches where it always did.
 
 from __future__ import annotations
 
+import contextlib
 import hashlib
 import importlib.util
 import os
@@ -111,11 +112,11 @@ if JIT:
             return super(_UserDir, cls).from_function(py_func, py_file)
 
         def ensure_cache_path(self) -> None:
-            try:
+            # numba's check writes a file there; a folder that cannot be made or written still
+            # serves (loads find what is there; saves fail quietly, see _Cache.save_overload),
+            # rather than numba falling back to caching beside the sources
+            with contextlib.suppress(OSError):
                 super().ensure_cache_path()
-            except OSError:
-                if not os.path.isdir(self.get_cache_path()):
-                    raise
 
     class _Impl(caching.CompileResultCacheImpl):
         _locator_classes = [_Locator, *caching.CompileResultCacheImpl._locator_classes]
