@@ -201,26 +201,31 @@ os.open, os.replace, os.mkdir = osopen, replace, mkdir
 """
 
 
+def _run_read_only(base: Path, folder: Path, body: str, cwd: Path) -> subprocess.CompletedProcess:
+    """Run ``body`` in a fresh Python with QUAD_MJ_CACHE_DIR=base, ``folder`` (and all in it) read-only."""
+    every = [folder, *folder.rglob("*")]
+    for p in every:
+        os.chmod(p, (0o555 if p.is_dir() else 0o444))
+    env = {**os.environ, "QUAD_MJ_CACHE_DIR": str(base)}
+    try:
+        return subprocess.run([sys.executable, "-c", (_READ_ONLY if os.geteuid() == 0 else "") + body],
+                              capture_output=True, text=True, timeout=600, env=env, cwd=cwd)
+    finally:
+        for p in every:
+            os.chmod(p, stat.S_IRWXU)  # (so that pytest can remove it)
+
+
 @pytest.mark.skipif(not JIT, reason="numba off: nothing is cached")
 def test_a_read_only_warm_cache_runs_without_compiling_or_writing(tmp_path: Path) -> None:
     Simulation(load_config(None, ["sim.duration=0.01"])).compile()  # the paper step is in this process's cache
     base = tmp_path / "ro"
     warm = base / Path(active_dir()).name
     shutil.copytree(active_dir(), warm)
-    for p in [warm, *warm.rglob("*")]:
-        os.chmod(p, (0o555 if p.is_dir() else 0o444))
     before = sorted((str(p), p.stat().st_mtime_ns) for p in warm.rglob("*"))
-    env = {**os.environ, "QUAD_MJ_CACHE_DIR": str(base)}
-    code = ((_READ_ONLY if os.geteuid() == 0 else "") + "import quad_mj, sys\nfrom quad_mj import jit, notices\n"
-            "heard = []\nwith notices.listen(heard.append):\n"
-            "    r = quad_mj.run('paper', overrides={'sim.duration': 0.2})\n"
-            "print(r.status, jit.READ_ONLY_MISSES, heard)")
-    try:
-        out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=600, env=env,
-                             cwd=tmp_path)
-    finally:
-        for p in [warm, *warm.rglob("*")]:
-            os.chmod(p, stat.S_IRWXU)  # (so that pytest can remove it)
+    out = _run_read_only(base, warm, "import quad_mj, sys\nfrom quad_mj import jit, notices\n"
+                         "heard = []\nwith notices.listen(heard.append):\n"
+                         "    r = quad_mj.run('paper', overrides={'sim.duration': 0.2})\n"
+                         "print(r.status, jit.READ_ONLY_MISSES, heard)", tmp_path)
     assert out.returncode == 0, out.stderr[-2000:]
     assert out.stdout.strip() == "completed [] []", out.stdout + out.stderr[-2000:]
     assert sorted((str(p), p.stat().st_mtime_ns) for p in warm.rglob("*")) == before
@@ -229,20 +234,14 @@ def test_a_read_only_warm_cache_runs_without_compiling_or_writing(tmp_path: Path
 @pytest.mark.skipif(not JIT, reason="numba off: nothing is cached")
 def test_a_read_only_cache_without_the_step_compiles_in_memory_and_writes_nothing(tmp_path: Path) -> None:
     base = tmp_path / "ro"
-    (base / Path(active_dir()).name).mkdir(parents=True)
-    os.chmod(base / Path(active_dir()).name, 0o555)
-    env = {**os.environ, "QUAD_MJ_CACHE_DIR": str(base)}
-    code = ((_READ_ONLY if os.geteuid() == 0 else "") + "import quad_mj\nfrom quad_mj import jit\n"
-            "from quad_mj.controllers.sliding import sig\n"
-            "print(sig(2.0, 0.5), bool(jit.READ_ONLY_MISSES))")
-    try:
-        out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=600, env=env,
-                             cwd=tmp_path)
-    finally:
-        os.chmod(base / Path(active_dir()).name, stat.S_IRWXU)
+    empty = base / Path(active_dir()).name
+    empty.mkdir(parents=True)
+    out = _run_read_only(base, empty, "from quad_mj import jit\nfrom quad_mj.controllers.sliding import sig\n"
+                         "print(sig(2.0, 0.5), bool(jit.READ_ONLY_MISSES))", tmp_path)
     assert out.returncode == 0, out.stderr[-2000:]
     assert out.stdout.split()[-1] == "True"  # compiled, not kept
-    assert list((base / Path(active_dir()).name).rglob("*")) == []
+    assert list(empty.rglob("*")) == []
+    assert not list((ROOT / "controllers" / "__pycache__").glob("sliding.sig-*.nbi"))  # nor beside the sources
 
 
 def test_the_modules_left_out_of_the_cache_key_hold_no_kernel() -> None:
