@@ -1,8 +1,9 @@
 """Whole-process start-up times of quad-mj's commands, optionally beside another checkout.
 
-    python benchmarks/bench_startup.py [--repeat 3] [--cold] [--viewer] [--baseline DIR]
+    python benchmarks/bench_startup.py [--repeat 3] [--cold] [--cold-repeat N] [--viewer] [--baseline DIR]
 
-Each case is a fresh process timed from launch to exit (wall seconds), in turns with the
+Each case is a fresh process timed from launch to exit (wall seconds, and the CPU seconds it
+and its children used: on a shared machine the CPU time is the steadier figure), in turns with the
 baseline's when ``--baseline`` names another checkout with its own ``.venv`` (e.g. main
 checked out beside this one: ``git worktree add /tmp/main-base main`` and its
 ``scripts/setup.sh``); the table gives every run, the medians and new / baseline.
@@ -20,6 +21,7 @@ from __future__ import annotations
 
 import argparse
 import os
+import resource
 import shutil
 import statistics
 import subprocess
@@ -42,16 +44,22 @@ app.stop()
 """
 
 
-def _timed(cmd: list[str], env: dict[str, str], cwd: str) -> float:
-    t0 = time.perf_counter()
+def _cpu() -> float:
+    r = resource.getrusage(resource.RUSAGE_CHILDREN)
+    return r.ru_utime + r.ru_stime
+
+
+def _timed(cmd: list[str], env: dict[str, str], cwd: str) -> tuple[float, float]:
+    """(wall s, CPU s) of one process."""
+    t0, c0 = time.perf_counter(), _cpu()
     out = subprocess.run(cmd, env=env, cwd=cwd, capture_output=True, text=True)
-    dt = time.perf_counter() - t0
+    dt, dc = time.perf_counter() - t0, _cpu() - c0
     if out.returncode != 0:
         raise SystemExit(f"{' '.join(cmd)} failed ({out.returncode}): {out.stderr[-800:]}")
-    return dt
+    return dt, dc
 
 
-def _case(checkout: Path, case: str, tmp: Path) -> float:
+def _case(checkout: Path, case: str, tmp: Path) -> tuple[float, float]:
     bin_ = checkout / ".venv" / "bin"
     env = {k: v for k, v in os.environ.items() if k != "QUAD_MJ_CACHE_DIR"}
     if case == "help":
@@ -68,6 +76,7 @@ def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--repeat", type=int, default=3)
     ap.add_argument("--cold", action="store_true", help="also the cold first run (fresh cache folder)")
+    ap.add_argument("--cold-repeat", type=int, help="runs of the cold case (default: --repeat)")
     ap.add_argument("--viewer", action="store_true", help="also launch to a moving vehicle in the viewer")
     ap.add_argument("--baseline", type=Path, help="another checkout with its own .venv, run in turns")
     a = ap.parse_args()
@@ -79,21 +88,26 @@ def main() -> int:
             _case(tree, "run warm", tmp)
             if a.viewer:
                 _case(tree, "viewer warm", tmp)
-        res: dict[tuple[str, str], list[float]] = {}
-        for _ in range(a.repeat):
-            for case in cases:
+        res: dict[tuple[str, str], list[tuple[float, float]]] = {}
+        print(f"whole-process wall s (CPU s), in turns ({os.cpu_count()} CPUs)", flush=True)
+        for case in cases:
+            for _ in range(a.cold_repeat or a.repeat if case == "run cold" else a.repeat):
                 for label, tree in trees:
-                    res.setdefault((case, label), []).append(_case(tree, case, tmp))
+                    w, c = _case(tree, case, tmp)
+                    res.setdefault((case, label), []).append((w, c))
+                    print(f"  {case:<12} {label:<9} {w:7.2f} ({c:.2f})", flush=True)
     finally:
         shutil.rmtree(tmp, ignore_errors=True)
-    print(f"whole-process wall s, {a.repeat} runs each, in turns ({os.cpu_count()} CPUs)")
-    print(f"{'case':<12} {'checkout':<9} {'runs':<28} {'median':>7}" + ("  new/baseline" if a.baseline else ""))
+    print(f"{'case':<12} {'checkout':<9} {'runs, wall s (CPU s)':<44} {'median':>7}"
+          + ("  new/baseline" if a.baseline else ""))
     for case in cases:
         for label, _ in trees:
             v = res[(case, label)]
-            line = f"{case:<12} {label:<9} {', '.join(f'{x:.2f}' for x in v):<28} {statistics.median(v):7.2f}"
+            runs = ", ".join(f"{w:.2f} ({c:.1f})" for w, c in v)
+            med = statistics.median(w for w, _ in v)
+            line = f"{case:<12} {label:<9} {runs:<44} {med:7.2f}"
             if a.baseline and label == "new":
-                line += f"  {statistics.median(v) / statistics.median(res[(case, 'baseline')]):.2f}"
+                line += f"  {med / statistics.median(w for w, _ in res[(case, 'baseline')]):.2f}"
             print(line)
     return 0
 
