@@ -15,10 +15,12 @@ __all__ = ["listen", "announce", "estimate"]
 
 _LISTENERS: list[Callable[[str], None]] = []
 
-#: cold-compile seconds on a 2-core machine (benchmarks/bench_startup.py --cold): the step and
-#: native callback around it, each built-in controller kernel, each effect (docs/speed.md)
-BASE_S, KIND_S, DRAG_S, SENSORS_S = 8.0, {0: 6.0, 1: 3.0, 2: 3.0}, 3.0, 3.0
-USER_S = 3.0
+#: cold-compile seconds on a quiet 2-core machine: the step and the native callback around it,
+#: each built-in controller kernel, each effect, a user kernel. From the per-step compile times of
+#: docs/speed.md (measured under load) scaled by main's cold first run there against quiet
+#: (131 s against 65 s): rough on purpose, the line says "about".
+BASE_S, KIND_S, DRAG_S, SENSORS_S = 14.0, {0: 16.0, 1: 9.0, 2: 6.0}, 6.0, 6.0
+USER_S = 6.0
 
 
 @contextlib.contextmanager
