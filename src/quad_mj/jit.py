@@ -24,6 +24,7 @@ other numba code in the same process caches where it always did.
 
 from __future__ import annotations
 
+import contextlib
 import hashlib
 import importlib.util
 import os
@@ -48,11 +49,19 @@ def _source_roots() -> list[Path]:
     return roots
 
 
+_NEVER_COMPILED = frozenset({"notices.py", "warmup.py"})
+"""quad-mj modules numba never compiles (no kernel, and no kernel imports them): left out of the
+cache key, so that their wording and compile-time estimates change no machine code. Keep any
+``njit`` out of them."""
+
+
 def cache_dir() -> str:
     """quad-mj's numba cache folder: ``<base>/numba-<hash of every quad-mj source file>``."""
     h = hashlib.sha256()
     for root in _source_roots():
         for f in sorted(root.glob("*.py")):
+            if f.name in _NEVER_COMPILED:
+                continue
             h.update(f.name.encode())
             h.update(f.read_bytes())
     default = Path(os.environ.get("XDG_CACHE_HOME", Path.home() / ".cache")) / "quad-mj"
@@ -60,31 +69,112 @@ def cache_dir() -> str:
     return str(base / f"numba-{h.hexdigest()[:16]}")
 
 
+def active_dir() -> str:
+    """The folder this process caches in: :func:`cache_dir` as it was when quad-mj was imported
+    (numba's locators hold it from then on); :func:`cache_dir` now with numba off."""
+    return _CACHE_DIR if JIT else cache_dir()
+
+
 if JIT:
     import numba
     from numba.core import caching
 
     _CACHE_DIR = cache_dir()
+    READ_ONLY_MISSES: list[str] = []
+    """Functions compiled in this process that a read-only cache folder could not keep."""
+
+    _OWN = {*_source_roots(), Path(_CACHE_DIR, "steps").resolve()}
+
+    def _subpath(py_file: str) -> str | None:
+        """The cache sub-folder of a quad-mj source file or generated step: its folder's name."""
+        d = Path(py_file).resolve().parent
+        return d.name if d in _OWN else None
     # numba's locator of a user-given folder (public from numba 0.60 on, underscored before)
     _UserDir: Any = getattr(caching, "UserProvidedCacheLocator", None) or caching._UserProvidedCacheLocator
 
     class _Locator(_UserDir):
-        """numba's user-directory locator, pointed at quad-mj's folder instead of ``numba.config.CACHE_DIR``."""
+        """numba's user-directory locator, pointed at quad-mj's folder instead of ``numba.config.CACHE_DIR``.
+
+        Two changes to numba's for a folder that is copied between machines (a CI cache): a file
+        of quad-mj's (or a generated step) is cached under its folder's name, not a hash of its
+        absolute path, so a checkout elsewhere finds it (the folder's own name is already the hash
+        of every source, and numba's index checks each file's content); and a folder that exists
+        but cannot be written (a read-only warm cache) is used for loading (what is not in it is
+        compiled in memory, see :meth:`_Cache.save_overload`)."""
 
         def __init__(self, py_func: Any, py_file: str) -> None:
             super().__init__(py_func, py_file)
-            self._cache_path = os.path.join(_CACHE_DIR, self.get_suitable_cache_subpath(py_file))
+            self._cache_path = os.path.join(_CACHE_DIR, _subpath(py_file) or self.get_suitable_cache_subpath(py_file))
 
         @classmethod
         def from_function(cls, py_func: Any, py_file: str) -> Any:
             # skip UserProvidedCacheLocator's own check of numba.config.CACHE_DIR: ours is always set
             return super(_UserDir, cls).from_function(py_func, py_file)
 
+        def ensure_cache_path(self) -> None:
+            # numba's check writes a file there; a folder that cannot be made or written still
+            # serves (loads find what is there; saves fail quietly, see _Cache.save_overload),
+            # rather than numba falling back to caching beside the sources
+            with contextlib.suppress(OSError):
+                super().ensure_cache_path()
+
     class _Impl(caching.CompileResultCacheImpl):
         _locator_classes = [_Locator, *caching.CompileResultCacheImpl._locator_classes]
 
     class _Cache(caching.FunctionCache):
         _impl_class = _Impl
+
+        def load_overload(self, sig: Any, target_context: Any) -> Any:
+            """numba's, without its first step: ``target_context.refresh()`` imports and registers
+            every implementation numba could compile with (about a second in a fresh process),
+            which loading machine code does not use; a compile (on a miss) refreshes by itself.
+            Only numba's runtime is set up, which the loaded code calls."""
+            from numba.core.runtime import rtsys
+
+            rtsys.initialize(target_context)
+            return self._load_overload(sig, target_context)
+
+        def save_overload(self, sig: Any, data: Any) -> None:
+            """numba's, except that a cache folder that cannot be written (read-only) keeps the
+            compiled code in memory for this process instead of failing the run."""
+            try:
+                super().save_overload(sig, data)
+            except OSError:
+                READ_ONLY_MISSES.append(getattr(self._py_func, "__qualname__", "?"))
+
+    def _one_copy_per_inline() -> bool:
+        """Make numba's inliner copy a callee's IR in one ``deepcopy`` instead of one per block.
+
+        ``InlineWorker.inline_ir`` copies the callee block by block, each with a fresh memo, so
+        every block copies the function's whole scope (every variable) again: quadratic in the
+        size of the callee, and the callees of ``njit(inline=True)`` grow as they inline theirs
+        (in the step's cold compile this copying was about a quarter of numba's time). One
+        ``deepcopy`` of the blocks shares one copy of the scope: the same IR, variable for
+        variable. Applied only when numba's source has the expected lines (else left alone);
+        the compiled code is the same (``benchmarks/golden.py check``)."""
+        import inspect
+        import textwrap
+
+        from numba.core import inline_closurecall as icc
+
+        try:
+            src = textwrap.dedent(inspect.getsource(icc.InlineWorker.inline_ir))
+        except (OSError, TypeError):
+            return False
+        per_block = ("        for block_label, block in the_ir.blocks.items():\n"
+                     "            new_block = copy.deepcopy(the_ir.blocks[block_label])\n"
+                     "            kernel_copy.blocks[block_label] = new_block\n")
+        if src.count(per_block) != 1 or src.count("def copy_ir(the_ir):") != 1:
+            return False
+        src = src.replace(per_block, "        kernel_copy.blocks = copy.deepcopy(the_ir.blocks)\n")
+        ns: dict[str, Any] = {}
+        exec(compile(src, icc.__file__, "exec"), icc.__dict__, ns)  # noqa: S102  (numba's own function, one line changed)
+        icc.InlineWorker.numba_inline_ir = icc.InlineWorker.inline_ir  # numba's own (for comparisons)
+        icc.InlineWorker.inline_ir = ns["inline_ir"]
+        return True
+
+    FAST_INLINE = _one_copy_per_inline()
+    """Whether numba's inliner copies each callee once (:func:`_one_copy_per_inline`)."""
 
     def njit(fn: F | None = None, *, inline: bool = False) -> Any:
         """Compile ``fn`` in nopython mode (GIL released), cached in quad-mj's own folder.
@@ -103,4 +193,4 @@ else:
         return fn if fn is not None else (lambda f: f)
 
 
-__all__ = ["njit", "JIT", "cache_dir"]
+__all__ = ["njit", "JIT", "cache_dir", "active_dir"]
