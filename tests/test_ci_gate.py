@@ -48,7 +48,7 @@ def test_checks_in_the_config(tmp_path):
 
 
 @pytest.mark.parametrize("args, msg", [
-    (["--check", "rmse_zz < 2 cm"], "quad-mj: --check[0]: unknown metric 'rmse_zz' in 'rmse_zz < 2 cm' "
+    (["--check", "rmse_zz < 2 cm"], "quad-mj: error: --check: unknown metric 'rmse_zz' in 'rmse_zz < 2 cm' "
                                     "(did you mean 'rmse_z'?)"),
     (["--check", "max rmse_z < 2 cm"], "is an aggregate over sweep rows"),
     (["--baseline", "NOPE"], "baseline NOPE: no such file or folder"),

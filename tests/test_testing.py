@@ -84,3 +84,16 @@ def test_a_users_test_file_flies_once_and_fails_readably(pytester):
     r = pytester.runpytest_subprocess("-q", "-p", "no:cacheprovider")
     r.assert_outcomes(passed=2, failed=1)
     r.stdout.re_match_lines([r".*TrackingError: rmse_x .* >= 0\.0001 cm.*"])
+
+
+@pytest.mark.slow
+def test_the_example_of_docs_ci_runs_and_passes(pytester):
+    import re
+    from pathlib import Path
+
+    root = Path(__file__).resolve().parents[1]
+    (code,) = re.findall(r"```python\n(.*?)```", (root / "docs" / "ci.md").read_text(), re.S)
+    pytester.makepyfile(test_docs_ci=code.replace('"examples/ci/sweep.yaml"',
+                                                  repr(str(root / "examples" / "ci" / "sweep.yaml"))))
+    r = pytester.runpytest_subprocess("-q", "-p", "no:cacheprovider")
+    r.assert_outcomes(passed=2)

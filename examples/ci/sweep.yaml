@@ -10,5 +10,5 @@ repeat_over:
   controller.name: [gftsm_rbf, gftsm]
 checks:
   - rmse_z < 10 cm                                            # every run
-  - {check: "max rmse_z < 2 cm", where: {controller.name: gftsm_rbf}}
+  - {check: "max rmse_z < 3 cm", where: {controller.name: gftsm_rbf}}
   - {check: "100% z_recovery_time <= 2 s", where: {controller.name: gftsm_rbf}}

@@ -123,8 +123,9 @@ def check_rows(checks: Iterable[Check], rows: Sequence[Mapping[str, Any]]) -> li
     out = []
     for c in checks:
         kept = [r for r in rows if _matches(r, c.where)]
+        where = ", ".join(f"{k}={v}" for k, v in c.where.items())
         if c.per is None:
-            out.append(_one(c, kept, ""))
+            out.append(_one(c, kept, f"where {where}" if where else ""))
             continue
         groups: dict[str, list[Mapping[str, Any]]] = {}
         for r in kept:
@@ -132,7 +133,7 @@ def check_rows(checks: Iterable[Check], rows: Sequence[Mapping[str, Any]]) -> li
         if not groups:
             out.append(_one(c, [], ""))
         for g, rs in groups.items():
-            out.append(_one(c, rs, f"{c.per}={g}"))
+            out.append(_one(c, rs, f"{c.per}={g}" + (f", where {where}" if where else "")))
     return out
 
 

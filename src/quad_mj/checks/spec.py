@@ -190,7 +190,7 @@ def parse_checks(items: Any, source: str, *, aggregates: bool = True) -> list[Ch
         raise _err(source, f"at most 1000 checks, got {len(items)}")
     out: list[Check] = []
     for i, item in enumerate(items):
-        where_src = f"{source}[{i}]"
+        where_src = source if source == "--check" else f"{source}[{i}]"  # a CLI check is named by its text
         if isinstance(item, Mapping):
             extra = set(item) - {"check", "per", "where"}
             if extra:
