@@ -1,9 +1,21 @@
 #!/usr/bin/env bash
-# Set up (scripts/setup.sh), then run the full test suite. Extra arguments go to pytest.
+# Set up (scripts/setup.sh), then run the test suite on both cores (pytest-xdist, one file per
+# worker at a time). Extra arguments go to pytest.
+#   ./scripts/test.sh            everything CI runs (README "Tests")
+#   ./scripts/test.sh --fast     the edit-test tier: everything but the slow, browser and Ray-cluster tests
 # The optional extras the suite tests (the Ray executor, the Gymnasium envs) are installed too,
 # unless EXTRAS says otherwise (EXTRAS= for none: their tests are then skipped).
+# QUAD_MJ_TEST_WORKERS=1 runs in one process (pytest's own output, in order).
 set -euo pipefail
 cd "$(dirname "$0")/.."
 export EXTRAS=${EXTRAS-ray,gym}
+tier=()
+if [ "${1:-}" = "--fast" ]; then
+  shift
+  tier=(-m "not slow and not browser and not ray_cluster")
+fi
 bash scripts/setup.sh
-exec .venv/bin/python -m pytest -q "$@"
+workers=${QUAD_MJ_TEST_WORKERS:-2}
+par=()
+if [ "$workers" != 1 ]; then par=(-n "$workers" --dist loadfile); fi
+exec .venv/bin/python -m pytest -q "${par[@]}" "${tier[@]}" "$@"
