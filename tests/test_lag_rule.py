@@ -195,8 +195,8 @@ def test_configs_robust_yaml_loads_and_is_the_robust_controller():
 
 @pytest.mark.parametrize("key, value, msg", [
     ("controller.attitude.boundary_layer", "-1", "controller.attitude.boundary_layer: must be in [0, 1000]"),
-    ("controller.position.derivative_filter", "-5", "controller.position.derivative_filter: must be in [0, 1e6]"),
-    ("controller.rbf.e_modification", "-1", "controller.rbf.e_modification: must be in [0, 1e6]"),
+    ("controller.position.derivative_filter", "-5", "controller.position.derivative_filter: must be in [0, 1e+06]"),
+    ("controller.rbf.e_modification", "-1", "controller.rbf.e_modification: must be in [0, 1e+06]"),
     ("controller.actuators.phase_margin_deg", "5", "controller.actuators.phase_margin_deg: must be in [10, 80]"),
     ("controller.actuators.delay", "-0.1", "controller.actuators.delay: must be null"),
     ("controller.actuators.lead_ratio", "1.5", "controller.actuators.lead_ratio: must be in [0.01, 1)"),

@@ -14,6 +14,16 @@ from quad_mj.testing import TrackingError, assert_beats, assert_checks, assert_t
 
 pytest_plugins = ["pytester"]
 
+
+@pytest.fixture(autouse=True)
+def _shared_cache(monkeypatch):
+    """pytester points HOME at the test's folder: keep quad-mj's compiled cache where it is."""
+    from pathlib import Path
+
+    from quad_mj.jit import cache_dir
+
+    monkeypatch.setenv("QUAD_MJ_CACHE_DIR", str(Path(cache_dir()).parent))
+
 SHORT = {"sim.duration": 3.0, "events.mass_drop.time": 1.5}
 
 

@@ -148,12 +148,12 @@ class SimLoop:
             keep = app.message
             secs = sum(sim.compile_estimate() for sim in fresh)
             app.message = f"compiling the controller (first run only, about {secs:.0f} s)"
-            self.readout._t_text = 0.0  # due now
+            self.readout.due_now()
             self._push(False)
             for sim in fresh:
                 sim.compile()
             app.message = keep
-            self.readout._t_text = 0.0
+            self.readout.due_now()
         for tr in app.tracks:  # the cached ones load in well under a second
             tr.sim.compile()
 

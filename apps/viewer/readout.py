@@ -112,6 +112,10 @@ class Readout:
         """Recompute the metrics at the next refresh (after a reset)."""
         self._t_metrics = 0.0
 
+    def due_now(self) -> None:
+        """Refresh the text at the next poll, whenever the last one was (a message changed)."""
+        self._t_text = 0.0
+
     def poll(self, now: float, app: ViewerApp) -> str | None:
         """The new read-out text if one is due at wall time ``now`` (s) and differs from the last."""
         if now - self._t_text < 1.0 / READOUT_HZ:
