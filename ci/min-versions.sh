@@ -8,7 +8,7 @@ cd "$(dirname "$0")/.."
 PY=${PYTHON:-python3}
 VENV=${MIN_VENV:-.venv-min}
 "$PY" -m venv --clear "$VENV"
-"$VENV/bin/python" -m pip install -q --disable-pip-version-check -c ci/constraints-min.txt '.[ray]' pytest pandas
+"$VENV/bin/python" -m pip install -q --disable-pip-version-check -c ci/constraints-min.txt '.[ray]' pytest pandas pytest-xdist
 "$VENV/bin/python" -m pip check
 # every pinned package is installed at exactly its pin
 "$VENV/bin/python" - <<'PY'
@@ -20,4 +20,4 @@ assert not bad, "not at the minimum: " + ", ".join(bad)
 print("minimum versions:", ", ".join(p for p in pins if p))
 PY
 # from the root: quad_mj is imported from the installed wheel (the checkout keeps it under src/)
-exec "$VENV/bin/python" -m pytest -q -p no:cacheprovider -m "not slow and not browser and not ray_cluster" "$@"
+exec "$VENV/bin/python" -m pytest -q -p no:cacheprovider -n 2 --dist loadfile -m "not slow and not browser and not ray_cluster" "$@"

@@ -2,7 +2,7 @@
 # Set up (scripts/setup.sh), then run the test suite on both cores (pytest-xdist, one file per
 # worker at a time). Extra arguments go to pytest.
 #   ./scripts/test.sh            everything CI runs (README "Tests")
-#   ./scripts/test.sh --fast     the edit-test tier: everything but the slow, browser and Ray-cluster tests
+#   ./scripts/test.sh --fast     the edit-test tier: everything but the slow, browser, Ray and Ray-cluster tests
 # The optional extras the suite tests (the Ray executor, the Gymnasium envs) are installed too,
 # unless EXTRAS says otherwise (EXTRAS= for none: their tests are then skipped).
 # QUAD_MJ_TEST_WORKERS=1 runs in one process (pytest's own output, in order).
@@ -12,7 +12,7 @@ export EXTRAS=${EXTRAS-ray,gym}
 tier=()
 if [ "${1:-}" = "--fast" ]; then
   shift
-  tier=(-m "not slow and not browser and not ray_cluster")
+  tier=(-m "not slow and not browser and not ray and not ray_cluster")
 fi
 bash scripts/setup.sh
 workers=${QUAD_MJ_TEST_WORKERS:-2}

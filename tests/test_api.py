@@ -164,6 +164,7 @@ def test_to_dataframe_without_pandas_says_how_to_get_it(monkeypatch):
         res.to_dataframe()
 
 
+@pytest.mark.slow
 def test_compare_writes_what_the_cli_writes(tmp_path, monkeypatch):
     # pytest run from a clone in a folder named quad-mj (git clone's default): argv[0] is
     # <clone>/.venv/.../pytest/__main__.py; neither report may take pytest's arguments for its own

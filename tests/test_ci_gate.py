@@ -76,6 +76,7 @@ def test_a_baseline_compared_with_itself_passes_and_a_regression_fails(tmp_path,
     assert _run(tmp_path, "tol", "--baseline", str(better), "--tol", "rmse_z=20%") == 0
 
 
+@pytest.mark.slow
 def test_compare_judges_each_controller(tmp_path, capsys):
     junit = tmp_path / "j.xml"
     rc = main(["compare", "--quiet", *SHORT, "--out", str(tmp_path / "c"), "--check", "rmse_z < 3 cm",

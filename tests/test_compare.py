@@ -13,6 +13,7 @@ SHORT = ["--set", "sim.duration=1.0", "--set", "events.mass_drop.time=0.5", "--q
 FOUR = ["gftsm_rbf", "gftsm", "pid", "se3"]
 
 
+@pytest.mark.slow
 def test_compare_takes_the_paper_pair_and_the_baselines(tmp_path: Path, capsys: pytest.CaptureFixture[str]):
     out = tmp_path / "cmp"
     assert main(["compare", "--controllers", ",".join(FOUR), "--out", str(out), *SHORT]) == 0
@@ -29,6 +30,7 @@ def test_compare_takes_the_paper_pair_and_the_baselines(tmp_path: Path, capsys: 
                                                     "fig9_attitude_pid.png", "fig9_attitude_se3.png"]
 
 
+@pytest.mark.slow
 def test_comparison_figures_draw_one_line_per_controller(tmp_path: Path, monkeypatch: pytest.MonkeyPatch):
     """Every stacked figure gets one series per controller (plus the reference where it has one)."""
     from quad_mj import figures
@@ -48,7 +50,8 @@ def test_comparison_figures_draw_one_line_per_controller(tmp_path: Path, monkeyp
 
 
 @pytest.mark.parametrize("arg, msg", [
-    ("gftsm_rbf,pdi", "--controllers: unknown controller 'pdi' (did you mean 'pid'?)"),
+    # 'pidd', not 'pdi': a test_runner test registers a 'pd' that is as close to 'pdi' (one process runs both)
+    ("gftsm_rbf,pidd", "--controllers: unknown controller 'pidd' (did you mean 'pid'?)"),
     ("pid,,se3", "--controllers: empty name in 'pid,,se3'"),
     ("se3,pid,se3", "--controllers: 'se3' is listed twice"),
 ])

@@ -69,3 +69,16 @@ def test_a_bad_params_key_for_the_custom_controller_is_a_config_error(tmp_path):
     assert "controller.params.kpp: unknown key (did you mean 'controller.params.kp'?)" in r.stderr
     assert len(r.stderr.strip().splitlines()) == 1
     assert not (tmp_path / "x").exists()
+
+
+def test_the_readme_gives_the_number_of_tests_this_run_collected(request):
+    """The README's test count is the suite's: checked whenever the whole suite is collected (no -m,
+    -k or file arguments), as ./scripts/test.sh and CI run it."""
+    cfg = request.config
+    whole = not cfg.option.markexpr and not cfg.option.keyword and all(
+        Path(a).resolve() == ROOT / "tests" for a in cfg.args)
+    if not whole:
+        pytest.skip("only a part of the suite is collected")
+    m = re.search(r"\*\*([\d,]+) tests\*\*", README)
+    assert m, "README 'Tests' gives no '**N tests**'"
+    assert int(m[1].replace(",", "")) == len(request.session.items)

@@ -56,6 +56,7 @@ def test_check_env_passes(task, action_space):
         check_env(env, skip_render_check=True)
 
 
+@pytest.mark.slow
 def test_make_finds_the_ids_without_an_import():
     code = "import gymnasium as gym; print(gym.make('quad_mj.gym:quad_mj/Recover-v0').reset(seed=0)[0].shape)"
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
@@ -415,6 +416,7 @@ def _headless_env(**extra: str) -> dict[str, str]:
     return {**env, "QUAD_MJ_NO_JIT": "1", **extra}
 
 
+@pytest.mark.slow
 def test_headless_rendering_picks_a_backend_and_check_env_passes():
     from quad_mj import _gl
 

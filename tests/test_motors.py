@@ -91,6 +91,7 @@ def _cli(*args: str) -> subprocess.CompletedProcess:
     return subprocess.run([sys.executable, "-m", "quad_mj.apps.cli", *args], capture_output=True, text=True)
 
 
+@pytest.mark.slow
 def test_inspect_prints_the_time_constants(tmp_path):
     path = _mjcf_with(tmp_path, f'dyntype="filterexact" dynprm="{TAU}"')
     r = _cli("inspect", str(path))

@@ -357,6 +357,7 @@ def test_rollout_calls_the_native_callback_every_step(cb: native.NativeCallback,
     assert any(np.array_equal(state[b, -1, qpos_adr : qpos_adr + model.nq], solo[0]) for b in range(nbatch))
 
 
+@pytest.mark.slow
 def test_the_compiled_callback_is_cached_across_processes(tmp_path: Path) -> None:
     script = tmp_path / "steps.py"
     script.write_text(textwrap.dedent("""

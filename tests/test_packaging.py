@@ -14,6 +14,8 @@ from pathlib import Path
 
 import pytest
 
+pytestmark = pytest.mark.slow  # builds or starts whole processes (README 'Tests': the tiers)
+
 ROOT = Path(__file__).resolve().parents[1]
 
 

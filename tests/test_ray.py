@@ -14,6 +14,8 @@ ray = pytest.importorskip("ray")
 from quad_mj import sweeps as sw  # noqa: E402
 from quad_mj.executors import LocalExecutor, RayExecutor  # noqa: E402
 
+pytestmark = pytest.mark.ray  # starts a local Ray instance (README 'Tests': the tiers)
+
 SPEC = {
     "set": {"sim.duration": 3.0, "events.mass_drop.time": 1.5},
     "random": {"samples": 2, "seed": 11, "params": {"disturbance.scale": {"uniform": [0.5, 2.0]},

@@ -8,6 +8,7 @@ Tests that need real processes (parallel runs, killed sweeps, the viewer's start
 from __future__ import annotations
 
 import datetime as dt
+import errno
 import json
 import os
 import signal
@@ -21,7 +22,7 @@ import pytest
 
 from quad_mj.apps.cli import main
 from quad_mj.config import load_config
-from quad_mj.errors import ConfigError
+from quad_mj.errors import ConfigError, QuadMjError
 from quad_mj.results import load_log
 from quad_mj.simulation import Simulation
 
@@ -70,6 +71,7 @@ def test_runs_started_in_the_same_second_keep_every_folder(tmp_path, monkeypatch
         assert [p.name for p in d.iterdir()] == ["other.txt"]
 
 
+@pytest.mark.slow
 def test_eight_parallel_runs_keep_eight_complete_folders(tmp_path):
     env = {**os.environ, "PYTHONUNBUFFERED": "1"}
     procs = [subprocess.Popen([QUAD_MJ, "run", "--quiet", "--set", f"sim.duration={0.2 + 0.01 * i}"], cwd=tmp_path,
@@ -237,6 +239,7 @@ def _alive(pid: int) -> bool:
     return stat.rsplit(")", 1)[1].split()[0] != "Z"
 
 
+@pytest.mark.slow
 @pytest.mark.skipif(not sys.platform.startswith("linux"), reason="reads /proc")
 @pytest.mark.parametrize("sig", [signal.SIGKILL, signal.SIGTERM], ids=["SIGKILL", "SIGTERM"])
 def test_a_killed_sweep_leaves_no_process(tmp_path, sig):
@@ -562,6 +565,7 @@ def test_an_unstable_run_writes_no_mujoco_log_in_the_cwd(tmp_path, monkeypatch, 
     assert sorted(p.name for p in tmp_path.iterdir()) == ["o"]
 
 
+@pytest.mark.slow
 def test_a_killed_run_leaves_no_staging_folder(tmp_path):
     """SIGKILL during the simulation: nothing is left (the results are staged only while they
     are written, and a staging folder of a dead process is removed by the next run)."""
@@ -741,6 +745,7 @@ def _wait_banner(p: subprocess.Popen) -> str:
 
 @pytest.mark.parametrize("sig, code, said", [(signal.SIGTERM, 143, "quad-mj: terminated (SIGTERM)"),
                                              (signal.SIGINT, 130, "quad-mj: interrupted")])
+@pytest.mark.slow
 def test_a_signalled_viewer_exits_as_run_does(tmp_path, sig, code, said):
     p = _start_viewer(tmp_path, 0)
     try:
@@ -752,6 +757,7 @@ def test_a_signalled_viewer_exits_as_run_does(tmp_path, sig, code, said):
     assert p.returncode == code and err.strip().splitlines() == [said], (p.returncode, err)
 
 
+@pytest.mark.slow
 def test_two_viewers_started_at_once_on_one_port_the_second_is_refused(tmp_path):
     port = _free_port()
     ps = [_start_viewer(tmp_path, port) for _ in range(2)]  # the same instant: both pass the pre-check
@@ -776,3 +782,32 @@ def test_a_port_that_is_not_a_number_is_one_line(tmp_path, capsys):
     rc, out, err = _cli(capsys, "view", "--port", "abc")
     assert rc == 2 and out == ""
     assert err == "quad-mj: error: --port 'abc': must be an integer in 0..65535 (0: any free port)\n"
+
+
+def test_a_full_disk_while_a_sweep_appends_its_rows_names_results_csv(tmp_path, monkeypatch):
+    """The append of a row to results.csv on a full disk (no file name in the OSError): one line
+    naming the file, the rows before it kept."""
+    import csv as _csv
+
+    from quad_mj import sweeps as sw
+    from quad_mj.executors import LocalExecutor
+
+    spec = sw.parse_sweep({"set": {"sim.duration": 0.5}, "repeat_over": {"controller.name": ["pid", "se3"]}})
+    plan = sw.plan(spec, tmp_path / "out")
+    real = _csv.writer
+
+    class Full:
+        def __init__(self, f, **kw):
+            self.w, self.n = real(f, **kw), 0
+
+        def writerow(self, row):
+            self.n += 1
+            if self.n == 2:
+                raise OSError(errno.ENOSPC, "No space left on device")
+            self.w.writerow(row)
+
+    monkeypatch.setattr(sw.csv, "writer", Full)
+    with pytest.raises(QuadMjError) as e:
+        sw.execute(plan, LocalExecutor(workers=1))
+    assert str(e.value).startswith(f"{tmp_path / 'out' / 'results.csv'}: cannot write: No space left on device")
+    assert len(sw.read_results(tmp_path / "out" / "results.csv")) == 1

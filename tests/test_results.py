@@ -161,6 +161,7 @@ def test_comparison_figures_write_valid_pngs(tmp_path: Path) -> None:
     )
 
 
+@pytest.mark.slow
 def test_single_run_and_empty_logs_do_not_crash(tmp_path: Path) -> None:
     empty = {
         k: (v[:0] if isinstance(v, np.ndarray) and k not in ("ctrl_range", "actuator_names") else v)

@@ -14,6 +14,8 @@ from quad_mj.metrics import METRIC_DOCS
 from quad_mj.paths import resolve_config
 from quad_mj.sweeps import _cell, columns, draw, expand, load_sweep
 
+pytestmark = pytest.mark.slow  # builds or starts whole processes (README 'Tests': the tiers)
+
 ROOT = Path(__file__).resolve().parents[1]
 SWEEPS = ROOT / "configs" / "sweeps"
 

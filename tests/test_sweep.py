@@ -377,6 +377,7 @@ def test_cli_bad_sweep_exits_2_and_writes_nothing(tmp_path: Path, capsys: pytest
 # --------------------------------------------------------------------------- plots and the summary
 
 
+@pytest.mark.slow
 def test_cli_sweep_with_plots_and_summary(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
     from quad_mj.apps.cli import main
 

@@ -189,6 +189,7 @@ def test_run_exits_1_on_a_lost_flight_with_the_verdict_as_its_status_line(tmp_pa
     assert "status: tracked: |e| <= 0.5 m (max " in capsys.readouterr().out
 
 
+@pytest.mark.slow
 def test_compare_in_strong_wind_exits_1_and_its_report_gives_each_verdict(tmp_path, capsys):
     sets = [x for k, v in {**WIND30, "sim.duration": 4.0}.items() for x in ("--set", f"{k}={v}")]
     out = tmp_path / "c"

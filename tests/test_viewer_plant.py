@@ -95,6 +95,7 @@ def test_turbulence_level_and_the_instantaneous_wind(make_app):
     assert "hurricane" in app.message and app.sims[0].cfg.wind.turbulence == "moderate"
 
 
+@pytest.mark.slow
 def test_gust_now_keeps_the_flight_and_flies_as_the_configured_gust(make_app):
     cfg = load_config(overrides=HOVER + ["sim.duration=5", "drag.rotor=true"])
     app = make_app(cfg, paused=True)

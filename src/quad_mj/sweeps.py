@@ -1155,8 +1155,12 @@ def _execute(p: Plan, executor: Executor, save_logs: bool, progress: Callable[[i
                     _write_returned_log(out, by_id[spec.run_id], log, row)
                 except Exception as e:
                     row.update(status="error", message=_one_line(f"saving the log: {type(e).__name__}: {e}"))
-            w.writerow([_cell(row.get(c)) for c in p.columns])
-            f.flush()
+            try:
+                w.writerow([_cell(row.get(c)) for c in p.columns])
+                f.flush()
+            except OSError as e:  # a full disk names no file: say which, and that the rows before are kept
+                raise QuadMjError(f"{results}: cannot write: {e.strerror or e} (the rows before this one are kept: "
+                                  "continue with --resume)") from None
             counts[str(row.get("status"))] += 1
             if row.get("verdict") is not None:
                 verdicts[str(row["verdict"])] += 1
