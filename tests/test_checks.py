@@ -296,3 +296,16 @@ def test_the_summary_goes_to_the_file_github_names(tmp_path, monkeypatch):
     assert "| run | rmse_z | 0.0087 m | 0.02 m |" in text
     monkeypatch.delenv("GITHUB_STEP_SUMMARY")
     assert g.write_summary() is None
+
+
+def test_a_flight_whose_verdict_got_worse_is_a_regression_and_words_are_not_checks():
+    base = {"r": {"verdict": "tracked", "verdict_text": "tracked: ...", "rmse_z": 0.01}}
+    rep = compare_rows({"r": {"verdict": "lost", "verdict_text": "lost at t = 3 s", "rmse_z": 0.01}}, base)
+    assert not rep.ok and rep.lines() == ["baseline: r: the flight's verdict worse: tracked -> lost"]
+    assert compare_rows({"r": dict(base["r"])}, base).ok
+    for word in ("verdict < 1", "lost_at > 5 s"):
+        with pytest.raises(ConfigError, match="unknown metric"):
+            parse_check(word)
+    never_lost = compare_rows({"r": {"verdict": "tracked", "lost_at": None}}, {"r": {"verdict": "tracked",
+                                                                                 "lost_at": None}})
+    assert [d.metric for d in never_lost.deltas] == ["verdict"]

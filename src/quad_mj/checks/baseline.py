@@ -151,6 +151,8 @@ class BaselineReport:
                 out.append(f"baseline: row '{d.row}' is in the baseline but was not flown")
             elif d.verdict == "missing":
                 out.append(f"baseline: {d.row}: {d.metric} is in the baseline but not in this run ({d.note})")
+            elif d.metric == "verdict":
+                out.append(f"baseline: {d.row}: the flight's verdict {d.verdict}: {d.note}")
             else:
                 u = units.get(d.metric, "-")
                 out.append(f"baseline: {d.row}: {d.metric} {d.verdict}: {format_value(d.base, u)} -> "
@@ -256,6 +258,16 @@ def _delta(row: str, metric: str, base: Any, now: Any, tol: Tolerance) -> Delta:
     return Delta(row, metric, b, n, "worse" if n > b else "better")
 
 
+_RANK = {"tracked": 0, "lost": 1, "diverged": 2}
+
+
+def _verdict_delta(row: str, base: str, now: str) -> Delta:
+    """The flight's verdict against the baseline's: tracked < lost < diverged (worse is a regression)."""
+    b, n = _RANK.get(base), _RANK.get(now)
+    verdict = "same" if base == now else ("worse" if b is None or n is None or n > b else "better")
+    return Delta(row, "verdict", None, None, verdict, f"{base} -> {now}" if base != now else "")
+
+
 def compare_rows(now: Mapping[str, Mapping[str, Any]], base: Mapping[str, Mapping[str, Any]], *,
                  tolerances: Mapping[str, Tolerance] | None = None, source: str = "baseline",
                  test: str = "paired", alpha: float = 0.01) -> BaselineReport:
@@ -280,6 +292,8 @@ def compare_rows(now: Mapping[str, Mapping[str, Any]], base: Mapping[str, Mappin
         if nrow is None:
             rep.deltas.append(Delta(name, "*", None, None, "missing", "row not flown"))
             continue
+        if isinstance(brow.get("verdict"), str) and isinstance(nrow.get("verdict"), str):
+            rep.deltas.append(_verdict_delta(name, brow["verdict"], nrow["verdict"]))
         for m in metrics:
             if m not in brow:
                 continue

@@ -49,11 +49,16 @@ _CHECK = re.compile(
     r"(?P<num>[-+]?(?:\d+\.?\d*|\.\d+)(?:[eE][-+]?\d+)?)\s*(?P<unit>[A-Za-z%/\- ]*?)\s*$")
 
 
+#: the verdict's own fields: a flight's verdict is judged by itself (a lost flight fails; a baseline compares
+#: the verdicts), not by a check on a number (lost_at is undefined for a flight that was never lost)
+TEXT_METRICS = ("verdict", "verdict_text", "lost_at")
+
+
 def metric_units() -> dict[str, str]:
-    """Every metric a check may name -> its unit (``-`` for a plain number)."""
+    """Every numeric metric a check may name -> its unit (``-`` for a plain number)."""
     from quad_mj.metrics import METRIC_DOCS
 
-    return {k: u for k, (u, _) in METRIC_DOCS.items()}
+    return {k: u for k, (u, _) in METRIC_DOCS.items() if k not in TEXT_METRICS}
 
 
 def _kind(unit: str) -> tuple[str, float]:
