@@ -28,6 +28,19 @@ DATA = Path(__file__).parent / "data"
 #: squares and of variations are added stretch by stretch (measured: 5.1e-16 over the 200-run Monte
 #: Carlo, 3.4e-16 here; the README's Speed section)
 REL = 1e-14
+#: the versions tests/data/sweep_metrics_expected.csv was written with (main at 832871b): another MuJoCo,
+#: numpy or numba steps the physics to other last bits, which a closed loop carries to ~1e-7 in 3 s
+#: (ci/min-versions.sh: 7e-8 relative in rmse_x); there the stored values hold to STORED_REL_OTHER
+#: and the streamed-vs-whole-log comparison (the same versions, this run) keeps REL
+RECORDED_WITH = {"mujoco": "4.2.0", "numpy": "2.4.6", "numba": "0.68.1"}
+STORED_REL_OTHER = 1e-5
+
+
+def _stored_rel() -> float:
+    import importlib
+
+    same = all(importlib.import_module(m).__version__ == v for m, v in RECORDED_WITH.items())
+    return REL if same else STORED_REL_OTHER
 
 
 def _rows(path: Path) -> dict[str, dict[str, str]]:
@@ -35,14 +48,14 @@ def _rows(path: Path) -> dict[str, dict[str, str]]:
         return {r["run_id"]: r for r in csv.DictReader(f)}
 
 
-def _close(a: str, b: str) -> bool:
+def _close(a: str, b: str, rel: float = REL) -> bool:
     if a == b:
         return True
     try:
         x, y = float(a), float(b)
     except ValueError:
         return False
-    return math.isfinite(x) and abs(x - y) <= REL * max(abs(x), abs(y))
+    return math.isfinite(x) and abs(x - y) <= rel * max(abs(x), abs(y))
 
 
 VERDICT_COLUMNS = ("verdict", "lost_at", "verdict_text")
@@ -72,7 +85,8 @@ def test_the_streamed_sweep_writes_the_stored_results_of_the_whole_log_metrics(t
             if k == "wall_time_s":
                 continue
             if k in METRIC_DOCS:
-                assert _close(w[k], g[k]), (rid, k, w[k], g[k])
+                assert _close(w[k], g[k], _stored_rel()), (rid, k, w[k], g[k])
+                assert _close(judged[rid][k], g[k]), (rid, k, judged[rid][k], g[k])  # streamed = whole log, REL
             elif k == "message":  # the stored file predates the default box's removal (verdict.diverge_error)
                 assert g[k] == w[k].replace("[-50, ", "[-inf, "), (rid, k)
             else:
