@@ -28,19 +28,17 @@ DATA = Path(__file__).parent / "data"
 #: squares and of variations are added stretch by stretch (measured: 5.1e-16 over the 200-run Monte
 #: Carlo, 3.4e-16 here; the README's Speed section)
 REL = 1e-14
-#: the versions tests/data/sweep_metrics_expected.csv was written with (main at 832871b): another MuJoCo,
-#: numpy or numba steps the physics to other last bits, which a closed loop carries to ~1e-7 in 3 s
-#: (ci/min-versions.sh: 7e-8 relative in rmse_x); there the stored values hold to STORED_REL_OTHER
-#: and the streamed-vs-whole-log comparison (the same versions, this run) keeps REL
+#: the versions tests/data/sweep_metrics_expected.csv was written with (main at 832871b). Another MuJoCo
+#: steps other physics (ci/min-versions.sh, MuJoCo 3.3.4: rmse_x 7e-8 and chattering_index 1 % apart after
+#: 3 s), so the stored metrics are compared only under these versions; the streamed-vs-whole-log
+#: comparison (both flown by this run) holds to REL under any
 RECORDED_WITH = {"mujoco": "4.2.0", "numpy": "2.4.6", "numba": "0.68.1"}
-STORED_REL_OTHER = 1e-5
 
 
-def _stored_rel() -> float:
+def _recorded_versions() -> bool:
     import importlib
 
-    same = all(importlib.import_module(m).__version__ == v for m, v in RECORDED_WITH.items())
-    return REL if same else STORED_REL_OTHER
+    return all(importlib.import_module(m).__version__ == v for m, v in RECORDED_WITH.items())
 
 
 def _rows(path: Path) -> dict[str, dict[str, str]]:
@@ -48,14 +46,14 @@ def _rows(path: Path) -> dict[str, dict[str, str]]:
         return {r["run_id"]: r for r in csv.DictReader(f)}
 
 
-def _close(a: str, b: str, rel: float = REL) -> bool:
+def _close(a: str, b: str) -> bool:
     if a == b:
         return True
     try:
         x, y = float(a), float(b)
     except ValueError:
         return False
-    return math.isfinite(x) and abs(x - y) <= rel * max(abs(x), abs(y))
+    return math.isfinite(x) and abs(x - y) <= REL * max(abs(x), abs(y))
 
 
 VERDICT_COLUMNS = ("verdict", "lost_at", "verdict_text")
@@ -74,6 +72,7 @@ def test_the_streamed_sweep_writes_the_stored_results_of_the_whole_log_metrics(t
     whole = sw.plan(sw.load_sweep(DATA / "sweep_metrics.yaml"), tmp_path / "whole")
     sw.execute(whole, LocalExecutor(workers=1), batch=batch, save_logs=True)
     judged = _rows(tmp_path / "whole" / "results.csv")
+    same = _recorded_versions()
     for rid, w in want.items():
         g = got[rid]
         assert [k for k in g if k not in VERDICT_COLUMNS] == list(w)
@@ -85,7 +84,7 @@ def test_the_streamed_sweep_writes_the_stored_results_of_the_whole_log_metrics(t
             if k == "wall_time_s":
                 continue
             if k in METRIC_DOCS:
-                assert _close(w[k], g[k], _stored_rel()), (rid, k, w[k], g[k])
+                assert not same or _close(w[k], g[k]), (rid, k, w[k], g[k])
                 assert _close(judged[rid][k], g[k]), (rid, k, judged[rid][k], g[k])  # streamed = whole log, REL
             elif k == "message":  # the stored file predates the default box's removal (verdict.diverge_error)
                 assert g[k] == w[k].replace("[-50, ", "[-inf, "), (rid, k)
