@@ -120,6 +120,7 @@ def assert_beats(rows: Any, better: str, than: str, metric: str, *, by: float = 
     """
     import math
 
+    from quad_mj.checks.evaluate import aggregate, number
     from quad_mj.checks.spec import format_value, metric_units
 
     units = metric_units()
@@ -127,28 +128,17 @@ def assert_beats(rows: Any, better: str, than: str, metric: str, *, by: float = 
         raise ValueError(f"unknown metric '{metric}'")
     rs = list(rows)
 
-    def values(name: str) -> list[float]:
-        out = []
-        for r in rs:
-            if str(r.get(column)) == name:
-                v = r.get(metric)
-                out.append(math.inf if v is None or v == "" else float(v))
-        if not out:
-            raise ValueError(f"no rows with {column} = {name}")
-        return out
-
-    def agg(xs: list[float]) -> float:
-        s = sorted(xs)
-        if stat == "median":
-            k = len(s) // 2
-            return s[k] if len(s) % 2 else (s[k - 1] + s[k]) / 2.0
-        if stat == "mean":
-            return math.fsum(s) / len(s)
-        if stat == "max":
-            return s[-1]
+    if stat not in ("median", "mean", "max"):
         raise ValueError(f"stat must be median, mean or max, got '{stat}'")
 
-    a, b = agg(values(better)), agg(values(than))
+    def stat_of(name: str) -> float:
+        vs = [number(r.get(metric)) for r in rs if str(r.get(column)) == name]
+        if not vs:
+            raise ValueError(f"no rows with {column} = {name}")
+        v = aggregate(stat, vs)
+        return math.inf if v is None else v
+
+    a, b = stat_of(better), stat_of(than)
     if not a <= by * b:
         u = units[metric]
         ratio = a / b if b not in (0.0, math.inf) and math.isfinite(a) else math.inf

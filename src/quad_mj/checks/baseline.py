@@ -34,6 +34,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+from quad_mj.checks.evaluate import aggregate, number
 from quad_mj.checks.spec import _UNITS, format_value, metric_units
 from quad_mj.errors import ConfigError, QuadMjError
 
@@ -233,17 +234,8 @@ def load_baseline(path: str | Path) -> dict[str, dict[str, Any]]:
 # --------------------------------------------------------------------------- comparing
 
 
-def _num(v: Any) -> float | None:
-    if v is None or v == "" or isinstance(v, str):
-        return None
-    if isinstance(v, bool):
-        return float(v)
-    f = float(v)
-    return None if math.isnan(f) else f
-
-
 def _delta(row: str, metric: str, base: Any, now: Any, tol: Tolerance) -> Delta:
-    b, n = _num(base), _num(now)
+    b, n = number(base), number(now)
     if b is None and n is None:
         return Delta(row, metric, b, n, "same")
     if metric in NO_DIRECTION:
@@ -298,7 +290,7 @@ def compare_rows(now: Mapping[str, Mapping[str, Any]], base: Mapping[str, Mappin
             if m not in brow:
                 continue
             if m not in nrow:
-                rep.deltas.append(Delta(name, m, _num(brow[m]), None, "missing", "metric not produced"))
+                rep.deltas.append(Delta(name, m, number(brow[m]), None, "missing", "metric not produced"))
                 continue
             rep.deltas.append(_delta(name, m, brow[m], nrow[m], tols.get(m, default)))
     for name in now:
@@ -361,7 +353,7 @@ def _distributions(now: Mapping[str, Mapping[str, Any]], base: Mapping[str, Mapp
                 continue
             b, n = _values(brows, m), _values(nrows, m)
             p = mann_whitney_worse(n, b)
-            bm, nm = _median(b), _median(n)
+            bm, nm = aggregate("median", b), aggregate("median", n)
             verdict = "worse" if p < alpha else "same"
             out.append(Delta(g, m, bm, nm, verdict, f"medians; Mann-Whitney p = {p:.3g}"))
     for g in gn:
@@ -372,17 +364,4 @@ def _distributions(now: Mapping[str, Mapping[str, Any]], base: Mapping[str, Mapp
 
 def _values(rows: list[Mapping[str, Any]], metric: str) -> list[float]:
     """A metric's values over rows, undefined ones as +inf (never recovered: worse than any number)."""
-    out = []
-    for r in rows:
-        v = _num(r.get(metric))
-        out.append(math.inf if v is None else v)
-    return out
-
-
-def _median(xs: list[float]) -> float | None:
-    s = sorted(xs)
-    if not s:
-        return None
-    k = len(s) // 2
-    v = s[k] if len(s) % 2 else (s[k - 1] + s[k]) / 2.0
-    return v if math.isfinite(v) else None
+    return [math.inf if v is None else v for v in (number(r.get(metric)) for r in rows)]

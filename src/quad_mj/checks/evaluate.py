@@ -15,7 +15,7 @@ from typing import Any
 from quad_mj.checks.spec import Check, format_value
 from quad_mj.errors import ConfigError
 
-__all__ = ["Outcome", "check_metrics", "check_rows", "validate_columns", "row_name"]
+__all__ = ["Outcome", "aggregate", "check_metrics", "check_rows", "number", "validate_columns", "row_name"]
 
 _SHOWN = 5  # failing rows named in one message
 
@@ -32,8 +32,9 @@ class Outcome:
     check: Check | None = None
 
 
-def _number(v: Any) -> float | None:
-    if isinstance(v, bool) or v is None:
+def number(v: Any) -> float | None:
+    """A metric's value as a float (a bool as 0/1), or None when it is undefined: None, NaN, text."""
+    if v is None:
         return None
     try:
         f = float(v)
@@ -46,7 +47,7 @@ def check_metrics(checks: Iterable[Check], metrics: Mapping[str, Any], label: st
     """Each run check on one run's ``metrics`` (``label``, e.g. the controller, prefixes the names)."""
     out = []
     for c in checks:
-        v = _number(metrics.get(c.metric))
+        v = number(metrics.get(c.metric))
         ok = c.holds(v)
         name = f"{label}: {c.text}" if label else c.text
         out.append(Outcome(name, ok, "" if ok else f"{name}: {c.describe(v)}", v, c))
@@ -62,29 +63,33 @@ def _matches(row: Mapping[str, Any], where: Mapping[str, Any]) -> bool:
     for k, want in where.items():
         have = row.get(k)
         if have != want and str(have) != str(want):
-            nh, nw = _number(have), _number(want)
+            nh, nw = number(have), number(want)
             if nh is None or nw is None or nh != nw:
                 return False
     return True
 
 
-def _aggregate(c: Check, values: list[float | None]) -> float | None:
-    """The aggregate of ``values`` (undefined values count as +inf: never recovered)."""
-    xs = [math.inf if v is None else v for v in values]
+def aggregate(agg: str, values: Iterable[float | None]) -> float | None:
+    """``max``, ``min``, ``mean``, ``median`` or ``pNN`` of ``values``; undefined values count as +inf
+    (never recovered: worse than any number), and an infinite or empty result is None (undefined).
+    ``median`` is the middle value or the mean of the two (numpy's median), ``pNN`` interpolates
+    linearly between order statistics (numpy's default percentile)."""
+    xs = sorted(math.inf if v is None else v for v in values)
     if not xs:
         return None
-    if c.agg == "max":
-        r = max(xs)
-    elif c.agg == "min":
-        r = min(xs)
-    elif c.agg == "mean":
-        r = math.fsum(xs) / len(xs) if all(math.isfinite(x) for x in xs) else math.inf
-    else:  # median, pNN: linear interpolation between order statistics (numpy's default)
-        q = 50.0 if c.agg == "median" else float(c.agg[1:])  # type: ignore[index]
-        s = sorted(xs)
-        pos = (len(s) - 1) * q / 100.0
+    if agg == "max":
+        r = xs[-1]
+    elif agg == "min":
+        r = xs[0]
+    elif agg == "mean":
+        r = math.fsum(xs) / len(xs) if math.isfinite(xs[-1]) else math.inf
+    elif agg == "median":
+        k = len(xs) // 2
+        r = xs[k] if len(xs) % 2 else (xs[k - 1] + xs[k]) / 2.0
+    else:
+        pos = (len(xs) - 1) * float(agg[1:]) / 100.0
         lo, hi = math.floor(pos), math.ceil(pos)
-        r = s[lo] if lo == hi or s[lo] == s[hi] else s[lo] + (s[hi] - s[lo]) * (pos - lo)
+        r = xs[lo] if lo == hi or xs[lo] == xs[hi] else xs[lo] + (xs[hi] - xs[lo]) * (pos - lo)
     return r if math.isfinite(r) else None
 
 
@@ -92,7 +97,7 @@ def _one(c: Check, rows: Sequence[Mapping[str, Any]], group: str) -> Outcome:
     name = c.text + (f" [{group}]" if group else "")
     if not rows:
         return Outcome(name, False, f"{name}: no rows to check" + (f" where {dict(c.where)}" if c.where else ""))
-    values = [_number(r.get(c.metric)) for r in rows]
+    values = [number(r.get(c.metric)) for r in rows]
     if c.agg is None or c.agg == "share":
         bad = [(r, v) for r, v in zip(rows, values) if not c.holds(v)]
         if c.agg == "share":
@@ -104,7 +109,7 @@ def _one(c: Check, rows: Sequence[Mapping[str, Any]], group: str) -> Outcome:
             return Outcome(name, ok, msg, frac, c)
         msg = "" if not bad else f"{name}: {len(bad)} of {len(rows)} rows fail" + _named(c, bad)
         return Outcome(name, not bad, msg, None, c)
-    v = _aggregate(c, values)
+    v = aggregate(str(c.agg), values)
     ok = c.holds(v)
     undefined = sum(x is None for x in values)
     note = f" ({undefined} of {len(rows)} rows undefined)" if undefined and not ok else ""
