@@ -174,11 +174,13 @@ def cmd_sweep(args: argparse.Namespace) -> int:
 def _sweep_checks(spec: Any) -> list[Any]:
     """The sweep's checks: its ``checks:`` section and its base config's (run checks, on every row)."""
     from quad_mj.checks import parse_checks
-    from quad_mj.config import load_config
+    from quad_mj.config import read_yaml
 
     own = list(spec.checks)
-    if spec.base_path is not None:
-        own += parse_checks(load_config(spec.base_path).checks, f"{spec.base_path}: checks", aggregates=False)
+    if spec.base_path is not None:  # its section as written: plan() loads and validates the whole base itself
+        data = read_yaml(spec.base_path)
+        raw = data.get("checks") if isinstance(data, dict) else None
+        own += parse_checks(raw, f"{spec.base_path}: checks", aggregates=False)
     return own
 
 
