@@ -99,11 +99,16 @@ def finish_gate(args: argparse.Namespace, gs: Any, flights: list[Any], out: Any,
     True when everything passed."""
     from quad_mj.checks.gate import judge, write_reports
 
-    cmd = "quad-mj " + shlex.join(getattr(args, "argv", None) or [args.cmd])
+    cmd = _command_line(args)
     g = judge(gs, cmd, flights, rows=rows, figures=figures, single=single)
     for line in write_reports(gs, g, out):
         print(line)
     return g.ok
+
+
+def _command_line(args: argparse.Namespace) -> str:
+    """The command as typed (main's argv), for report.md and the CI reports."""
+    return "quad-mj " + shlex.join(getattr(args, "argv", None) or [args.cmd])
 
 
 def _flight(name: str, res: Any, allow_lost: bool) -> Any:
@@ -152,7 +157,7 @@ def cmd_compare(args: argparse.Namespace) -> int:
         base.model.force = True
     gs = gate_spec(args, _config_checks(base))
     folder = RunFolder(args.out, "compare")  # claimed (or refused) before flying
-    cmd = "quad-mj " + shlex.join(getattr(args, "argv", None) or ["compare"])  # the real command line (main's)
+    cmd = _command_line(args)
     bars: dict[str, _Progress] = {}
 
     def progress(name: str, frac: float) -> None:
