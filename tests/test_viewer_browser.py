@@ -129,9 +129,16 @@ def test_controls_are_present_by_label(flying, page):
 
 def test_clicking_reset_resets_sim_time(flying, page):
     assert wait_until(lambda: flying.sim_time > 1.5, 15)
+    flying.pause().result(T)  # held at t > 1.5 s: the flight cannot end before the click is served
     before = flying.sim_time
-    page.get_by_role("button", name="Reset", exact=True).click()
-    assert wait_until(lambda: flying.sim_time < before - 1.0, T), (before, flying.sim_time)
+    button = page.get_by_role("button", name="Reset", exact=True)
+    # a starved SwiftShader page can drop a click (seen once in CI under both cores' load): up to three
+    # clicks, each given a third of the timeout; a Reset that never resets still fails
+    for _ in range(3):
+        button.click()
+        if wait_until(lambda: flying.sim_time < before - 1.0, T / 3):
+            break
+    assert flying.sim_time < before - 1.0, (before, flying.sim_time)
 
 
 def test_clicking_drop_mass_changes_the_plant_mass(flying, page):
