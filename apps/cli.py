@@ -470,6 +470,9 @@ def _parser() -> argparse.ArgumentParser:
     from quad_mj.apps.sweep_cli import add_commands
 
     add_commands(sub)  # sweep, sweep-plot
+    from quad_mj.firmware.cli import add_commands as add_firmware
+
+    add_firmware(sub)  # firmware build
     return p
 
 

@@ -264,4 +264,4 @@ def get_controller(name: str, key: str = "controller.name") -> type[Controller]:
 
 
 def _builtins() -> None:
-    from quad_mj.controllers import gftsm, gftsm_rbf, pid, se3  # noqa: F401  (registration side effect)
+    from quad_mj.controllers import crazyflie, gftsm, gftsm_rbf, pid, se3  # noqa: F401  (registration side effect)

@@ -1,0 +1,13 @@
+"""The Crazyflie firmware's own controllers in quad-mj's loop (docs/firmware.md).
+
+Bitcraze's firmware (GPL-3.0) is never shipped with quad-mj: :mod:`quad_mj.firmware.build`
+builds its SWIG Python bindings (``cffirmware``) from a firmware tree the user has, into
+quad-mj's cache, and :mod:`quad_mj.firmware.bindings` loads them (one private copy of the
+library per controller instance, since the firmware keeps controller state in C statics).
+The controllers themselves are ``quad_mj.controllers.crazyflie`` (``cf_pid``,
+``cf_mellinger``, ``cf_brescianini``, ``cf_lee``).
+"""
+
+from quad_mj.firmware.build import BuildResult, build_bindings, find_source
+
+__all__ = ["BuildResult", "build_bindings", "find_source"]
