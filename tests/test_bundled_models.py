@@ -106,6 +106,16 @@ def _cf2() -> dict:
                 style="wrench", hi_rtol=1e-3)
 
 
+def _cf2_rotors() -> dict:
+    a = 0.0325269  # the firmware's ARM_LENGTH 0.046 m / sqrt(2), X layout; M1 front-right, M2 back-right, ...
+    sites = [(a, -a, 0.0), (-a, -a, 0.0), (-a, a, 0.0), (a, a, 0.0)]
+    k = 0.005964552  # Forster 2015's thrust-to-torque; M1, M3 clockwise on the body
+    top = 2.130295e-11 * 65535**2 + 1.032633e-6 * 65535 + 5.484560e-4  # Forster 2015's PWM map at full PWM
+    return dict(mass=0.027, com=np.zeros(3), inertia=np.diag([1.4e-5, 1.4e-5, 2.17e-5]),
+                alloc=_rotor_alloc(sites, [-k, k, -k, k], np.zeros(3)), lo=[0.0] * 4, hi=[top] * 4, style="rotors",
+                hi_rtol=1e-7)
+
+
 def _hex_x() -> dict:
     l, c30 = 0.215, 0.866025403784  # RotorS arm_length and its cos30
     angles = [(c30, 0.5), (0, 1), (-c30, 0.5), (-c30, -0.5), (0, -1), (c30, -0.5)]  # 30, 90, ..., 330 deg
@@ -141,7 +151,8 @@ def _x2() -> dict:
                 lo=[0.0] * 4, hi=[13.0] * 4, style="rotors")
 
 
-EXPECTED = {"paper_quad": _paper_quad, "x250": _x250, "cf2": _cf2, "hex_x": _hex_x, "x2": _x2}
+EXPECTED = {"paper_quad": _paper_quad, "x250": _x250, "cf2": _cf2, "cf2_rotors": _cf2_rotors, "hex_x": _hex_x,
+            "x2": _x2}
 
 
 def _airframe(name: str) -> tuple[mujoco.MjModel, Airframe]:

@@ -15,7 +15,8 @@
   Yaw reaction torque per newton: Foerster 2015's torque fit, 0.005964552 m (its offset
   1.563383e-5 N m is dropped: MuJoCo's gear is linear). M1 and M3 turn the body clockwise
   (gear[5] = -k), M2 and M4 counter-clockwise (+k): the signs the firmware's mixers assume.
-  Motor lag: first order, 0.072 s (RotorPy crazyflie_params tau_m), MuJoCo filterexact.
+  Motors: ideal here, as in the other bundled airframes; the published first-order time constant,
+  0.072 s (RotorPy crazyflie_params tau_m), is what plant.motor_tau=0.072 adds (README.md).
 -->
 <mujoco model="cf2_rotors">
   <compiler angle="radian" autolimits="true" inertiafromgeom="false"/>
@@ -34,7 +35,7 @@
       <geom contype="0" conaffinity="0" group="2" mass="0" density="0"/>
     </default>
     <default class="rotor">
-      <general ctrlrange="0 0.15971474" dyntype="filterexact" dynprm="0.072"/>
+      <general ctrlrange="0 0.15971474"/>
     </default>
   </default>
 
@@ -85,6 +86,6 @@
 
   <keyframe>
     <!-- hover at 1 m: each rotor m g / 4 = 0.027 * 9.81 / 4 = 0.0662175 N (PWM 36344) -->
-    <key name="hover" qpos="0 0 1 1 0 0 0" ctrl="0.0662175 0.0662175 0.0662175 0.0662175" act="0.0662175 0.0662175 0.0662175 0.0662175"/>
+    <key name="hover" qpos="0 0 1 1 0 0 0" ctrl="0.0662175 0.0662175 0.0662175 0.0662175"/>
   </keyframe>
 </mujoco>
