@@ -202,10 +202,13 @@ def test_each_controller_gets_a_library_of_its_own_with_boot_state(built):
 
 # ---------------------------------------------------------------- flights on the per-rotor Crazyflie
 FIRMWARE = ("cf_pid", "cf_mellinger", "cf_brescianini", "cf_lee")
-# (trajectory, duration s, largest RMSE per axis accepted, m): hover and a step without the mass drop's
-# aftermath weighing in much; the paper's helix (d1..d6, 30 % mass drop at 7 s) over its 20 s
-SCENARIOS = {"hover": ([("trajectory.kind", "hover")], 6.0, 0.1), "step": ([("trajectory.kind", "step")], 6.0, 0.3),
-             "helix": ([], 20.0, 0.4)}
+# (overrides, duration s, largest RMSE per axis accepted, m), all on the published 72 ms motors the firmware's
+# gains were tuned on (cf_mellinger loses the helix on ideal motors: docs/firmware.md): hover, a smooth 1 m step
+# over 1 s (before the mass drop), the paper's helix (d1..d6, 30 % mass drop at 7 s) over its 20 s
+LAG = [("plant.motor_tau", 0.072)]
+SCENARIOS = {"hover": ([*LAG, ("trajectory.kind", "hover")], 6.0, 0.1),
+             "step": ([*LAG, ("trajectory.kind", "step"), ("trajectory.step.duration", 1.0)], 6.0, 0.3),
+             "helix": (LAG, 20.0, 0.4)}
 
 
 @pytest.mark.parametrize("scenario", list(SCENARIOS))
@@ -263,3 +266,14 @@ def test_the_firmwares_own_python_suite_passes_on_the_built_bindings(built, tmp_
 
     assert re.search(r"\b\d+ passed", r.stdout) and not re.search(r"\b\d+ (failed|error)", r.stdout), r.stdout[-2000:]
 
+
+
+def test_no_firmware_code_is_in_what_the_wheel_packs():
+    """GPL-3.0 firmware is built on the user's machine, never shipped: nothing C, SWIG or built from it
+    lies under the folders the wheel packs (pyproject's package-dir), and no package-data pattern takes it."""
+    text = (ROOT / "pyproject.toml").read_text()
+    for pat in ("*.c", "*.h", "*.i", "*.so", "cffirmware"):
+        assert f'"{pat}"' not in text
+    for top in ("src", "controllers", "apps", "models", "configs"):
+        for p in (ROOT / top).rglob("*"):
+            assert not (p.suffix in {".c", ".h", ".i", ".so"} or "cffirmware" in p.name), p
