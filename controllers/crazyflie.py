@@ -42,16 +42,51 @@ from typing import TYPE_CHECKING, Any, ClassVar
 import numpy as np
 
 from quad_mj.cfgbase import check
-from quad_mj.controllers.base import Controller, register
+from quad_mj.controllers.base import CompiledController, Controller, register
 from quad_mj.errors import ConfigError
+from quad_mj.firmware.build import FirmwareError
+from quad_mj.firmware.compiled import call_cap, call_ctrl5, call_ctrl6, call_pd
+from quad_mj.jit import njit
+from quad_mj.types import (
+    R_AX,
+    R_AY,
+    R_AZ,
+    R_VX,
+    R_VY,
+    R_VZ,
+    R_X,
+    R_Y,
+    R_YAW,
+    R_YAW_RATE,
+    R_Z,
+    S_P,
+    S_PITCH,
+    S_Q,
+    S_QW,
+    S_QX,
+    S_QY,
+    S_QZ,
+    S_R,
+    S_ROLL,
+    S_T,
+    S_VX,
+    S_VY,
+    S_VZ,
+    S_X,
+    S_Y,
+    S_YAW,
+    S_Z,
+)
+from quad_mj.workspace import Field, Workspace
 
 if TYPE_CHECKING:
     from quad_mj.airframe import Airframe
     from quad_mj.config import ControllerCfg
     from quad_mj.types import RefSample, State
 
-__all__ = ["FirmwareController", "FirmwareParams", "CfPid", "CfMellinger", "CfBrescianini", "CfLee", "pwm_map",
-           "FIRMWARE_HZ", "LAYOUT"]
+__all__ = ["FirmwareController", "FirmwareParams", "CompiledFirmware", "CfPid", "CfMellinger", "CfBrescianini",
+           "CfLee", "PythonPid", "PythonMellinger", "PythonBrescianini", "PythonLee", "cf_tick", "pwm_map",
+           "FIRMWARE_HZ", "LAYOUT", "CF_WS"]
 
 FIRMWARE_HZ = 1000.0
 """The firmware's stabilizer rate, Hz (RATE_MAIN_LOOP): one controller call per tick."""
@@ -197,7 +232,7 @@ class FirmwareController(Controller):
     def update(self, t: float, state: State, ref: RefSample) -> None:
         self.fill(state, ref)
         cf = self.cf
-        self.call(int(round(t * FIRMWARE_HZ)))
+        self.call(int(round(state.t * FIRMWARE_HZ)))
         cf.powerDistribution(self.control, self.uncapped)
         self.capped = bool(cf.powerDistributionCap(self.uncapped, self.motors))
         m = self.motors.motors
@@ -206,24 +241,25 @@ class FirmwareController(Controller):
         for i in range(4):
             u = pwm[i]
             f[i] = min(max(self.a2 * u * u + self.a1 * u + self.a0, self.lo[i]), self.hi[i])
-        A = self.alloc
-        self.ut = float(A[0] @ f)
-        self.tx, self.ty, self.tz = float(A[1] @ f), float(A[2] @ f), float(A[3] @ f)
+        A = self.alloc  # sums in the kernel's order (bit-identical to cf_tick)
+        w = [A[r, 0] * f[0] + A[r, 1] * f[1] + A[r, 2] * f[2] + A[r, 3] * f[3] for r in range(4)]
+        self.ut, self.tx, self.ty, self.tz = (float(v) for v in w)
         ax, ay, az = ref.ax, ref.ay, ref.az + self.g
         cy, sy = math.cos(ref.yaw), math.sin(ref.yaw)
         self.yaw_d = ref.yaw
         self.pitch_d = math.atan2(ax * cy + ay * sy, az)
-        self.roll_d = math.atan2(ax * sy - ay * cy, math.hypot(ax * cy + ay * sy, az))
+        self.roll_d = math.atan2(ax * sy - ay * cy, math.sqrt((ax * cy + ay * sy) ** 2 + az * az))
 
     def diagnostics(self) -> dict[str, Any]:
         return {"pwm": self.pwm.tolist(), "rotor_thrust": self.thrusts.tolist(), "capped": self.capped}
 
 
-@register("cf_pid")
-class CfPid(FirmwareController):
-    """The firmware's cascaded PID (``controllerPid``: position/velocity PID at 100 Hz, attitude and rate PID at
-    500 Hz; legacy 0..65535 thrust and int16 torques). Its gains and hover thrust are the firmware's defaults."""
+class PythonPid(FirmwareController):
+    """``controllerPid`` through the bindings (the oracle of :class:`CfPid`): the firmware's cascaded PID
+    (position/velocity PID at 100 Hz, attitude and rate PID at 500 Hz; legacy 0..65535 thrust and int16
+    torques), its gains and hover thrust the firmware's defaults."""
 
+    name = "cf_pid"
     init_fn = "controllerPidInit"
 
     def call(self, tick: int) -> None:
@@ -242,34 +278,228 @@ class _WithSelf(FirmwareController):
         self.me.mass = self.mass
 
 
-@register("cf_mellinger")
-class CfMellinger(_WithSelf):
-    """Mellinger & Kumar's minimum-snap-tracking controller as the firmware has it (``controllerMellinger``,
-    position loop at 100 Hz inside a 500 Hz attitude loop; legacy thrust via ``massThrust``)."""
+class PythonMellinger(_WithSelf):
+    """``controllerMellinger`` through the bindings (the oracle of :class:`CfMellinger`)."""
 
+    name = "cf_mellinger"
     init_fn, self_type = "controllerMellingerInit", "controllerMellinger_t"
 
     def call(self, tick: int) -> None:
         self.cf.controllerMellinger(self.me, self.control, self.setpoint, self.sensors, self.fw_state, tick)
 
 
-@register("cf_lee")
-class CfLee(_WithSelf):
-    """Lee, Leok & McClamroch's geometric SE(3) controller as the firmware has it (``controllerLee``; force and
-    torque in SI through the firmware's force-torque power distribution)."""
+class PythonLee(_WithSelf):
+    """``controllerLee`` through the bindings (the oracle of :class:`CfLee`)."""
 
+    name = "cf_lee"
     init_fn, self_type = "controllerLeeInit", "controllerLee_t"
 
     def call(self, tick: int) -> None:
         self.cf.controllerLee(self.me, self.control, self.setpoint, self.sensors, self.fw_state, tick)
 
 
-@register("cf_brescianini")
-class CfBrescianini(FirmwareController):
-    """Brescianini, Hehn & D'Andrea's nonlinear quadrocopter attitude control with its position loop
-    (``controllerBrescianini``; newtons and N m through the force-torque power distribution; mass CF_MASS)."""
+class PythonBrescianini(FirmwareController):
+    """``controllerBrescianini`` through the bindings (the oracle of :class:`CfBrescianini`)."""
 
+    name = "cf_brescianini"
     init_fn = "controllerBrescianiniInit"
 
     def call(self, tick: int) -> None:
         self.cf.controllerBrescianini(self.control, self.setpoint, self.sensors, self.fw_state, tick)
+
+
+# ---------------------------------------------------------------- the compiled path
+STRUCTS = ("state_t", "sensorData_t", "setpoint_t", "control_t", "motors_thrust_uncapped_t", "motors_thrust_pwm_t",
+           "self")
+"""The firmware structs laid out in the workspace's ``mem``, in this order (``self``: Mellinger's or Lee's)."""
+LAY_KEYS = ([("state_t", f) for f in ("attitude.roll", "attitude.pitch", "attitude.yaw", "attitudeQuaternion.x",
+                                     "attitudeQuaternion.y", "attitudeQuaternion.z", "attitudeQuaternion.w",
+                                     "position.x", "position.y", "position.z", "velocity.x", "velocity.y",
+                                     "velocity.z")]
+            + [("sensorData_t", f) for f in ("gyro.x", "gyro.y", "gyro.z")]
+            + [("setpoint_t", f) for f in ("position.x", "position.y", "position.z", "velocity.x", "velocity.y",
+                                          "velocity.z", "acceleration.x", "acceleration.y", "acceleration.z",
+                                          "attitude.yaw", "attitudeRate.yaw")]
+            + [("motors_thrust_pwm_t", "list")])
+"""The fields the kernel writes (then reads the PWM list), byte offsets in ``lay`` in this order."""
+MEM_WORDS = 128
+"""float64 words of ``mem`` (1 KiB: the seven structs of the firmware build tested take 600 bytes)."""
+CF_WS = Workspace("crazyflie", [
+    Field("fn", (3,), "address", "the controller, powerDistribution, powerDistributionCap of this run's library"),
+    Field("kind", (1,), "-", "0: controller(control, setpoint, sensors, state, tick); 1: with self first"),
+    Field("sbase", (7,), "bytes", "offset of each struct of STRUCTS in mem"),
+    Field("lay", (len(LAY_KEYS),), "bytes", "offset of each field of LAY_KEYS in mem"),
+    Field("map", (3,), "N", "PWM-to-thrust coefficients a2, a1, a0"),
+    Field("lo", (4,), "N", "rotor thrust lower limits"), Field("hi", (4,), "N", "rotor thrust upper limits"),
+    Field("alloc", (4, 4), "N, N m per N", "the airframe's allocation (wrench = alloc @ thrusts)"),
+    Field("g", (1,), "m/s^2", "gravity"),
+    Field("mem", (MEM_WORDS,), "bytes", "the firmware's structs (raw C memory)"),
+    Field("out", (8,), "N, N m, rad", "outputs (quad_mj.plant.OUT); saturated stays 0, as on the Python path"),
+    Field("pwm", (4,), "0..65535", "last PWM per motor M1..M4"), Field("thrust", (4,), "N", "last rotor thrusts"),
+    Field("capped", (1,), "0/1", "powerDistributionCap lowered the motors at the last tick"),
+])
+"""The compiled firmware controllers' workspace."""
+(W_FN, W_KIND, W_SBASE, W_LAY, W_MAP, W_LO, W_HI, W_ALLOC, W_G, W_MEM, W_OUT, W_PWM, W_THRUST,
+ W_CAPPED) = CF_WS.offsets(*(f.name for f in CF_WS.fields))
+
+
+@njit
+def cf_tick(st: np.ndarray, so: int, ref: np.ndarray, ro: int, ws: np.ndarray, wo: int) -> None:
+    """One firmware tick on the structs in ws[wo + W_MEM:] (the module docstring's steps 1-6, no Python)."""
+    m0 = wo + W_MEM
+    a0 = ws.ctypes.data + 8 * m0
+    f32 = ws.view(np.float32)
+    u16 = ws.view(np.uint16)
+    b4 = 2 * m0
+    la = wo + W_LAY
+    deg = 180.0 / math.pi
+    vals = (st[so + S_ROLL] * deg, -st[so + S_PITCH] * deg, st[so + S_YAW] * deg, st[so + S_QX], st[so + S_QY],
+            st[so + S_QZ], st[so + S_QW], st[so + S_X], st[so + S_Y], st[so + S_Z], st[so + S_VX], st[so + S_VY],
+            st[so + S_VZ], st[so + S_P] * deg, st[so + S_Q] * deg, st[so + S_R] * deg, ref[ro + R_X], ref[ro + R_Y],
+            ref[ro + R_Z], ref[ro + R_VX], ref[ro + R_VY], ref[ro + R_VZ], ref[ro + R_AX], ref[ro + R_AY],
+            ref[ro + R_AZ], ref[ro + R_YAW] * deg, ref[ro + R_YAW_RATE] * deg)
+    for i in range(27):
+        f32[b4 + int(ws[la + i]) // 4] = vals[i]
+    sb = wo + W_SBASE
+    a_st, a_se, a_sp = a0 + int(ws[sb]), a0 + int(ws[sb + 1]), a0 + int(ws[sb + 2])
+    a_ctl, a_unc, a_pwm, a_self = a0 + int(ws[sb + 3]), a0 + int(ws[sb + 4]), a0 + int(ws[sb + 5]), a0 + int(ws[sb + 6])
+    tick = np.uint64(int(round(st[so + S_T] * 1000.0)))
+    fn = np.uint64(int(ws[wo + W_FN]))
+    if ws[wo + W_KIND] == 0.0:
+        call_ctrl5(fn, np.uint64(a_ctl), np.uint64(a_sp), np.uint64(a_se), np.uint64(a_st), tick)
+    else:
+        call_ctrl6(fn, np.uint64(a_self), np.uint64(a_ctl), np.uint64(a_sp), np.uint64(a_se), np.uint64(a_st), tick)
+    call_pd(np.uint64(int(ws[wo + W_FN + 1])), np.uint64(a_ctl), np.uint64(a_unc))
+    capped = call_cap(np.uint64(int(ws[wo + W_FN + 2])), np.uint64(a_unc), np.uint64(a_pwm))
+    ws[wo + W_CAPPED] = 1.0 if capped != 0 else 0.0
+    p0 = (8 * m0 + int(ws[sb + 5]) + int(ws[la + 27])) // 2
+    a2, a1, ac = ws[wo + W_MAP], ws[wo + W_MAP + 1], ws[wo + W_MAP + 2]
+    for i in range(4):
+        u = float(u16[p0 + i])
+        ws[wo + W_PWM + i] = u
+        f = min(max(a2 * u * u + a1 * u + ac, ws[wo + W_LO + i]), ws[wo + W_HI + i])
+        ws[wo + W_THRUST + i] = f
+    o, A, T = wo + W_OUT, wo + W_ALLOC, wo + W_THRUST
+    for r in range(4):
+        ws[o + r] = (ws[A + 4 * r] * ws[T] + ws[A + 4 * r + 1] * ws[T + 1] + ws[A + 4 * r + 2] * ws[T + 2]
+                     + ws[A + 4 * r + 3] * ws[T + 3])
+    ax, ay, az = ref[ro + R_AX], ref[ro + R_AY], ref[ro + R_AZ] + ws[wo + W_G]
+    cy, sy = math.cos(ref[ro + R_YAW]), math.sin(ref[ro + R_YAW])
+    ws[o + 6] = ref[ro + R_YAW]
+    ws[o + 5] = math.atan2(ax * cy + ay * sy, az)
+    ws[o + 4] = math.atan2(ax * sy - ay * cy, math.sqrt((ax * cy + ay * sy) ** 2 + az * az))
+    ws[o + 7] = 0.0
+
+
+class CompiledFirmware(CompiledController):
+    """A firmware controller on the compiled path: :func:`cf_tick` calls the C functions of this run's library
+    copy by address on the structs in the workspace, from the runner's compiled step (solo, batched, sweeps).
+    The Python path (``python`` below, through the SWIG bindings) is its oracle: the two agree bit for bit
+    (``tests/test_firmware.py``)."""
+
+    Params: ClassVar[type | None] = FirmwareParams
+    workspace = CF_WS
+    kernel = cf_tick
+    python: ClassVar[type[FirmwareController]]
+    """The Python-path class of the same firmware controller."""
+    c_name: ClassVar[str] = ""
+    self_type: ClassVar[str] = ""
+
+    def __init__(self, airframe: Airframe, cfg: ControllerCfg, dt: float, params: Any = None) -> None:
+        super().__init__(airframe, cfg, dt, params)
+        if abs(dt * FIRMWARE_HZ - 1.0) > 1e-9:
+            raise ConfigError(f"sim.control_hz: {self.name} runs at the firmware's {FIRMWARE_HZ:g} Hz stabilizer rate, "
+                              f"got {1.0 / dt:g} Hz (set sim.control_hz=1000)")
+        check_layout(airframe, self.name)
+        from quad_mj.firmware.bindings import bindings_dir
+        from quad_mj.firmware.compiled import struct_layout
+
+        self.build = bindings_dir()
+        lay = self.c_layout = struct_layout(self.build)
+        v = self.v
+        v.map[:] = pwm_map(airframe, self.params)
+        v.lo[:], v.hi[:] = airframe.lo, airframe.hi
+        v.alloc[:] = airframe.alloc
+        v.g[0] = airframe.gravity
+        v.kind[0] = 1.0 if self.self_type else 0.0
+        self.mass = self.params.mass if self.params is not None and self.params.mass is not None else airframe.mass
+        o = 0
+        sizes = [lay[s]["size"] for s in STRUCTS[:-1]] + [lay[self.self_type]["size"] if self.self_type else 0]
+        for i, n in enumerate(sizes):
+            v.sbase[i] = o
+            o += -(-n // 8) * 8
+        if o > 8 * MEM_WORDS:
+            raise FirmwareError(f"firmware: {self.name}: the firmware's structs take {o} bytes, more than the "
+                                f"workspace's {8 * MEM_WORDS}")
+        for i, (s, f) in enumerate(LAY_KEYS):
+            v.lay[i] = v.sbase[STRUCTS.index(s)] + lay[s][f] if s != "motors_thrust_pwm_t" else lay[s][f]
+        self.reset()
+
+    def _addr(self, struct: str) -> int:
+        """Byte address of ``struct`` (of STRUCTS) in the current workspace."""
+        return int(self.ws.ctypes.data + 8 * self.layout.offsets["mem"] + int(self.v.sbase[STRUCTS.index(struct)]))
+
+    def reset(self) -> None:
+        """A fresh firmware image (its statics at boot values), the structs zeroed and set up, the controller's init."""
+        import ctypes
+
+        from quad_mj.firmware.bindings import fresh
+        from quad_mj.firmware.compiled import addresses
+
+        self.cf = fresh(self.build)  # kept alive: the image stays mapped while the addresses are used
+        ad = addresses(self.cf._cffirmware.__file__)
+        v, lay = self.v, self.c_layout
+        v.fn[:] = (ad[self.c_name], ad["powerDistribution"], ad["powerDistributionCap"])
+        v.mem[:] = 0.0
+        v.out[:] = 0.0
+        v.pwm[:] = v.thrust[:] = v.capped[:] = 0.0
+        mem = v.mem.view(np.uint8)
+        sp = int(v.sbase[2])
+        modes = lay["modes"]
+        i32 = mem[sp:].view(np.int32) if sp % 4 == 0 else None
+        assert i32 is not None
+        for f, mode in (("mode.x", "modeAbs"), ("mode.y", "modeAbs"), ("mode.z", "modeAbs"), ("mode.yaw", "modeAbs"),
+                        ("mode.roll", "modeDisable"), ("mode.pitch", "modeDisable"), ("mode.quat", "modeDisable")):
+            i32[lay["setpoint_t"][f] // 4] = modes[mode]
+        se = int(v.sbase[1])
+        mem[se:].view(np.float32)[lay["sensorData_t"]["acc.z"] // 4] = 1.0
+        init = ad[self.c_name + "Init"]
+        if self.self_type:
+            ctypes.CFUNCTYPE(None, ctypes.c_void_p)(init)(self._addr("self"))
+            mem[int(v.sbase[6]):].view(np.float32)[lay[self.self_type]["mass"] // 4] = self.mass
+        else:
+            ctypes.CFUNCTYPE(None)(init)()
+
+    def diagnostics(self) -> dict[str, Any]:
+        return {"pwm": self.v.pwm.tolist(), "rotor_thrust": self.v.thrust.tolist(), "capped": bool(self.v.capped[0])}
+
+
+@register("cf_pid")
+class CfPid(CompiledFirmware):
+    """The firmware's cascaded PID (``controllerPid``) on the compiled path (:class:`PythonPid`: its oracle)."""
+
+    python, c_name = PythonPid, "controllerPid"
+
+
+@register("cf_mellinger")
+class CfMellinger(CompiledFirmware):
+    """Mellinger & Kumar's controller as the firmware has it (``controllerMellinger``: position loop at 100 Hz
+    inside a 500 Hz attitude loop; legacy thrust via ``massThrust``), on the compiled path."""
+
+    python, c_name, self_type = PythonMellinger, "controllerMellinger", "controllerMellinger_t"
+
+
+@register("cf_lee")
+class CfLee(CompiledFirmware):
+    """Lee, Leok & McClamroch's geometric controller as the firmware has it (``controllerLee``; force and torque
+    in SI through the firmware's force-torque power distribution), on the compiled path."""
+
+    python, c_name, self_type = PythonLee, "controllerLee", "controllerLee_t"
+
+
+@register("cf_brescianini")
+class CfBrescianini(CompiledFirmware):
+    """Brescianini, Hehn & D'Andrea's controller with its position loop (``controllerBrescianini``; newtons and
+    N m through the force-torque power distribution; mass CF_MASS), on the compiled path."""
+
+    python, c_name = PythonBrescianini, "controllerBrescianini"
