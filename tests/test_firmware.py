@@ -277,3 +277,45 @@ def test_no_firmware_code_is_in_what_the_wheel_packs():
     for top in ("src", "controllers", "apps", "models", "configs"):
         for p in (ROOT / top).rglob("*"):
             assert not (p.suffix in {".c", ".h", ".i", ".so"} or "cffirmware" in p.name), p
+
+
+# ---------------------------------------------------------------- the compiled path against its oracle
+def _same_logs(a: dict, b: dict) -> list[str]:
+    """Names of the log fields that differ (arrays bit for bit, the rest by ==)."""
+    return [k for k in a if not (np.array_equal(a[k], b[k]) if isinstance(a[k], np.ndarray) else a[k] == b[k])]
+
+
+@pytest.mark.parametrize("name", FIRMWARE)
+@needs_build
+def test_the_compiled_path_agrees_bit_for_bit_with_the_bindings(name):
+    """The paper scenario through the mass drop (10 s) on the 72 ms motors: the compiled step calling the C
+    functions by address against the same firmware through its SWIG bindings, every log field identical."""
+    from quad_mj.api import make_config
+    from quad_mj.controllers.base import make_controller
+    from quad_mj.simulation import Simulation
+
+    cfg = make_config(None, model="cf2_rotors", controller=name, overrides=[*LAG, ("sim.duration", 10.0)])
+    compiled = Simulation(cfg)
+    assert compiled.compiled
+    a = compiled.run()
+    c = compiled.controller
+    oracle = Simulation(cfg, controller=make_controller(type(c).python, c.airframe, cfg.controller, c.dt))
+    assert not oracle.compiled
+    b = oracle.run()
+    assert a["status"] == "completed" and not _same_logs(a, b), _same_logs(a, b)
+
+
+@needs_build
+def test_batched_firmware_lanes_each_keep_their_own_firmware():
+    """Two cf_pid lanes and a cf_brescianini lane (their state in C statics) batched in one model: each lane
+    flies exactly its solo run (each has its own copy of the library)."""
+    from quad_mj.api import make_config
+    from quad_mj.batch import BatchSimulation
+    from quad_mj.simulation import Simulation
+
+    cfgs = [make_config(None, model="cf2_rotors", controller=n, overrides=[*LAG, ("sim.duration", 4.0), *o])
+            for n, o in (("cf_pid", []), ("cf_pid", [("trajectory.kind", "hover")]), ("cf_brescianini", []))]
+    logs = BatchSimulation(cfgs).run()
+    for cfg, lb in zip(cfgs, logs):
+        solo = Simulation(cfg).run()
+        assert not _same_logs(solo, lb), (cfg.controller.name, _same_logs(solo, lb))
