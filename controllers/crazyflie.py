@@ -1,8 +1,8 @@
 """The Crazyflie firmware's own controllers: ``cf_pid``, ``cf_mellinger``, ``cf_brescianini``, ``cf_lee``.
 
 Bitcraze's C code (crazyflie-firmware, GPL-3.0; built on the user's machine by ``quad-mj
-firmware build``, never shipped with quad-mj: docs/firmware.md) runs in quad-mj's loop through
-its SWIG bindings, one fresh copy of the library per run (:mod:`quad_mj.firmware.bindings`).
+firmware build``, never shipped with quad-mj: docs/firmware.md) runs in quad-mj's loop, one
+fresh copy of the library per run (:mod:`quad_mj.firmware.bindings`).
 Each control tick (the firmware's 1 kHz stabilizer step; ``sim.control_hz`` must be 1000):
 
 * ``state_t`` from quad-mj's exact state: position (m) and velocity (m/s, world), attitude in
@@ -25,6 +25,14 @@ Each control tick (the firmware's 1 kHz stabilizer step; ``sim.control_hz`` must
   ``controller.params.pwm_to_thrust``), clipped to the rotor's range, and quad-mj's protocol
   output is the wrench of those thrusts (``alloc @ f``), which the mixer maps back to the same
   thrusts (its inverse is exact for four rotors inside their limits).
+
+Two paths run the same C code. The registered controllers (:class:`CfPid`, ...) are compiled:
+their kernel :func:`cf_tick` keeps the firmware's structs as raw bytes in the workspace (offsets
+from a C probe against the tree's headers, :func:`quad_mj.firmware.compiled.struct_layout`) and
+calls the functions of the run's own library copy by address from the runner's compiled step, so
+they run solo, batched and in sweeps with no Python per tick. :class:`FirmwareController` and its
+subclasses (:class:`PythonPid`, ...) fill the same structs through the SWIG bindings: the oracle
+the compiled path is tested against, bit for bit (``tests/test_firmware.py``).
 
 The airframe must be a Crazyflie-layout quad: four rotors M1 front-right, M2 back-right, M3
 back-left, M4 front-left, M1 and M3 turning the body clockwise (``models/cf2_rotors``).
