@@ -164,6 +164,17 @@ def check_layout(airframe: Airframe, name: str) -> None:
                           f"'{airframe.source}' is not laid out so (fly models/cf2_rotors)")
 
 
+def check_setup(c: Controller, airframe: Airframe, dt: float) -> float:
+    """Refuse a control rate other than the firmware's 1 kHz and a non-Crazyflie airframe (one line naming the
+    key or the model); the mass Mellinger and Lee are told, kg (``controller.params.mass`` or the airframe's)."""
+    if abs(dt * FIRMWARE_HZ - 1.0) > 1e-9:
+        raise ConfigError(f"sim.control_hz: {c.name} runs at the firmware's {FIRMWARE_HZ:g} Hz stabilizer rate, "
+                          f"got {1.0 / dt:g} Hz (set sim.control_hz=1000)")
+    check_layout(airframe, c.name)
+    p = c.params
+    return float(p.mass) if p is not None and p.mass is not None else airframe.mass
+
+
 class FirmwareController(Controller):
     """One firmware controller through the bindings (see the module docstring); subclasses name the C call."""
 
@@ -173,15 +184,11 @@ class FirmwareController(Controller):
 
     def __init__(self, airframe: Airframe, cfg: ControllerCfg, dt: float, params: Any = None) -> None:
         super().__init__(airframe, cfg, dt, params)
-        if abs(dt * FIRMWARE_HZ - 1.0) > 1e-9:
-            raise ConfigError(f"sim.control_hz: {self.name} runs at the firmware's {FIRMWARE_HZ:g} Hz stabilizer rate, "
-                              f"got {1.0 / dt:g} Hz (set sim.control_hz=1000)")
-        check_layout(airframe, self.name)
+        self.mass = check_setup(self, airframe, dt)
         self.a2, self.a1, self.a0 = pwm_map(airframe, self.params)
         self.lo, self.hi = airframe.lo.copy(), airframe.hi.copy()
         self.alloc = airframe.alloc.copy()
         self.g = airframe.gravity
-        self.mass = self.params.mass if self.params is not None and self.params.mass is not None else airframe.mass
         self.pwm = np.zeros(4)
         """Last PWM per motor M1..M4 (0..65535)."""
         self.thrusts = np.zeros(4)
@@ -380,7 +387,7 @@ def cf_tick(st: np.ndarray, so: int, ref: np.ndarray, ro: int, ws: np.ndarray, w
     call_pd(np.uint64(int(ws[wo + W_FN + 1])), np.uint64(a_ctl), np.uint64(a_unc))
     capped = call_cap(np.uint64(int(ws[wo + W_FN + 2])), np.uint64(a_unc), np.uint64(a_pwm))
     ws[wo + W_CAPPED] = 1.0 if capped != 0 else 0.0
-    p0 = (8 * m0 + int(ws[sb + 5]) + int(ws[la + 27])) // 2
+    p0 = (8 * m0 + int(ws[la + 27])) // 2  # the PWM list, as uint16
     a2, a1, ac = ws[wo + W_MAP], ws[wo + W_MAP + 1], ws[wo + W_MAP + 2]
     for i in range(4):
         u = float(u16[p0 + i])
@@ -415,10 +422,7 @@ class CompiledFirmware(CompiledController):
 
     def __init__(self, airframe: Airframe, cfg: ControllerCfg, dt: float, params: Any = None) -> None:
         super().__init__(airframe, cfg, dt, params)
-        if abs(dt * FIRMWARE_HZ - 1.0) > 1e-9:
-            raise ConfigError(f"sim.control_hz: {self.name} runs at the firmware's {FIRMWARE_HZ:g} Hz stabilizer rate, "
-                              f"got {1.0 / dt:g} Hz (set sim.control_hz=1000)")
-        check_layout(airframe, self.name)
+        self.mass = check_setup(self, airframe, dt)
         from quad_mj.firmware.bindings import bindings_dir
         from quad_mj.firmware.compiled import struct_layout
 
@@ -430,7 +434,6 @@ class CompiledFirmware(CompiledController):
         v.alloc[:] = airframe.alloc
         v.g[0] = airframe.gravity
         v.kind[0] = 1.0 if self.self_type else 0.0
-        self.mass = self.params.mass if self.params is not None and self.params.mass is not None else airframe.mass
         o = 0
         sizes = [lay[s]["size"] for s in STRUCTS[:-1]] + [lay[self.self_type]["size"] if self.self_type else 0]
         for i, n in enumerate(sizes):
@@ -440,7 +443,7 @@ class CompiledFirmware(CompiledController):
             raise FirmwareError(f"firmware: {self.name}: the firmware's structs take {o} bytes, more than the "
                                 f"workspace's {8 * MEM_WORDS}")
         for i, (s, f) in enumerate(LAY_KEYS):
-            v.lay[i] = v.sbase[STRUCTS.index(s)] + lay[s][f] if s != "motors_thrust_pwm_t" else lay[s][f]
+            v.lay[i] = v.sbase[STRUCTS.index(s)] + lay[s][f]
         self.reset()
 
     def _addr(self, struct: str) -> int:
@@ -464,8 +467,7 @@ class CompiledFirmware(CompiledController):
         mem = v.mem.view(np.uint8)
         sp = int(v.sbase[2])
         modes = lay["modes"]
-        i32 = mem[sp:].view(np.int32) if sp % 4 == 0 else None
-        assert i32 is not None
+        i32 = mem[sp:].view(np.int32)  # every struct starts on 8 bytes (sbase)
         for f, mode in (("mode.x", "modeAbs"), ("mode.y", "modeAbs"), ("mode.z", "modeAbs"), ("mode.yaw", "modeAbs"),
                         ("mode.roll", "modeDisable"), ("mode.pitch", "modeDisable"), ("mode.quat", "modeDisable")):
             i32[lay["setpoint_t"][f] // 4] = modes[mode]

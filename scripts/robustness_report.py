@@ -296,7 +296,13 @@ def main(argv: Sequence[str] | None = None) -> int:
     ap.add_argument("--levels", type=Path, nargs="*", default=[],
                     help="folders of robustness_motor_lag.yaml, robustness_delay.yaml, robustness_wind.yaml")
     ap.add_argument("--figures", type=Path, help="write the figures into this folder")
+    ap.add_argument("--controllers", help="comma-separated controllers, in table order (default: the four built-in; "
+                                          "docs/firmware.md adds the firmware's)")
     a = ap.parse_args(argv)
+    global CONTROLLERS
+    if a.controllers:
+        CONTROLLERS = tuple(a.controllers.split(","))
+        LABEL.update({n: n for n in CONTROLLERS if n not in LABEL})
     if a.cases:
         rows = read_results(a.cases)
         order = list(yaml.safe_load((a.cases / "sweep.yaml").read_text()).get("cases", {}))  # the file's order
