@@ -112,7 +112,7 @@ def test_an_installed_wheel_finds_its_bundled_files_and_runs(wheel, tmp_path):
     r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, cwd=tmp_path, env=env, check=True)
     lines = r.stdout.splitlines()
     assert lines[0].startswith(str(site)), lines[0]  # the wheel's copy, not the checkout
-    assert lines[1] == "['cf2', 'hex_x', 'paper_quad', 'x2', 'x250']"
+    assert lines[1] == "['cf2', 'cf2_rotors', 'hex_x', 'paper_quad', 'x2', 'x250']"
     assert lines[2].startswith(str(site))  # (a run from an installed wheel: the console-script test below)
 
 
