@@ -51,9 +51,9 @@ import numpy as np
 
 from quad_mj.cfgbase import check
 from quad_mj.controllers.base import CompiledController, Controller, register
+from quad_mj.controllers.ccall import call_cap, call_ctrl5, call_ctrl6, call_pd
 from quad_mj.errors import ConfigError
 from quad_mj.firmware.build import FirmwareError
-from quad_mj.firmware.compiled import call_cap, call_ctrl5, call_ctrl6, call_pd
 from quad_mj.jit import njit
 from quad_mj.types import (
     R_AX,

@@ -319,3 +319,24 @@ def test_batched_firmware_lanes_each_keep_their_own_firmware():
     for cfg, lb in zip(cfgs, logs):
         solo = Simulation(cfg).run()
         assert not _same_logs(solo, lb), (cfg.controller.name, _same_logs(solo, lb))
+
+
+@needs_build
+def test_without_the_jit_the_kernel_calls_the_same_c_through_ctypes(tmp_path):
+    """QUAD_MJ_NO_JIT=1: cf_tick runs as Python and calls the firmware through ctypes; the flight is the
+    compiled one (to 1e-9 m: the rest of the loop is then plain Python too)."""
+    import os
+
+    from quad_mj.api import make_config
+    from quad_mj.simulation import Simulation
+
+    over = [*LAG, ("sim.duration", 0.5)]
+    code = ("import sys, numpy as np; from quad_mj.api import make_config; from quad_mj.simulation import Simulation; "
+            f"s = Simulation(make_config(None, model='cf2_rotors', controller='cf_pid', overrides={over!r})); "
+            "np.save(sys.argv[1], s.run()['pos'])")
+    out = tmp_path / "pos.npy"
+    r = subprocess.run([sys.executable, "-c", code, str(out)], capture_output=True, text=True,
+                       env={**os.environ, "QUAD_MJ_NO_JIT": "1"})
+    assert r.returncode == 0, r.stderr[-2000:]
+    pos = Simulation(make_config(None, model="cf2_rotors", controller="cf_pid", overrides=over)).run()["pos"]
+    np.testing.assert_allclose(np.load(out), pos, rtol=0, atol=1e-9)
