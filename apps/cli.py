@@ -118,9 +118,9 @@ def _flight(name: str, res: Any, allow_lost: bool) -> Any:
 
 
 def cmd_run(args: argparse.Namespace) -> int:
+    from quad_mj.analysis.metrics import format_summary
+    from quad_mj.analysis.results import RunFolder
     from quad_mj.api import run
-    from quad_mj.metrics import format_summary
-    from quad_mj.results import RunFolder
 
     cfg = _load_cfg(args)
     if args.force:
@@ -148,9 +148,9 @@ def _config_checks(cfg: Any) -> list[Any]:
 
 
 def cmd_compare(args: argparse.Namespace) -> int:
+    from quad_mj.analysis.metrics import format_summary
+    from quad_mj.analysis.results import RunFolder
     from quad_mj.api import compare
-    from quad_mj.metrics import format_summary
-    from quad_mj.results import RunFolder
 
     base = _load_cfg(args)
     if args.force:
@@ -187,8 +187,8 @@ def cmd_compare(args: argparse.Namespace) -> int:
 def cmd_models(args: argparse.Namespace) -> int:
     import os
 
-    from quad_mj.airframe import airframe_from_model, load_model
     from quad_mj.paths import bundled_models
+    from quad_mj.vehicle.airframe import airframe_from_model, load_model
 
     rows = [("name", "style", "act", "mass kg", "T/W", "hover per thrust actuator", "file")]
     for name, path in bundled_models().items():
@@ -222,8 +222,8 @@ def _drag_line(model: Any, af: Any) -> str:
     """The airframe's drag coefficients as `quad-mj inspect` prints them (docs/robustness.md)."""
     import mujoco
 
-    from quad_mj.drag import fluid_elements
-    from quad_mj.effects import uses_native_fluid
+    from quad_mj.plant.drag import fluid_elements
+    from quad_mj.sim.effects import uses_native_fluid
 
     try:
         kr = f"rotor k_r {float(model.numeric('quad_mj/rotor_drag').data[0]):g} s/m (quad_mj/rotor_drag)"
@@ -250,7 +250,7 @@ def _contacts_line(model: Any, af: Any) -> str:
     """What the vehicle's geoms can touch (and so whether batched runs share a model)."""
     import mujoco
 
-    from quad_mj.groups import lane_coupling
+    from quad_mj.vehicle.groups import lane_coupling
 
     why = lane_coupling(model, mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_BODY, af.body_name))
     if why is None:
@@ -261,9 +261,9 @@ def _contacts_line(model: Any, af: Any) -> str:
 def cmd_inspect(args: argparse.Namespace) -> int:
     import numpy as np
 
-    from quad_mj.airframe import MAX_MOTOR_TAU, airframe_from_model, load_model
     from quad_mj.errors import ConfigError
     from quad_mj.paths import resolve_model
+    from quad_mj.vehicle.airframe import MAX_MOTOR_TAU, airframe_from_model, load_model
 
     path = resolve_model(args.model, "MODEL")
     tau = args.motor_tau
@@ -319,7 +319,7 @@ def cmd_inspect(args: argparse.Namespace) -> int:
     print(f"tilt limit the cascade will use: {lim:.1f} deg (config {ccfg.limits.max_tilt_deg:g}; "
           "from the roll/pitch authority, README 'Swapping the airframe')")
     from quad_mj.controllers.lag import crossover, lag_plan
-    from quad_mj.mixer import HOLD_LIFT, holds_collective
+    from quad_mj.vehicle.mixer import HOLD_LIFT, holds_collective
 
     tau_max = float(af.motor_tau.max(initial=0.0))
     plan = lag_plan(tau_max, ccfg.actuators.delay or 0.0, ccfg.position, ccfg.attitude, ccfg.actuators)
@@ -339,7 +339,7 @@ def cmd_inspect(args: argparse.Namespace) -> int:
                        f"< {HOLD_LIFT:g})"))
     _print_options(model)
 
-    from quad_mj.flyability import judge
+    from quad_mj.vehicle.flyability import judge
 
     v = judge(af)
     print("\nchecks against the default scenario (configs/paper.yaml; thresholds: docs/airframes.md):")
@@ -371,7 +371,7 @@ def cmd_view(args: argparse.Namespace) -> int:
 
     loopback = check_address(args.host, args.port)
     cfg = _load_cfg(args)
-    from quad_mj.simulation import Simulation
+    from quad_mj.sim.simulation import Simulation
 
     Simulation(cfg)  # the airframe and the controller load (ModelError, ConfigError) before any server
     if not loopback:

@@ -1,7 +1,7 @@
 """``quad-mj sweep`` and ``quad-mj sweep-plot``: parameter sweeps and Monte Carlo studies.
 
 ``quad-mj sweep SWEEP.yaml --out DIR`` runs every run of the sweep (format: see
-:mod:`quad_mj.sweeps`) and streams one row per run into ``DIR/results.csv``;
+:mod:`quad_mj.studies.sweeps`) and streams one row per run into ``DIR/results.csv``;
 ``quad-mj sweep-plot DIR`` draws the summary figures into ``DIR/plots/``. Exit codes:
 0 every run was recorded and tracked; 1 some run raised an exception (status ``error``;
 ``--resume`` retries those) or, unless ``--allow-lost``, some flight was lost or diverged (its
@@ -67,7 +67,7 @@ def _check_outputs(folder: Path, plots: bool) -> None:
 
 
 def _write_summary(folder: Path, table: str) -> None:
-    from quad_mj.results import write_text
+    from quad_mj.analysis.results import write_text
 
     p = folder / "summary.md"
     try:
@@ -78,7 +78,7 @@ def _write_summary(folder: Path, table: str) -> None:
 
 def _summary(folder: Path) -> str:
     """The summary table of ``folder``, also written to ``folder/summary.md``."""
-    from quad_mj.sweep_plot import summary_table
+    from quad_mj.studies.plots import summary_table
 
     _check_outputs(folder, plots=False)
     table = summary_table(folder / "results.csv")
@@ -88,7 +88,7 @@ def _summary(folder: Path) -> str:
 
 def _plots(folder: Path) -> list[Path]:
     """The summary figures and table of ``folder`` (every check before the first figure is written)."""
-    from quad_mj.sweep_plot import summary_table, sweep_plots
+    from quad_mj.studies.plots import summary_table, sweep_plots
 
     _check_outputs(folder, plots=True)
     table = summary_table(folder / "results.csv")
@@ -99,7 +99,7 @@ def _plots(folder: Path) -> list[Path]:
 
 def cmd_sweep(args: argparse.Namespace) -> int:
     """``quad-mj sweep``."""
-    from quad_mj.executors import LocalExecutor, check_workers, make_executor
+    from quad_mj.studies.executors import LocalExecutor, check_workers, make_executor
 
     if args.address is not None and args.executor != "ray":
         raise QuadMjError("--address: only with --executor ray")
@@ -108,7 +108,7 @@ def cmd_sweep(args: argparse.Namespace) -> int:
         LocalExecutor(args.workers).prestart()
 
     from quad_mj.apps.cli import _Progress
-    from quad_mj.sweeps import execute, load_sweep, plan
+    from quad_mj.studies.sweeps import execute, load_sweep, plan
 
     spec = load_sweep(args.sweep)
     if args.force and not args.resume:
@@ -189,7 +189,7 @@ def _judge_rows(args: argparse.Namespace, gs: Any, out: Path) -> bool:
     from quad_mj.apps.cli import finish_gate
     from quad_mj.checks.gate import Flight
     from quad_mj.checks.report import SUMMARY_ENV
-    from quad_mj.sweeps import read_results
+    from quad_mj.studies.sweeps import read_results
 
     if not (gs.checks or gs.baseline_rows is not None or gs.junit or gs.summary or os.environ.get(SUMMARY_ENV)):
         return True

@@ -42,7 +42,7 @@ import mujoco
 
 from quad_mj.config import load_config
 from quad_mj.controllers.base import Controller
-from quad_mj.simulation import Simulation
+from quad_mj.sim.simulation import Simulation
 
 TARGET = 2.5
 """The issue's bound: closed loop / bare ``mj_step`` at 1 kHz physics and control."""

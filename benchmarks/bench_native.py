@@ -1,17 +1,17 @@
 """The native control callback and the physics-only model, measured side by side in one process.
 
 1. Per physics step on one vehicle (``models/paper_quad``, Euler, 1 ms): bare ``mj_step``;
-   the native callback (``quad_mj.native``) around a step function that only counts; a
+   the native callback (``quad_mj.sim.native``) around a step function that only counts; a
    bare numba cfunc that does nothing (what MuJoCo's call costs); the Python callback
    calling the same jitted step (``NativeCallback.python_callback``).
 2. Threads: 1 and 2 threads, each stepping its own MjData with ``mj_step(m, d, n)``,
    native vs Python callback (aggregate steps/s; the GIL serialises the Python one).
 3. ``mujoco.rollout.Rollout(nthread=...)`` with the native callback installed.
 4. The callback's build time: cold (empty cache folder, a fresh process) and warm.
-5. The physics-only model (``quad_mj.physics_only``): bare ``mj_step`` per airframe, with
+5. The physics-only model (``quad_mj.vehicle.physics_only``): bare ``mj_step`` per airframe, with
    and without the visual geoms.
 6. The paper's closed loop, one vehicle, the runner's compiled step
-   (``quad_mj._step.runner_step``): ``Simulation.run`` as it is (a Python callback calling
+   (``quad_mj.sim.step.runner_step``): ``Simulation.run`` as it is (a Python callback calling
    the step) vs the same run through the native callback; then 1 and 2 threads, each flying
    its own ``Simulation.run()``, native vs Python callback.
 7. Batches on threads: each group of G vehicles a ``BatchSimulation`` flying
@@ -45,14 +45,15 @@ import numpy as np
 from bench_throughput import configs, floor_rates
 from mujoco import rollout
 
-from quad_mj import native, physics_only
-from quad_mj import runner as runner_module
-from quad_mj.batch import BatchSimulation, run_batched
 from quad_mj.config import load_config
 from quad_mj.jit import njit
 from quad_mj.paths import models_dir
-from quad_mj.runner import Runner
-from quad_mj.simulation import Simulation
+from quad_mj.sim import native
+from quad_mj.sim import runner as runner_module
+from quad_mj.sim.batch import BatchSimulation, run_batched
+from quad_mj.sim.runner import Runner
+from quad_mj.sim.simulation import Simulation
+from quad_mj.vehicle import physics_only
 
 AIRFRAMES = ("paper_quad/quad.xml", "x250/x250.xml", "hex_x/hex_x.xml", "cf2/cf2.xml", "x2/x2.xml")
 
@@ -193,7 +194,7 @@ def build_times() -> None:
     code = textwrap.dedent("""
         import json, time
         t = time.perf_counter()
-        from quad_mj import native
+        from quad_mj.sim import native
         from quad_mj.jit import njit
         t_import = time.perf_counter() - t
 
@@ -213,7 +214,7 @@ def build_times() -> None:
                                          check=True).stdout.strip().splitlines()[-1]) for _ in range(2)]
     print("4. building the native callback around a trivial step, fresh processes")
     for label, (ti, tb, hit) in zip(("cold cache", "warm cache"), out):
-        print(f"   {label}: import quad_mj.native {ti:.2f} s, build {tb:.2f} s (from cache: {hit})")
+        print(f"   {label}: import quad_mj.sim.native {ti:.2f} s, build {tb:.2f} s (from cache: {hit})")
 
 
 def lean_models(steps: int, repeat: int) -> None:

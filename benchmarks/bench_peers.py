@@ -56,9 +56,9 @@ from typing import Any  # noqa: E402
 
 import numpy as np  # noqa: E402
 
-from quad_mj.batch import BatchSimulation, run_batched  # noqa: E402
 from quad_mj.config import Config, load_config  # noqa: E402
-from quad_mj.simulation import Simulation  # noqa: E402
+from quad_mj.sim.batch import BatchSimulation, run_batched  # noqa: E402
+from quad_mj.sim.simulation import Simulation  # noqa: E402
 
 HZ = 1000  # physics and control rate of every system, Hz
 RADIUS, OMEGA = 1.0, 0.5  # circle: m, rad/s

@@ -1,9 +1,9 @@
 """What the realistic-plant kernels add to a physics step, measured side by side in one process.
 
 Per bundled airframe: the bare ``mj_step`` (N steps in one C call), and a compiled loop of the
-per-step kernels the runner calls for one lane: :func:`quad_mj.drag.drag_loads` (body drag:
+per-step kernels the runner calls for one lane: :func:`quad_mj.plant.drag.drag_loads` (body drag:
 MuJoCo's fluid model on the airframe's fluid elements, plus rotor drag, reading a wind row of a
-chunk array) and :func:`quad_mj.sensors.sense_lane` (the onboard preset with a 2-tick delay, run
+chunk array) and :func:`quad_mj.plant.sensors.sense_lane` (the onboard preset with a 2-tick delay, run
 every step as at a 1 kHz control rate). Prints us/step and the ratio to ``mj_step``.
 
     python benchmarks/bench_plant_kernels.py [--steps 200000]
@@ -17,11 +17,11 @@ import time
 import mujoco
 import numpy as np
 
-from quad_mj.airframe import airframe_from_model, load_model
-from quad_mj.drag import DragCfg, drag_loads, drag_params
 from quad_mj.jit import njit
 from quad_mj.paths import resolve_model
-from quad_mj.sensors import Sensors, SensorsCfg, sense_lane
+from quad_mj.plant.drag import DragCfg, drag_loads, drag_params
+from quad_mj.plant.sensors import Sensors, SensorsCfg, sense_lane
+from quad_mj.vehicle.airframe import airframe_from_model, load_model
 
 
 @njit

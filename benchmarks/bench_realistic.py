@@ -44,7 +44,7 @@ def worker(overrides: list[str], runs: int) -> None:
     import mujoco
 
     from quad_mj.config import load_config
-    from quad_mj.simulation import Simulation
+    from quad_mj.sim.simulation import Simulation
 
     sim = Simulation(load_config(overrides=overrides))
     sim.run()  # compile and warm up

@@ -1,11 +1,11 @@
 """What one lane's control costs per physics step, against what MuJoCo's physics costs, in one process.
 
-A group of G vehicles (``quad_mj.batch``, the paper scenario, G different disturbance scales) is
+A group of G vehicles (``quad_mj.sim.batch``, the paper scenario, G different disturbance scales) is
 flown to mid-run; then, on that state, side by side and interleaved:
 
 * ``physics``: ``mj_step`` of the group's physics-only model with no callback (hover commands),
   per lane-step: the floor;
-* ``step``: the runner's compiled step alone (:func:`quad_mj._step.runner_step`: loads, state
+* ``step``: the runner's compiled step alone (:func:`quad_mj.sim.step.runner_step`: loads, state
   read-out, the controller's tick, checks, mixer, log row), called as the native callback calls it
   (arrays without reference counts, ``numba.carray``), per lane-step;
 * ``tick``: the controller's compiled tick alone, per lane-step.
@@ -29,10 +29,10 @@ import numba
 import numpy as np
 from numba import carray, types
 
-from quad_mj.batch import BatchSimulation
 from quad_mj.config import load_config
 from quad_mj.controllers.ticks import controller_tick
-from quad_mj.plant import C_CALLS, C_RI, C_STEP, C_TICKS, L_CO, L_KIND, L_REF, L_SO, P_ST
+from quad_mj.sim.batch import BatchSimulation
+from quad_mj.sim.kernels import C_CALLS, C_RI, C_STEP, C_TICKS, L_CO, L_KIND, L_REF, L_SO, P_ST
 
 _P, _I = ctypes.c_void_p, ctypes.c_int64
 _TICK_SIG = types.void(types.int64, types.voidptr, types.int64, types.int64, types.voidptr, types.int64,

@@ -86,12 +86,12 @@ def compare(a: Path, b: Path) -> tuple[int, int, float]:
 
 
 def _loop_line() -> str:
-    """``Runner.advance (quad_mj/runner.py:N)``: the frame of the mj_step call, as py-spy names it."""
-    from quad_mj.runner import Runner
+    """``Runner.advance (quad_mj/sim/runner.py:N)``: the frame of the mj_step call, as py-spy names it."""
+    from quad_mj.sim.runner import Runner
 
     lines, first = inspect.getsourcelines(Runner.advance)
     n = next(first + i for i, ln in enumerate(lines) if "mj_step(m, d" in ln)
-    return f"Runner.advance (quad_mj/runner.py:{n})"
+    return f"Runner.advance (quad_mj/sim/runner.py:{n})"
 
 
 def profile(out: Path) -> None:

@@ -1,14 +1,14 @@
 """Drone-steps per second: one-by-one vs batched, measured side by side in one process.
 
 One-by-one: every config is its own Simulation (one MjData each). Batched: groups of G
-vehicles per MjModel (quad_mj.batch), one compiled call per step for the whole group.
+vehicles per MjModel (quad_mj.sim.batch), one compiled call per step for the whole group.
 Both on ``--workers`` processes (default: every core), the paper's controller
 (GFTSM-RBF) and scenario with randomized disturbance scale and mass-drop time, so no
 two runs are alike. Target (issue): >= 500,000 drone-steps/s on this 2-core machine.
 
 Beside them, the *bare MuJoCo floor*: ``mujoco.rollout`` of the same group models
-(G vehicles in one MjModel, as ``quad_mj.batch`` builds them) made physics-only
-(``quad_mj.physics_only``), hover commands, no control callback, on every core
+(G vehicles in one MjModel, as ``quad_mj.sim.batch`` builds them) made physics-only
+(``quad_mj.vehicle.physics_only``), hover commands, no control callback, on every core
 (``--workers`` threads): what MuJoCo alone costs per drone-step, which no closed loop
 on MuJoCo can beat.
 
@@ -35,10 +35,10 @@ import mujoco
 import numpy as np
 from mujoco import rollout
 
-from quad_mj.airframe import scale_model, set_motor_dynamics
-from quad_mj.batch import BatchSimulation, run_batched
 from quad_mj.config import Config, load_config
-from quad_mj.simulation import Simulation
+from quad_mj.sim.batch import BatchSimulation, run_batched
+from quad_mj.sim.simulation import Simulation
+from quad_mj.vehicle.airframe import scale_model, set_motor_dynamics
 
 
 def configs(n: int, duration: float, log_every: int = 1) -> list[Config]:
@@ -68,12 +68,12 @@ def _warm(_: int) -> None:  # compile (or load from the cache) in each worker be
 
 
 def lean_group_model(lane: Simulation, n: int, lean: bool = True) -> mujoco.MjModel:
-    """The lane's airframe n times in one MjModel, as quad_mj.batch's group model (copy i's
+    """The lane's airframe n times in one MjModel, as quad_mj.sim.batch's group model (copy i's
     names prefixed ``v{i}/``, the same motor dynamics, scales, timestep and integrator),
     without (lean) the geoms that neither collide nor carry mass."""
     # imported here, not at the top: --in-process also runs on the pre-runner tree (before/after)
-    from quad_mj.physics_only import strip_visual_geoms
-    from quad_mj.runner import INTEGRATORS
+    from quad_mj.sim.runner import INTEGRATORS
+    from quad_mj.vehicle.physics_only import strip_visual_geoms
 
     path, pc, name = str(lane.model_path), lane.cfg.plant, lane.airframe.body_name
     spec = mujoco.MjSpec.from_file(path)
@@ -99,7 +99,7 @@ def floor_rates(cfgs: list[Config], g: int, threads: int, repeat: int = 3) -> di
     group, hover commands, no callback) on ``threads`` threads, best of ``repeat`` (the
     physics-only and the full group model interleaved), with each model's geom count;
     keyed by lean (physics-only)."""
-    from quad_mj.runner import spin_up  # (see lean_group_model)
+    from quad_mj.sim.runner import spin_up  # (see lean_group_model)
 
     lane = Simulation(cfgs[0])
     nu = lane.airframe.nu

@@ -39,7 +39,7 @@ import zstandard
 
 from quad_mj.apps.viewer import ViewerApp
 from quad_mj.config import Config, load_config
-from quad_mj.simulation import Simulation
+from quad_mj.sim.simulation import Simulation
 
 CHROMIUM = "/usr/bin/chromium"
 CHROMIUM_ARGS = ["--no-sandbox", "--disable-gpu", "--use-gl=swiftshader", "--enable-unsafe-swiftshader",

@@ -36,9 +36,9 @@ from quad_mj.errors import ConfigError
 from quad_mj.workspace import Layout, Workspace
 
 if TYPE_CHECKING:
-    from quad_mj.airframe import Airframe
     from quad_mj.config import ControllerCfg
     from quad_mj.types import RefSample, State
+    from quad_mj.vehicle.airframe import Airframe
 
 __all__ = ["Controller", "CompiledController", "KernelController", "runs_compiled", "make_controller", "register",
            "get_controller", "registered", "load_module"]
@@ -95,7 +95,7 @@ class CompiledController(Controller):
 
     ``kernel(st, so, ref, ro, ws, wo)`` reads the state st[so:so+20] (:data:`quad_mj.types.STATE`)
     and the reference ref[ro:ro+12] (:data:`quad_mj.types.REF`) and writes the field ``out`` of
-    its workspace ws[wo:] (:data:`quad_mj.plant.OUT`: [U_t N, tau_x, tau_y, tau_z N m (body),
+    its workspace ws[wo:] (:data:`quad_mj.sim.kernels.OUT`: [U_t N, tau_x, tau_y, tau_z N m (body),
     roll_d, pitch_d, yaw_d rad, saturated 0/1]); it must allocate nothing. The runner copies the
     workspace into its arena (:meth:`bind`) and calls the kernel from its compiled step, solo,
     batched, in sweeps and in the viewer. :meth:`update` runs the same kernel from Python.

@@ -32,7 +32,7 @@ gains give rates of 10-20 1/s, and they carry over to other airframes unchanged.
 
 Implementation: the whole tick is the compiled kernel :func:`cascade_step` on one flat
 float64 workspace per controller (layout: :class:`Layout`), so the fused closed loop
-(:mod:`quad_mj.simulation`) runs it without leaving compiled code; the classes here
+(:mod:`quad_mj.sim.simulation`) runs it without leaving compiled code; the classes here
 own the workspace and expose it by name.
 """
 
@@ -81,8 +81,8 @@ from quad_mj.types import (
 from quad_mj.workspace import Field, Layout, Workspace
 
 if TYPE_CHECKING:
-    from quad_mj.airframe import Airframe
     from quad_mj.config import ControllerCfg
+    from quad_mj.vehicle.airframe import Airframe
 
 __all__ = ["LimitsCfg", "CascadeGFTSM", "authority_tilt_limit", "surface_decel", "invert_position", "cascade_step",
            "CASCADE_WS", "cascade_tick", "CHANNELS", "MODE_RBF", "MODE_MODEL"]
@@ -100,7 +100,7 @@ NCP = 14
 (G_MODE, G_M, G_G, G_IX, G_IY, G_IZ, G_A1, G_A3, G_A5, G_GROLL, G_GPITCH, G_TANTILT, G_MINAZ, G_MAXUT, G_EPS,
  G_RBFK, G_S1, G_S2, G_LEAK, G_WMAX2, G_ATTFF, G_N, G_EMOD) = range(23)
 NGP = 23
-# outputs (quad_mj.plant.OUT)
+# outputs (quad_mj.sim.kernels.OUT)
 O_UT, O_TX, O_TY, O_TZ, O_ROLLD, O_PITCHD, O_YAWD, O_SAT = range(8)
 NOUT = 8
 
@@ -111,7 +111,7 @@ CASCADE_WS = Workspace("cascade", [
     Field("fc", (8,), "-", "filter coefficients"),
     Field("s", (6,), "m/s, rad/s", "last sliding surfaces"),
     Field("u", (6,), "m/s^2, rad/s^2", "last channel commands"),
-    Field("out", (NOUT,), "N, N m, rad", "outputs (quad_mj.plant.OUT)"),
+    Field("out", (NOUT,), "N, N m, rad", "outputs (quad_mj.sim.kernels.OUT)"),
     Field("edf", (6,), "m/s, rad/s", "filtered error rates (derivative_filter; unused when off)"),
     Field("lc", (6,), "m/s^2, rad/s^2", "lag compensation's lead-filter states (unused when off)"),
     Field("c", ("n",), "-", "RBF centres"),
@@ -147,7 +147,7 @@ class LimitsCfg:
     hold_collective: Literal["auto", "always", "never"] = "auto"
     """Whether the mixer may raise the collective above the command to make room for roll/pitch
     torque: 'auto' holds it when the airframe's mid-range lift is >= 1.5 weights
-    (:func:`quad_mj.mixer.holds_collective`), 'always' or 'never'."""
+    (:func:`quad_mj.vehicle.mixer.holds_collective`), 'always' or 'never'."""
 
     def validate(self, path: str) -> None:
         check(0 < self.max_tilt_deg < 90, f"{path}.max_tilt_deg", f"must be in (0, 90), got {self.max_tilt_deg}")
@@ -182,7 +182,7 @@ def authority_tilt_limit(airframe: Airframe, gains: ChannelGains, max_tilt_deg: 
     (A 76.5 rad/s^2, L 1.09, not held) keeps its 35 deg; the Skydio X2 (63.8 rad/s^2, held)
     gets 32.2 deg.
     """
-    from quad_mj.mixer import holds_collective
+    from quad_mj.vehicle.mixer import holds_collective
 
     au = airframe.authority()
     held = holds_collective(airframe) if hold == "auto" else hold == "always"

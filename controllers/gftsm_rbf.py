@@ -21,8 +21,8 @@ from quad_mj.controllers.base import register
 from quad_mj.controllers.cascade import MODE_RBF, CascadeGFTSM
 
 if TYPE_CHECKING:
-    from quad_mj.airframe import Airframe
     from quad_mj.config import ControllerCfg
+    from quad_mj.vehicle.airframe import Airframe
 
 __all__ = ["GFTSMRBF", "GFTSMRBFRobust", "ROBUST_OPTIONS", "robust_cfg"]
 

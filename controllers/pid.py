@@ -65,8 +65,8 @@ from quad_mj.types import R_AX, R_VX, R_X, R_YAW, R_YAW_RATE, S_P, S_QW, S_QX, S
 from quad_mj.workspace import Field, Workspace
 
 if TYPE_CHECKING:
-    from quad_mj.airframe import Airframe
     from quad_mj.config import ControllerCfg
+    from quad_mj.vehicle.airframe import Airframe
 
 __all__ = ["PID", "PIDParams", "pid_step", "attitude_rate_setpoint", "WS_SIZE"]
 
@@ -89,7 +89,7 @@ PID_WS = Workspace("pid", [
     Field("vel_prev", (3,), "m/s", "last velocity"), Field("vel_dot", (3,), "m/s^2", "filtered acceleration"),
     Field("rate_prev", (3,), "rad/s", "last body rates"), Field("rate_dot", (3,), "rad/s^2", "filtered angular accel."),
     Field("init", (1,), "-", "0 until the first tick (nothing to differentiate)"),
-    Field("out", (8,), "N, N m, rad", "outputs (quad_mj.plant.OUT)"),
+    Field("out", (8,), "N, N m, rad", "outputs (quad_mj.sim.kernels.OUT)"),
     Field("rate_sp", (3,), "rad/s", "last body-rate setpoint"),
     Field("acc_sp", (3,), "m/s^2", "last acceleration setpoint, world"),
 ])
@@ -97,7 +97,7 @@ PID_WS = Workspace("pid", [
 (POS_P, VEL_P, VEL_I, VEL_D, ATT_P, RATE_P, RATE_I, RATE_D, RATE_MAX, RATE_ILIM, W_M, W_G, W_J, W_TANTILT, W_MINAZ,
  W_MAXUT, W_VILIM, W_YAWW, W_DT, W_AV, W_AR, VINT, RINT, VPREV, VDOT, WPREV, WDOT, W_INIT, OUT, W_RATESP,
  W_ACCSP) = PID_WS.offsets(*(f.name for f in PID_WS.fields))
-O_UT, O_TX, O_TY, O_TZ, O_ROLLD, O_PITCHD, O_YAWD, O_SAT = range(8)  # within out (quad_mj.plant.OUT)
+O_UT, O_TX, O_TY, O_TZ, O_ROLLD, O_PITCHD, O_YAWD, O_SAT = range(8)  # within out (quad_mj.sim.kernels.OUT)
 WS_SIZE = PID_WS.size
 _STATE = slice(VINT, W_INIT + 1)
 I_FACTOR_RATE = math.radians(400.0)

@@ -84,8 +84,8 @@ from quad_mj.types import (
 from quad_mj.workspace import Field, Workspace
 
 if TYPE_CHECKING:
-    from quad_mj.airframe import Airframe
     from quad_mj.config import ControllerCfg
+    from quad_mj.vehicle.airframe import Airframe
 
 __all__ = ["SE3", "SE3Params", "se3_step", "attitude_error", "desired_rotation", "WS_SIZE"]
 
@@ -96,14 +96,14 @@ SE3_WS = Workspace("se3", [
     Field("inertia", (3, 3), "kg m^2", "nominal inertia J about the CoM, body frame, row major"),
     Field("tan_tilt", (1,), "-", "tan of the tilt limit"), Field("min_az", (1,), "m/s^2", "lowest a_z"),
     Field("max_ut", (1,), "N", "thrust cap"),
-    Field("out", (8,), "N, N m, rad", "outputs (quad_mj.plant.OUT)"),
+    Field("out", (8,), "N, N m, rad", "outputs (quad_mj.sim.kernels.OUT)"),
     Field("e_R", (3,), "rad", "last attitude error on SO(3), body"),
     Field("e_Omega", (3,), "rad/s", "last angular-velocity error, body"),
 ])
 """The SE(3) controller's workspace."""
 KX, KV, KR, KW, W_M, W_G, W_J, W_TANTILT, W_MINAZ, W_MAXUT, OUT, W_ER, W_EW = SE3_WS.offsets(
     *(f.name for f in SE3_WS.fields))
-O_UT, O_TX, O_TY, O_TZ, O_ROLLD, O_PITCHD, O_YAWD, O_SAT = range(8)  # within out (quad_mj.plant.OUT)
+O_UT, O_TX, O_TY, O_TZ, O_ROLLD, O_PITCHD, O_YAWD, O_SAT = range(8)  # within out (quad_mj.sim.kernels.OUT)
 WS_SIZE = SE3_WS.size
 
 

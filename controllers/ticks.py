@@ -3,9 +3,9 @@
 Every compiled controller tick has the signature ``tick(st, so, ref, ro, ws, wo)``: the
 state at st[so:so+20] (:data:`quad_mj.types.STATE`), the reference at ref[ro:ro+12]
 (:data:`quad_mj.types.REF`), the controller's own workspace at ws[wo:]; it writes the
-controller's ``out`` field (:data:`quad_mj.plant.OUT`) and allocates nothing.
+controller's ``out`` field (:data:`quad_mj.sim.kernels.OUT`) and allocates nothing.
 :func:`controller_tick` runs kind ``k`` of :data:`BUILTIN`; the runner's generated step
-(:mod:`quad_mj.stepgen`) extends it with user kernels numbered from ``len(BUILTIN)``.
+(:mod:`quad_mj.sim.stepgen`) extends it with user kernels numbered from ``len(BUILTIN)``.
 """
 
 from __future__ import annotations

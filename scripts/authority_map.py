@@ -20,7 +20,7 @@ from pathlib import Path
 import numpy as np
 
 from quad_mj.config import load_config
-from quad_mj.simulation import Simulation
+from quad_mj.sim.simulation import Simulation
 
 
 def _f(v: str) -> float:

@@ -2,7 +2,7 @@
 
 For each airframe hovering level (hover thrusts applied) in a horizontal wind along body +x, and
 climbing at the same speed in still air, prints the body drag (MuJoCo's fluid model on the
-airframe's fluid elements, :mod:`quad_mj.drag`) and the rotor drag (-k_r T_i times the in-plane
+airframe's fluid elements, :mod:`quad_mj.plant.drag`) and the rotor drag (-k_r T_i times the in-plane
 airspeed), in N and as a fraction of the weight, and the agreement of the kernel with MuJoCo's own
 ``qfrc_passive`` (opt.wind set) over random states.
 
@@ -16,9 +16,9 @@ import argparse
 import mujoco
 import numpy as np
 
-from quad_mj.airframe import airframe_from_model, load_model
-from quad_mj.drag import AIR_DENSITY, AIR_VISCOSITY, DragCfg, drag_loads, drag_params
 from quad_mj.paths import resolve_model
+from quad_mj.plant.drag import AIR_DENSITY, AIR_VISCOSITY, DragCfg, drag_loads, drag_params
+from quad_mj.vehicle.airframe import airframe_from_model, load_model
 
 NAMES = ("paper_quad", "x2", "cf2", "x250", "hex_x")
 

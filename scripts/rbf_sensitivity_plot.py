@@ -21,7 +21,7 @@ from typing import Any
 import numpy as np
 from matplotlib.figure import Figure
 
-from quad_mj.sweeps import read_results
+from quad_mj.studies.sweeps import read_results
 
 KEYS = ("controller.rbf.sigma", "controller.rbf.centers", "controller.rbf.eta_scale", "controller.rbf.w_max")
 LABELS = {"controller.rbf.sigma": "sigma", "controller.rbf.centers": "centres",

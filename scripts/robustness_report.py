@@ -19,7 +19,7 @@ from typing import Any
 
 import yaml
 
-from quad_mj.sweeps import read_results
+from quad_mj.studies.sweeps import read_results
 
 CONTROLLERS = ("gftsm_rbf", "gftsm", "pid", "se3")
 LABEL = {"gftsm_rbf": "GFTSM-RBF", "gftsm": "GFTSM", "pid": "PID", "se3": "SE(3)"}

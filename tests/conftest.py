@@ -14,9 +14,9 @@ import mujoco
 import numpy as np
 import pytest
 
-from quad_mj.airframe import Airframe, airframe_from_model, load_model
 from quad_mj.controllers.base import Controller
 from quad_mj.paths import models_dir
+from quad_mj.vehicle.airframe import Airframe, airframe_from_model, load_model
 
 # Ray instances the tests start stay on loopback: with this, Ray's single-node mode uses 127.0.0.1
 # instead of the machine's own address (the two-node cluster test sets it per process)

@@ -13,9 +13,9 @@ import numpy as np
 import pytest
 from conftest import PAPER_ARM, PAPER_INERTIA, PAPER_MASS, PAPER_YAW_PER_N, G, quad_mjcf
 
-from quad_mj.airframe import airframe_from_model, load_model
 from quad_mj.errors import ModelError
 from quad_mj.paths import resolve_model
+from quad_mj.vehicle.airframe import airframe_from_model, load_model
 
 
 # ---------------------------------------------------------------------------- the paper's model

@@ -103,7 +103,7 @@ def test_numpy_numbers_and_arrays_are_taken_as_the_python_values():
 
 
 def test_a_config_changed_after_validation_is_validated_again_by_simulation():
-    from quad_mj.simulation import Simulation
+    from quad_mj.sim.simulation import Simulation
 
     for key, value, piece in [("physics_hz", 0, "sim.physics_hz: must be in"),
                               ("log_every", 0, "sim.log_every: must be >= 1")]:
@@ -188,7 +188,7 @@ def test_compare_writes_what_the_cli_writes(tmp_path, monkeypatch):
 
 
 def test_sweep_returns_the_rows_of_results_csv(tmp_path):
-    from quad_mj.sweeps import read_results
+    from quad_mj.studies.sweeps import read_results
 
     spec = {"set": {"sim.duration": 1.0}, "grid": {"disturbance.scale": [0.5, 1.0]}}
     res = quad_mj.sweep(spec, out=tmp_path / "s", workers=1)
@@ -233,7 +233,8 @@ _BAD_ARGUMENTS = [
     ("sweep", {"batch": "2"}, "--batch: must be an integer >= 1, got '2'"),
     ("sweep", {"out": 5}, "out: expected a folder path (str or os.PathLike), got 5"),
     ("sweep", {"progress": 5}, "progress: expected a callable or None, got 5"),
-    ("sweep", {"executor": 5}, "executor: expected 'local', 'ray' or an executor object (quad_mj.executors), got 5"),
+    ("sweep", {"executor": 5},
+     "executor: expected 'local', 'ray' or an executor object (quad_mj.studies.executors), got 5"),
 ]
 
 
@@ -242,13 +243,13 @@ _BAD_ARGUMENTS = [
 def test_arguments_of_the_wrong_type_are_one_line_errors_before_anything_flies(tmp_path, monkeypatch, call, kwargs,
                                                                                 message):
     import quad_mj.api
-    import quad_mj.sweeps
+    import quad_mj.studies.sweeps
 
     def fly(*args, **kw):
         raise AssertionError("flew before checking the arguments")
 
     monkeypatch.setattr(quad_mj.api, "_simulate", fly)
-    monkeypatch.setattr(quad_mj.sweeps, "execute", fly)
+    monkeypatch.setattr(quad_mj.studies.sweeps, "execute", fly)
     monkeypatch.chdir(tmp_path)
     if call == "sweep":
         kwargs = {"spec": _SPEC, **kwargs}

@@ -18,16 +18,16 @@ import re
 import numpy as np
 import pytest
 
-from quad_mj.airframe import airframe_from_model, load_model
+from quad_mj.analysis.metrics import compute_metrics
 from quad_mj.apps.cli import main
 from quad_mj.config import load_config
 from quad_mj.controllers.cascade import authority_tilt_limit, surface_decel
 from quad_mj.errors import ConfigError, ModelError
-from quad_mj.flyability import judge
-from quad_mj.metrics import compute_metrics
-from quad_mj.mixer import HOLD_LIFT, Mixer, holds_collective
 from quad_mj.paths import bundled_models, models_dir
-from quad_mj.simulation import Simulation
+from quad_mj.sim.simulation import Simulation
+from quad_mj.vehicle.airframe import airframe_from_model, load_model
+from quad_mj.vehicle.flyability import judge
+from quad_mj.vehicle.mixer import HOLD_LIFT, Mixer, holds_collective
 
 MODELS = bundled_models()
 
@@ -234,7 +234,7 @@ def test_a_held_collective_is_never_raised_to_make_room_for_torque():
     held = Mixer(af)
     free = Mixer(af)
     free.hold = False
-    from quad_mj.mixer import fill_mixer
+    from quad_mj.vehicle.mixer import fill_mixer
 
     fill_mixer(free.buf, 0, free.P, free.lo, free.hi, False)
     ut, ty = af.weight, 3.0  # 3 N m of pitch; the hover authority is 1.82 N m

@@ -5,11 +5,11 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from quad_mj.batch import BatchSimulation, group_key, run_batched
 from quad_mj.config import load_config
 from quad_mj.errors import ConfigError
-from quad_mj.plant import L_REF
-from quad_mj.simulation import Simulation
+from quad_mj.sim.batch import BatchSimulation, group_key, run_batched
+from quad_mj.sim.kernels import L_REF
+from quad_mj.sim.simulation import Simulation
 
 
 def _cfgs():
@@ -67,7 +67,7 @@ def test_run_batched_groups_and_returns_every_run_once():
 def test_a_reducer_sees_views_with_the_metrics_of_the_copies():
     """run_batched(reduce=...) hands the reducer views of the group's arena (no 5 MB copy per run):
     the same numbers, and so the same metrics, as the copied log."""
-    from quad_mj.metrics import compute_metrics
+    from quad_mj.analysis.metrics import compute_metrics
 
     cfgs = _cfgs()[:2]
     copies = BatchSimulation(cfgs).run()
@@ -131,7 +131,7 @@ def test_vehicles_with_colliding_geoms_do_not_touch_each_other(tmp_path):
 def test_a_vehicle_that_can_touch_the_world_flies_one_per_model(tmp_path):
     """Contacts with the floor would enter one solver with every lane's (round-off couples them):
     a batch is refused naming the geoms, and run_batched and the sweep fly such runs one by one."""
-    from quad_mj.groups import LanesCoupledError
+    from quad_mj.vehicle.groups import LanesCoupledError
 
     cfgs = _bumper_cfgs(_bumper_quad(tmp_path, floor=True), 3, "sim.floor_lift=false")  # on the floor
     with pytest.raises(LanesCoupledError, match=r"scene\.xml: its geom 'bumper' can touch geom 'floor'"):

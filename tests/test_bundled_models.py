@@ -4,7 +4,7 @@ the paper's scenario; and one vehicle written in both actuation styles is the sa
 
 The expected mass, inertia and allocation are computed here from the numbers and the
 geometry in each model's README (parts tables, rotor positions, gears), independently of
-MuJoCo's inertia computation and of ``quad_mj.airframe``.
+MuJoCo's inertia computation and of ``quad_mj.vehicle.airframe``.
 """
 
 from __future__ import annotations
@@ -18,13 +18,13 @@ import numpy as np
 import pytest
 from conftest import PAPER_ARM, PAPER_INERTIA, PAPER_MASS, PAPER_YAW_PER_N, G, quad_mjcf
 
-from quad_mj.airframe import Airframe, airframe_from_model, load_model
+from quad_mj.analysis.metrics import compute_metrics
 from quad_mj.config import load_config
 from quad_mj.errors import ModelError
-from quad_mj.metrics import compute_metrics
-from quad_mj.mixer import Mixer
 from quad_mj.paths import bundled_models
-from quad_mj.simulation import Simulation
+from quad_mj.sim.simulation import Simulation
+from quad_mj.vehicle.airframe import Airframe, airframe_from_model, load_model
+from quad_mj.vehicle.mixer import Mixer
 
 MODELS = bundled_models()
 NAMES = sorted(MODELS)

@@ -16,9 +16,9 @@ import math
 import numpy as np
 import pytest
 
+from quad_mj.analysis.metrics import compute_metrics, format_summary
 from quad_mj.config import load_config
-from quad_mj.metrics import compute_metrics, format_summary
-from quad_mj.simulation import Simulation
+from quad_mj.sim.simulation import Simulation
 
 pytestmark = pytest.mark.slow
 

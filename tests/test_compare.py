@@ -33,7 +33,7 @@ def test_compare_takes_the_paper_pair_and_the_baselines(tmp_path: Path, capsys: 
 @pytest.mark.slow
 def test_comparison_figures_draw_one_line_per_controller(tmp_path: Path, monkeypatch: pytest.MonkeyPatch):
     """Every stacked figure gets one series per controller (plus the reference where it has one)."""
-    from quad_mj import figures
+    from quad_mj.analysis import figures
 
     seen: dict[str, list[str]] = {}
     real = figures._stacked

@@ -10,8 +10,8 @@ from pathlib import Path
 
 import pytest
 
-from quad_mj.metrics import METRIC_DOCS
-from quad_mj.results import LOG_FIELDS
+from quad_mj.analysis.metrics import METRIC_DOCS
+from quad_mj.analysis.results import LOG_FIELDS
 
 ROOT = Path(__file__).resolve().parents[1]
 README = (ROOT / "README.md").read_text()

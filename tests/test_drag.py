@@ -12,8 +12,9 @@ import mujoco
 import numpy as np
 import pytest
 
-from quad_mj.airframe import airframe_from_model, load_model
-from quad_mj.drag import (
+from quad_mj.errors import ModelError
+from quad_mj.paths import models_dir, resolve_model
+from quad_mj.plant.drag import (
     AIR_DENSITY,
     AIR_VISCOSITY,
     DragCfg,
@@ -22,8 +23,7 @@ from quad_mj.drag import (
     fluid_elements,
     geom_semiaxes,
 )
-from quad_mj.errors import ModelError
-from quad_mj.paths import models_dir, resolve_model
+from quad_mj.vehicle.airframe import airframe_from_model, load_model
 
 BUNDLED = ("paper_quad", "x2", "cf2", "x250", "hex_x")
 

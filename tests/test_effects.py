@@ -8,10 +8,12 @@ import mujoco
 import numpy as np
 import pytest
 
-from quad_mj.airframe import airframe_from_model, load_model
 from quad_mj.config import load_config
-from quad_mj.drag import DragCfg, drag_loads, drag_params
-from quad_mj.effects import (
+from quad_mj.paths import resolve_model
+from quad_mj.plant.drag import DragCfg, drag_loads, drag_params
+from quad_mj.plant.sensors import Sensors, sense_tick
+from quad_mj.plant.wind import Wind
+from quad_mj.sim.effects import (
     NOISE_PER_TICK,
     TRUE,
     Effects,
@@ -21,9 +23,7 @@ from quad_mj.effects import (
     effects_unsense,
     uses_native_fluid,
 )
-from quad_mj.paths import resolve_model
-from quad_mj.sensors import Sensors, sense_tick
-from quad_mj.wind import Wind
+from quad_mj.vehicle.airframe import airframe_from_model, load_model
 
 
 def _setup(overrides: list[str], model: str = "paper_quad"):

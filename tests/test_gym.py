@@ -18,7 +18,7 @@ gym = pytest.importorskip("gymnasium", reason="the gym extra is not installed (p
 import quad_mj.gym as qg  # noqa: E402
 from quad_mj.errors import ConfigError, ModelError  # noqa: E402
 from quad_mj.gym import kernels as K  # noqa: E402
-from quad_mj.simulation import Simulation  # noqa: E402
+from quad_mj.sim.simulation import Simulation  # noqa: E402
 
 
 def _rollout(env, actions):
@@ -33,7 +33,7 @@ def _rollout(env, actions):
 
 
 def test_importing_quad_mj_does_not_import_gymnasium():
-    code = "import sys, quad_mj, quad_mj.simulation, quad_mj.config; print('gymnasium' in sys.modules)"
+    code = "import sys, quad_mj, quad_mj.sim.simulation, quad_mj.config; print('gymnasium' in sys.modules)"
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
     assert out.stdout.strip() == "False"
 

@@ -13,13 +13,13 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from quad_mj.airframe import airframe_from_model, load_model
 from quad_mj.config import ControllerCfg, load_config
 from quad_mj.controllers.cascade import ALPHA, BETA, DELTA, ETADT, LAM, LZ
 from quad_mj.controllers.gftsm_rbf import GFTSMRBF, ROBUST_OPTIONS, GFTSMRBFRobust, robust_cfg
 from quad_mj.controllers.lag import ActuatorsCfg, crossover, lag_plan, scaled_gains
 from quad_mj.controllers.rbf import RBFCfg, RBFNetwork
 from quad_mj.paths import resolve_model
+from quad_mj.vehicle.airframe import airframe_from_model, load_model
 
 FIXTURE = Path(__file__).parent / "fixtures" / "x12_30ms.xml"
 
@@ -211,7 +211,7 @@ def test_bad_robust_keys_are_one_line_errors(key, value, msg):
 
 def test_inspect_reports_the_motor_time_constant_the_rule_and_its_check(capsys):
     from quad_mj.apps.cli import main
-    from quad_mj.flyability import TAU_FAIL, TAU_OK, judge
+    from quad_mj.vehicle.flyability import TAU_FAIL, TAU_OK, judge
 
     assert main(["inspect", str(FIXTURE)]) == 0
     out = capsys.readouterr().out

@@ -13,8 +13,8 @@ import pytest
 
 from quad_mj.config import load_config
 from quad_mj.errors import ConfigError
-from quad_mj.simulation import Simulation
-from quad_mj.wind import GustCfg, gust_profile
+from quad_mj.plant.wind import GustCfg, gust_profile
+from quad_mj.sim.simulation import Simulation
 
 BASE = ["sim.duration=3", "trajectory.kind=hover", "disturbance.enabled=false", "drag.rotor=true"]
 

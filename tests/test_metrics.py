@@ -8,7 +8,7 @@ import math
 import numpy as np
 import pytest
 
-from quad_mj.metrics import METRIC_DOCS, compute_metrics, format_summary, metrics_table, wrap_angle
+from quad_mj.analysis.metrics import METRIC_DOCS, compute_metrics, format_summary, metrics_table, wrap_angle
 
 DT = 0.001
 
@@ -229,7 +229,7 @@ def test_wrap_angle_is_pi_minus_mod_2pi_bit_for_bit() -> None:
 
 def test_time_windows_as_slices_give_the_same_metrics_as_masks(monkeypatch: pytest.MonkeyPatch) -> None:
     """Windows of a sorted time column are slices (fast); the general masks select the same samples."""
-    import quad_mj.metrics as qm
+    import quad_mj.analysis.metrics as qm
 
     t = times()
     e = np.column_stack([0.01 * np.sin(3 * t), 0.02 * np.cos(2 * t), np.where(t < 7.0, 0.0, 0.05 * np.exp(-(t - 7.0)))])

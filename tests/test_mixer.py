@@ -6,9 +6,9 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from quad_mj.airframe import airframe_from_model, load_model
-from quad_mj.mixer import Mixer
 from quad_mj.paths import bundled_models
+from quad_mj.vehicle.airframe import airframe_from_model, load_model
+from quad_mj.vehicle.mixer import Mixer
 
 
 @pytest.fixture

@@ -13,13 +13,13 @@ import mujoco
 import numpy as np
 import pytest
 
-from quad_mj.airframe import airframe_from_model, load_model
-from quad_mj.batch import BatchSimulation
+from quad_mj.analysis.metrics import compute_metrics
 from quad_mj.config import load_config
 from quad_mj.errors import ConfigError, ModelError
-from quad_mj.metrics import compute_metrics
 from quad_mj.paths import resolve_model
-from quad_mj.simulation import Simulation
+from quad_mj.sim.batch import BatchSimulation
+from quad_mj.sim.simulation import Simulation
+from quad_mj.vehicle.airframe import airframe_from_model, load_model
 
 TAU = 0.02  # s
 PAPER = resolve_model("paper_quad")
@@ -186,7 +186,7 @@ def test_batched_runs_get_the_same_motors_as_solo_runs():
 
 
 def test_results_keep_thrust_applied_in_npz_and_csv(tmp_path):
-    from quad_mj.results import csv_columns, load_log, save_log
+    from quad_mj.analysis.results import csv_columns, load_log, save_log
 
     log = Simulation(load_config(None, [("plant.motor_tau", TAU), ("sim.duration", 0.5)])).run()
     cols = csv_columns(log)

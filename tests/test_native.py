@@ -1,4 +1,4 @@
-"""The native control callback (quad_mj.native): the same numbers as a Python callback,
+"""The native control callback (quad_mj.sim.native): the same numbers as a Python callback,
 solo and from two threads at once, errors recorded instead of raised, the registry's
 refusals, the on-disk cache, and mujoco.rollout driving it."""
 
@@ -16,14 +16,14 @@ import mujoco
 import numpy as np
 import pytest
 
-from quad_mj import native
-from quad_mj.batch import BatchSimulation
 from quad_mj.config import load_config
 from quad_mj.errors import DivergenceError
 from quad_mj.jit import JIT, njit
 from quad_mj.paths import resolve_model
-from quad_mj.runner import Runner
-from quad_mj.simulation import Simulation
+from quad_mj.sim import native
+from quad_mj.sim.batch import BatchSimulation
+from quad_mj.sim.runner import Runner
+from quad_mj.sim.simulation import Simulation
 
 pytestmark = pytest.mark.skipif(not JIT, reason="the native callback needs numba")
 
@@ -362,7 +362,7 @@ def test_the_compiled_callback_is_cached_across_processes(tmp_path: Path) -> Non
     script = tmp_path / "steps.py"
     script.write_text(textwrap.dedent("""
         import json, sys
-        from quad_mj import native
+        from quad_mj.sim import native
         from quad_mj.jit import njit
 
         @njit

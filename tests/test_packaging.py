@@ -93,7 +93,7 @@ def test_the_installed_wheels_console_script_runs_with_its_dependencies_resolved
 
 def test_the_wheel_holds_the_packages_models_and_configs(wheel):
     names = set(zipfile.ZipFile(wheel).namelist())
-    for f in ("quad_mj/simulation.py", "quad_mj/controllers/cascade.py", "quad_mj/apps/cli.py",
+    for f in ("quad_mj/sim/simulation.py", "quad_mj/controllers/cascade.py", "quad_mj/apps/cli.py",
               "quad_mj/apps/viewer/app.py", "quad_mj/gym/env.py",
               "quad_mj/models/paper_quad/scene.xml", "quad_mj/models/paper_quad/quad.xml",
               "quad_mj/models/hex_x/scene.xml", "quad_mj/configs/paper.yaml",

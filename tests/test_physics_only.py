@@ -1,4 +1,4 @@
-"""The physics-only model (quad_mj.physics_only): the visual geoms go, the flight stays
+"""The physics-only model (quad_mj.vehicle.physics_only): the visual geoms go, the flight stays
 bit-identical, and everything that may matter to the physics is kept."""
 
 from __future__ import annotations
@@ -9,9 +9,9 @@ import mujoco
 import numpy as np
 import pytest
 
-from quad_mj import physics_only
 from quad_mj.errors import ModelError
 from quad_mj.paths import models_dir
+from quad_mj.vehicle import physics_only
 
 # what each bundled airframe's MJCF declares as pure visuals (contype = conaffinity = 0 and a
 # mass the compiler does not use): its README and comments name them

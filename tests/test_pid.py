@@ -10,11 +10,11 @@ import re
 import numpy as np
 import pytest
 
+from quad_mj.analysis.metrics import compute_metrics
 from quad_mj.config import load_config
 from quad_mj.controllers.pid import I_FACTOR_RATE, PID
 from quad_mj.errors import ConfigError
-from quad_mj.metrics import compute_metrics
-from quad_mj.simulation import Simulation
+from quad_mj.sim.simulation import Simulation
 
 
 def _ctrl(af, *over: str, dt: float = 1e-3) -> PID:

@@ -13,7 +13,7 @@ from conftest import PAPER_MASS, G, HoldController, quad_mjcf, quat_zyx, rot_zyx
 
 from quad_mj.config import load_config
 from quad_mj.errors import ConfigError
-from quad_mj.simulation import Simulation
+from quad_mj.sim.simulation import Simulation
 
 DT = 0.001
 

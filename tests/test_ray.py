@@ -11,8 +11,8 @@ import pytest
 
 ray = pytest.importorskip("ray")
 
-from quad_mj import sweeps as sw  # noqa: E402
-from quad_mj.executors import LocalExecutor, RayExecutor  # noqa: E402
+from quad_mj.studies import sweeps as sw  # noqa: E402
+from quad_mj.studies.executors import LocalExecutor, RayExecutor  # noqa: E402
 
 pytestmark = pytest.mark.ray  # starts a local Ray instance (README 'Tests': the tiers)
 

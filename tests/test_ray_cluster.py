@@ -29,7 +29,7 @@ import pytest
 
 pytest.importorskip("ray")
 
-from quad_mj.sweeps import read_results  # noqa: E402
+from quad_mj.studies.sweeps import read_results  # noqa: E402
 
 pytestmark = pytest.mark.ray_cluster
 

@@ -12,9 +12,9 @@ import numpy as np
 import pytest
 from conftest import HoldController
 
-from quad_mj.batch import BatchSimulation
 from quad_mj.config import load_config
-from quad_mj.simulation import Simulation
+from quad_mj.sim.batch import BatchSimulation
+from quad_mj.sim.simulation import Simulation
 
 HOVER = ["trajectory.kind=hover", "sim.initial_position=[0, 0, 1]", "disturbance.enabled=false",
          "events.mass_drop.enabled=false"]

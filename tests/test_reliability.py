@@ -20,11 +20,11 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from quad_mj.analysis.results import load_log
 from quad_mj.apps.cli import main
 from quad_mj.config import load_config
 from quad_mj.errors import ConfigError, QuadMjError
-from quad_mj.results import load_log
-from quad_mj.simulation import Simulation
+from quad_mj.sim.simulation import Simulation
 
 QUAD_MJ = str(Path(sys.executable).parent / "quad-mj")
 RUN_FILES = {"log.npz", "log.csv", "metrics.json", "config.yaml"}
@@ -88,7 +88,7 @@ def test_eight_parallel_runs_keep_eight_complete_folders(tmp_path):
 
 
 def test_an_out_in_use_is_refused_before_simulating(tmp_path, monkeypatch, capsys):
-    from quad_mj.results import RunFolder
+    from quad_mj.analysis.results import RunFolder
 
     monkeypatch.chdir(tmp_path)
     holder = RunFolder("res", "gftsm_rbf")  # as a run simulating into --out res holds it
@@ -134,7 +134,7 @@ def test_a_full_disk_names_the_file_it_could_not_write(tmp_path, monkeypatch, ca
     def full(fd: int) -> None:
         raise OSError(errno.ENOSPC, "No space left on device")  # as a write or fsync on a full disk: no filename
 
-    monkeypatch.setattr("quad_mj.results.os.fsync", full)
+    monkeypatch.setattr("quad_mj.analysis.results.os.fsync", full)
     rc, _, err = _cli(capsys, "run", "--quiet", "--set", "sim.duration=0.2", "--out", "res")
     assert rc == 2
     _one_error_line(err, "log.npz: No space left on device")
@@ -351,7 +351,7 @@ def test_a_divergence_names_the_first_bad_quantity_and_its_time(tmp_path, monkey
 def test_a_batched_divergence_reports_the_solo_time(tmp_path):
     """In a batched sweep group a MuJoCo reset would move every vehicle: the group flies one by
     one instead, so the diverged run reports the same time as alone (inside the run)."""
-    from quad_mj.sweeps import expand, parse_sweep, run_group, run_one
+    from quad_mj.studies.sweeps import expand, parse_sweep, run_group, run_one
 
     spec = parse_sweep({"set": {"sim.duration": 3.0}, "grid": {"disturbance.scale": [1.0, 1e300, 2.0]}})
     runs = expand(spec)
@@ -376,7 +376,7 @@ def test_absurd_values_are_one_line_exit_2(tmp_path, monkeypatch, capsys, settin
 
 
 def test_the_memory_a_run_needs_is_checked_before_allocating(monkeypatch):
-    from quad_mj import runner, simulation
+    from quad_mj.sim import runner, simulation
 
     monkeypatch.setattr(runner, "available_memory", lambda: 10 * 2**20)  # 10 MiB free
     with pytest.raises(ConfigError, match=r"sim\.duration: the log \(20001 samples x 35 columns\) needs about "
@@ -789,8 +789,8 @@ def test_a_full_disk_while_a_sweep_appends_its_rows_names_results_csv(tmp_path, 
     naming the file, the rows before it kept."""
     import csv as _csv
 
-    from quad_mj import sweeps as sw
-    from quad_mj.executors import LocalExecutor
+    from quad_mj.studies import sweeps as sw
+    from quad_mj.studies.executors import LocalExecutor
 
     spec = sw.parse_sweep({"set": {"sim.duration": 0.5}, "repeat_over": {"controller.name": ["pid", "se3"]}})
     plan = sw.plan(spec, tmp_path / "out")

@@ -9,9 +9,9 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from quad_mj.analysis.figures import comparison_figures, single_run_figures
+from quad_mj.analysis.results import LOG_FIELDS, load_log, save_log, write_json, write_text
 from quad_mj.errors import QuadMjError
-from quad_mj.figures import comparison_figures, single_run_figures
-from quad_mj.results import LOG_FIELDS, load_log, save_log, write_json, write_text
 
 PNG_SIGNATURE = b"\x89PNG\r\n\x1a\n"
 
@@ -175,7 +175,7 @@ def test_single_run_and_empty_logs_do_not_crash(tmp_path: Path) -> None:
 
 
 def test_plot_decimation_keeps_the_envelope() -> None:
-    from quad_mj.figures import _minmax
+    from quad_mj.analysis.figures import _minmax
 
     t = np.arange(100_003) * 1e-3
     y = np.sin(t) + 0.1 * (-1.0) ** np.arange(t.size)  # chattering on a slow signal

@@ -10,11 +10,11 @@ import mujoco
 import numpy as np
 import pytest
 
-from quad_mj.airframe import airframe_from_model, apply_com_offset, apply_mismatch, load_model
 from quad_mj.apps.cli import main
 from quad_mj.config import load_config
 from quad_mj.errors import ConfigError
-from quad_mj.sweeps import expand, parse_sweep
+from quad_mj.studies.sweeps import expand, parse_sweep
+from quad_mj.vehicle.airframe import airframe_from_model, apply_com_offset, apply_mismatch, load_model
 
 
 def test_every_new_section_is_off_by_default():
@@ -129,7 +129,7 @@ def test_the_new_keys_sweep_and_randomize(tmp_path):
 
 
 def test_integers_draws_cover_both_ends_and_round_trip():
-    from quad_mj.sweeps import Distribution
+    from quad_mj.studies.sweeps import Distribution
 
     d = Distribution("integers", 2.0, 4.0)
     rng = np.random.default_rng(0)

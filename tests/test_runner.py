@@ -13,16 +13,16 @@ import numpy as np
 import pytest
 
 import quad_mj
-from quad_mj import plant
-from quad_mj.batch import BatchSimulation
+from quad_mj.analysis.results import log_docs_table
 from quad_mj.config import load_config
 from quad_mj.controllers.base import get_controller, runs_compiled
 from quad_mj.errors import ConfigError
 from quad_mj.logspec import L_MASS_AFTER_WRENCH, L_THRUST, L_WRENCH_NU, LOG, log_columns
-from quad_mj.mixer import M_PCOLS, MIXER
-from quad_mj.results import log_docs_table
-from quad_mj.runner import Runner
-from quad_mj.simulation import Simulation
+from quad_mj.sim import kernels as plant
+from quad_mj.sim.batch import BatchSimulation
+from quad_mj.sim.runner import Runner
+from quad_mj.sim.simulation import Simulation
+from quad_mj.vehicle.mixer import M_PCOLS, MIXER
 
 ROOT = Path(__file__).resolve().parents[1]
 README = (ROOT / "README.md").read_text()
@@ -104,7 +104,7 @@ def test_the_native_callback_gives_the_python_callback_bit_for_bit(name):
 def test_groups_on_threads_give_the_same_logs_as_one_by_one():
     """run_batched(threads=True): groups stepped natively from two threads at once (the GIL
     released in mj_step), each log bit-identical to the vehicle flown alone."""
-    from quad_mj.batch import run_batched
+    from quad_mj.sim.batch import run_batched
 
     cfgs = [load_config(None, [f"controller.name={n}", *SHORT, f"disturbance.scale={k}"])
             for n, k in zip(BUILTINS, (0.5, 1.0, 1.5, 2.0))]
@@ -128,7 +128,7 @@ def test_a_batch_mixes_compiled_and_python_lanes_and_each_flies_as_alone():
 
 
 def test_every_builtin_runs_compiled_in_the_step_of_its_own_kernel():
-    """A run compiles only its controller's kernel (quad_mj.stepgen): the two GFTSM controllers share
+    """A run compiles only its controller's kernel (quad_mj.sim.stepgen): the two GFTSM controllers share
     the cascade's step, pid and se3 have their own; a batch of all four has one step with all three."""
     sims = {n: Simulation(load_config(None, [f"controller.name={n}", "sim.duration=0.01"])) for n in BUILTINS}
     assert all(s.compiled for s in sims.values())
@@ -176,7 +176,8 @@ def test_the_mixer_layout_is_linear_in_nu_as_its_kernels_index_it():
 def test_no_kernel_indexes_a_workspace_with_a_literal_offset():
     """Kernels add named offsets to their base (st[so + S_X], ws[wo + KX + i]); a bare number
     right after the base would be an undeclared layout."""
-    files = ["src/quad_mj/plant.py", "src/quad_mj/_step.py", "src/quad_mj/mixer.py", "controllers/cascade.py",
+    files = ["src/quad_mj/sim/kernels.py", "src/quad_mj/sim/step.py", "src/quad_mj/vehicle/mixer.py",
+             "controllers/cascade.py",
              "controllers/pid.py", "controllers/se3.py", "controllers/filters.py", "controllers/rbf.py",
              "controllers/ticks.py"]
     bad = []
@@ -237,7 +238,7 @@ def test_a_user_compiled_controller_flies_in_the_viewer(user_module):
 
 
 def test_editing_the_user_kernel_compiles_a_new_step(tmp_path):
-    from quad_mj.stepgen import step_module
+    from quad_mj.sim.stepgen import step_module
 
     names = []
     for gain in ("0.05", "0.06"):
@@ -252,7 +253,7 @@ def test_editing_the_user_kernel_compiles_a_new_step(tmp_path):
 
 def test_a_kernel_that_is_not_module_level_is_one_config_error(user_module):
     from quad_mj.jit import njit
-    from quad_mj.stepgen import step_module
+    from quad_mj.sim.stepgen import step_module
 
     @njit
     def local_tick(st, so, ref, ro, ws, wo):

@@ -1,4 +1,4 @@
-"""Mesh geoms of a user's MJCF are drawn where the MJCF puts them (quad_mj.scene_mesh, which
+"""Mesh geoms of a user's MJCF are drawn where the MJCF puts them (quad_mj.vehicle.scene_mesh, which
 the viewer draws the airframe with): MuJoCo re-centres a mesh on its centroid at compile
 time and moves the geom's pose to match; the drawn mesh must undo nothing and add nothing."""
 
@@ -8,7 +8,7 @@ import mujoco
 import numpy as np
 import pytest
 
-from quad_mj.scene_mesh import geom_mesh, vehicle_meshes
+from quad_mj.vehicle.scene_mesh import geom_mesh, vehicle_meshes
 
 # an off-centre box 0.2 x 0.1 x 0.05 m with one corner at the file's origin, as an .obj file
 _OBJ_V = [(x, y, z) for x in (0.0, 0.2) for y in (0.0, 0.1) for z in (0.0, 0.05)]
@@ -63,8 +63,8 @@ def test_a_mesh_without_data_is_skipped():
 
 @pytest.mark.parametrize("name", ["x2", "paper_quad"])
 def test_bundled_airframes_are_drawable(name):
-    from quad_mj.airframe import airframe_from_model, load_model
     from quad_mj.paths import bundled_models
+    from quad_mj.vehicle.airframe import airframe_from_model, load_model
 
     p = bundled_models()[name]
     m = load_model(p)

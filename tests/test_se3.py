@@ -12,12 +12,12 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from quad_mj.analysis.metrics import compute_metrics
 from quad_mj.config import load_config
 from quad_mj.controllers.base import get_controller, load_module
 from quad_mj.controllers.se3 import SE3, attitude_error, desired_rotation
 from quad_mj.errors import ConfigError
-from quad_mj.metrics import compute_metrics
-from quad_mj.simulation import Simulation
+from quad_mj.sim.simulation import Simulation
 from quad_mj.types import RefSample, State
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -229,8 +229,8 @@ def test_wrench_equals_rotorpys_se3control(model, gains):
     """Same states, references and gains: quad-mj's se3 and RotorPy 3.0.0's SE3Control (through
     examples/rotorpy_se3.py) give the same thrust and torques, when the reference yaw rate is 0
     (RotorPy's w_des = (0, 0, psi_d') is then Lee's R^T R_d Omega_d too)."""
-    from quad_mj.airframe import airframe_from_model, load_model
     from quad_mj.paths import resolve_model
+    from quad_mj.vehicle.airframe import airframe_from_model, load_model
 
     path = resolve_model(model)
     af = airframe_from_model(load_model(path), str(path))

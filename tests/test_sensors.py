@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 from quad_mj.errors import ConfigError
-from quad_mj.sensors import PRESETS, Sensors, SensorsCfg
+from quad_mj.plant.sensors import PRESETS, Sensors, SensorsCfg
 
 
 def _states(n: int, seed: int = 3) -> np.ndarray:
@@ -121,7 +121,7 @@ def test_bad_sensor_settings_are_refused_by_key(cfg: SensorsCfg, match: str) -> 
 def test_the_lane_kernel_gives_the_bits_of_the_separate_arrays_one() -> None:
     """sense_lane on one lane block (levels | bias | ring, at an offset inside a bigger workspace,
     noise rows of a per-chunk array) equals sense_tick on arrays of their own, bit for bit."""
-    from quad_mj.sensors import NP, sense_lane, sense_tick
+    from quad_mj.plant.sensors import NP, sense_lane, sense_tick
 
     cfg = SensorsCfg(preset="onboard", delay_ticks=3)
     n = 400
@@ -144,7 +144,7 @@ def test_the_lane_kernel_gives_the_bits_of_the_separate_arrays_one() -> None:
 @pytest.mark.parametrize("k", [0, 1, 4])
 @pytest.mark.parametrize("width", [1, 7])
 def test_delay_line_is_exactly_k_ticks(k: int, width: int) -> None:
-    from quad_mj.sensors import delay_line
+    from quad_mj.plant.sensors import delay_line
 
     n = 30
     x = np.random.default_rng(k + width).normal(size=(n, width)).reshape(-1)

@@ -18,12 +18,12 @@ import numpy as np
 import pytest
 from conftest import PAPER_MASS, HoldController, quad_mjcf, quat_zyx
 
-import quad_mj.runner as runner
+import quad_mj.sim.runner as runner
 from quad_mj.config import load_config
 from quad_mj.controllers.gftsm import GFTSM
 from quad_mj.controllers.gftsm_rbf import GFTSMRBF
 from quad_mj.errors import ConfigError, DivergenceError
-from quad_mj.simulation import Simulation
+from quad_mj.sim.simulation import Simulation
 
 RATES = ["sim.duration=0.1", "sim.physics_hz=1000", "sim.control_hz=250"]
 
@@ -123,7 +123,7 @@ _NO_JIT_RUN = """
 import sys
 import numpy as np
 from quad_mj.config import load_config
-from quad_mj.simulation import Simulation
+from quad_mj.sim.simulation import Simulation
 log = Simulation(load_config(overrides=sys.argv[2:])).run()
 np.savez(sys.argv[1], **{k: v for k, v in log.items() if isinstance(v, np.ndarray) and v.dtype.kind == "f"})
 """

@@ -1,7 +1,7 @@
 """Start-up: a run compiles only what it uses, says so the first time, and the light paths stay light.
 
 * the generated step names only the run's controller kernels and the effects that are on
-  (quad_mj.stepgen), and its name (the cache key) changes with any of them;
+  (quad_mj.sim.stepgen), and its name (the cache key) changes with any of them;
 * the first run of a step announces the compile (quad_mj.notices) and enters it in the
   cache folder's index; later ones load it silently;
 * ``quad-mj warmup`` compiles what configs need; a read-only warm cache runs;
@@ -20,11 +20,12 @@ from pathlib import Path
 
 import pytest
 
-from quad_mj import notices, stepgen
+from quad_mj import notices
 from quad_mj.config import load_config
 from quad_mj.controllers.ticks import BUILTIN
 from quad_mj.jit import JIT, active_dir
-from quad_mj.simulation import Simulation
+from quad_mj.sim import stepgen
+from quad_mj.sim.simulation import Simulation
 
 ROOT = Path(__file__).resolve().parents[1]
 HEAVY = ("numpy", "mujoco", "numba")
@@ -64,7 +65,7 @@ def test_the_generated_step_names_only_the_runs_controllers_and_effects() -> Non
     assert "import effects_loads" not in src
     src = _source([cascade, se3], drag=True, sensors=False)
     assert "_kind0(" in src and "_kind2(" in src and "pid_step" not in src
-    assert "from quad_mj.effects import effects_loads" in src and "no_sense as effects_sense" in src
+    assert "from quad_mj.sim.effects import effects_loads" in src and "no_sense as effects_sense" in src
     src = _source([], drag=False, sensors=True)  # Python controllers only
     assert "_kind" not in src and "effects_sense, effects_unsense" in src
 
@@ -249,5 +250,7 @@ def test_the_modules_left_out_of_the_cache_key_hold_no_kernel() -> None:
     from quad_mj import jit
 
     for name in jit._NEVER_COMPILED:
-        text = (ROOT / "src" / "quad_mj" / name).read_text()
-        assert "njit" not in text and "import numba" not in text, name
+        path = ROOT / "src" / "quad_mj" / name
+        for f in sorted(path.rglob("*.py")) if path.is_dir() else [path]:
+            text = f.read_text()
+            assert "njit" not in text and "import numba" not in text, f

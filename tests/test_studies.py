@@ -9,10 +9,10 @@ from pathlib import Path
 
 import pytest
 
+from quad_mj.analysis.metrics import METRIC_DOCS
 from quad_mj.config import load_config
-from quad_mj.metrics import METRIC_DOCS
 from quad_mj.paths import resolve_config
-from quad_mj.sweeps import _cell, columns, draw, expand, load_sweep
+from quad_mj.studies.sweeps import _cell, columns, draw, expand, load_sweep
 
 pytestmark = pytest.mark.slow  # builds or starts whole processes (README 'Tests': the tiers)
 
@@ -58,7 +58,7 @@ def test_the_terminal_monte_carlo_flies_the_same_draws_on_paper_terminal():
 
 def test_eta_scale_multiplies_both_loops_adaptation_rates():
     from quad_mj.controllers.cascade import ETADT, CascadeGFTSM
-    from quad_mj.simulation import Simulation
+    from quad_mj.sim.simulation import Simulation
 
     rates = {}
     for k in (1.0, 3.0):

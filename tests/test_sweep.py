@@ -15,10 +15,10 @@ import numpy as np
 import pytest
 import yaml
 
-from quad_mj import sweeps as sw
+from quad_mj.analysis.metrics import METRIC_DOCS
 from quad_mj.errors import ConfigError, QuadMjError
-from quad_mj.executors import LocalExecutor, RayExecutor
-from quad_mj.metrics import METRIC_DOCS
+from quad_mj.studies import sweeps as sw
+from quad_mj.studies.executors import LocalExecutor, RayExecutor
 
 PNG_SIGNATURE = b"\x89PNG\r\n\x1a\n"
 FAST = {"sim.duration": 3.0, "events.mass_drop.time": 1.5}
@@ -273,7 +273,7 @@ def test_resume_skips_finished_runs_and_retries_errors(tmp_path: Path, monkeypat
 @pytest.mark.parametrize("shared", [True, False])
 def test_save_logs_writes_one_folder_per_run(tmp_path: Path, shared: bool) -> None:
     """Workers write the logs; without a shared filesystem (a remote Ray cluster) the parent does."""
-    from quad_mj.results import load_log
+    from quad_mj.analysis.results import load_log
 
     path = write_sweep(tmp_path, {"set": FAST, "grid": {"disturbance.scale": [0.5, 1.0]}})
     ex = LocalExecutor(1)
@@ -410,7 +410,7 @@ def test_cli_sweep_with_plots_and_summary(tmp_path: Path, capsys: pytest.Capture
 
 
 def test_summary_table_statistics(tmp_path: Path) -> None:
-    from quad_mj.sweep_plot import summary_table
+    from quad_mj.studies.plots import summary_table
 
     cols = ["run_id", "sample", "controller.name", "status", "message", "rmse_z", "z_recovery_time",
             "steady_err_z", "chattering_index"]
@@ -550,7 +550,7 @@ def test_integer_draws_are_exact_over_the_whole_int64_range() -> None:
 @pytest.mark.parametrize("workers", [0, 4097, 10**20])
 def test_workers_out_of_range_are_refused_by_every_entry_point(tmp_path: Path, workers: int) -> None:
     import quad_mj
-    from quad_mj.executors import make_executor
+    from quad_mj.studies.executors import make_executor
 
     msg = f"--workers: must be an integer in 1..4096, got {workers}"
     for make in (lambda: LocalExecutor(workers), lambda: make_executor("local", workers=workers),

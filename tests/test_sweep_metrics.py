@@ -1,4 +1,4 @@
-"""Sweeps reduce each run as it flies (a streaming runner and :class:`quad_mj.metrics.MetricsReducer`):
+"""Sweeps reduce each run as it flies (a streaming runner and :class:`quad_mj.analysis.metrics.MetricsReducer`):
 the rows are main's, the metrics are the whole log's but for a sum's last bits.
 
 ``tests/data/sweep_metrics_expected.csv`` is the results.csv of ``tests/data/sweep_metrics.yaml``
@@ -15,13 +15,13 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from quad_mj import sweeps as sw
-from quad_mj.batch import BatchSimulation
+from quad_mj.analysis.metrics import METRIC_DOCS, MetricsReducer, compute_metrics
 from quad_mj.config import load_config
 from quad_mj.errors import ConfigError, QuadMjError
-from quad_mj.executors import LocalExecutor
-from quad_mj.metrics import METRIC_DOCS, MetricsReducer, compute_metrics
-from quad_mj.runner import rows_dict
+from quad_mj.sim.batch import BatchSimulation
+from quad_mj.sim.runner import rows_dict
+from quad_mj.studies import sweeps as sw
+from quad_mj.studies.executors import LocalExecutor
 
 DATA = Path(__file__).parent / "data"
 #: largest relative difference allowed between a streamed metric and the whole log's: the sums of

@@ -16,10 +16,10 @@ import pytest
 import yaml
 
 import quad_mj
+from quad_mj.analysis.verdict import VerdictCfg, judge_log
 from quad_mj.apps.cli import main
 from quad_mj.config import load_config
 from quad_mj.errors import ConfigError, QuadMjWarning
-from quad_mj.verdict import VerdictCfg, judge_log
 
 RANGE = np.array([[0.0, 2.5]] * 4)
 
@@ -212,7 +212,7 @@ def test_sweep_exits_1_when_a_run_diverged_and_0_with_allow_lost(tmp_path, capsy
     text = capsys.readouterr().out
     assert "3 runs in" in text and ": 1 tracked, 1 lost, 1 diverged, 0 errors" in text
     assert "exit 1: 2 flights lost or diverged" in text
-    rows = {r["case"]: r for r in quad_mj.sweeps.read_results(tmp_path / "o")}
+    rows = {r["case"]: r for r in quad_mj.studies.sweeps.read_results(tmp_path / "o")}
     assert {c: (r["status"], r["verdict"]) for c, r in rows.items()} == {
         "tracks": ("completed", "tracked"), "box": ("diverged", "diverged"), "far": ("completed", "lost")}
     assert rows["far"]["message"] == rows["far"]["verdict_text"] and rows["far"]["lost_at"] == 0.0

@@ -16,13 +16,13 @@ import numpy as np
 import pytest
 from conftest import wait_until
 
+from quad_mj.analysis.figures import CONTROLLER_COLORS
 from quad_mj.apps import viewer
 from quad_mj.apps.viewer import scene, vehicle_meshes
 from quad_mj.apps.viewer.track import rgb
 from quad_mj.config import load_config
 from quad_mj.errors import ConfigError
-from quad_mj.figures import CONTROLLER_COLORS
-from quad_mj.simulation import Simulation
+from quad_mj.sim.simulation import Simulation
 
 T = 30.0  # s, generous timeout of an action (the loop applies one within a frame; a first use may JIT-compile)
 SIDE = ("gftsm_rbf", "gftsm")

@@ -1,6 +1,6 @@
 """The viewer package's shape: small modules, each documented, using only public APIs.
 
-The viewer drives :class:`~quad_mj.simulation.Simulation` through its public API only (the
+The viewer drives :class:`~quad_mj.sim.simulation.Simulation` through its public API only (the
 Simulation's internals may change under it); these checks read the sources, nothing runs.
 """
 
@@ -58,7 +58,7 @@ def private_uses(source: str) -> list[str]:
 
 
 def test_the_private_use_check_finds_what_it_looks_for():
-    bad = ("sim._buf[0]\nself.sims[0]._cols\ngetattr(tr.sim, '_clock')\nfrom quad_mj.simulation import _count\n"
+    bad = ("sim._buf[0]\nself.sims[0]._cols\ngetattr(tr.sim, '_clock')\nfrom quad_mj.sim.simulation import _count\n"
            "Simulation(cfg, _like=other)\n")
     assert len(private_uses(bad)) == 5
     assert private_uses("self._clock = 0\nx.__class__\nsim.log_rows(idx)\n") == []
@@ -82,6 +82,6 @@ def test_every_apps_package_is_listed_for_the_wheel():
 def test_the_startup_checks_import_nothing_heavy():
     """``quad-mj view`` checks --host/--port before loading viser or MuJoCo (a bad one fails fast)."""
     code = ("import sys, quad_mj.apps.viewer.args; "
-            "print(sorted(m for m in ('viser', 'mujoco', 'quad_mj.simulation') if m in sys.modules))")
+            "print(sorted(m for m in ('viser', 'mujoco', 'quad_mj.sim.simulation') if m in sys.modules))")
     r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
     assert r.stdout.strip() == "[]"

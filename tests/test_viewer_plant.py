@@ -19,8 +19,8 @@ from quad_mj.apps.viewer import ViewerApp
 from quad_mj.apps.viewer.scene import WIND_HEIGHT, WIND_SCALE
 from quad_mj.config import load_config
 from quad_mj.errors import ConfigError, ModelError
-from quad_mj.simulation import Simulation
-from quad_mj.wind import gust_profile
+from quad_mj.plant.wind import gust_profile
+from quad_mj.sim.simulation import Simulation
 
 T = 30.0  # s, generous timeout of an action (applied within a frame; a first use may JIT-compile)
 HOVER = ["trajectory.kind=hover", "disturbance.enabled=false", "events.mass_drop.enabled=false"]

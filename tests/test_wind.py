@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 
 from quad_mj.errors import ConfigError
-from quad_mj.wind import FT, KT, GustCfg, Wind, WindCfg, dryden_params, dryden_psd, gust_profile
+from quad_mj.plant.wind import FT, KT, GustCfg, Wind, WindCfg, dryden_params, dryden_psd, gust_profile
 
 
 def _welch(x: np.ndarray, dt: float, nseg: int) -> tuple[np.ndarray, np.ndarray]:

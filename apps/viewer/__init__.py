@@ -1,6 +1,6 @@
 """Live browser viewer of a quad-mj flight (``quad-mj view``), built on viser.
 
-One :class:`ViewerApp` owns a viser server and the :class:`~quad_mj.simulation.Simulation`
+One :class:`ViewerApp` owns a viser server and the :class:`~quad_mj.sim.simulation.Simulation`
 (s) it flies. The design follows mjlab's viewer; one module per part:
 
 * ``app.py``       :class:`ViewerApp`, the composition: server, settings, vehicles, lifecycle,
@@ -20,7 +20,7 @@ One :class:`ViewerApp` owns a viser server and the :class:`~quad_mj.simulation.S
 **Same flight as ``quad-mj run``.** The viewer builds the Simulation from the same config
 and only chooses how many steps each ``step(n)`` call takes; the flight does not depend on
 the chunking (``tests/test_viewer.py`` checks it bit for bit). It uses only the public API
-of :class:`~quad_mj.simulation.Simulation`.
+of :class:`~quad_mj.sim.simulation.Simulation`.
 
 A browser that connects later receives the whole current scene from viser; clients
 closing change nothing (the loop never waits for a client).
@@ -34,7 +34,7 @@ import importlib
 from typing import TYPE_CHECKING, Any
 
 if TYPE_CHECKING:
-    from quad_mj.scene_mesh import vehicle_meshes
+    from quad_mj.vehicle.scene_mesh import vehicle_meshes
 
     from .app import ViewerApp, serve
     from .plots import PLOT_HZ, PLOT_WINDOW
@@ -47,7 +47,7 @@ __all__ = ["ViewerApp", "serve", "vehicle_meshes", "SPEEDS", "SIDE_BY_SIDE", "Se
            "TRAIL_POINTS", "TRAIL_CHUNK", "PLOT_WINDOW", "PLOT_HZ", "READOUT_HZ"]
 
 _HOME = {
-    "ViewerApp": ".app", "serve": ".app", "vehicle_meshes": "quad_mj.scene_mesh",
+    "ViewerApp": ".app", "serve": ".app", "vehicle_meshes": "quad_mj.vehicle.scene_mesh",
     "SPEEDS": ".settings", "SIDE_BY_SIDE": ".settings", "Settings": ".settings", "SAMPLE_DT": ".track",
     "TRAIL_POINTS": ".scene", "TRAIL_CHUNK": ".scene", "PLOT_WINDOW": ".plots", "PLOT_HZ": ".plots",
     "READOUT_HZ": ".readout",

@@ -22,10 +22,10 @@ from typing import Any
 
 import viser
 
+from quad_mj.analysis.figures import CONTROLLER_COLORS, CONTROLLER_LABELS
 from quad_mj.config import Config
 from quad_mj.errors import ConfigError, QuadMjError
-from quad_mj.figures import CONTROLLER_COLORS, CONTROLLER_LABELS
-from quad_mj.simulation import Simulation
+from quad_mj.sim.simulation import Simulation
 
 from .loop import SimLoop
 from .panel import Panel

@@ -6,7 +6,7 @@ see docs/robustness.md) are settings like the Scenario ones: a change rebuilds t
 Simulation(s) from the config with that key overridden and resets to t = 0.
 
 "Gust now" does not restart the flight: it adds a ``one_minus_cosine`` gust starting at the
-current sim time to every flying Simulation (:meth:`quad_mj.simulation.Simulation.add_gust`),
+current sim time to every flying Simulation (:meth:`quad_mj.sim.simulation.Simulation.add_gust`),
 so the flight goes on exactly as one configured with that gust from the start; the gust is
 kept in the settings (a Reset or a later rebuild flies it again at the same time, "Clear
 gusts" removes them).
@@ -26,7 +26,7 @@ from typing import TYPE_CHECKING, Any
 import mujoco
 
 from quad_mj.errors import ConfigError
-from quad_mj.wind import GustCfg
+from quad_mj.plant.wind import GustCfg
 
 from .settings import Settings
 
@@ -36,7 +36,7 @@ if TYPE_CHECKING:
 __all__ = ["PlantActions", "GUST_AMPLITUDE", "GUST_DURATION", "ROTOR_DRAG_NUMERIC"]
 
 ROTOR_DRAG_NUMERIC = "quad_mj/rotor_drag"
-"""The MJCF custom numeric holding an airframe's rotor-drag coefficient k_r (s/m; see quad_mj.drag)."""
+"""The MJCF custom numeric holding an airframe's rotor-drag coefficient k_r (s/m; see quad_mj.plant.drag)."""
 
 GUST_AMPLITUDE = 3.0
 """Default peak air speed of a "Gust now" gust, m/s (``GustCfg``'s default)."""

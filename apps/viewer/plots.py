@@ -14,7 +14,7 @@ import numpy as np
 import viser
 from viser import uplot
 
-from quad_mj.figures import CONTROLLER_COLORS
+from quad_mj.analysis.figures import CONTROLLER_COLORS
 
 from .track import SAMPLE_DT, Track
 

@@ -1,6 +1,6 @@
 """The viewer's read-out (:class:`Readout`): sim time, speed, RTF and a metrics table per vehicle.
 
-The metrics are those of ``quad-mj run`` (:func:`quad_mj.metrics.compute_metrics`) over the log
+The metrics are those of ``quad-mj run`` (:func:`quad_mj.analysis.metrics.compute_metrics`) over the log
 so far; they cost O(log length), so they are recomputed at most once a second and rarer as
 the log grows (kept under ~1 % of the loop). The markdown is re-sent only when it changes.
 """
@@ -13,8 +13,8 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from quad_mj.metrics import compute_metrics
-from quad_mj.simulation import Simulation
+from quad_mj.analysis.metrics import compute_metrics
+from quad_mj.sim.simulation import Simulation
 
 from .track import Track, log_rows
 

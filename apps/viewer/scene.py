@@ -27,9 +27,9 @@ import numpy as np
 import trimesh
 import viser
 
-from quad_mj.figures import CONTROLLER_COLORS
-from quad_mj.scene_mesh import vehicle_meshes
-from quad_mj.simulation import Simulation
+from quad_mj.analysis.figures import CONTROLLER_COLORS
+from quad_mj.sim.simulation import Simulation
+from quad_mj.vehicle.scene_mesh import vehicle_meshes
 
 from .track import SAMPLE_DT, Track, rgb
 

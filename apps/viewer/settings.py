@@ -15,8 +15,8 @@ from typing import Any
 from quad_mj import controllers
 from quad_mj.config import Config, load_config
 from quad_mj.errors import ConfigError
-from quad_mj.sensors import PRESETS
-from quad_mj.wind import TURBULENCE_W20, GustCfg
+from quad_mj.plant.sensors import PRESETS
+from quad_mj.plant.wind import TURBULENCE_W20, GustCfg
 
 __all__ = ["SPEEDS", "SIDE_BY_SIDE", "TURBULENCE", "SENSOR_PRESETS", "Settings", "vehicle_configs", "check_pair",
            "speed_label"]

@@ -1,6 +1,6 @@
 """One flying vehicle of the viewer (:class:`Track`), and how the viewer polls its Simulation.
 
-A :class:`Track` pairs a :class:`~quad_mj.simulation.Simulation` with its scene handles and
+A :class:`Track` pairs a :class:`~quad_mj.sim.simulation.Simulation` with its scene handles and
 the samples taken from its log (trail points, newest position, metrics). The viewer uses
 only the Simulation's public API: while the flight goes on it reads the log through
 :func:`log_rows` (the log while it grows) and the physics clock as ``sim.step_index``
@@ -14,7 +14,7 @@ from typing import Any
 
 import numpy as np
 
-from quad_mj.simulation import Simulation
+from quad_mj.sim.simulation import Simulation
 
 __all__ = ["SAMPLE_DT", "LOG_KEYS", "Track", "rgb", "log_rows"]
 

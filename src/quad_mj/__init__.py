@@ -16,18 +16,20 @@ from __future__ import annotations
 from importlib import import_module
 from typing import TYPE_CHECKING, Any
 
+from quad_mj import _moved
 from quad_mj._gl import choose_headless_gl
 from quad_mj.errors import ConfigError, DivergenceError, ModelError, QuadMjError
 
+_moved.install()  # quad-mj 0.1's flat module paths still import (quad_mj._moved, CHANGELOG.md)
 choose_headless_gl()  # before anything imports mujoco: EGL or OSMesa where there is no display (quad_mj._gl)
 
 __version__: str  # read from the package metadata on first access
 
 if TYPE_CHECKING:
+    from quad_mj.analysis.metrics import compute_metrics
+    from quad_mj.analysis.results import load_log
     from quad_mj.api import Comparison, Result, SweepResult, compare, load_run, make_config, run, sweep
     from quad_mj.config import Config, load_config
-    from quad_mj.metrics import compute_metrics
-    from quad_mj.results import load_log
 
 __all__ = [
     "Comparison",
@@ -54,8 +56,8 @@ _LAZY = {
                     "quad_mj.api"),
     "Config": "quad_mj.config",
     "load_config": "quad_mj.config",
-    "compute_metrics": "quad_mj.metrics",
-    "load_log": "quad_mj.results",
+    "compute_metrics": "quad_mj.analysis.metrics",
+    "load_log": "quad_mj.analysis.results",
 }
 
 

@@ -1,7 +1,7 @@
 """Tie the helper processes of a local process pool to the process that started them.
 
 Imported first in the forkserver (as a preload module, see
-:class:`quad_mj.executors.LocalExecutor`): if ``QUAD_MJ_LIFELINE`` holds the pid of this
+:class:`quad_mj.studies.executors.LocalExecutor`): if ``QUAD_MJ_LIFELINE`` holds the pid of this
 process's parent, the kernel is asked to SIGKILL this process when that parent dies
 (``prctl(PR_SET_PDEATHSIG)``, Linux), so a SIGKILLed sweep leaves no forkserver behind. The
 pool's workers watch the sweep's process themselves (:func:`watch_parent`). Imported anywhere

@@ -23,10 +23,10 @@ from quad_mj.errors import QuadMjError
 if TYPE_CHECKING:
     import pandas as pd
 
+    from quad_mj.analysis.results import RunFolder
     from quad_mj.config import Config
-    from quad_mj.executors import Executor
-    from quad_mj.results import RunFolder
-    from quad_mj.sweeps import SweepOutcome, SweepSpec
+    from quad_mj.studies.executors import Executor
+    from quad_mj.studies.sweeps import SweepOutcome, SweepSpec
 
 __all__ = ["Comparison", "Result", "SweepResult", "compare", "load_run", "make_config", "run", "sweep"]
 
@@ -141,7 +141,7 @@ class Result:
       config: the resolved Config.
       log: the documented arrays (``t`` (N,) s, ``pos`` (N, 3) m world, ... see README
         "Log fields"), plus ``status`` and ``controller`` strings.
-      metrics: :func:`~quad_mj.metrics.compute_metrics` of the log (README "Metrics").
+      metrics: :func:`~quad_mj.analysis.metrics.compute_metrics` of the log (README "Metrics").
       folder: where the run was saved (None until :meth:`save`).
     """
 
@@ -164,7 +164,7 @@ class Result:
 
     @property
     def verdict(self) -> str:
-        """``'tracked'``, ``'lost'`` or ``'diverged'`` (:mod:`quad_mj.verdict`, thresholds: the config's
+        """``'tracked'``, ``'lost'`` or ``'diverged'`` (:mod:`quad_mj.analysis.verdict`, thresholds: the config's
         ``verdict`` section)."""
         return str(self._verdict().level)
 
@@ -181,7 +181,7 @@ class Result:
         return self.verdict == "tracked"
 
     def _verdict(self) -> Any:
-        from quad_mj.verdict import Verdict, judge_log
+        from quad_mj.analysis.verdict import Verdict, judge_log
 
         m = self.metrics
         if isinstance(m.get("verdict"), str) and isinstance(m.get("verdict_text"), str):
@@ -200,11 +200,11 @@ class Result:
         return self.folder
 
     def _write(self, folder: Path, figures: bool) -> None:
-        from quad_mj.sweeps import write_run_files
+        from quad_mj.studies.sweeps import write_run_files
 
         write_run_files(folder, self.config, self.log, self.metrics)
         if figures:
-            from quad_mj.figures import single_run_figures
+            from quad_mj.analysis.figures import single_run_figures
 
             md = self.config.events.mass_drop
             single_run_figures(self.log, folder, md.time if md.enabled else None)
@@ -217,15 +217,15 @@ class Result:
           ImportError: pandas is not installed (the message says how to get it).
         """
         pd = _pandas()
-        from quad_mj.results import log_table
+        from quad_mj.analysis.results import log_table
 
         cols, table = log_table(self.log)
         return pd.DataFrame(table, columns=cols)
 
 
 def _run_folder(out: str | os.PathLike[str] | RunFolder, tag: str) -> RunFolder:
-    """``out`` as a claimed :class:`~quad_mj.results.RunFolder` (checked now, before any flight)."""
-    from quad_mj.results import RunFolder
+    """``out`` as a claimed :class:`~quad_mj.analysis.results.RunFolder` (checked now, before any flight)."""
+    from quad_mj.analysis.results import RunFolder
 
     if isinstance(out, RunFolder):
         return out
@@ -261,12 +261,12 @@ def check_flyable(cfg: Config) -> None:
 
     import mujoco
 
-    from quad_mj.airframe import airframe_from_model, load_model, scale_model
     from quad_mj.config import load_config
     from quad_mj.errors import QuadMjWarning
-    from quad_mj.flyability import judge
-    from quad_mj.groups import floor_lift, start_contacts
     from quad_mj.paths import resolve_model
+    from quad_mj.vehicle.airframe import airframe_from_model, load_model, scale_model
+    from quad_mj.vehicle.flyability import judge
+    from quad_mj.vehicle.groups import floor_lift, start_contacts
 
     path = resolve_model(cfg.model.path)
     m = load_model(path, cfg.plant.motor_tau, cfg.plant.motor_dyntype)
@@ -294,8 +294,8 @@ def check_flyable(cfg: Config) -> None:
 
 
 def _simulate(cfg: Config, progress: Callable[[float], None] | None) -> Result:
-    from quad_mj.metrics import compute_metrics
-    from quad_mj.simulation import Simulation
+    from quad_mj.analysis.metrics import compute_metrics
+    from quad_mj.sim.simulation import Simulation
 
     sim = Simulation(cfg)
     log = sim.run(progress=progress)
@@ -345,9 +345,9 @@ def load_run(folder: str | os.PathLike[str]) -> Result:
     """
     import json
 
+    from quad_mj.analysis.metrics import compute_metrics
+    from quad_mj.analysis.results import load_log
     from quad_mj.config import load_config
-    from quad_mj.metrics import compute_metrics
-    from quad_mj.results import load_log
 
     folder = Path(folder)
     if not folder.is_dir():
@@ -409,7 +409,7 @@ class Comparison:
 
     def table(self) -> str:
         """The metrics side by side as a Markdown table (as in report.md)."""
-        from quad_mj.metrics import metrics_table
+        from quad_mj.analysis.metrics import metrics_table
 
         return metrics_table(self.metrics)
 
@@ -440,8 +440,8 @@ class Comparison:
         return self.folder
 
     def _write(self, folder: Path, command: str) -> list[Path]:
-        from quad_mj.figures import comparison_figures
-        from quad_mj.results import write_text
+        from quad_mj.analysis.figures import comparison_figures
+        from quad_mj.analysis.results import write_text
 
         for n, r in self.results.items():
             r._write(folder / n, False)
@@ -456,7 +456,7 @@ class Comparison:
 
 
 def _report(cfg: Config, metrics: dict[str, Any], logs: dict[str, Any], figs: list[Path], cmd: str) -> str:
-    from quad_mj.metrics import METRIC_DOCS, metrics_table
+    from quad_mj.analysis.metrics import METRIC_DOCS, metrics_table
 
     lines = [
         "# quad-mj comparison",
@@ -595,7 +595,7 @@ class SweepResult:
 
 
 def _sweep_spec(spec: str | os.PathLike[str] | Mapping[str, Any] | SweepSpec) -> SweepSpec:
-    from quad_mj.sweeps import SweepSpec, load_sweep, parse_sweep
+    from quad_mj.studies.sweeps import SweepSpec, load_sweep, parse_sweep
 
     if isinstance(spec, SweepSpec):
         return spec
@@ -625,14 +625,14 @@ def sweep(spec: str | os.PathLike[str] | Mapping[str, Any] | SweepSpec, out: str
         wrong type (before any run).
     """
     from quad_mj.errors import ConfigError
-    from quad_mj.executors import check_workers, make_executor
-    from quad_mj.sweeps import execute, plan, read_results
+    from quad_mj.studies.executors import check_workers, make_executor
+    from quad_mj.studies.sweeps import execute, plan, read_results
 
     if address is not None and isinstance(executor, str) and executor != "ray":
         raise QuadMjError("--address: only with --executor ray")
     _callable(progress, "progress")
     if not (isinstance(executor, str) or callable(getattr(executor, "imap_unordered", None))):
-        raise QuadMjError(f"executor: expected 'local', 'ray' or an executor object (quad_mj.executors), "
+        raise QuadMjError(f"executor: expected 'local', 'ray' or an executor object (quad_mj.studies.executors), "
                           f"got {executor!r}")
     check_workers(workers)
     if not _is_int(batch):

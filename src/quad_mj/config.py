@@ -20,7 +20,7 @@ from typing import Any, Literal
 import numpy as np
 import yaml
 
-from quad_mj.airframe import MAX_MOTOR_TAU
+from quad_mj.analysis.verdict import VerdictCfg
 from quad_mj.cfgbase import check, from_dict, plain_copy, set_dotted, to_dict
 from quad_mj.controllers.cascade import LimitsCfg
 from quad_mj.controllers.filters import FilterCfg
@@ -28,15 +28,15 @@ from quad_mj.controllers.gftsm import GFTSMCfg
 from quad_mj.controllers.lag import ActuatorsCfg
 from quad_mj.controllers.rbf import RBFCfg
 from quad_mj.controllers.sliding import ChannelGains
-from quad_mj.disturbances import DisturbanceCfg
-from quad_mj.drag import DragCfg
 from quad_mj.errors import ConfigError
-from quad_mj.events import EventsCfg
 from quad_mj.paths import resolve_config
+from quad_mj.plant.disturbances import DisturbanceCfg
+from quad_mj.plant.drag import DragCfg
+from quad_mj.plant.events import EventsCfg
+from quad_mj.plant.sensors import SensorsCfg
+from quad_mj.plant.wind import WindCfg
 from quad_mj.references import TrajectoryCfg, make_reference
-from quad_mj.sensors import SensorsCfg
-from quad_mj.verdict import VerdictCfg
-from quad_mj.wind import WindCfg
+from quad_mj.vehicle.airframe import MAX_MOTOR_TAU
 
 __all__ = ["Config", "SimCfg", "ModelCfg", "PlantCfg", "ControllerCfg", "NominalCfg", "load_config", "dump_config",
            "absolute_paths", "parse_overrides", "yaml_load", "MAX_PHYSICS_HZ", "MIN_CONTROL_HZ", "MAX_STEPS"]
@@ -283,7 +283,7 @@ class PlantCfg:
     com_offset: list[float] = dataclasses.field(default_factory=lambda: [0.0, 0.0, 0.0])
     """Centre-of-mass error, m, body frame: the plant's CoM sits this far from where the airframe
     (and so the controller) puts it. Applied to the compiled model's ``body_ipos`` of the vehicle
-    body (:func:`quad_mj.airframe.apply_mismatch`); the controller is not told."""
+    body (:func:`quad_mj.vehicle.airframe.apply_mismatch`); the controller is not told."""
 
     def validate(self, path: str) -> None:
         check(math.isfinite(self.motor_tau) and 0 <= self.motor_tau <= MAX_MOTOR_TAU, f"{path}.motor_tau",
@@ -349,13 +349,13 @@ class Config:
     events: EventsCfg = dataclasses.field(default_factory=EventsCfg)
     controller: ControllerCfg = dataclasses.field(default_factory=ControllerCfg)
     wind: WindCfg = dataclasses.field(default_factory=WindCfg)
-    """The air's velocity: constant wind, gusts, Dryden turbulence (:mod:`quad_mj.wind`; off by default)."""
+    """The air's velocity: constant wind, gusts, Dryden turbulence (:mod:`quad_mj.plant.wind`; off by default)."""
     drag: DragCfg = dataclasses.field(default_factory=DragCfg)
-    """Aerodynamic drag in that air: body (MuJoCo's ellipsoid model) and rotor drag (:mod:`quad_mj.drag`; off)."""
+    """Aerodynamic drag in that air: body (MuJoCo's ellipsoid model) and rotor drag (:mod:`quad_mj.plant.drag`; off)."""
     sensors: SensorsCfg = dataclasses.field(default_factory=SensorsCfg)
-    """What the controller sees: noise, gyro bias, delay (:mod:`quad_mj.sensors`; off by default)."""
+    """What the controller sees: noise, gyro bias, delay (:mod:`quad_mj.plant.sensors`; off by default)."""
     verdict: VerdictCfg = dataclasses.field(default_factory=VerdictCfg)
-    """When a flight counts as tracked, lost or diverged (:mod:`quad_mj.verdict`)."""
+    """When a flight counts as tracked, lost or diverged (:mod:`quad_mj.analysis.verdict`)."""
     checks: list[Any] = dataclasses.field(default_factory=list)
     """Checks on the run's metrics that make ``quad-mj run``/``compare`` exit 1 when one fails, e.g.
     ``['rmse_z < 2 cm', 'z_recovery_time <= 2 s']`` (:mod:`quad_mj.checks`, docs/ci.md)."""

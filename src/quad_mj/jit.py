@@ -49,20 +49,21 @@ def _source_roots() -> list[Path]:
     return roots
 
 
-_NEVER_COMPILED = frozenset({"notices.py", "warmup.py"})
-"""quad-mj modules numba never compiles (no kernel, and no kernel imports them): left out of the
-cache key, so that their wording and compile-time estimates change no machine code. Keep any
-``njit`` out of them."""
+_NEVER_COMPILED = frozenset({"notices.py", "warmup.py", "analysis", "studies", "checks"})
+"""quad-mj modules and subpackages numba never compiles (no kernel, and no kernel imports them):
+left out of the cache key, so that their wording, the metrics and the sweeps' bookkeeping change
+no machine code. Keep any ``njit`` out of them (a test checks)."""
 
 
 def cache_dir() -> str:
     """quad-mj's numba cache folder: ``<base>/numba-<hash of every quad-mj source file>``."""
     h = hashlib.sha256()
     for root in _source_roots():
-        for f in sorted(root.glob("*.py")):
-            if f.name in _NEVER_COMPILED:
+        for f in sorted(root.rglob("*.py")):
+            rel = f.relative_to(root).as_posix()
+            if rel in _NEVER_COMPILED or rel.split("/", 1)[0] in _NEVER_COMPILED:
                 continue
-            h.update(f.name.encode())
+            h.update(rel.encode())
             h.update(f.read_bytes())
     default = Path(os.environ.get("XDG_CACHE_HOME", Path.home() / ".cache")) / "quad-mj"
     base = Path(os.environ.get("QUAD_MJ_CACHE_DIR", default))
@@ -86,9 +87,13 @@ if JIT:
     _OWN = {*_source_roots(), Path(_CACHE_DIR, "steps").resolve()}
 
     def _subpath(py_file: str) -> str | None:
-        """The cache sub-folder of a quad-mj source file or generated step: its folder's name."""
+        """The cache sub-folder of a quad-mj source file or generated step: its package folder's
+        path from the source root, '-'-joined (``quad_mj-sim``, ``controllers``, ``steps``)."""
         d = Path(py_file).resolve().parent
-        return d.name if d in _OWN else None
+        for root in _OWN:
+            if d == root or root in d.parents:
+                return "-".join((root.name, *d.relative_to(root).parts))
+        return None
     # numba's locator of a user-given folder (public from numba 0.60 on, underscored before)
     _UserDir: Any = getattr(caching, "UserProvidedCacheLocator", None) or caching._UserProvidedCacheLocator
 

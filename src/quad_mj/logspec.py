@@ -1,9 +1,9 @@
 """The log's columns, declared once.
 
 :data:`LOG` is the layout of one logged sample as the closed loop's compiled
-:func:`quad_mj.plant.log_row` writes it (one row per logged control tick, ``n_act``
+:func:`quad_mj.sim.kernels.log_row` writes it (one row per logged control tick, ``n_act``
 actuators). The same declaration gives the log dict's fields and shapes
-(:func:`log_columns`), the CSV header (``quad_mj.results``) and the README's log table
+(:func:`log_columns`), the CSV header (``quad_mj.analysis.results``) and the README's log table
 (``tests/test_docs.py`` checks that the table there is :meth:`Workspace.table` of it).
 """
 

@@ -2,7 +2,7 @@
 
 Light on purpose (no numpy, MuJoCo or numba): the command line listens before it knows
 whether a command compiles. The runner announces a compile only when its step is not in
-the cache folder's index (:func:`quad_mj.stepgen.compiled`), i.e. on the first run of that
+the cache folder's index (:func:`quad_mj.sim.stepgen.compiled`), i.e. on the first run of that
 combination of controllers and effects on a machine (or after quad-mj's sources changed).
 """
 

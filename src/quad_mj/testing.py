@@ -71,7 +71,7 @@ def assert_tracked(result: Any, *, rmse: float | Sequence[float] | None = None,
             raise TypeError(f"rmse: one bound or three (x, y, z), got {len(bounds)}")
         import inspect
 
-        from quad_mj.metrics import compute_metrics
+        from quad_mj.analysis.metrics import compute_metrics
 
         after = f" after {inspect.signature(compute_metrics).parameters['warmup'].default:g} s"
         for axis, bound in zip("xyz", bounds):

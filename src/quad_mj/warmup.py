@@ -1,7 +1,7 @@
 """``quad-mj warmup``: compile ahead what runs will use, so that no run waits for numba.
 
 A run compiles one *step* per combination of controller kernels and effects its lanes use
-(:mod:`quad_mj.stepgen`); the machine code is cached in :func:`quad_mj.jit.cache_dir`, a
+(:mod:`quad_mj.sim.stepgen`); the machine code is cached in :func:`quad_mj.jit.cache_dir`, a
 folder named by the hash of quad-mj's sources, so it is valid for every airframe and
 scenario and is reused until quad-mj changes. :func:`steps_of` names the steps a config (or a
 sweep file) needs; :func:`warm` compiles those not yet in the cache, one after the other,
@@ -63,7 +63,7 @@ def steps_of(source: str) -> list[Step]:
     p = Path(source)
     if p.suffix in (".yaml", ".yml") and p.is_file() and _is_sweep(p):
         from quad_mj.config import load_config
-        from quad_mj.sweeps import expand, load_sweep
+        from quad_mj.studies.sweeps import expand, load_sweep
 
         cfgs = [load_config(data=r.config) for r in expand(load_sweep(p))]
     else:
@@ -94,10 +94,10 @@ def all_steps(base: Any = None) -> list[Step]:
 
 
 def _runner(step: Step) -> Any:
-    from quad_mj.runner import Runner
+    from quad_mj.sim.runner import Runner
 
     if len(step.cfgs) == 1:
-        from quad_mj.simulation import Simulation
+        from quad_mj.sim.simulation import Simulation
 
         return Simulation(step.cfgs[0])
     return Runner(step.cfgs)
@@ -135,7 +135,7 @@ def warm(steps: Sequence[Step], report: Callable[[str], None] = print) -> tuple[
 def sweep_notice(runs: Sequence[Any]) -> str | None:
     """The first-run line of a sweep whose workers will compile (None when every step its runs need
     is cached): the runs' distinct (controller, effects) combinations, each checked in the cache
-    folder's index without compiling. ``runs``: :class:`quad_mj.sweeps.RunSpec` s."""
+    folder's index without compiling. ``runs``: :class:`quad_mj.studies.sweeps.RunSpec` s."""
     import json
 
     from quad_mj.config import load_config

@@ -13,7 +13,7 @@ with ``rel_tol = 1e-6`` and ``abs_tol = 1e-9`` (in the metric's unit): a million
 round-off carried through a 20 s closed-loop flight, a real change of a controller does not.
 Per metric: ``--tol rmse_z=5%`` (relative) or ``--tol rmse_z=1mm`` / ``=0.001`` (absolute).
 
-Direction. Every metric of :data:`quad_mj.metrics.METRIC_DOCS` is an error, a time, a
+Direction. Every metric of :data:`quad_mj.analysis.metrics.METRIC_DOCS` is an error, a time, a
 chattering or a saturation: lower is better, so beyond tolerance it is ``better`` or ``worse``
 (a regression, exit 1). ``duration``, ``samples`` and ``diverged`` have no better side: any
 change is ``changed`` (a regression). Undefined (``None``: never recovered) counts as worse
@@ -199,7 +199,7 @@ def load_baseline(path: str | Path) -> dict[str, dict[str, Any]]:
     Raises:
       ConfigError: the path does not exist or is none of these (named in the message).
     """
-    from quad_mj.sweeps import read_results
+    from quad_mj.studies.sweeps import read_results
 
     p = Path(path)
     if not p.exists():
@@ -265,7 +265,7 @@ def compare_rows(now: Mapping[str, Mapping[str, Any]], base: Mapping[str, Mappin
                  test: str = "paired", alpha: float = 0.01) -> BaselineReport:
     """Compare ``now`` (row name -> metrics) with ``base`` (as :func:`load_baseline` returns).
 
-    Only the metrics of :data:`~quad_mj.metrics.METRIC_DOCS` are compared (a row's parameter
+    Only the metrics of :data:`~quad_mj.analysis.metrics.METRIC_DOCS` are compared (a row's parameter
     columns are its identity, in its name). A row of the baseline that was not flown, and a
     metric of the baseline this run lacks, are regressions; a new row or metric is ``extra``.
     ``test="mannwhitney"`` compares the metrics' distributions instead of row pairs.

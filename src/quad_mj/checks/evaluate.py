@@ -123,7 +123,7 @@ def _named(c: Check, bad: list[tuple[Mapping[str, Any], float | None]]) -> str:
 
 
 def check_rows(checks: Iterable[Check], rows: Sequence[Mapping[str, Any]]) -> list[Outcome]:
-    """Each check on a sweep's rows (``results.csv`` as read by :func:`quad_mj.sweeps.read_results`):
+    """Each check on a sweep's rows (``results.csv`` as read by :func:`quad_mj.studies.sweeps.read_results`):
     run checks on every row, aggregates over the rows; ``where`` filters, ``per`` groups."""
     out = []
     for c in checks:

@@ -114,7 +114,7 @@ def judge(gs: GateSpec, command: str, flights: Sequence[Flight], *, rows: Sequen
 def write_reports(gs: GateSpec, g: Gate, out_dir: Path | None = None) -> list[str]:
     """Write the JUnit file, the summary (``--summary`` or ``$GITHUB_STEP_SUMMARY``) and, with an
     output folder and a baseline, ``out_dir/baseline.md``; the lines the command prints."""
-    from quad_mj.results import write_text
+    from quad_mj.analysis.results import write_text
 
     lines = [f"check failed: {c.message}" for c in g.failures if c.kind == "check"]
     if g.baseline is not None:

@@ -98,7 +98,7 @@ class Gate:
 
     def write_junit(self, path: str | Path) -> Path:
         """Write :meth:`junit_xml` to ``path`` (atomically: a temporary file moved into place)."""
-        from quad_mj.results import write_text
+        from quad_mj.analysis.results import write_text
 
         p = Path(path)
         write_text(p, self.junit_xml())

@@ -13,7 +13,7 @@ In a config or a sweep spec they are a ``checks:`` list of such strings, or of m
 for each value of a column, e.g. ``controller.name``; ``where`` keeps only the rows whose
 columns have those values). On the command line: ``--check "rmse_z < 2 cm"`` (repeatable).
 
-Units: a number without a unit is in the metric's own unit (:data:`quad_mj.metrics.METRIC_DOCS`:
+Units: a number without a unit is in the metric's own unit (:data:`quad_mj.analysis.metrics.METRIC_DOCS`:
 m, rad, s, N/s, ...); with one it must be of the same kind (``cm``/``mm`` for m, ``deg`` for
 rad, ``ms`` for s, ``%`` for a fraction). A metric that is undefined for a run (``None``: never
 recovered, no mass drop) satisfies no check.
@@ -56,7 +56,7 @@ TEXT_METRICS = ("verdict", "verdict_text", "lost_at")
 
 def metric_units() -> dict[str, str]:
     """Every numeric metric a check may name -> its unit (``-`` for a plain number)."""
-    from quad_mj.metrics import METRIC_DOCS
+    from quad_mj.analysis.metrics import METRIC_DOCS
 
     return {k: u for k, (u, _) in METRIC_DOCS.items() if k not in TEXT_METRICS}
 

@@ -1,6 +1,6 @@
 """The Gymnasium environment: one vehicle, one task, one of three action spaces.
 
-The environment steps today's closed loop (:class:`quad_mj.simulation.Simulation`) through
+The environment steps today's closed loop (:class:`quad_mj.sim.simulation.Simulation`) through
 its public interface only: it builds a ``Simulation(cfg, controller=...)`` per episode from
 the episode's config (:mod:`quad_mj.gym.tasks`), injects the action through a
 :class:`~quad_mj.controllers.base.Controller` whose ``update`` turns the current action into
@@ -26,7 +26,6 @@ import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
 
-from quad_mj.airframe import Airframe
 from quad_mj.config import Config, ControllerCfg, load_config
 from quad_mj.controllers.base import Controller
 from quad_mj.errors import ConfigError, DivergenceError
@@ -42,10 +41,11 @@ from quad_mj.gym.tasks import (
     draw_episode,
 )
 from quad_mj.paths import resolve_model
+from quad_mj.plant.sensors import PRESETS, Sensors, SensorsCfg, sense_tick
 from quad_mj.references import make_reference
-from quad_mj.sensors import PRESETS, Sensors, SensorsCfg, sense_tick
-from quad_mj.simulation import Simulation
+from quad_mj.sim.simulation import Simulation
 from quad_mj.types import State
+from quad_mj.vehicle.airframe import Airframe
 
 __all__ = ["QuadEnv", "ACTION_SPACES", "ATTITUDES", "REWARD_DEFAULTS", "DEFAULT_RATE_GAINS"]
 
@@ -131,7 +131,7 @@ class QuadEnv(gym.Env):
         thrust and inertia scales) is the config's.
       attitude: observation's attitude as a rotation ``matrix`` (9) or ``quaternion`` (4).
       control_ticks: control ticks per env step (the action is held over them).
-      sensors: ``none``, ``mocap`` or ``onboard`` (:mod:`quad_mj.sensors`): the noise and delay
+      sensors: ``none``, ``mocap`` or ``onboard`` (:mod:`quad_mj.plant.sensors`): the noise and delay
         of what the observation (and an expert) sees; rewards and the box use the true state.
       reward: reward weights to change (keys of ``REWARD_DEFAULTS``).
       rate_gains: the thrust_rates loop's ``p``, ``i``, ``i_limit``, ``max_rate_deg`` to change.

@@ -28,8 +28,8 @@ import numpy as np
 
 from quad_mj.controllers.base import get_controller
 from quad_mj.gym import kernels as K
-from quad_mj.mixer import Mixer
 from quad_mj.types import RefSample, State
+from quad_mj.vehicle.mixer import Mixer
 
 __all__ = ["Expert", "VectorExpert", "expert", "EXPERTS"]
 

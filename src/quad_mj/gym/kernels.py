@@ -2,7 +2,7 @@
 body-rate loop), the state read-out, and observation + reward + box check in one call.
 
 No gymnasium here (the compiled parts load without it). The only kernel of another module
-called here is :func:`quad_mj.mixer.mix_kernel`, whose file is part of quad-mj's numba cache
+called here is :func:`quad_mj.vehicle.mixer.mix_kernel`, whose file is part of quad-mj's numba cache
 key; this file's own changes numba catches itself (see :mod:`quad_mj.jit` on the cache trap).
 
 Action maps, each component of ``a`` clipped to [-1, 1] first (``docs/gym.md``):
@@ -12,7 +12,7 @@ Action maps, each component of ``a`` clipped to [-1, 1] first (``docs/gym.md``):
   allocation).
 * ``THRUST_TORQUE``: collective ``U_t`` with the same hover-centred map onto
   ``[0, max_thrust]`` (``a0 = 0`` hovers), torques ``tau_i = a_i tau_max_i`` with ``tau_max``
-  the airframe's authority (:class:`quad_mj.airframe.Authority` ``torque``, N m).
+  the airframe's authority (:class:`quad_mj.vehicle.airframe.Authority` ``torque``, N m).
 * ``THRUST_RATES``: ``U_t`` as above; body-rate setpoint ``w_sp = a w_max`` (rad/s), and the
   rate loop (acceleration units, like the pid baseline's inner loop)::
 
@@ -29,7 +29,7 @@ import math
 import numpy as np
 
 from quad_mj.jit import njit
-from quad_mj.mixer import mix_kernel
+from quad_mj.vehicle.mixer import mix_kernel
 
 ROTORS, THRUST_TORQUE, THRUST_RATES = 0, 1, 2
 
@@ -227,7 +227,7 @@ def action_from_wrench(mode: int, nu: int, w: np.ndarray, P: np.ndarray, I: np.n
                        p: float, q: float, r: float, mix: np.ndarray, u: np.ndarray, out: np.ndarray) -> None:
     """The action (clipped to [-1, 1]) that asks for wrench w (4,) (an expert's output) into out.
 
-    ROTORS: the mixer's commands for w (mix: its buffer, :func:`quad_mj.mixer.fill_mixer`;
+    ROTORS: the mixer's commands for w (mix: its buffer, :func:`quad_mj.vehicle.mixer.fill_mixer`;
     u (nu,) scratch), normalized by the hover-centred map. THRUST_TORQUE: thrust and torques
     normalized. THRUST_RATES: the rate setpoint for which :func:`action_wrench` gives w's
     torque at this tick with the loop's integrator I (3,) and rates p, q, r (rad/s):

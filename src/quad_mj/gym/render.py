@@ -20,8 +20,8 @@ import mujoco
 import numpy as np
 
 from quad_mj import _gl
-from quad_mj.airframe import Airframe
 from quad_mj.errors import QuadMjWarning
+from quad_mj.vehicle.airframe import Airframe
 
 __all__ = ["Frames"]
 

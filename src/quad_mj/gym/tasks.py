@@ -12,8 +12,8 @@ randomness (sensor noise, say) never changes the draws of another:
 1     the reference (the random waypoints)
 2     disturbance phases
 3     mass-drop time
-4     sensor noise (:class:`quad_mj.sensors.Sensors`)
-5     reserved for wind (:mod:`quad_mj.wind`) once the plant has aerodynamic loads
+4     sensor noise (:class:`quad_mj.plant.sensors.Sensors`)
+5     reserved for wind (:mod:`quad_mj.plant.wind`) once the plant has aerodynamic loads
 ====  =====================================================================
 
 Tasks (``docs/gym.md`` has the numbers):

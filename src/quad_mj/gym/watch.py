@@ -1,7 +1,7 @@
 """Watch a running env in the browser: the vehicle's pose and the reference, streamed to viser.
 
 ``env.unwrapped.watch(port=8080)`` starts a viser server with the airframe's meshes
-(:func:`quad_mj.scene_mesh.vehicle_meshes`), the episode's reference path and the current
+(:func:`quad_mj.vehicle.scene_mesh.vehicle_meshes`), the episode's reference path and the current
 reference point; every env step then calls :meth:`Watcher.tick`, which pushes the pose at
 most ``fps`` times per wall-clock second (so a fast training loop pays one clock read per
 step). Meshes are sent once; a new episode resends only the path.
@@ -17,7 +17,7 @@ import numpy as np
 import viser
 
 from quad_mj.errors import ConfigError, QuadMjError
-from quad_mj.scene_mesh import vehicle_meshes
+from quad_mj.vehicle.scene_mesh import vehicle_meshes
 
 __all__ = ["Watcher", "check_watch_args", "MAX_FPS"]
 

@@ -1,7 +1,7 @@
 """Group models: N copies of one vehicle in one MjModel, for the batched runner.
 
 Copy i's names are prefixed ``v{i}/`` (copy 0 keeps the file's names). A group is physics
-only (:mod:`quad_mj.physics_only`: nothing draws it) and its vehicles never touch one another
+only (:mod:`quad_mj.vehicle.physics_only`: nothing draws it) and its vehicles never touch one another
 (every pair of bodies of two copies is excluded from contact: they all start at the same place).
 Each vehicle then follows the trajectory it would follow alone, bit for bit, as long as it has
 no constraint rows at all: MuJoCo solves every contact, limit and equality of a model together
@@ -18,9 +18,9 @@ from pathlib import Path
 import mujoco
 import numpy as np
 
-from quad_mj.airframe import set_motor_dynamics
 from quad_mj.errors import ConfigError, ModelError
-from quad_mj.physics_only import strip_visual_geoms
+from quad_mj.vehicle.airframe import set_motor_dynamics
+from quad_mj.vehicle.physics_only import strip_visual_geoms
 
 __all__ = ["LanesCoupledError", "floor_lift", "group_model", "lane_coupling", "lane_prefix", "start_contacts"]
 

@@ -52,7 +52,7 @@ index, when there is a ``random`` section), every varied key (with ``cases``: ``
 case's name, and every key some case sets, empty where this case does not), ``status``
 (``completed``, ``diverged`` or ``error``: how the simulation ended), ``message`` (the
 divergence, the exception, or how a completed flight was lost), every metric of
-:data:`~quad_mj.metrics.METRIC_DOCS` (``verdict``: tracked, lost or diverged, and
+:data:`~quad_mj.analysis.metrics.METRIC_DOCS` (``verdict``: tracked, lost or diverged, and
 ``verdict_text``, ``lost_at``) and ``wall_time_s``. With ``resume`` the finished ids (completed or diverged) of an
 existing ``results.csv`` are skipped; rows with status ``error`` (an exception may be
 transient: a killed worker, memory) are dropped and run again. The resolved spec is
@@ -60,9 +60,9 @@ written to ``DIR/sweep.yaml``; ``save_logs`` adds ``DIR/runs/<run_id>/`` (log.np
 log.csv, metrics.json, config.yaml) per run.
 
 Every run goes through the same pure function :func:`run_one`, whichever executor
-(:mod:`quad_mj.executors`) runs it, so results do not depend on the executor. A run's rows are
+(:mod:`quad_mj.studies.executors`) runs it, so results do not depend on the executor. A run's rows are
 reduced to its metrics in the worker as it flies (a streaming runner of :data:`STREAM_STEPS`-step
-stretches and :class:`~quad_mj.metrics.MetricsReducer`): no whole-run log is kept unless
+stretches and :class:`~quad_mj.analysis.metrics.MetricsReducer`): no whole-run log is kept unless
 ``save_logs`` asks for one. The metrics are those of ``compute_metrics`` of the whole log but for
 the last bits of a sum (the sums are added stretch by stretch).
 """
@@ -90,7 +90,7 @@ from quad_mj.cfgbase import closest, plain_copy
 from quad_mj.errors import ConfigError, QuadMjError
 
 if TYPE_CHECKING:
-    from quad_mj.executors import Executor
+    from quad_mj.studies.executors import Executor
 
 __all__ = [
     "DISTRIBUTIONS",
@@ -625,7 +625,7 @@ def expand(spec: SweepSpec) -> list[RunSpec]:
 
 def columns(spec: SweepSpec) -> list[str]:
     """The header of ``results.csv`` (see the module docstring)."""
-    from quad_mj.metrics import METRIC_DOCS
+    from quad_mj.analysis.metrics import METRIC_DOCS
 
     return ["run_id", *(["sample"] if spec.samples else []), *spec.varied_keys, "status", "message",
             *METRIC_DOCS, "wall_time_s"]
@@ -639,7 +639,7 @@ def _one_line(text: str) -> str:
 
 
 #: physics steps a sweep's runner flies between two reductions of its rows (its log buffer holds
-#: the rows of that many steps, not the run's: :meth:`quad_mj.batch.BatchSimulation.run_metrics`)
+#: the rows of that many steps, not the run's: :meth:`quad_mj.sim.batch.BatchSimulation.run_metrics`)
 STREAM_STEPS = 5000
 
 
@@ -648,8 +648,8 @@ def _fly(specs: list[RunSpec], cfgs: list[Any], made: list[Any] | None = None
     """Fly ``cfgs`` as one runner: (runner, metrics per run, log per run or None; ``made`` gets the
     runner once built). A run that writes or returns its log keeps it whole; otherwise its rows are
     reduced as the runner flies (:data:`STREAM_STEPS`)."""
-    from quad_mj.batch import BatchSimulation
-    from quad_mj.metrics import compute_metrics
+    from quad_mj.analysis.metrics import compute_metrics
+    from quad_mj.sim.batch import BatchSimulation
 
     whole = any(s.log_dir or s.return_log for s in specs)
     sim = BatchSimulation(cfgs, stream=None if whole else STREAM_STEPS)
@@ -686,7 +686,7 @@ def run_one(spec: RunSpec) -> dict[str, Any]:
 
 
 def run_group(specs: list[RunSpec]) -> list[dict[str, Any]]:
-    """:func:`run_one` for several runs at once, flown as one :class:`quad_mj.batch.BatchSimulation`
+    """:func:`run_one` for several runs at once, flown as one :class:`quad_mj.sim.batch.BatchSimulation`
     (bit-identical logs); runs that cannot share a model, or a group that fails, fly one by one.
     wall_time_s is the group's wall time divided among its runs."""
     if len(specs) == 1:
@@ -727,8 +727,8 @@ def _row(spec: RunSpec, cfg: Any, status: str, metrics: dict[str, Any], log: dic
 def write_run_files(folder: Path, cfg: Any, log: Mapping[str, Any], metrics: Mapping[str, Any]) -> None:
     """``folder/`` log.npz, log.csv, metrics.json (the metrics and the run's status), config.yaml
     (atomic writes)."""
+    from quad_mj.analysis.results import save_log, write_json, write_text
     from quad_mj.config import dump_config
-    from quad_mj.results import save_log, write_json, write_text
 
     save_log(log, folder)
     write_json(folder / "metrics.json", {**metrics, "status": str(log.get("status", ""))})
@@ -902,7 +902,7 @@ def plan(spec: SweepSpec, out: str | Path, *, resume: bool = False, force: bool 
     """
     if str(out).strip() == "":
         raise QuadMjError("--out: empty path")
-    from quad_mj.results import check_folder_place
+    from quad_mj.analysis.results import check_folder_place
 
     out = Path(out)
     runs = expand(spec)
@@ -1074,7 +1074,7 @@ def _check_spec(out: Path, spec: SweepSpec) -> None:
 
 
 def _write_spec(p: Plan) -> None:
-    from quad_mj.results import write_text
+    from quad_mj.analysis.results import write_text
 
     target = p.out / SPEC_FILE
     digest = spec_hash(p.spec)
@@ -1121,7 +1121,7 @@ def execute(p: Plan, executor: Executor, *, save_logs: bool = False,
 
 def _execute(p: Plan, executor: Executor, save_logs: bool, progress: Callable[[int, int], None] | None,
              t0: float, batch: int = 1) -> SweepOutcome:
-    from quad_mj.results import write_text
+    from quad_mj.analysis.results import write_text
 
     out = p.out
     results = out / RESULTS_FILE
@@ -1176,8 +1176,8 @@ def _results(executor: Executor, todo: list[RunSpec], batch: int) -> Iterator[tu
     if batch <= 1:
         yield from executor.imap_unordered(run_one, todo)
         return
-    from quad_mj.batch import group_key
     from quad_mj.config import load_config
+    from quad_mj.sim.batch import group_key
 
     by_key: dict[Any, list[RunSpec]] = {}
     for r in todo:
@@ -1201,8 +1201,8 @@ def _error_row(spec: RunSpec, exc: BaseException) -> dict[str, Any]:
 
 
 def _write_returned_log(out: Path, spec: RunSpec, log: Mapping[str, Any], row: Mapping[str, Any]) -> None:
+    from quad_mj.analysis.metrics import METRIC_DOCS
     from quad_mj.config import load_config
-    from quad_mj.metrics import METRIC_DOCS
 
     metrics = {k: row.get(k) for k in METRIC_DOCS}
     write_run_files(out / RUNS_DIR / spec.run_id, load_config(data=spec.config), log, metrics)
@@ -1227,7 +1227,7 @@ def run_sweep(sweep: str | Path | SweepSpec, out: str | Path, *, executor: Execu
     Raises:
       ConfigError, QuadMjError: see :func:`plan`; nothing is written then.
     """
-    from quad_mj.executors import LocalExecutor
+    from quad_mj.studies.executors import LocalExecutor
 
     spec = sweep if isinstance(sweep, SweepSpec) else load_sweep(sweep)
     p = plan(spec, out, resume=resume)

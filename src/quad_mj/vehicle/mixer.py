@@ -26,8 +26,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from quad_mj.airframe import Airframe
 from quad_mj.jit import njit
+from quad_mj.vehicle.airframe import Airframe
 from quad_mj.workspace import Field, Workspace
 
 __all__ = ["Mixer", "mix_kernel", "mixer_size", "fill_mixer", "holds_collective", "HOLD_LIFT"]

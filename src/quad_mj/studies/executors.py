@@ -136,7 +136,7 @@ class LocalExecutor:
 
             # the forkserver dies with this process (it is started on first use, from this one)
             os.environ[_lifeline.ENV] = str(os.getpid())
-            ctx.set_forkserver_preload(["quad_mj._lifeline", "quad_mj.sweeps", "quad_mj.simulation"])
+            ctx.set_forkserver_preload(["quad_mj._lifeline", "quad_mj.studies.sweeps", "quad_mj.sim.simulation"])
         return ctx
 
     def _new_pool(self) -> cf.ProcessPoolExecutor:

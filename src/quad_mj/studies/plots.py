@@ -6,7 +6,7 @@ controller is not varied) and writes PNGs into ``DIR/plots/``:
 * ``metrics_by_controller.png``: box plot with the runs as points, per controller, of
   each metric of :data:`PLOT_METRICS`;
 * ``vs_<key>.png`` for every varied scalar key: each metric against the key, per
-  controller (colours from :data:`~quad_mj.figures.CONTROLLER_COLORS`); a scatter for a
+  controller (colours from :data:`~quad_mj.analysis.figures.CONTROLLER_COLORS`); a scatter for a
   continuous key (numeric with more than :data:`CATEGORICAL_MAX` distinct values),
   boxes for a categorical one; list-valued keys (``disturbance.phase``) are skipped;
 * ``paired.png`` when exactly two controllers ran the same draws (``repeat_over``):
@@ -33,11 +33,11 @@ from matplotlib.axes import Axes
 from matplotlib.colors import to_hex
 from matplotlib.figure import Figure
 
+from quad_mj.analysis.figures import CONTROLLER_COLORS, CONTROLLER_LABELS, save_figure
+from quad_mj.analysis.metrics import METRIC_DOCS
+from quad_mj.analysis.results import safe_name
 from quad_mj.errors import QuadMjError
-from quad_mj.figures import CONTROLLER_COLORS, CONTROLLER_LABELS, save_figure
-from quad_mj.metrics import METRIC_DOCS
-from quad_mj.results import safe_name
-from quad_mj.sweeps import RESULTS_FILE, SPEC_FILE, is_finite_number, read_results
+from quad_mj.studies.sweeps import RESULTS_FILE, SPEC_FILE, is_finite_number, read_results
 
 __all__ = ["PLOT_METRICS", "SUMMARY_METRICS", "CATEGORICAL_MAX", "RECOVERY_LIMIT", "sweep_plots", "summary_table"]
 

@@ -3,7 +3,7 @@
 A run that reaches its configured duration has *completed* as a simulation; whether the
 vehicle flew its task is the verdict, judged from the log alone (:func:`judge_log`):
 
-* ``diverged``: the run stopped early (:mod:`quad_mj.runner`: a non-finite state or
+* ``diverged``: the run stopped early (:mod:`quad_mj.sim.runner`: a non-finite state or
   output, the position farther than ``verdict.diverge_error`` from the reference, leaving
   ``sim.box_min``/``sim.box_max``, a MuJoCo warning);
 * ``lost``: from ``verdict.start_after`` on, the position error ``|pos - pos_ref|``
@@ -29,8 +29,8 @@ from typing import Any, Literal
 
 import numpy as np
 
+from quad_mj.analysis.results import samples_2d
 from quad_mj.cfgbase import check
-from quad_mj.results import samples_2d
 
 __all__ = ["VerdictCfg", "Verdict", "judge_log", "VERDICTS", "saturated_samples"]
 

@@ -1,7 +1,7 @@
 """One vehicle's realistic-plant effects, ready for the closed loop's compiled step (a lane).
 
-:class:`Effects` gathers, for one run, the wind (:mod:`quad_mj.wind`), the drag in it
-(:mod:`quad_mj.drag`) and the measurement model (:mod:`quad_mj.sensors`) into
+:class:`Effects` gathers, for one run, the wind (:mod:`quad_mj.plant.wind`), the drag in it
+(:mod:`quad_mj.plant.drag`) and the measurement model (:mod:`quad_mj.plant.sensors`) into
 
 * one flat float64 block (the lane's effects workspace, :attr:`Effects.block`), and
 * per chunk of physics steps, the chunk's rows: the air velocity at every step
@@ -26,8 +26,8 @@ not call anything (the paper scenario stays bit-identical).
 
 Block layout (offsets from the lane's ``eo``): 0 drag on, 1 sensors on, 2 the sensor
 block's offset, 3 the drag block's offset, 4..9 the drag kernel's scratch, 10..29 the true
-state stash (:data:`TRUE`), then the drag parameters (:func:`quad_mj.drag.drag_params`) and
-the sensor block (:func:`quad_mj.sensors.sensors_size`).
+state stash (:data:`TRUE`), then the drag parameters (:func:`quad_mj.plant.drag.drag_params`) and
+the sensor block (:func:`quad_mj.plant.sensors.sensors_size`).
 """
 
 from __future__ import annotations
@@ -38,11 +38,11 @@ from typing import TYPE_CHECKING
 import mujoco
 import numpy as np
 
-from quad_mj.drag import drag_loads, drag_params
 from quad_mj.errors import ConfigError
 from quad_mj.jit import njit
-from quad_mj.sensors import Sensors, sense_lane
-from quad_mj.wind import GustCfg, Wind
+from quad_mj.plant.drag import drag_loads, drag_params
+from quad_mj.plant.sensors import Sensors, sense_lane
+from quad_mj.plant.wind import GustCfg, Wind
 
 if TYPE_CHECKING:
     from quad_mj.config import Config
@@ -184,7 +184,7 @@ def effects_loads(qvel: np.ndarray, va: int, xmat: np.ndarray, xa: int, wind: np
     """Every physics step: ADD the lane's drag (body and rotor, in the air velocity wind[wo:wo+3]) to
     xfrc[fa:fa+6], after the plant's own loads are written there. Nothing when drag is off.
 
-    Arguments as :func:`quad_mj.drag.drag_loads`; E[eo:]: the lane's effects block.
+    Arguments as :func:`quad_mj.plant.drag.drag_loads`; E[eo:]: the lane's effects block.
     """
     if E[eo] != 0.0:
         drag_loads(qvel, va, xmat, xa, wind, wo, afrc, ca, E, eo + int(E[eo + 3]), E, eo + 4, xfrc, fa)
@@ -214,7 +214,7 @@ def effects_unsense(SW: np.ndarray, so: int, E: np.ndarray, eo: int) -> None:
         SW[so + i] = E[t + i]
 
 
-# The stand-ins the generated step (quad_mj.stepgen) calls for an effect no lane of the run has on:
+# The stand-ins the generated step (quad_mj.sim.stepgen) calls for an effect no lane of the run has on:
 # nothing to do and nothing to compile (the drag and sensor kernels are not reached).
 
 @njit(inline=True)

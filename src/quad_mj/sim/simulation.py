@@ -1,10 +1,10 @@
 """One vehicle, one controller, one reference: the paper's closed loop.
 
-:class:`Simulation` is the :class:`~quad_mj.runner.Runner` of one lane, with the lane's
+:class:`Simulation` is the :class:`~quad_mj.sim.runner.Runner` of one lane, with the lane's
 pieces (controller, reference, airframe, log) at hand: ``Simulation(cfg).run()`` flies a
 config and returns its log, ``step(n)`` advances it for viewers and notebooks and raises
 :class:`~quad_mj.errors.DivergenceError` when the vehicle diverges (the log up to then is
-kept and ``status`` names the time and the quantity). See :mod:`quad_mj.runner` for the
+kept and ``status`` names the time and the quantity). See :mod:`quad_mj.sim.runner` for the
 callback, the compiled step and the events.
 """
 
@@ -18,9 +18,9 @@ import numpy as np
 from quad_mj.config import Config
 from quad_mj.controllers.base import Controller
 from quad_mj.errors import DivergenceError
-from quad_mj.runner import Runner, available_memory, check_memory, control_callback, log_dict
+from quad_mj.plant.wind import GustCfg
+from quad_mj.sim.runner import Runner, available_memory, check_memory, control_callback, log_dict
 from quad_mj.types import RefSample, State
-from quad_mj.wind import GustCfg
 
 __all__ = ["Simulation", "control_callback", "log_dict", "check_memory", "available_memory"]
 
@@ -32,7 +32,7 @@ class Simulation(Runner):
       cfg: the run's :class:`~quad_mj.config.Config`.
       controller: a controller instance to use instead of ``cfg.controller.name``.
       native: False: call the compiled step from a Python callback even where MuJoCo could call
-        it natively (:attr:`quad_mj.runner.Runner.native`; same numbers).
+        it natively (:attr:`quad_mj.sim.runner.Runner.native`; same numbers).
 
     Raises:
       ConfigError, ModelError: bad config or airframe.
@@ -82,11 +82,11 @@ class Simulation(Runner):
         return self.lane.compiled
 
     def drop_mass(self, fraction: float | None = None) -> None:
-        """Remove ``fraction`` of the vehicle's mass now (:meth:`quad_mj.runner.Lane.drop_mass`)."""
+        """Remove ``fraction`` of the vehicle's mass now (:meth:`quad_mj.sim.runner.Lane.drop_mass`)."""
         self.lane.drop_mass(fraction)
 
     def add_gust(self, gust: GustCfg) -> None:
-        """Add a discrete gust now, without a restart (:meth:`quad_mj.runner.Lane.add_gust`):
+        """Add a discrete gust now, without a restart (:meth:`quad_mj.sim.runner.Lane.add_gust`):
         ``cfg`` becomes a copy with the gust in ``wind.gusts`` and the run flies on exactly as one
         configured with it from the start.
 
@@ -98,7 +98,7 @@ class Simulation(Runner):
 
     def air_velocity(self) -> np.ndarray:
         """(3,) the air velocity at the vehicle over the last physics step, world frame, m/s
-        (:meth:`quad_mj.runner.Lane.air_velocity`: mean wind before the first step, zeros without drag)."""
+        (:meth:`quad_mj.sim.runner.Lane.air_velocity`: mean wind before the first step, zeros without drag)."""
         return self.lane.air_velocity()
 
     def divergence_reason(self, code: int) -> str:

@@ -55,7 +55,7 @@ class DisturbanceCfg:
 class Disturbance:
     """d(t) as configured: ``amplitude`` (scale folded in, 0 when disabled), ``omega`` and
     ``phase`` (6,) each. The plant applies it in the compiled
-    :func:`quad_mj.plant.apply_loads`, from these very numbers."""
+    :func:`quad_mj.sim.kernels.apply_loads`, from these very numbers."""
 
     def __init__(self, cfg: DisturbanceCfg) -> None:
         k = cfg.scale if cfg.enabled else 0.0

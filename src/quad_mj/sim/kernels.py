@@ -1,6 +1,6 @@
 """The lane: one vehicle's compiled per-step work, and the workspaces it runs on.
 
-A *lane* is one vehicle of a :class:`quad_mj.runner.Runner`. Its numbers live in three
+A *lane* is one vehicle of a :class:`quad_mj.sim.runner.Runner`. Its numbers live in three
 declared workspaces (:mod:`quad_mj.workspace`), so no kernel holds a literal offset:
 
 * :data:`PLANT` (float64, in the runner's arena): the state the controller sees, the plant
@@ -15,8 +15,8 @@ declared workspaces (:mod:`quad_mj.workspace`), so no kernel holds a literal off
   step is a control tick, which tick is logged, and whether every lane has stopped.
 
 The kernels here are the pieces of one physics step for one lane (the loads, the state
-read-out and its check, the log row, the divergence); :mod:`quad_mj._step` composes them,
-with the effects of :mod:`quad_mj.effects` and the controllers' compiled ticks, over all
+read-out and its check, the log row, the divergence); :mod:`quad_mj.sim.step` composes them,
+with the effects of :mod:`quad_mj.sim.effects` and the controllers' compiled ticks, over all
 lanes into the runner's one compiled step; Python controllers run between its two halves.
 """
 
@@ -42,7 +42,6 @@ from quad_mj.logspec import (
     log_columns,
     row_width,
 )
-from quad_mj.mixer import mixer_size
 from quad_mj.types import (
     R_X,
     S_DPITCH,
@@ -67,6 +66,7 @@ from quad_mj.types import (
     S_Z,
     STATE,
 )
+from quad_mj.vehicle.mixer import mixer_size
 from quad_mj.workspace import Field, Workspace
 
 __all__ = ["PLANT", "LANE", "CLOCK", "OUT", "plant_layout", "row_width", "log_columns", "read_state", "apply_loads",
@@ -94,7 +94,7 @@ PLANT = Workspace("plant", [
     Field("div_t", (1,), "s", "time of the lane's divergence"),
     Field("loff_on", (1,), "-", "1: the vehicle's CoM is not its free body's own CoM"),
     Field("loff", (3,), "m", "the vehicle's CoM relative to its free body's CoM, body frame (where forces act)"),
-    Field("mixer", ("mix",), "-", "the mixer (quad_mj.mixer layout)"),
+    Field("mixer", ("mix",), "-", "the mixer (quad_mj.vehicle.mixer layout)"),
 ])
 """A lane's float64 workspace in the runner's arena (``mix`` = mixer_size(nu))."""
 (P_ST, P_DIST_ON, P_MASS, P_INERTIA, P_GYRO_H, P_AMP, P_OMEGA, P_PHASE, P_COM_ON, P_COM, P_BOX_MIN, P_BOX_MAX,
@@ -113,13 +113,13 @@ LANE = Workspace("lane", [
     Field("plant", doc="the PLANT workspace's offset in the arena"),
     Field("ctrl", doc="the controller workspace's offset in the arena"),
     Field("out", doc="the controller's outputs (OUT) offset in the arena"),
-    Field("kind", doc="compiled controller kind (quad_mj._step dispatch), -1: Python update"),
+    Field("kind", doc="compiled controller kind (quad_mj.sim.step dispatch), -1: Python update"),
     Field("log", doc="the log's offset in the arena"), Field("ncol", doc="log row width"),
     Field("ref", doc="the chunk's reference rows' offset in X"),
     Field("code", doc="0: flying, else the divergence code"),
     Field("div_row", doc="log rows kept at the divergence"),
     Field("park", doc="1: a diverged vehicle is parked far below (other lanes share its MjData)"),
-    Field("effects", doc="the effects block's offset in the arena (quad_mj.effects), -1: no effect on"),
+    Field("effects", doc="the effects block's offset in the arena (quad_mj.sim.effects), -1: no effect on"),
     Field("wind", doc="the chunk's air-velocity rows' offset in X (3 per physics step)"),
     Field("noise", doc="the chunk's sensor normals' offset in X (15 per control tick)"),
 ], dtype=np.int64)

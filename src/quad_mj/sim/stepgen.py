@@ -1,13 +1,13 @@
 """The runner's compiled step for one run: the controller kernels and the effects it uses.
 
-The step (:mod:`quad_mj._step`) calls each lane's controller tick through
+The step (:mod:`quad_mj.sim.step`) calls each lane's controller tick through
 ``controller_tick(kind, ...)`` and the realistic-plant effects through ``effects_loads`` /
 ``effects_sense`` / ``effects_unsense``. Compiling the template as it is would compile every
 built-in controller and every effect for every run (numba compiles whatever a function can
 reach, taken branch or not). So for each run this module writes the step's source again
 with a dispatch that names only the kernels the run's lanes use (quad-mj's by their
 module, the user's by ``from user_module import their_tick``) and, for an effect no lane
-has on, the effect's no-op stand-in (:func:`quad_mj.effects.no_loads`, ...), into quad-mj's
+has on, the effect's no-op stand-in (:func:`quad_mj.sim.effects.no_loads`, ...), into quad-mj's
 cache folder under a name that is the hash of that text and of the user kernels' source
 files; numba then compiles it once and caches it like any other module.
 
@@ -33,15 +33,15 @@ from pathlib import Path
 from types import ModuleType
 from typing import Any
 
-from quad_mj import _step
 from quad_mj.errors import ConfigError
 from quad_mj.jit import JIT, active_dir
+from quad_mj.sim import step as _step
 
 __all__ = ["StepModule", "step_module", "variant", "compiled", "mark_compiled"]
 
 _MARK = "from quad_mj.controllers.ticks import controller_tick  # DISPATCH  # isort: skip\n"
-_DRAG = "from quad_mj.effects import effects_loads  # DRAG  # isort: skip\n"
-_SENSORS = "from quad_mj.effects import effects_sense, effects_unsense  # SENSORS  # isort: skip\n"
+_DRAG = "from quad_mj.sim.effects import effects_loads  # DRAG  # isort: skip\n"
+_SENSORS = "from quad_mj.sim.effects import effects_sense, effects_unsense  # SENSORS  # isort: skip\n"
 
 
 class StepModule:
@@ -158,12 +158,12 @@ def _source(kinds: list[int], user: list[Any], drag: bool, sensors: bool) -> tup
     template = Path(_step.__file__).read_text()
     for mark in (_MARK, _DRAG, _SENSORS):
         if mark not in template:
-            raise RuntimeError(f"quad_mj/_step.py lost its line {mark.strip()!r}")
+            raise RuntimeError(f"quad_mj/sim/step.py lost its line {mark.strip()!r}")
     if not drag:
-        template = template.replace(_DRAG, "from quad_mj.effects import no_loads as effects_loads\n")
+        template = template.replace(_DRAG, "from quad_mj.sim.effects import no_loads as effects_loads\n")
     if not sensors:
-        template = template.replace(_SENSORS, "from quad_mj.effects import no_sense as effects_sense\n"
-                                              "from quad_mj.effects import no_unsense as effects_unsense\n")
+        template = template.replace(_SENSORS, "from quad_mj.sim.effects import no_sense as effects_sense\n"
+                                              "from quad_mj.sim.effects import no_unsense as effects_unsense\n")
     head, tail = template.split(_MARK)
     src = head + tail.replace("\n\n@njit\ndef step_begin", "\n\n" + dispatch + "\n\n@njit\ndef step_begin", 1)
     h = hashlib.sha256(src.encode())

@@ -7,11 +7,11 @@ compiled; with Python controllers the runner calls its two halves, :func:`step_b
 orchestration, two ways to enter it.
 
 Code generation: this file is the template of the step a run compiles
-(:mod:`quad_mj.stepgen`): the line marked ``DISPATCH`` is replaced by a ``controller_tick``
+(:mod:`quad_mj.sim.stepgen`): the line marked ``DISPATCH`` is replaced by a ``controller_tick``
 that names only the run's controller kernels (quad-mj's and the user's), and the lines
 marked ``DRAG`` and ``SENSORS`` by the effects' no-op stand-ins when no lane of the run has
 them on; the result is compiled and cached as its own module. Keep the marked lines as
-they are. Compiled as it is (``quad_mj._step.runner_step``), the template runs every
+they are. Compiled as it is (``quad_mj.sim.step.runner_step``), the template runs every
 built-in controller and every effect.
 """
 
@@ -21,10 +21,9 @@ import math
 
 import numpy as np
 
-from quad_mj.effects import NOISE_PER_TICK
 from quad_mj.jit import njit
-from quad_mj.mixer import mix_kernel
-from quad_mj.plant import (
+from quad_mj.sim.effects import NOISE_PER_TICK
+from quad_mj.sim.kernels import (
     C_K0,
     C_RI,
     C_STEP,
@@ -64,9 +63,10 @@ from quad_mj.plant import (
     read_state,
     step_time,
 )
+from quad_mj.vehicle.mixer import mix_kernel
 
-from quad_mj.effects import effects_loads  # DRAG  # isort: skip
-from quad_mj.effects import effects_sense, effects_unsense  # SENSORS  # isort: skip
+from quad_mj.sim.effects import effects_loads  # DRAG  # isort: skip
+from quad_mj.sim.effects import effects_sense, effects_unsense  # SENSORS  # isort: skip
 
 from quad_mj.controllers.ticks import controller_tick  # DISPATCH  # isort: skip
 
@@ -79,9 +79,9 @@ def lane_sense(tick: bool, t: float, v: int, qpos: np.ndarray, qvel: np.ndarray,
                xfrc: np.ndarray, afrc: np.ndarray, lanes: np.ndarray, W: np.ndarray, X: np.ndarray,
                clock: np.ndarray) -> int:
     """The first half of lane v's physics step: the loads (every step: the paper's disturbances,
-    the gyroscopic torque, then the drag in the lane's wind, :func:`quad_mj.effects.effects_loads`);
+    the gyroscopic torque, then the drag in the lane's wind, :func:`quad_mj.sim.effects.effects_loads`);
     on a control tick the state read-out, its check, then what the controller sees in its place
-    (:func:`quad_mj.effects.effects_sense`, the true state kept). Returns OK or a divergence code."""
+    (:func:`quad_mj.sim.effects.effects_sense`, the true state kept). Returns OK or a divergence code."""
     so, b, va = lanes[v, L_SO], lanes[v, L_BODY], lanes[v, L_VA]
     fa = 6 * b
     apply_loads(t, qvel, va, xmat, 9 * b, W, so, xfrc, fa)
@@ -121,7 +121,7 @@ def lane_act(v: int, li: int, ri: int, ctrl: np.ndarray, afrc: np.ndarray, lanes
 @njit
 def step_begin(qpos: np.ndarray, qvel: np.ndarray, xmat: np.ndarray, xfrc: np.ndarray, ctrl: np.ndarray,
                afrc: np.ndarray, lanes: np.ndarray, W: np.ndarray, X: np.ndarray, clock: np.ndarray, dt: float) -> int:
-    """Claim the call (:func:`quad_mj.plant.claim_tick`), then for every flying lane: loads; on
+    """Claim the call (:func:`quad_mj.sim.kernels.claim_tick`), then for every flying lane: loads; on
     a control tick the state and, for compiled controllers (kind >= 0), the controller's tick.
     Returns the claim (NOT_PENDING, NO_TICK or the tick's log row)."""
     t = step_time(clock, dt)
@@ -146,7 +146,7 @@ def step_begin(qpos: np.ndarray, qvel: np.ndarray, xmat: np.ndarray, xfrc: np.nd
 def step_end(li: int, qpos: np.ndarray, qvel: np.ndarray, ctrl: np.ndarray, afrc: np.ndarray, lanes: np.ndarray,
              W: np.ndarray, X: np.ndarray, clock: np.ndarray, dt: float) -> None:
     """After a control tick's controllers: every flying lane's output check, mix and log row li;
-    then the clock (:func:`quad_mj.plant.end_tick`)."""
+    then the clock (:func:`quad_mj.sim.kernels.end_tick`)."""
     if li == NOT_PENDING or li == NO_TICK:
         return
     t = (clock[C_STEP] - 1) * dt

@@ -2,7 +2,7 @@
 
 Both act on the vehicle through ``MjData.xfrc_applied`` (world frame, at the free body's
 CoM), computed per physics step from the lane's own air velocity (a row of
-:meth:`quad_mj.wind.Wind.fill`), because the batched runner flies many vehicles in one
+:meth:`quad_mj.plant.wind.Wind.fill`), because the batched runner flies many vehicles in one
 MjModel whose ``opt.wind`` is one vector for all of them. Nothing here reads
 ``opt.density``, ``opt.viscosity`` or ``opt.wind``: they stay 0 and MuJoCo's own passive
 fluid force stays off, so the drag is never counted twice.

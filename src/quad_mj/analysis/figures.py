@@ -22,8 +22,8 @@ from matplotlib.colors import to_hex
 from matplotlib.figure import Figure
 from matplotlib.ticker import MaxNLocator
 
-from quad_mj.metrics import wrap_angle
-from quad_mj.results import actuator_names, safe_name, samples_2d, write_bytes
+from quad_mj.analysis.metrics import wrap_angle
+from quad_mj.analysis.results import actuator_names, safe_name, samples_2d, write_bytes
 
 __all__ = ["CONTROLLER_COLORS", "CONTROLLER_LABELS", "DPI", "comparison_figures", "single_run_figures"]
 

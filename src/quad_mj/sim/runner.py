@@ -14,8 +14,8 @@ with RK4); the callback does its work on the first call of a step:
   is held (zero-order hold, also under RK4).
 
 When every lane's controller is compiled (:func:`quad_mj.controllers.base.runs_compiled`)
-the callback is one compiled call, :func:`quad_mj._step.runner_step` (or the generated
-step of :mod:`quad_mj.stepgen` when a controller comes from the user's module); otherwise
+the callback is one compiled call, :func:`quad_mj.sim.step.runner_step` (or the generated
+step of :mod:`quad_mj.sim.stepgen` when a controller comes from the user's module); otherwise
 it calls that step's two halves and the Python ``update``s between them. Either way the
 numbers are the same (``tests/test_runner.py``). Timed events (the mass drop) fire between
 steps; the reference is sampled once per chunk of steps. A lane that diverges (non-finite
@@ -24,8 +24,8 @@ box, a MuJoCo warning) stops with its log up to that moment
 and a status naming the time and the quantity; the others fly on. Nothing in the per-step
 path allocates: every buffer lives in one arena allocated here.
 
-:class:`quad_mj.simulation.Simulation` is the runner of one lane and
-:class:`quad_mj.batch.BatchSimulation` the runner of G lanes; the viewer drives the same.
+:class:`quad_mj.sim.simulation.Simulation` is the runner of one lane and
+:class:`quad_mj.sim.batch.BatchSimulation` the runner of G lanes; the viewer drives the same.
 """
 
 from __future__ import annotations
@@ -43,28 +43,19 @@ from typing import Any
 import mujoco
 import numpy as np
 
-from quad_mj import notices, plant
-from quad_mj.airframe import (
-    Airframe,
-    airframe_from_model,
-    apply_com_offset,
-    apply_mismatch,
-    load_model,
-    mass_properties,
-    scale_model,
-)
+from quad_mj import notices
 from quad_mj.config import Config, ControllerCfg, revalidate
 from quad_mj.controllers.base import Controller, get_controller, load_module, make_controller, runs_compiled
-from quad_mj.disturbances import Disturbance
-from quad_mj.effects import Effects, disable_native_fluid, uses_native_fluid
 from quad_mj.errors import ConfigError, QuadMjError
-from quad_mj.events import set_body_mass
-from quad_mj.groups import LanesCoupledError, floor_lift, group_model, lane_coupling
-from quad_mj.groups import lane_prefix as _prefix
 from quad_mj.jit import JIT, active_dir
-from quad_mj.mixer import Mixer, fill_mixer
 from quad_mj.paths import resolve_model
-from quad_mj.plant import (
+from quad_mj.plant.disturbances import Disturbance
+from quad_mj.plant.events import set_body_mass
+from quad_mj.plant.wind import GustCfg
+from quad_mj.references import Reference, make_reference
+from quad_mj.sim import kernels as plant
+from quad_mj.sim.effects import Effects, disable_native_fluid, uses_native_fluid
+from quad_mj.sim.kernels import (
     L_BODY,
     L_CA,
     L_CO,
@@ -85,10 +76,20 @@ from quad_mj.plant import (
     L_WIND,
     LANE,
 )
-from quad_mj.references import Reference, make_reference
-from quad_mj.stepgen import compiled, mark_compiled, step_module
+from quad_mj.sim.stepgen import compiled, mark_compiled, step_module
 from quad_mj.types import RefSample, State
-from quad_mj.wind import GustCfg
+from quad_mj.vehicle.airframe import (
+    Airframe,
+    airframe_from_model,
+    apply_com_offset,
+    apply_mismatch,
+    load_model,
+    mass_properties,
+    scale_model,
+)
+from quad_mj.vehicle.groups import LanesCoupledError, floor_lift, group_model, lane_coupling
+from quad_mj.vehicle.groups import lane_prefix as _prefix
+from quad_mj.vehicle.mixer import Mixer, fill_mixer
 
 __all__ = ["Runner", "Lane", "control_callback", "log_dict", "rows_dict", "lifted", "check_memory", "available_memory",
            "group_key", "INTEGRATORS"]
@@ -222,7 +223,7 @@ def spin_up(m: mujoco.MjModel, d: mujoco.MjData, ca: int, nu: int) -> None:
 
 def lifted(m: mujoco.MjModel, af: Airframe, cfg: Config) -> Config:
     """``cfg``, or with ``sim.floor_lift`` and a start that touches the world (a floor), a copy
-    whose start and trajectory (``trajectory.offset``) are raised by :func:`quad_mj.groups.floor_lift`.
+    whose start and trajectory (``trajectory.offset``) are raised by :func:`quad_mj.vehicle.groups.floor_lift`.
 
     Raises:
       ConfigError: naming sim.floor_lift, when no height up to 100 m clears the start.
@@ -299,7 +300,7 @@ def _controller_class(cfg: Config) -> type[Controller]:
 
 
 def step_needs(lanes: Sequence[Lane]) -> tuple[list[Any], bool, bool]:
-    """What the compiled step of these lanes must reach (:func:`quad_mj.stepgen.step_module`'s
+    """What the compiled step of these lanes must reach (:func:`quad_mj.sim.stepgen.step_module`'s
     arguments): the compiled lanes' controller kernels, whether any lane has drag on, any the sensors."""
     kernels = [type(lane.controller).compiled_kernel() for lane in lanes if lane.compiled]
     fx = [lane.effects for lane in lanes if lane.effects is not None]
@@ -346,7 +347,7 @@ class Lane:
             self._plant0 = (af.mass, af.inertia, af.com_offset)
         fx = Effects(cfg, m, body, str(runner.model_path))
         self.effects: Effects | None = fx if fx.enabled else None
-        """The lane's wind, drag and sensors (:mod:`quad_mj.effects`); None when all are off."""
+        """The lane's wind, drag and sensors (:mod:`quad_mj.sim.effects`); None when all are off."""
         md = cfg.events.mass_drop
         sc = cfg.sim
         self.drop_step = int(round(md.time * sc.physics_hz)) if md.enabled and md.fraction > 0 else -1
@@ -355,7 +356,7 @@ class Lane:
         """Take the arena blocks: the PLANT workspace at W[so:], the log rows at W[lo:]."""
         af, cfg = self.airframe, self.cfg
         self.p = plant.plant_layout(af.nu).views(W, so)
-        """Named views of the lane's PLANT workspace (:data:`quad_mj.plant.PLANT`)."""
+        """Named views of the lane's PLANT workspace (:data:`quad_mj.sim.kernels.PLANT`)."""
         self.buf = W[lo : lo + n_log * ncols].reshape(n_log, ncols)
         """The lane's log rows (n_log, ncols), written by the compiled step."""
         self.cols = plant.log_columns(af.nu)
@@ -424,7 +425,7 @@ class Lane:
     def add_gust(self, gust: GustCfg) -> None:
         """Add a discrete gust to this lane's wind without a restart (``gust.time`` >= now): the
         lane's config becomes a copy with it appended to ``wind.gusts``
-        (:meth:`quad_mj.effects.Effects.add_gust`, whose errors it raises; ConfigError without drag)."""
+        (:meth:`quad_mj.sim.effects.Effects.add_gust`, whose errors it raises; ConfigError without drag)."""
         if self.effects is None:
             raise ConfigError(f"wind.gusts[{len(self.cfg.wind.gusts)}]: the air acts on the vehicle only through "
                               "drag: a gust needs drag.rotor and/or drag.body on from the start of the run "
@@ -447,7 +448,7 @@ class Lane:
     # ---- state and results --------------------------------------------------------------
     @property
     def code(self) -> int:
-        """0 while flying, else the divergence code (:mod:`quad_mj.plant`)."""
+        """0 while flying, else the divergence code (:mod:`quad_mj.sim.kernels`)."""
         return int(self.runner.lanes_table[self.index, L_CODE])
 
     @property
@@ -735,7 +736,7 @@ class Runner:
 
     @property
     def native(self) -> bool:
-        """Does MuJoCo call the compiled step natively (:mod:`quad_mj.native`: no Python, the GIL
+        """Does MuJoCo call the compiled step natively (:mod:`quad_mj.sim.native`: no Python, the GIL
         released)? Yes when every lane's controller is compiled, numba is on and the native
         callback can read this MuJoCo's structs, unless the runner was made with ``native=False``."""
         if self._py_lanes or self._native_wanted is False:
@@ -745,7 +746,7 @@ class Runner:
     @property
     def needs_compile(self) -> bool:
         """Will the first :meth:`advance` compile (this combination of controllers and effects is not
-        in the cache folder's index, :func:`quad_mj.stepgen.compiled`) rather than load machine code?"""
+        in the cache folder's index, :func:`quad_mj.sim.stepgen.compiled`) rather than load machine code?"""
         return not self._compiled and not compiled(self._step_mod.name)
 
     def compile_estimate(self) -> float:
@@ -899,7 +900,7 @@ class Runner:
                     mj_step(m, d, stop - k)  # one C call for the stretch; the callback runs every step
                     k = stop
             if reg is not None and reg.code() != 0:
-                from quad_mj.native import CODE_NAMES
+                from quad_mj.sim.native import CODE_NAMES
 
                 raise QuadMjError(f"native control callback: {CODE_NAMES.get(reg.code(), reg.code())}")
         except Exception as e:
@@ -951,14 +952,14 @@ _NATIVE_LOCK = threading.Lock()
 
 
 def _native_callback(step: Any) -> Any:
-    """The native callback (:class:`quad_mj.native.NativeCallback`) of a compiled step, built once
+    """The native callback (:class:`quad_mj.sim.native.NativeCallback`) of a compiled step, built once
     per process (loaded from numba's cache after the first); None where it cannot be built (numba
     off, a MuJoCo whose structs it cannot read): the runner then calls the step from Python."""
     key = id(step)
     with _NATIVE_LOCK:  # threads starting at once build it once
         if key not in _NATIVE:
             try:
-                from quad_mj.native import NativeCallback, NativeError
+                from quad_mj.sim.native import NativeCallback, NativeError
 
                 _NATIVE[key] = NativeCallback(step)
             except (NativeError, ImportError, OSError):

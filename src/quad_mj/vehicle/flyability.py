@@ -11,7 +11,7 @@ from __future__ import annotations
 
 import dataclasses
 
-from quad_mj.airframe import Airframe
+from quad_mj.vehicle.airframe import Airframe
 
 __all__ = ["Check", "Verdict", "judge", "TW_OK", "TW_FAIL", "RP_OK", "RP_FAIL", "YAW_OK", "YAW_FAIL", "TAU_OK",
            "TAU_FAIL"]

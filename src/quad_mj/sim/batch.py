@@ -1,12 +1,12 @@
 """Many vehicles at once: groups of runs in one MjModel, one compiled call per step.
 
-:class:`BatchSimulation` is the :class:`~quad_mj.runner.Runner` of N lanes: N configs that
-share an airframe file and a time base (:func:`~quad_mj.runner.group_key`) fly as N copies
+:class:`BatchSimulation` is the :class:`~quad_mj.sim.runner.Runner` of N lanes: N configs that
+share an airframe file and a time base (:func:`~quad_mj.sim.runner.group_key`) fly as N copies
 of the airframe in one MjModel, and MuJoCo's control callback runs every lane's tick in
 one compiled call. Controllers (any compiled one, quad-mj's or the user's; Python ones on
 the slow path), gains, disturbances, mass drops, references and initial states may differ
 per lane. The free bodies do not interact (contacts between copies are excluded,
-:mod:`quad_mj.groups`), so each vehicle flies as it does alone (``tests/test_batch.py``
+:mod:`quad_mj.vehicle.groups`), so each vehicle flies as it does alone (``tests/test_batch.py``
 compares); an airframe that can touch the world flies one per model.
 
 Measured here (``benchmarks/bench_throughput.py``): a group of a few tens of vehicles
@@ -28,8 +28,8 @@ import numpy as np
 from quad_mj.config import Config
 from quad_mj.controllers.base import Controller
 from quad_mj.errors import ConfigError
-from quad_mj.groups import LanesCoupledError
-from quad_mj.runner import Runner, group_key, rows_dict
+from quad_mj.sim.runner import Runner, group_key, rows_dict
+from quad_mj.vehicle.groups import LanesCoupledError
 
 __all__ = ["BatchSimulation", "group_key", "run_batched"]
 
@@ -47,10 +47,10 @@ class BatchSimulation(Runner):
 
     def run_metrics(self, progress: Callable[[float], None] | None = None) -> list[dict[str, Any]]:
         """Fly every vehicle to the end (a runner made with ``stream=N``), reducing each lane's rows
-        to its metrics after every stretch of N steps (:class:`quad_mj.metrics.MetricsReducer`):
+        to its metrics after every stretch of N steps (:class:`quad_mj.analysis.metrics.MetricsReducer`):
         no whole-run log is kept. Returns each lane's metrics, in order (their statuses are the
         lanes' ``status``); the same numbers as ``compute_metrics`` of the logs but for a sum's last bits."""
-        from quad_mj.metrics import MetricsReducer
+        from quad_mj.analysis.metrics import MetricsReducer
 
         reducers = [MetricsReducer(mass_drop_time=lane.cfg.events.mass_drop.drop_time,
                                    ctrl_range=np.stack([lane.airframe.lo, lane.airframe.hi], axis=1),
@@ -71,7 +71,7 @@ class BatchSimulation(Runner):
     def run(self, progress: Callable[[float], None] | None = None, chunk: int = 2000,
             copy: bool = True) -> list[dict[str, Any]]:
         """Fly every vehicle to the end; return their logs (the documented dicts), in order: copies,
-        or (``copy=False``) views of the runner's arena (:meth:`quad_mj.runner.Lane.log`)."""
+        or (``copy=False``) views of the runner's arena (:meth:`quad_mj.sim.runner.Lane.log`)."""
         while not self.done:
             self.advance(chunk)
             if progress is not None:

@@ -16,8 +16,8 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from quad_mj.results import samples_2d
-from quad_mj.verdict import VerdictCfg, judge_log, saturated_samples
+from quad_mj.analysis.results import samples_2d
+from quad_mj.analysis.verdict import VerdictCfg, judge_log, saturated_samples
 
 if TYPE_CHECKING:
     from quad_mj.config import Config
@@ -29,7 +29,7 @@ _ANGLES = ("roll", "pitch", "yaw")
 _ATT_BANDS = (("1deg", 1.0, "1 deg"), ("01deg", 0.1, "0.1 deg"))
 _WRENCH = ("Ut", "tau_x", "tau_y", "tau_z")
 _WRENCH_UNITS = ("N/s", "N m/s", "N m/s", "N m/s")
-_JUDGED = ("t", "pos", "pos_ref", "thrust")  # the log's fields the verdict reads (quad_mj.verdict.judge_log)
+_JUDGED = ("t", "pos", "pos_ref", "thrust")  # the log's fields the verdict reads (quad_mj.analysis.verdict.judge_log)
 
 #: name -> (unit, one-sentence definition) for every key returned by compute_metrics.
 METRIC_DOCS: dict[str, tuple[str, str]] = {
@@ -119,7 +119,7 @@ METRIC_DOCS: dict[str, tuple[str, str]] = {
     "samples": ("-", "Number of logged samples N."),
     "diverged": ("-", "True if the run's status reports a divergence."),
     "verdict": ("-", "tracked, lost or diverged, judged from the log under the config's verdict section "
-                     "(quad_mj.verdict; docs/verdicts.md)."),
+                     "(quad_mj.analysis.verdict; docs/verdicts.md)."),
     "lost_at": ("s", "When the flight was lost or diverged (undefined when tracked)."),
     "verdict_text": ("-", "The verdict in one line: how and from when (e.g. 'lost at t = 8.20 s: |e| > 0.5 m "
                           "for 1 s; ...')."),
@@ -169,7 +169,8 @@ class _Windows:
 
 
 def _field(log: Mapping[str, Any], key: str, n: int) -> np.ndarray | None:
-    """:func:`quad_mj.results.samples_2d`, without its conversions for an (n, k) float array (a runner's rows)."""
+    """:func:`quad_mj.analysis.results.samples_2d`, without its conversions for an (n, k) float array
+    (a runner's rows)."""
     a = log.get(key)
     if isinstance(a, np.ndarray) and a.ndim == 2 and a.shape[0] == n and a.dtype == np.float64:
         return a
@@ -482,7 +483,7 @@ def compute_metrics(
     used for steady_err_*. sat_tol: command units, distance to a limit counted as saturated.
     Values are floats or None (``samples`` an int, ``diverged`` a bool, ``verdict`` and
     ``verdict_text`` strings); never NaN. The verdict's thresholds are the config's ``verdict``
-    section (without a config: :class:`~quad_mj.verdict.VerdictCfg`'s defaults).
+    section (without a config: :class:`~quad_mj.analysis.verdict.VerdictCfg`'s defaults).
     The log is reduced as one chunk of :class:`MetricsReducer`.
     """
     vcfg = None
