@@ -7,6 +7,7 @@ Tests that need real processes (parallel runs, killed sweeps, the viewer's start
 
 from __future__ import annotations
 
+import csv
 import datetime as dt
 import errno
 import json
@@ -806,7 +807,7 @@ def test_a_full_disk_while_a_sweep_appends_its_rows_names_results_csv(tmp_path, 
                 raise OSError(errno.ENOSPC, "No space left on device")
             self.w.writerow(row)
 
-    monkeypatch.setattr(sw.csv, "writer", Full)
+    monkeypatch.setattr(csv, "writer", Full)
     with pytest.raises(QuadMjError) as e:
         sw.execute(plan, LocalExecutor(workers=1))
     assert str(e.value).startswith(f"{tmp_path / 'out' / 'results.csv'}: cannot write: No space left on device")

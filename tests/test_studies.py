@@ -12,7 +12,8 @@ import pytest
 from quad_mj.analysis.metrics import METRIC_DOCS
 from quad_mj.config import load_config
 from quad_mj.paths import resolve_config
-from quad_mj.studies.sweeps import _cell, columns, draw, expand, load_sweep
+from quad_mj.studies.sweeps import columns, draw, expand, load_sweep
+from quad_mj.studies.table import _cell
 
 pytestmark = pytest.mark.slow  # builds or starts whole processes (README 'Tests': the tiers)
 

@@ -17,6 +17,8 @@ import yaml
 
 from quad_mj.analysis.metrics import METRIC_DOCS
 from quad_mj.errors import ConfigError, QuadMjError
+from quad_mj.studies import execute as execute_mod
+from quad_mj.studies import spec as spec_mod
 from quad_mj.studies import sweeps as sw
 from quad_mj.studies.executors import LocalExecutor, RayExecutor
 
@@ -243,7 +245,7 @@ def test_resume_skips_finished_runs_and_retries_errors(tmp_path: Path, monkeypat
         calls.append(spec.varied["disturbance.scale"])
         return real(spec)
 
-    monkeypatch.setattr(sw, "run_one", counting)
+    monkeypatch.setattr(execute_mod, "run_one", counting)  # where execute looks it up
     res = sw.run_sweep(write_sweep(tmp_path, data), out, resume=True)
     assert calls == [] and res.skipped == 2 and res.ran == 0
     # a third grid value: only the new run executes
@@ -509,7 +511,7 @@ def test_the_run_limit_is_checked_again_by_expand(monkeypatch: pytest.MonkeyPatc
     """A spec parsed within the limit and then changed in Python is refused by expand, before it builds runs."""
     spec = sw.parse_sweep({"set": {"sim.duration": 0.1}, "grid": {"disturbance.scale": [0.5, 1.0, 1.5]}})
     assert sw.parse_sweep({"random": {"samples": sw.MAX_RUNS, "params": {"x.y": {"uniform": [0, 1]}}}}).samples
-    monkeypatch.setattr(sw, "MAX_RUNS", 2)
+    monkeypatch.setattr(spec_mod, "MAX_RUNS", 2)
     with pytest.raises(ConfigError, match=r"^<sweep>: grid \(3\): 3 runs, more than the 2 a sweep may have"):
         sw.expand(spec)
 

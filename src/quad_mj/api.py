@@ -200,7 +200,7 @@ class Result:
         return self.folder
 
     def _write(self, folder: Path, figures: bool) -> None:
-        from quad_mj.studies.sweeps import write_run_files
+        from quad_mj.studies.rows import write_run_files
 
         write_run_files(folder, self.config, self.log, self.metrics)
         if figures:

@@ -1,0 +1,117 @@
+"""One run (or a group of runs batched as lanes) flown and reduced to its row of results.csv: the
+pure function every executor calls, so results do not depend on the executor."""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Mapping
+from pathlib import Path
+from typing import TYPE_CHECKING, Any
+
+if TYPE_CHECKING:
+    pass
+
+from quad_mj.studies.spec import RunSpec
+
+# --------------------------------------------------------------------------- one run
+
+
+def _one_line(text: str) -> str:
+    return " ".join(str(text).split())
+
+
+#: physics steps a sweep's runner flies between two reductions of its rows (its log buffer holds
+#: the rows of that many steps, not the run's: :meth:`quad_mj.sim.batch.BatchSimulation.run_metrics`)
+STREAM_STEPS = 5000
+
+
+def _fly(specs: list[RunSpec], cfgs: list[Any], made: list[Any] | None = None
+         ) -> tuple[Any, list[dict[str, Any]], list[dict[str, Any] | None]]:
+    """Fly ``cfgs`` as one runner: (runner, metrics per run, log per run or None; ``made`` gets the
+    runner once built). A run that writes or returns its log keeps it whole; otherwise its rows are
+    reduced as the runner flies (:data:`STREAM_STEPS`)."""
+    from quad_mj.analysis.metrics import compute_metrics
+    from quad_mj.sim.batch import BatchSimulation
+
+    whole = any(s.log_dir or s.return_log for s in specs)
+    sim = BatchSimulation(cfgs, stream=None if whole else STREAM_STEPS)
+    if made is not None:
+        made.append(sim)
+    if not whole:
+        return sim, sim.run_metrics(), [None] * len(cfgs)
+    logs: list[dict[str, Any] | None] = list(sim.run(copy=False))  # views of the runner's arena
+    return sim, [compute_metrics(lg, lane.cfg) for lg, lane in zip(logs, sim.lanes)], logs  # type: ignore[arg-type]
+
+
+def run_one(spec: RunSpec) -> dict[str, Any]:
+    """Simulate one run and return its row (never raises for a failing run).
+
+    A divergence gives status ``diverged`` (message: the simulation's status, metrics of
+    the log up to then); an exception gives status ``error`` (message: type and text,
+    after ``failed at t=... s:`` when it escaped the simulation loop).
+    """
+    t0 = time.perf_counter()
+    made: list[Any] = []
+    try:
+        from quad_mj.config import load_config
+
+        cfg = load_config(data=spec.config)
+        sim, metrics, logs = _fly([spec], [cfg], made)
+        lane = sim.lanes[0]  # lane.cfg: lifted off a floor (sim.floor_lift)
+        return _row(spec, lane.cfg, lane.status, metrics[0], logs[0], time.perf_counter() - t0)
+    except Exception as e:  # a failing run is a result, not a crash of the sweep
+        status = str(made[0].lanes[0].status) if made else ""
+        text = status if status.startswith("failed at") else f"{type(e).__name__}: {e}"
+        row: dict[str, Any] = {"run_id": spec.run_id, "sample": spec.sample, **spec.varied}
+        row.update(status="error", message=_one_line(text), wall_time_s=time.perf_counter() - t0)
+        return row
+
+
+def run_group(specs: list[RunSpec]) -> list[dict[str, Any]]:
+    """:func:`run_one` for several runs at once, flown as one :class:`quad_mj.sim.batch.BatchSimulation`
+    (bit-identical logs); runs that cannot share a model, or a group that fails, fly one by one.
+    wall_time_s is the group's wall time divided among its runs."""
+    if len(specs) == 1:
+        return [run_one(specs[0])]
+    t0 = time.perf_counter()
+    try:
+        from quad_mj.config import load_config
+
+        cfgs = [load_config(data=s.config) for s in specs]
+        sim, metrics, logs = _fly(specs, cfgs)
+    except Exception:  # noqa: BLE001 (each run then records its own error, if any)
+        return [run_one(s) for s in specs]
+    wall = (time.perf_counter() - t0) / len(specs)
+    return [_row(s, lane.cfg, lane.status, m, lg, wall) for s, lane, m, lg in zip(specs, sim.lanes, metrics, logs)]
+
+
+def _row(spec: RunSpec, cfg: Any, status: str, metrics: dict[str, Any], log: dict[str, Any] | None,
+         wall: float) -> dict[str, Any]:
+    """The results row of a finished run (and its files, if asked for: ``log``, the whole log)."""
+    row: dict[str, Any] = {"run_id": spec.run_id, "sample": spec.sample, **spec.varied}
+    if status == "completed":
+        row.update(status="completed", message="" if metrics["verdict"] == "tracked" else metrics["verdict_text"])
+    elif status.startswith("diverged"):
+        row.update(status="diverged", message=_one_line(status))
+    else:
+        row.update(status="error", message=_one_line(f"run ended with status '{status}'"))
+    row.update(metrics)
+    if log is not None:
+        log["meta"] = {"run_id": spec.run_id, "sample": spec.sample, "varied": spec.varied}
+        if spec.log_dir:
+            write_run_files(Path(spec.log_dir), cfg, log, metrics)
+        if spec.return_log:
+            row["_log"] = log
+    row["wall_time_s"] = wall
+    return row
+
+
+def write_run_files(folder: Path, cfg: Any, log: Mapping[str, Any], metrics: Mapping[str, Any]) -> None:
+    """``folder/`` log.npz, log.csv, metrics.json (the metrics and the run's status), config.yaml
+    (atomic writes)."""
+    from quad_mj.analysis.results import save_log, write_json, write_text
+    from quad_mj.config import dump_config
+
+    save_log(log, folder)
+    write_json(folder / "metrics.json", {**metrics, "status": str(log.get("status", ""))})
+    write_text(folder / "config.yaml", dump_config(cfg, absolute=True))
