@@ -11,50 +11,16 @@ import argparse
 import contextlib
 import math
 import os
-import shlex
 import signal
 import sys
-import time
 import warnings
 from typing import Any
 
+from quad_mj.apps.common import ALLOW_LOST_HELP, Progress, add_gate_args, command_line, finish_gate, gate_spec
 from quad_mj.errors import QuadMjError
 
 __all__ = ["main", "ALLOW_LOST_HELP"]
 
-ALLOW_LOST_HELP = ("exit 0 even when a flight was lost or diverged (default: exit 1; the verdict is printed and "
-                   "saved either way)")
-
-
-class _Progress:
-    """A one-line progress bar on a terminal, shown only for work that takes over a second."""
-
-    def __init__(self, label: str, enabled: bool | None = None) -> None:
-        self.label = label
-        self.enabled = sys.stderr.isatty() if enabled is None else enabled
-        self.t0 = time.perf_counter()
-        self.shown = False
-        self.first: tuple[float, float] | None = None
-
-    def __call__(self, frac: float) -> None:
-        if not self.enabled:
-            return
-        el = time.perf_counter() - self.t0
-        if el < 1.0 and not self.shown:
-            return
-        self.shown = True
-        n = int(30 * frac)
-        # the rate since the first report: the first chunk also loaded (or compiled) the step
-        if self.first is None:
-            self.first = (el, frac)
-        t1, f1 = self.first
-        eta = f"eta {(el - t1) / (frac - f1) * (1 - frac):4.1f}s" if frac > f1 else "eta  ..."
-        sys.stderr.write(f"\r{self.label} [{'#' * n}{'.' * (30 - n)}] {100 * frac:5.1f}%  {eta}")
-        sys.stderr.flush()
-
-    def close(self) -> None:
-        if self.shown:
-            sys.stderr.write("\n")
 
 
 def _load_cfg(args: argparse.Namespace) -> Any:
@@ -62,53 +28,6 @@ def _load_cfg(args: argparse.Namespace) -> Any:
 
     return make_config(args.config, model=getattr(args, "model", None),
                        controller=getattr(args, "controller", None) or None, overrides=list(args.set or []))
-
-
-def add_gate_args(sp: argparse.ArgumentParser, sweep: bool = False) -> None:
-    """The CI gate's options (docs/ci.md) on ``run``, ``compare`` and ``sweep``."""
-    g = sp.add_argument_group("CI gate (docs/ci.md: exit 1 when a check fails or a metric regresses)")
-    g.add_argument("--check", action="append", metavar="EXPR",
-                   help="METRIC OP NUMBER [UNIT], e.g. 'rmse_z < 2 cm' (repeatable; with the config's checks:"
-                        + (" and the sweep's, which may be aggregates: 'max rmse_z < 5 cm', '95%% z_recovery_time"
-                           " <= 2 s')" if sweep else ")"))
-    g.add_argument("--baseline", metavar="PATH",
-                   help="compare the metrics with a stored run, compare or sweep folder (or its results.csv)")
-    g.add_argument("--tol", action="append", metavar="METRIC=TOL",
-                   help="baseline tolerance: 'rmse_z=5%%' relative, 'rmse_z=1mm' absolute, '*=...' every metric "
-                        "(default rel 1e-6, abs 1e-9)")
-    if sweep:
-        g.add_argument("--baseline-test", choices=("paired", "mannwhitney"), default="paired",
-                       help="paired: row by row (default); mannwhitney: the distributions, for unpaired draws")
-    g.add_argument("--junit", metavar="FILE", help="write a JUnit XML report (one test case per flight and check)")
-    g.add_argument("--summary", metavar="FILE",
-                   help="append a markdown job summary (default: the file $GITHUB_STEP_SUMMARY names, if set)")
-
-
-def gate_spec(args: argparse.Namespace, spec_checks: Any = (), aggregates: bool = False) -> Any:
-    """The command's gate, parsed and validated before anything flies (:func:`quad_mj.checks.gate.prepare`)."""
-    from quad_mj.checks.gate import prepare
-
-    return prepare(cli_checks=args.check, spec_checks=spec_checks, aggregates=aggregates, baseline=args.baseline,
-                   tolerances=args.tol, test=getattr(args, "baseline_test", "paired"), junit=args.junit,
-                   summary=args.summary)
-
-
-def finish_gate(args: argparse.Namespace, gs: Any, flights: list[Any], out: Any, *, rows: Any = None,
-                figures: Any = (), single: bool = False) -> bool:
-    """Judge what flew (verdicts, checks, baseline), write the reports, print one line per failure;
-    True when everything passed."""
-    from quad_mj.checks.gate import judge, write_reports
-
-    cmd = _command_line(args)
-    g = judge(gs, cmd, flights, rows=rows, figures=figures, single=single)
-    for line in write_reports(gs, g, out):
-        print(line)
-    return g.ok
-
-
-def _command_line(args: argparse.Namespace) -> str:
-    """The command as typed (main's argv), for report.md and the CI reports."""
-    return "quad-mj " + shlex.join(getattr(args, "argv", None) or [args.cmd])
 
 
 def _flight(name: str, res: Any, allow_lost: bool) -> Any:
@@ -127,7 +46,7 @@ def cmd_run(args: argparse.Namespace) -> int:
         cfg.model.force = True
     gs = gate_spec(args, _config_checks(cfg))
     folder = RunFolder(args.out, cfg.controller.name, overwrite=args.overwrite)  # claimed (or refused) before flying
-    bar = _Progress(cfg.controller.name, None if not args.quiet else False)
+    bar = Progress(cfg.controller.name, None if not args.quiet else False)
     try:
         res = run(cfg, out=folder, figures=args.figures, progress=bar)
     except BaseException:
@@ -157,14 +76,14 @@ def cmd_compare(args: argparse.Namespace) -> int:
         base.model.force = True
     gs = gate_spec(args, _config_checks(base))
     folder = RunFolder(args.out, "compare")  # claimed (or refused) before flying
-    cmd = _command_line(args)
-    bars: dict[str, _Progress] = {}
+    cmd = command_line(args)
+    bars: dict[str, Progress] = {}
 
     def progress(name: str, frac: float) -> None:
         if name not in bars:  # one bar per controller, the previous one ends its line
             for b in bars.values():
                 b.close()
-            bars[name] = _Progress(name, None if not args.quiet else False)
+            bars[name] = Progress(name, None if not args.quiet else False)
         bars[name](frac)
 
     try:
@@ -367,7 +286,7 @@ def _print_options(model: Any) -> None:
 
 def cmd_view(args: argparse.Namespace) -> int:
     """``quad-mj view``: address, config and model are checked before the server starts."""
-    from quad_mj.apps.viewer.args import check_address, exposure_warning
+    from quad_mj.serving import check_address, exposure_warning
 
     loopback = check_address(args.host, args.port)
     cfg = _load_cfg(args)

@@ -45,7 +45,7 @@ def add_commands(sub: argparse._SubParsersAction) -> None:
     s.add_argument("--allow-lost", action="store_true",
                    help="exit 0 even when flights were lost or diverged (a study of where a controller fails; "
                         "default: exit 1)")
-    from quad_mj.apps.cli import add_gate_args
+    from quad_mj.apps.common import add_gate_args
 
     add_gate_args(s, sweep=True)
     s.set_defaults(fn=cmd_sweep)
@@ -107,13 +107,13 @@ def cmd_sweep(args: argparse.Namespace) -> int:
     if args.executor == "local":  # its forkserver imports quad-mj while this process does the same
         LocalExecutor(args.workers).prestart()
 
-    from quad_mj.apps.cli import _Progress
+    from quad_mj.apps.common import Progress
     from quad_mj.studies.sweeps import execute, load_sweep, plan
 
     spec = load_sweep(args.sweep)
     if args.force and not args.resume:
         raise QuadMjError("--force: only with --resume")
-    from quad_mj.apps.cli import gate_spec
+    from quad_mj.apps.common import gate_spec
 
     gs = gate_spec(args, _sweep_checks(spec), aggregates=True)
     p = plan(spec, args.out, resume=args.resume, force=args.force)
@@ -138,7 +138,7 @@ def cmd_sweep(args: argparse.Namespace) -> int:
     notice = sweep_notice(p.todo)
     if notice:
         print(f"quad-mj: {notice}", file=sys.stderr, flush=True)
-    bar = _Progress("sweep", False if args.quiet else None)
+    bar = Progress("sweep", False if args.quiet else None)
 
     def progress(done: int, total: int) -> None:
         bar.label = f"sweep {done}/{total}"
@@ -186,7 +186,7 @@ def _sweep_checks(spec: Any) -> list[Any]:
 
 def _judge_rows(args: argparse.Namespace, gs: Any, out: Path) -> bool:
     """The gate over every row of ``out/results.csv`` (a resumed sweep's earlier rows included)."""
-    from quad_mj.apps.cli import finish_gate
+    from quad_mj.apps.common import finish_gate
     from quad_mj.checks.gate import Flight
     from quad_mj.checks.report import SUMMARY_ENV
     from quad_mj.studies.sweeps import read_results

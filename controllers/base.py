@@ -263,5 +263,12 @@ def get_controller(name: str, key: str = "controller.name") -> type[Controller]:
     return _REGISTRY[name]
 
 
+BUILTIN_MODULES = ("quad_mj.controllers.gftsm", "quad_mj.controllers.gftsm_rbf", "quad_mj.controllers.pid",
+                   "quad_mj.controllers.se3")
+"""The built-in controllers' modules: each registers its controllers when imported. The registry
+names them like plug-ins (the interface never imports an implementation's code)."""
+
+
 def _builtins() -> None:
-    from quad_mj.controllers import gftsm, gftsm_rbf, pid, se3  # noqa: F401  (registration side effect)
+    for m in BUILTIN_MODULES:
+        importlib.import_module(m)  # registration side effect

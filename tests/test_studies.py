@@ -10,10 +10,10 @@ from pathlib import Path
 import pytest
 
 from quad_mj.analysis.metrics import METRIC_DOCS
+from quad_mj.analysis.table import _cell
 from quad_mj.config import load_config
 from quad_mj.paths import resolve_config
 from quad_mj.studies.sweeps import columns, draw, expand, load_sweep
-from quad_mj.studies.table import _cell
 
 pytestmark = pytest.mark.slow  # builds or starts whole processes (README 'Tests': the tiers)
 

@@ -81,7 +81,7 @@ def test_every_apps_package_is_listed_for_the_wheel():
 
 def test_the_startup_checks_import_nothing_heavy():
     """``quad-mj view`` checks --host/--port before loading viser or MuJoCo (a bad one fails fast)."""
-    code = ("import sys, quad_mj.apps.viewer.args; "
+    code = ("import sys, quad_mj.serving; "
             "print(sorted(m for m in ('viser', 'mujoco', 'quad_mj.sim.simulation') if m in sys.modules))")
     r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
     assert r.stdout.strip() == "[]"

@@ -25,7 +25,7 @@ of :class:`~quad_mj.sim.simulation.Simulation`.
 A browser that connects later receives the whole current scene from viser; clients
 closing change nothing (the loop never waits for a client).
 
-The names below are loaded on first use, so ``quad_mj.apps.viewer.args`` imports no viser.
+The names below are loaded on first use, so ``quad_mj.serving`` imports no viser.
 """
 
 from __future__ import annotations

@@ -64,7 +64,7 @@ class ViewerApp(PlantActions):
         self.cfg = cfg
         self.host = host
         self.fps = float(fps)
-        from .args import quiet_bad_clients
+        from quad_mj.serving import quiet_bad_clients
 
         quiet_bad_clients()  # junk on the websocket: one line per bad client, not a traceback
         self.server = viser.ViserServer(host=host, port=port, label="quad-mj", verbose=False)
@@ -352,11 +352,11 @@ def serve(cfg: Config, host: str = "127.0.0.1", port: int = 8080, *, checked: bo
     """Serve the viewer of ``cfg`` at http://host:port until Ctrl-C (prints the URL).
 
     Unless ``checked`` (the CLI did it), the address, the config and the model are checked
-    first (:func:`quad_mj.apps.viewer.args.check_address`), so a bad one is a one-line
+    first (:func:`quad_mj.serving.check_address`), so a bad one is a one-line
     QuadMjError before any server starts.
     """
     if not checked:
-        from .args import check_address, exposure_warning
+        from quad_mj.serving import check_address, exposure_warning
 
         loopback = check_address(host, port)
         Simulation(cfg)

@@ -49,7 +49,7 @@ def _source_roots() -> list[Path]:
     return roots
 
 
-_NEVER_COMPILED = frozenset({"notices.py", "warmup.py", "analysis", "studies", "checks"})
+_NEVER_COMPILED = frozenset({"notices.py", "warmup.py", "serving.py", "analysis", "studies", "checks"})
 """quad-mj modules and subpackages numba never compiles (no kernel, and no kernel imports them):
 left out of the cache key, so that their wording, the metrics and the sweeps' bookkeeping change
 no machine code. Keep any ``njit`` out of them (a test checks)."""

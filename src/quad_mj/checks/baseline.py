@@ -199,7 +199,7 @@ def load_baseline(path: str | Path) -> dict[str, dict[str, Any]]:
     Raises:
       ConfigError: the path does not exist or is none of these (named in the message).
     """
-    from quad_mj.studies.table import read_results
+    from quad_mj.analysis.table import read_results
 
     p = Path(path)
     if not p.exists():

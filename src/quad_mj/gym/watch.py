@@ -32,7 +32,7 @@ def check_watch_args(host: Any, port: Any, fps: Any) -> None:
       ConfigError: a port not an integer in 0..65535 or in use, a host not of this machine, an
         fps not a finite rate in (0, MAX_FPS] Hz; one line.
     """
-    from quad_mj.apps.viewer.args import check_address
+    from quad_mj.serving import check_address
 
     ok = isinstance(fps, (int, float, np.integer, np.floating)) and not isinstance(fps, bool)
     if not (ok and math.isfinite(fps) and 0 < fps <= MAX_FPS):
@@ -48,7 +48,7 @@ class Watcher:
 
     def __init__(self, env: Any, host: str = "127.0.0.1", port: int = 0, fps: float = 30.0) -> None:
         check_watch_args(host, port, fps)
-        from quad_mj.apps.viewer.args import quiet_bad_clients
+        from quad_mj.serving import quiet_bad_clients
 
         quiet_bad_clients()
         self.env = env

@@ -18,6 +18,7 @@ from quad_mj.errors import ConfigError, QuadMjError
 if TYPE_CHECKING:
     pass
 
+from quad_mj.analysis.table import _read_csv, _torn_header
 from quad_mj.studies.expand import expand
 from quad_mj.studies.spec import (
     _FINAL,
@@ -30,7 +31,6 @@ from quad_mj.studies.spec import (
     columns,
     is_finite_number,
 )
-from quad_mj.studies.table import _read_csv, _torn_header
 
 # --------------------------------------------------------------------------- running a sweep
 

@@ -18,7 +18,6 @@ if TYPE_CHECKING:
     pass
 
 
-RESULTS_FILE = "results.csv"
 SPEC_FILE = "sweep.yaml"
 RUNS_DIR = "runs"
 
@@ -28,7 +27,6 @@ DISTRIBUTIONS = ("uniform", "loguniform", "choice", "uniform_vector", "integers"
 #: statuses of a row; "completed" and "diverged" are final, "error" is retried by resume
 STATUSES = ("completed", "diverged", "error")
 _FINAL = ("completed", "diverged")
-_TEXT_COLUMNS = ("run_id", "case", "status", "message")
 #: most runs a sweep may have (grid points x cases x samples x repeat values): expanding one run
 #: takes ~3 ms and ~12 kB before anything flies, so 100,000 runs already take ~5 min and ~1.2 GB
 MAX_RUNS = 100_000

@@ -2,7 +2,7 @@
 
 This module is the studies' public surface: it gathers the names of the modules that do the work,
 :mod:`~quad_mj.studies.spec` (the spec), :mod:`~quad_mj.studies.expand` (its runs),
-:mod:`~quad_mj.studies.rows` (one run -> one row), :mod:`~quad_mj.studies.table` (results.csv),
+:mod:`~quad_mj.studies.rows` (one run -> one row), :mod:`~quad_mj.analysis.table` (results.csv),
 :mod:`~quad_mj.studies.folder` (lock, plan, resume) and :mod:`~quad_mj.studies.execute`.
 
 SWEEP.yaml
@@ -75,6 +75,7 @@ the last bits of a sum (the sums are added stretch by stretch).
 
 from __future__ import annotations
 
+from quad_mj.analysis.table import parse_cell, read_results
 from quad_mj.studies.execute import SweepOutcome, execute, run_sweep
 from quad_mj.studies.expand import draw, expand, run_id
 from quad_mj.studies.folder import Plan, plan, spec_hash
@@ -96,7 +97,6 @@ from quad_mj.studies.spec import (
     load_sweep,
     parse_sweep,
 )
-from quad_mj.studies.table import parse_cell, read_results
 
 __all__ = [
     "DISTRIBUTIONS",

@@ -1,4 +1,5 @@
-"""The viewer's startup checks, made before anything heavy is imported or any server starts.
+"""A viser server's address, checked before anything heavy is imported or any server starts (the
+viewer and ``quad_mj.gym``'s ``watch()`` share these).
 
 :func:`check_address` validates ``--host`` and ``--port`` (range, a host that resolves within
 a second, an address of this machine, a free port) and says whether the address is loopback

@@ -7,14 +7,14 @@ import csv
 import json
 import math
 from pathlib import Path
-from typing import TYPE_CHECKING, Any
+from typing import Any
 
 from quad_mj.errors import QuadMjError
 
-if TYPE_CHECKING:
-    pass
-
-from quad_mj.studies.spec import _TEXT_COLUMNS, RESULTS_FILE
+RESULTS_FILE = "results.csv"
+"""A sweep folder's table: one row per run (:mod:`quad_mj.studies`)."""
+_TEXT_COLUMNS = ("run_id", "case", "status", "message")
+"""Columns read back as text, never parsed as numbers."""
 
 # --------------------------------------------------------------------------- results.csv
 
