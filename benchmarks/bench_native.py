@@ -36,7 +36,7 @@ import sys
 import tempfile
 import textwrap
 import time
-from collections.abc import Iterator
+from collections.abc import Iterator, Sequence
 from concurrent.futures import ThreadPoolExecutor
 
 import mujoco
@@ -49,8 +49,8 @@ from quad_mj.config import load_config
 from quad_mj.jit import njit
 from quad_mj.paths import models_dir
 from quad_mj.sim import native
-from quad_mj.sim import runner as runner_module
 from quad_mj.sim.batch import BatchSimulation, run_batched
+from quad_mj.sim.callback import control_callback
 from quad_mj.sim.runner import Runner
 from quad_mj.sim.simulation import Simulation
 from quad_mj.vehicle import physics_only
@@ -228,37 +228,28 @@ def lean_models(steps: int, repeat: int) -> None:
 
 def _natively(runner: Runner, cb: native.NativeCallback) -> native.Registration:
     """Make ``runner`` step through the native callback around its compiled step (its arrays
-    registered; each chunk's inputs X handed over where it would make its Python callback). The
-    runner's own native path (Runner.native, which does the same through the public switch) is
-    turned off so that this benchmark's registration is the only one."""
-    runner._native_wanted = False
+    registered; each stretch's inputs X handed over before MuJoCo steps it). The runner then
+    installs no callback of its own (nor registers itself natively): run it inside
+    :func:`_installed_once`, so that this benchmark's registration is the only one."""
     reg = cb.register(runner.model, runner.data, runner.lanes_table, runner.arena, np.zeros(1), runner.clock)
-
-    def compiled_callback() -> object:
-        reg.update(X=runner._X)
-        return cb.pointer
-
-    runner._compiled_callback = compiled_callback
+    runner.before_stretch = lambda r: reg.update(X=r.step_args[8])
+    runner.install_callback = False
     return reg
 
 
 @contextlib.contextmanager
-def _installed_once(pointer: object) -> Iterator[None]:
-    """The callback installed once around threads that each run a runner (the runner installs
-    its own around every stretch, which threads must not do: the callback is process-global)."""
-    orig = runner_module.control_callback
-    runner_module.control_callback = lambda fn, warning=None: contextlib.nullcontext()
-    mujoco.set_mjcb_control(pointer)
-    try:
+def _installed_once(pointer: object, runners: Sequence[Runner] = ()) -> Iterator[None]:
+    """The callback installed once around threads that each step a runner (a runner installs its
+    own around every stretch, which threads must not do: the callback is process-global)."""
+    for r in runners:
+        r.install_callback = False
+    with control_callback(pointer):
         yield
-    finally:
-        mujoco.set_mjcb_control(None)
-        runner_module.control_callback = orig
 
 
 def closed_loop(repeat: int, duration: float = 5.0) -> None:
     cfg = load_config(overrides=[f"sim.duration={duration}"])
-    cb = native.NativeCallback(Simulation(load_config(overrides=["sim.duration=0.01"]))._step_mod.runner_step)
+    cb = native.NativeCallback(Simulation(load_config(overrides=["sim.duration=0.01"])).step_function)
     n = int(round(duration * cfg.sim.physics_hz))
     rounds = max(3, repeat // 5)
     best = {"bare mj_step": np.inf, "Simulation.run (Python callback)": np.inf, "native callback": np.inf}
@@ -275,7 +266,8 @@ def closed_loop(repeat: int, duration: float = 5.0) -> None:
         sim = Simulation(cfg)
         reg = _natively(sim, cb)
         t = time.perf_counter()
-        sim.run()
+        with _installed_once(cb.pointer):
+            sim.run()
         best["native callback"] = min(best["native callback"], time.perf_counter() - t)
         reg.close()
     bare = best["bare mj_step"]
@@ -286,7 +278,7 @@ def closed_loop(repeat: int, duration: float = 5.0) -> None:
 
     def python(m_: mujoco.MjModel, d_: mujoco.MjData) -> None:  # every runner's compiled call, by its data
         r = by_data[d_._address]
-        r._step_mod.runner_step(*r._dargs, r.lanes_table, r.arena, r._X, r.clock, r._dt)
+        r.step_function(*r.step_args)
 
     rates = {}
     for kind in ("native", "Python"):
@@ -296,7 +288,7 @@ def closed_loop(repeat: int, duration: float = 5.0) -> None:
                 sims = [Simulation(cfg) for _ in range(nt)]
                 by_data = {s.data._address: s for s in sims}
                 regs = [_natively(s, cb) for s in sims] if kind == "native" else []
-                with _installed_once(cb.pointer if kind == "native" else python), ThreadPoolExecutor(nt) as pool:
+                with _installed_once(cb.pointer if kind == "native" else python, sims), ThreadPoolExecutor(nt) as pool:
                     t = time.perf_counter()
                     list(pool.map(lambda s: s.run(), sims))
                     best_t = min(best_t, time.perf_counter() - t)
@@ -318,11 +310,13 @@ def _same_logs(a: list[dict], b: list[dict]) -> bool:
 def batch_on_threads(runs: int, duration: float, groups: tuple[int, ...], workers: int) -> None:
     cfgs = configs(runs, duration)
     steps = sum(int(round(c.sim.duration * c.sim.physics_hz)) for c in cfgs)
-    cb = native.NativeCallback(Simulation(load_config(overrides=["sim.duration=0.01"]))._step_mod.runner_step)
+    cb = native.NativeCallback(Simulation(load_config(overrides=["sim.duration=0.01"])).step_function)
     check = cfgs[: groups[0]]
     bs = BatchSimulation(check)
     reg = _natively(bs, cb)
-    same = _same_logs(bs.run(), BatchSimulation(check).run())
+    with _installed_once(cb.pointer):
+        logs = bs.run()
+    same = _same_logs(logs, BatchSimulation(check).run())
     reg.close()
     print(f"7. batches on threads: {runs} runs x {duration:g} s, drone-steps/s, {workers} threads / processes; "
           f"native logs identical to BatchSimulation.run: {same}")

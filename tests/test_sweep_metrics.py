@@ -19,7 +19,7 @@ from quad_mj.analysis.metrics import METRIC_DOCS, MetricsReducer, compute_metric
 from quad_mj.config import load_config
 from quad_mj.errors import ConfigError, QuadMjError
 from quad_mj.sim.batch import BatchSimulation
-from quad_mj.sim.runner import rows_dict
+from quad_mj.sim.logbuf import rows_dict
 from quad_mj.studies import sweeps as sw
 from quad_mj.studies.executors import LocalExecutor
 

@@ -27,6 +27,7 @@ if TYPE_CHECKING:
     from quad_mj.config import Config
     from quad_mj.studies.executors import Executor
     from quad_mj.studies.sweeps import SweepOutcome, SweepSpec
+    from quad_mj.vehicle.loaded import LoadedVehicle
 
 __all__ = ["Comparison", "Result", "SweepResult", "compare", "load_run", "make_config", "run", "sweep"]
 
@@ -242,8 +243,8 @@ def _saved(folder: RunFolder, write: Callable[[Path], Any]) -> Path:
         raise
 
 
-def check_flyable(cfg: Config) -> None:
-    """Before any flight, one load of the airframe for two checks:
+def check_flyable(cfg: Config) -> LoadedVehicle:
+    """Before any flight, the one load of the airframe (returned, for the runner to fly), and two checks:
 
     * refuse an airframe that ``quad-mj inspect`` judges unable to fly the default scenario,
       when the config flies its trajectory (unless ``model.force``). The checks' thresholds
@@ -263,15 +264,12 @@ def check_flyable(cfg: Config) -> None:
 
     from quad_mj.config import load_config
     from quad_mj.errors import QuadMjWarning
-    from quad_mj.paths import resolve_model
-    from quad_mj.vehicle.airframe import airframe_from_model, load_model, scale_model
     from quad_mj.vehicle.flyability import judge
     from quad_mj.vehicle.groups import floor_lift, start_contacts
+    from quad_mj.vehicle.loaded import load_vehicle
 
-    path = resolve_model(cfg.model.path)
-    m = load_model(path, cfg.plant.motor_tau, cfg.plant.motor_dyntype)
-    scale_model(m, cfg.model.thrust_scale, cfg.model.inertia_scale)
-    af = airframe_from_model(m, str(path), cfg.model.body)
+    vehicle = load_vehicle(cfg)
+    path, m, af = vehicle.path, vehicle.model, vehicle.airframe
     v = judge(af)
     if v.level == "unable" and not cfg.model.force:
         if cfg.trajectory == load_config().trajectory:
@@ -291,13 +289,14 @@ def check_flyable(cfg: Config) -> None:
             warnings.warn(f"{path}: at t = 0 the vehicle touches: {touching[0]}{more}; the flight feels those "
                           "contacts (sim.floor_lift raises the start and the trajectory clear of them; "
                           "docs/verdicts.md)", QuadMjWarning, stacklevel=3)
+    return vehicle
 
 
-def _simulate(cfg: Config, progress: Callable[[float], None] | None) -> Result:
+def _simulate(cfg: Config, progress: Callable[[float], None] | None, vehicle: LoadedVehicle | None = None) -> Result:
     from quad_mj.analysis.metrics import compute_metrics
     from quad_mj.sim.simulation import Simulation
 
-    sim = Simulation(cfg)
+    sim = Simulation(cfg, vehicle=vehicle)
     log = sim.run(progress=progress)
     return Result(sim.cfg, log, compute_metrics(log, sim.cfg))  # sim.cfg: lifted off a floor (sim.floor_lift)
 
@@ -321,10 +320,10 @@ def run(config: ConfigLike = None, *, model: str | os.PathLike[str] | None = Non
     """
     _callable(progress, "progress")
     cfg = make_config(config, model=model, controller=controller, overrides=overrides)
-    check_flyable(cfg)
+    vehicle = check_flyable(cfg)
     folder = None if out is None else _run_folder(out, cfg.controller.name)
     try:
-        res = _simulate(cfg, progress)
+        res = _simulate(cfg, progress, vehicle)
     except BaseException:
         if folder is not None:
             folder.abort()
@@ -508,7 +507,7 @@ def compare(config: ConfigLike = None, *, controllers: Iterable[str] | str = ("g
     if command is None:
         command = f"quad_mj.compare(controllers={list(names)!r}) (Python API)"
     cfgs = {n: load_config(data=base.to_dict(), overrides=[f"controller.name={n}"]) for n in names}
-    check_flyable(base)
+    vehicle = check_flyable(base)  # one load for every controller (each flies a copy of its model)
     folder = None if out is None else _run_folder(out, "compare")
 
     def fly() -> Comparison:
@@ -518,7 +517,7 @@ def compare(config: ConfigLike = None, *, controllers: Iterable[str] | str = ("g
             if progress is not None:
                 progress(n, 0.0)
                 bar = functools.partial(progress, n)
-            results[n] = _simulate(cfg, bar)
+            results[n] = _simulate(cfg, bar, vehicle)
         return Comparison(results)
 
     try:

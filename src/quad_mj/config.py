@@ -362,13 +362,13 @@ class Config:
 
     def validate(self, path: str) -> None:
         from quad_mj.checks import parse_checks
-        from quad_mj.controllers.base import get_controller, load_module
+        from quad_mj.controllers.base import load_module, resolve_controller
 
         parse_checks(self.checks, f"{path}.checks" if path else "checks", aggregates=False)
 
         if self.controller.module:
-            load_module(self.controller.module)
-        cls = get_controller(self.controller.name)
+            load_module(self.controller.module)  # (re)imported on every load: a user edits their module
+        cls = resolve_controller(self.controller)
         if cls.Params is not None:
             from_dict(cls.Params, self.controller.params, "controller.params")
         elif self.controller.params:

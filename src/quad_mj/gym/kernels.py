@@ -29,6 +29,7 @@ import math
 import numpy as np
 
 from quad_mj.jit import njit
+from quad_mj.sim.kernels import com_shift, write_state
 from quad_mj.vehicle.mixer import mix_kernel
 
 ROTORS, THRUST_TORQUE, THRUST_RATES = 0, 1, 2
@@ -121,8 +122,9 @@ def action_wrench(mode: int, nu: int, a: np.ndarray, P: np.ndarray, I: np.ndarra
 def read_state(t: float, qpos: np.ndarray, qa: int, qvel: np.ndarray, va: int, com: np.ndarray,
                st: np.ndarray) -> None:
     """The state in :class:`quad_mj.types.State` slot order into st (20,), from the free joint's
-    qpos[qa:qa+7] and qvel[va:va+6] (the simulation's read-out, with the rotation taken from the
-    quaternion). com (3,): CoM offset from the body frame origin, m, body frame."""
+    qpos[qa:qa+7] and qvel[va:va+6]: the simulation's read-out (:func:`quad_mj.sim.kernels.write_state`),
+    with the rotation taken from the normalised quaternion (an env steps without MuJoCo's xmat).
+    com (3,): CoM offset from the body frame origin, m, body frame."""
     x, y, z = qpos[qa], qpos[qa + 1], qpos[qa + 2]
     qw, qx, qy, qz = qpos[qa + 3], qpos[qa + 4], qpos[qa + 5], qpos[qa + 6]
     n = math.sqrt(qw * qw + qx * qx + qy * qy + qz * qz)
@@ -131,27 +133,12 @@ def read_state(t: float, qpos: np.ndarray, qa: int, qvel: np.ndarray, va: int, c
     p, q, r = qvel[va + 3], qvel[va + 4], qvel[va + 5]
     ox, oy, oz = com[0], com[1], com[2]
     if ox != 0.0 or oy != 0.0 or oz != 0.0:
-        R0, R1, R2 = 1.0 - 2.0 * (qy * qy + qz * qz), 2.0 * (qx * qy - qw * qz), 2.0 * (qx * qz + qw * qy)
-        R3, R4, R5 = 2.0 * (qx * qy + qw * qz), 1.0 - 2.0 * (qx * qx + qz * qz), 2.0 * (qy * qz - qw * qx)
-        R6, R7, R8 = 2.0 * (qx * qz - qw * qy), 2.0 * (qy * qz + qw * qx), 1.0 - 2.0 * (qx * qx + qy * qy)
-        wx, wy, wz = R0 * p + R1 * q + R2 * r, R3 * p + R4 * q + R5 * r, R6 * p + R7 * q + R8 * r
-        cx, cy, cz = R0 * ox + R1 * oy + R2 * oz, R3 * ox + R4 * oy + R5 * oz, R6 * ox + R7 * oy + R8 * oz
-        x, y, z = x + cx, y + cy, z + cz
-        vx, vy, vz = vx + wy * cz - wz * cy, vy + wz * cx - wx * cz, vz + wx * cy - wy * cx
-    roll = math.atan2(2.0 * (qw * qx + qy * qz), 1.0 - 2.0 * (qx * qx + qy * qy))
-    sp = 2.0 * (qw * qy - qz * qx)
-    pitch = math.asin(1.0 if sp > 1.0 else (-1.0 if sp < -1.0 else sp))
-    yaw = math.atan2(2.0 * (qw * qz + qx * qy), 1.0 - 2.0 * (qy * qy + qz * qz))
-    sr, cr = math.sin(roll), math.cos(roll)
-    cp, tp = math.cos(pitch), math.tan(pitch)
-    st[0] = t
-    st[1], st[2], st[3], st[4], st[5], st[6] = x, y, z, vx, vy, vz
-    st[7], st[8], st[9] = roll, pitch, yaw
-    st[10] = p + (sr * q + cr * r) * tp
-    st[11] = cr * q - sr * r
-    st[12] = (sr * q + cr * r) / cp
-    st[13], st[14], st[15] = p, q, r
-    st[16], st[17], st[18], st[19] = qw, qx, qy, qz
+        x, y, z, vx, vy, vz = com_shift(
+            x, y, z, vx, vy, vz, p, q, r,
+            1.0 - 2.0 * (qy * qy + qz * qz), 2.0 * (qx * qy - qw * qz), 2.0 * (qx * qz + qw * qy),
+            2.0 * (qx * qy + qw * qz), 1.0 - 2.0 * (qx * qx + qz * qz), 2.0 * (qy * qz - qw * qx),
+            2.0 * (qx * qz - qw * qy), 2.0 * (qy * qz + qw * qx), 1.0 - 2.0 * (qx * qx + qy * qy), ox, oy, oz)
+    write_state(st, 0, t, x, y, z, vx, vy, vz, qw, qx, qy, qz, p, q, r)
 
 
 @njit

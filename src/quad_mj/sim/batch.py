@@ -28,7 +28,8 @@ import numpy as np
 from quad_mj.config import Config
 from quad_mj.controllers.base import Controller
 from quad_mj.errors import ConfigError
-from quad_mj.sim.runner import Runner, group_key, rows_dict
+from quad_mj.sim.logbuf import rows_dict
+from quad_mj.sim.runner import Runner, group_key
 from quad_mj.vehicle.groups import LanesCoupledError
 
 __all__ = ["BatchSimulation", "group_key", "run_batched"]
@@ -71,7 +72,7 @@ class BatchSimulation(Runner):
     def run(self, progress: Callable[[float], None] | None = None, chunk: int = 2000,
             copy: bool = True) -> list[dict[str, Any]]:
         """Fly every vehicle to the end; return their logs (the documented dicts), in order: copies,
-        or (``copy=False``) views of the runner's arena (:meth:`quad_mj.sim.runner.Lane.log`)."""
+        or (``copy=False``) views of the runner's arena (:meth:`quad_mj.sim.lane.Lane.log`)."""
         while not self.done:
             self.advance(chunk)
             if progress is not None:

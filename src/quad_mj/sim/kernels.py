@@ -44,6 +44,7 @@ from quad_mj.logspec import (
 )
 from quad_mj.types import (
     R_X,
+    REF,
     S_DPITCH,
     S_DROLL,
     S_DYAW,
@@ -150,51 +151,66 @@ CLOCK = Workspace("clock", [
  C_DIVSTEP, C_K0) = CLOCK.offsets(*(f.name for f in CLOCK.fields))
 NOT_PENDING, NO_TICK = -3, -2
 N_STATE = STATE.size
-REF_W = 12
+REF_W = REF.size
 """Floats per reference row in the chunk inputs X (quad_mj.types.REF)."""
 
 
 @njit(inline=True)
-def read_state(t: float, qpos: np.ndarray, qa: int, qvel: np.ndarray, va: int, xmat: np.ndarray, xa: int,
-               W: np.ndarray, so: int) -> None:
-    """Fill the lane's ``state`` (W[so + P_ST:]) from the free joint's qpos[qa:qa+7],
-    qvel[va:va+6] and the body's xmat[xa:xa+9].
+def com_shift(x: float, y: float, z: float, vx: float, vy: float, vz: float, p: float, q: float, r: float,
+              R0: float, R1: float, R2: float, R3: float, R4: float, R5: float, R6: float, R7: float, R8: float,
+              ox: float, oy: float, oz: float) -> tuple[float, float, float, float, float, float]:
+    """The CoM's position and velocity (world, m and m/s) from the body frame origin's, its
+    rotation R (row-major, body -> world), body rates p, q, r (rad/s) and the CoM offset o (m,
+    body frame)."""
+    wx = R0 * p + R1 * q + R2 * r
+    wy = R3 * p + R4 * q + R5 * r
+    wz = R6 * p + R7 * q + R8 * r
+    cx = R0 * ox + R1 * oy + R2 * oz
+    cy = R3 * ox + R4 * oy + R5 * oz
+    cz = R6 * ox + R7 * oy + R8 * oz
+    return x + cx, y + cy, z + cz, vx + wy * cz - wz * cy, vy + wz * cx - wx * cz, vz + wx * cy - wy * cx
 
-    Position and velocity are the CoM's (world); Euler angles ZYX from the wxyz
-    quaternion; Euler rates = W(roll, pitch) @ omega_body.
-    """
-    x, y, z = qpos[qa], qpos[qa + 1], qpos[qa + 2]
-    qw, qx, qy, qz = qpos[qa + 3], qpos[qa + 4], qpos[qa + 5], qpos[qa + 6]
-    vx, vy, vz = qvel[va], qvel[va + 1], qvel[va + 2]
-    p, q, r = qvel[va + 3], qvel[va + 4], qvel[va + 5]
-    if W[so + P_COM_ON] != 0.0:
-        R0, R1, R2, R3, R4, R5, R6, R7, R8 = (xmat[xa], xmat[xa + 1], xmat[xa + 2], xmat[xa + 3], xmat[xa + 4],
-                                              xmat[xa + 5], xmat[xa + 6], xmat[xa + 7], xmat[xa + 8])
-        c = so + P_COM
-        ox, oy, oz = W[c], W[c + 1], W[c + 2]
-        wx = R0 * p + R1 * q + R2 * r
-        wy = R3 * p + R4 * q + R5 * r
-        wz = R6 * p + R7 * q + R8 * r
-        cx = R0 * ox + R1 * oy + R2 * oz
-        cy = R3 * ox + R4 * oy + R5 * oz
-        cz = R6 * ox + R7 * oy + R8 * oz
-        x, y, z = x + cx, y + cy, z + cz
-        vx, vy, vz = vx + wy * cz - wz * cy, vy + wz * cx - wx * cz, vz + wx * cy - wy * cx
+
+@njit(inline=True)
+def write_state(st: np.ndarray, o: int, t: float, x: float, y: float, z: float, vx: float, vy: float, vz: float,
+                qw: float, qx: float, qy: float, qz: float, p: float, q: float, r: float) -> None:
+    """The state in :data:`quad_mj.types.STATE` slot order into st[o:o+20]: ZYX Euler angles from
+    the wxyz quaternion, Euler rates = W(roll, pitch) @ omega_body. The one read-out of the
+    simulation's lanes and of the Gymnasium envs."""
     roll = math.atan2(2.0 * (qw * qx + qy * qz), 1.0 - 2.0 * (qx * qx + qy * qy))
     sp = 2.0 * (qw * qy - qz * qx)
     pitch = math.asin(1.0 if sp > 1.0 else (-1.0 if sp < -1.0 else sp))
     yaw = math.atan2(2.0 * (qw * qz + qx * qy), 1.0 - 2.0 * (qy * qy + qz * qz))
     sr, cr = math.sin(roll), math.cos(roll)
     cp, tp = math.cos(pitch), math.tan(pitch)
-    o = so + P_ST
-    W[o + S_T] = t
-    W[o + S_X], W[o + S_Y], W[o + S_Z], W[o + S_VX], W[o + S_VY], W[o + S_VZ] = x, y, z, vx, vy, vz
-    W[o + S_ROLL], W[o + S_PITCH], W[o + S_YAW] = roll, pitch, yaw
-    W[o + S_DROLL] = p + (sr * q + cr * r) * tp
-    W[o + S_DPITCH] = cr * q - sr * r
-    W[o + S_DYAW] = (sr * q + cr * r) / cp
-    W[o + S_P], W[o + S_Q], W[o + S_R] = p, q, r
-    W[o + S_QW], W[o + S_QX], W[o + S_QY], W[o + S_QZ] = qw, qx, qy, qz
+    st[o + S_T] = t
+    st[o + S_X], st[o + S_Y], st[o + S_Z], st[o + S_VX], st[o + S_VY], st[o + S_VZ] = x, y, z, vx, vy, vz
+    st[o + S_ROLL], st[o + S_PITCH], st[o + S_YAW] = roll, pitch, yaw
+    st[o + S_DROLL] = p + (sr * q + cr * r) * tp
+    st[o + S_DPITCH] = cr * q - sr * r
+    st[o + S_DYAW] = (sr * q + cr * r) / cp
+    st[o + S_P], st[o + S_Q], st[o + S_R] = p, q, r
+    st[o + S_QW], st[o + S_QX], st[o + S_QY], st[o + S_QZ] = qw, qx, qy, qz
+
+
+@njit(inline=True)
+def read_state(t: float, qpos: np.ndarray, qa: int, qvel: np.ndarray, va: int, xmat: np.ndarray, xa: int,
+               W: np.ndarray, so: int) -> None:
+    """Fill the lane's ``state`` (W[so + P_ST:]) from the free joint's qpos[qa:qa+7],
+    qvel[va:va+6] and the body's xmat[xa:xa+9] (:func:`write_state`).
+
+    Position and velocity are the CoM's (world; :func:`com_shift` when the CoM is offset).
+    """
+    x, y, z = qpos[qa], qpos[qa + 1], qpos[qa + 2]
+    qw, qx, qy, qz = qpos[qa + 3], qpos[qa + 4], qpos[qa + 5], qpos[qa + 6]
+    vx, vy, vz = qvel[va], qvel[va + 1], qvel[va + 2]
+    p, q, r = qvel[va + 3], qvel[va + 4], qvel[va + 5]
+    if W[so + P_COM_ON] != 0.0:
+        c = so + P_COM
+        x, y, z, vx, vy, vz = com_shift(x, y, z, vx, vy, vz, p, q, r, xmat[xa], xmat[xa + 1], xmat[xa + 2],
+                                        xmat[xa + 3], xmat[xa + 4], xmat[xa + 5], xmat[xa + 6], xmat[xa + 7],
+                                        xmat[xa + 8], W[c], W[c + 1], W[c + 2])
+    write_state(W, so + P_ST, t, x, y, z, vx, vy, vz, qw, qx, qy, qz, p, q, r)
 
 
 @njit(inline=True)

@@ -47,7 +47,7 @@ import inspect
 import sys
 import threading
 import time
-from collections.abc import Callable, Iterator
+from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -470,15 +470,12 @@ class NativeCallback:
         self.cfunc = cf
         self.pointer = ctypes.cast(cf.address, ctypes.CFUNCTYPE(None, ctypes.c_void_p, ctypes.c_void_p))
 
-    @contextlib.contextmanager
-    def installed(self) -> Iterator[None]:
-        """Install the callback as ``mjcb_control``; restore the previous one on exit."""
-        prev = mujoco.get_mjcb_control()
-        mujoco.set_mjcb_control(self.pointer)
-        try:
-            yield
-        finally:
-            mujoco.set_mjcb_control(prev)
+    def installed(self) -> contextlib.AbstractContextManager[None]:
+        """Install the callback as ``mjcb_control`` (and drop MuJoCo's warning text) for a ``with``
+        block; restore the previous ones on exit (:func:`quad_mj.sim.callback.control_callback`)."""
+        from quad_mj.sim.callback import control_callback
+
+        return control_callback(self.pointer)
 
     def register(self, m: mujoco.MjModel, d: mujoco.MjData, lanes: np.ndarray, W: np.ndarray, X: np.ndarray,
                  clock: np.ndarray) -> Registration:

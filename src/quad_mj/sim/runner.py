@@ -36,8 +36,7 @@ import dataclasses
 import math
 import threading
 import time
-from collections.abc import Callable, Iterator, Sequence
-from pathlib import Path
+from collections.abc import Callable, Sequence
 from typing import Any
 
 import mujoco
@@ -45,16 +44,12 @@ import numpy as np
 
 from quad_mj import notices
 from quad_mj.config import Config, ControllerCfg, revalidate
-from quad_mj.controllers.base import Controller, get_controller, load_module, make_controller, runs_compiled
+from quad_mj.controllers.base import Controller, make_controller, resolve_controller
 from quad_mj.errors import ConfigError, QuadMjError
 from quad_mj.jit import JIT, active_dir
-from quad_mj.paths import resolve_model
-from quad_mj.plant.disturbances import Disturbance
-from quad_mj.plant.events import set_body_mass
-from quad_mj.plant.wind import GustCfg
-from quad_mj.references import Reference, make_reference
 from quad_mj.sim import kernels as plant
-from quad_mj.sim.effects import Effects, disable_native_fluid, uses_native_fluid
+from quad_mj.sim.callback import _SHARED, control_callback
+from quad_mj.sim.effects import disable_native_fluid, uses_native_fluid
 from quad_mj.sim.kernels import (
     L_BODY,
     L_CA,
@@ -76,192 +71,19 @@ from quad_mj.sim.kernels import (
     L_WIND,
     LANE,
 )
+from quad_mj.sim.lane import Lane
+from quad_mj.sim.logbuf import check_memory
 from quad_mj.sim.stepgen import compiled, mark_compiled, step_module
 from quad_mj.types import RefSample, State
 from quad_mj.vehicle.airframe import (
-    Airframe,
-    airframe_from_model,
-    apply_com_offset,
     apply_mismatch,
-    load_model,
-    mass_properties,
     scale_model,
 )
-from quad_mj.vehicle.groups import LanesCoupledError, floor_lift, group_model, lane_coupling
+from quad_mj.vehicle.groups import LanesCoupledError, group_model, lane_coupling
 from quad_mj.vehicle.groups import lane_prefix as _prefix
-from quad_mj.vehicle.mixer import Mixer, fill_mixer
+from quad_mj.vehicle.loaded import LoadedVehicle, lifted, load_vehicle, spin_up
 
-__all__ = ["Runner", "Lane", "control_callback", "log_dict", "rows_dict", "lifted", "check_memory", "available_memory",
-           "group_key", "INTEGRATORS"]
-
-INTEGRATORS = {
-    "euler": mujoco.mjtIntegrator.mjINT_EULER,
-    "rk4": mujoco.mjtIntegrator.mjINT_RK4,
-    "implicit": mujoco.mjtIntegrator.mjINT_IMPLICIT,
-    "implicitfast": mujoco.mjtIntegrator.mjINT_IMPLICITFAST,
-}
-
-
-def _drop_warning(msg: str) -> None:
-    """The warning handler when no run listens: MuJoCo's text is dropped (not printed and not
-    appended to ./MUJOCO_LOG.TXT); the runs that step see their own warnings."""
-
-
-@contextlib.contextmanager
-def control_callback(fn: Callable[[mujoco.MjModel, mujoco.MjData], None] | None,
-                     warning: Callable[[str], None] | None = None) -> Iterator[None]:
-    """Install ``fn`` as MuJoCo's global control callback and ``warning`` as its warning
-    handler (``mju_user_warning``: MuJoCo then neither prints nor writes MUJOCO_LOG.TXT);
-    restore the previous ones on exit, also when an exception escapes."""
-    if _SHARED.users:
-        raise QuadMjError("a Python control callback cannot be installed while native runners step in other "
-                          "threads (MuJoCo has one control callback)")
-    prev = mujoco.get_mjcb_control()
-    prev_w = mujoco.get_mju_user_warning()
-    mujoco.set_mjcb_control(fn)
-    mujoco.set_mju_user_warning(warning or _drop_warning)
-    try:
-        yield
-    finally:
-        mujoco.set_mjcb_control(prev)
-        mujoco.set_mju_user_warning(prev_w)
-
-
-class _SharedNative:
-    """The native callback installed once for every thread that steps a native runner.
-
-    MuJoCo's control callback and warning handler are process-global. Runners stepping in
-    several threads at once all use the same native callback (it finds each MjData's arrays
-    in its registry), so it is installed when the first enters and restored when the last
-    leaves; MuJoCo warnings are routed to the runner of the thread that raised them (MuJoCo
-    calls the handler in the thread that steps)."""
-
-    def __init__(self) -> None:
-        self.lock = threading.Lock()
-        self.users = 0
-        self.pointer: Any = None
-        self.prev: Any = None
-        self.prev_w: Any = None
-        self.routes: dict[int, Callable[[str], None]] = {}
-
-    def route(self, msg: str) -> None:
-        fn = self.routes.get(threading.get_ident())
-        if fn is not None:
-            fn(msg)
-
-    @contextlib.contextmanager
-    def installed(self, pointer: Any, warning: Callable[[str], None]) -> Iterator[None]:
-        tid = threading.get_ident()
-        with self.lock:
-            if self.users == 0:
-                self.prev, self.prev_w = mujoco.get_mjcb_control(), mujoco.get_mju_user_warning()
-                mujoco.set_mjcb_control(pointer)
-                mujoco.set_mju_user_warning(self.route)
-                self.pointer = pointer
-            elif pointer is not self.pointer:
-                raise QuadMjError("native runners of two different compiled steps cannot step in threads at once "
-                                  "(MuJoCo has one control callback)")
-            self.users += 1
-            self.routes[tid] = warning
-        try:
-            yield
-        finally:
-            with self.lock:
-                self.routes.pop(tid, None)
-                self.users -= 1
-                if self.users == 0:
-                    mujoco.set_mjcb_control(self.prev)
-                    mujoco.set_mju_user_warning(self.prev_w)
-                    self.pointer = self.prev = self.prev_w = None
-
-
-_SHARED = _SharedNative()
-
-
-def available_memory() -> int | None:
-    """Bytes the kernel says can be allocated without swapping (``MemAvailable`` of
-    /proc/meminfo); None where that is not known."""
-    try:
-        with open("/proc/meminfo", encoding="ascii") as f:
-            for line in f:
-                if line.startswith("MemAvailable:"):
-                    return int(line.split()[1]) * 1024
-    except (OSError, ValueError, IndexError):
-        return None
-    return None
-
-
-#: a run holds its log once in the arena, once more as the log dict, and the CSV text
-#: (~17 characters per value) while it is written: about 4x the log's float64 bytes
-LOG_MEMORY_FACTOR = 4
-
-
-def check_memory(n_rows: int, n_cols: int, copies: int = 1) -> None:
-    """Refuse a log of ``n_rows`` x ``n_cols`` float64 (times ``copies`` runs) that the
-    machine cannot hold (see :data:`LOG_MEMORY_FACTOR`), before anything is allocated.
-
-    Raises:
-      ConfigError: naming sim.duration, with the size needed and the size available.
-    """
-    need = LOG_MEMORY_FACTOR * 8 * n_rows * n_cols * copies
-    avail = available_memory()
-    if avail is not None and need > avail:
-        raise ConfigError(f"sim.duration: the log ({n_rows} samples x {n_cols} columns"
-                          + (f" x {copies} runs" if copies > 1 else "")
-                          + f") needs about {need / 2**30:.3g} GiB, more than the {avail / 2**30:.3g} GiB "
-                          "available; shorten sim.duration, lower sim.physics_hz or raise sim.log_every")
-
-
-def spin_up(m: mujoco.MjModel, d: mujoco.MjData, ca: int, nu: int) -> None:
-    """Start every lagged motor among actuators [ca, ca+nu) at its command in d.ctrl: the vehicle
-    starts hovering with its motors spun up, not from a standstill (d.act = the command)."""
-    for a in range(ca, ca + nu):
-        adr = int(m.actuator_actadr[a])
-        if adr >= 0:
-            d.act[adr] = d.ctrl[a]
-
-
-def lifted(m: mujoco.MjModel, af: Airframe, cfg: Config) -> Config:
-    """``cfg``, or with ``sim.floor_lift`` and a start that touches the world (a floor), a copy
-    whose start and trajectory (``trajectory.offset``) are raised by :func:`quad_mj.vehicle.groups.floor_lift`.
-
-    Raises:
-      ConfigError: naming sim.floor_lift, when no height up to 100 m clears the start.
-    """
-    if not cfg.sim.floor_lift:
-        return cfg
-    root = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_BODY, af.body_name)
-    dz = floor_lift(m, root, cfg.sim.initial_position, cfg.sim.initial_yaw, cfg.sim.floor_clearance)
-    if dz == 0.0:
-        return cfg
-    out = copy.deepcopy(cfg)
-    out.sim.initial_position[2] += dz
-    out.trajectory.offset[2] += dz
-    return out
-
-
-def log_dict(buf: np.ndarray, cols: dict[str, slice], af: Airframe, status: str, controller: str,
-             copy: bool = True) -> dict[str, Any]:
-    """The documented log dict from rows ``buf`` (N, n_cols) laid out by ``cols``: copies, or
-    (``copy=False``) views of ``buf``, for a caller that reduces the log before the buffer goes."""
-    out: dict[str, Any] = {}
-    for name, sl in cols.items():
-        v = buf[:, sl].copy() if copy else buf[:, sl]
-        out[name] = v[:, 0] if name in ("t", "mass") else v
-    out["ctrl_range"] = np.stack([af.lo, af.hi], axis=1)
-    out["actuator_names"] = np.array([r.name for r in af.rotors])
-    out["status"] = status
-    out["controller"] = controller
-    return out
-
-
-def rows_dict(rows: np.ndarray, cols: dict[str, slice]) -> dict[str, np.ndarray]:
-    """Views of log rows (n, n_cols) laid out by ``cols``, by field (``t`` and ``mass`` (n,), the others (n, k))."""
-    out = {}
-    for name, sl in cols.items():
-        v = rows[:, sl]
-        out[name] = v[:, 0] if name in ("t", "mass") else v
-    return out
+__all__ = ["Runner", "controller_cfg", "group_key", "step_needs"]
 
 
 def group_key(cfg: Config) -> tuple:
@@ -287,16 +109,21 @@ def controller_cfg(cfg: Config, dt_control: float) -> ControllerCfg:
     return c
 
 
-def _controller_class(cfg: Config) -> type[Controller]:
-    """The class of ``cfg.controller.name``, importing ``controller.module`` first when the name is not
-    registered in this process (a worker that received the config, not loaded it)."""
-    try:
-        return get_controller(cfg.controller.name)
-    except ConfigError:
-        if not cfg.controller.module:
-            raise
-        load_module(cfg.controller.module)
-        return get_controller(cfg.controller.name)
+def _check_stream(stream: int | None) -> int | None:
+    if stream is not None and (isinstance(stream, bool) or not isinstance(stream, int) or stream < 1):
+        raise ConfigError(f"runner: stream must be an integer >= 1 (physics steps), got {stream!r}")
+    return stream
+
+
+def _check_configs(cfgs: Sequence[Config]) -> None:
+    """At least one config, each still valid (a Config changed after load_config fails here, naming
+    the key), all able to share one model (:func:`group_key`)."""
+    if not cfgs:
+        raise ConfigError("batch: no configs")
+    for c in cfgs:
+        revalidate(c)
+    if len({group_key(c) for c in cfgs}) > 1:
+        raise ConfigError(f"batch: configs differ in airframe or time base ({_GROUP_KEYS})")
 
 
 def step_needs(lanes: Sequence[Lane]) -> tuple[list[Any], bool, bool]:
@@ -306,223 +133,6 @@ def step_needs(lanes: Sequence[Lane]) -> tuple[list[Any], bool, bool]:
     fx = [lane.effects for lane in lanes if lane.effects is not None]
     return kernels, any(e.drag_on for e in fx), any(e.sensing for e in fx)
 
-
-class Lane:
-    """One vehicle of a :class:`Runner` (see the module docstring). Built by the runner only."""
-
-    def __init__(self, runner: Runner, index: int, cfg: Config, controller: Controller, body: int) -> None:
-        self.runner = runner
-        self.index = index
-        self.cfg = cfg
-        af = self.airframe = runner.airframe
-        nom = cfg.controller.nominal
-        self.nominal = af.nominal(nom.mass_scale, nom.inertia_scale)
-        """The airframe the controller is built with (model mismatch: ``controller.nominal``)."""
-        self.controller = controller
-        self.compiled = runs_compiled(controller)
-        """True when the runner's compiled step runs this lane's controller (else its Python update)."""
-        self.mixer = Mixer(self.nominal, cfg.controller.limits.hold_collective)
-        self.reference: Reference = make_reference(cfg.trajectory)
-        self.disturbance = Disturbance(cfg.disturbance)
-        self.body = body
-        self.state = State()
-        """The state the controller saw at the last tick (updated after each call of step)."""
-        self.ref = RefSample()
-        self.status = "running"
-        self.mj_warnings = 0
-        """MuJoCo warnings raised while this lane stepped alone (the first one ends the run)."""
-        self.reason: tuple[str, float] | None = None
-        self.t_last: float | None = None
-        """A streaming runner's lane: the time of the last row drained, s (None: none yet)."""
-        self.drained = False
-        """A streaming runner's lane: its last rows were drained (it stopped)."""
-        m = runner.model
-        self._mass0 = float(m.body_mass[body])
-        self._inertia0 = m.body_inertia[body].copy()
-        off = np.asarray(cfg.plant.com_offset, dtype=float)
-        if np.any(off != 0):  # the plant's CoM moves, the controller keeps the MJCF's (apply_mismatch)
-            apply_com_offset(m, body, off)
-            self._plant0 = mass_properties(m, body)[:3]
-        else:
-            self._plant0 = (af.mass, af.inertia, af.com_offset)
-        fx = Effects(cfg, m, body, str(runner.model_path))
-        self.effects: Effects | None = fx if fx.enabled else None
-        """The lane's wind, drag and sensors (:mod:`quad_mj.sim.effects`); None when all are off."""
-        md = cfg.events.mass_drop
-        sc = cfg.sim
-        self.drop_step = int(round(md.time * sc.physics_hz)) if md.enabled and md.fraction > 0 else -1
-
-    def _bind(self, W: np.ndarray, so: int, lo: int, n_log: int, ncols: int) -> None:
-        """Take the arena blocks: the PLANT workspace at W[so:], the log rows at W[lo:]."""
-        af, cfg = self.airframe, self.cfg
-        self.p = plant.plant_layout(af.nu).views(W, so)
-        """Named views of the lane's PLANT workspace (:data:`quad_mj.sim.kernels.PLANT`)."""
-        self.buf = W[lo : lo + n_log * ncols].reshape(n_log, ncols)
-        """The lane's log rows (n_log, ncols), written by the compiled step."""
-        self.cols = plant.log_columns(af.nu)
-        p = self.p
-        fill_mixer(p.mixer, 0, self.mixer.P, self.mixer.lo, self.mixer.hi, self.mixer.hold)
-        dist = self.disturbance
-        p.dist_on[0] = 1.0 if dist.enabled else 0.0
-        p.inertia[:] = af.inertia_diag
-        p.gyro_h[0] = af.rotor_inertia * af.rotor_speed if cfg.plant.gyroscopic else 0.0
-        p.dist_amp[:], p.dist_omega[:], p.dist_phase[:] = dist.amplitude, dist.omega, dist.phase
-        off = af.com_offset
-        p.com_on[0] = 0.0 if np.allclose(off, 0) else 1.0
-        p.com[:] = off
-        p.box_min[:], p.box_max[:] = cfg.sim.box
-        p.div_err2[0] = cfg.verdict.diverge_error ** 2
-
-    # ---- the plant's mass properties ----------------------------------------------------
-    def restore_plant(self) -> None:
-        """The vehicle body's original mass and inertia (after events), and the constants."""
-        m, b = self.runner.model, self.body
-        if m.body_mass[b] != self._mass0 or np.any(m.body_inertia[b] != self._inertia0):
-            set_body_mass(m, self.runner.data, b, self._mass0, self._inertia0)
-        self._set_plant(*self._plant0)  # the original vehicle's (with its CoM offset, if any)
-
-    def update_plant(self) -> None:
-        """The plant's true mass and inertia (the whole vehicle) into ``mass`` and the loads."""
-        mass, inertia, com, _ = mass_properties(self.runner.model, self.body)
-        self._set_plant(mass, inertia, com)
-
-    def _set_plant(self, mass: float, inertia: np.ndarray, com: np.ndarray) -> None:
-        m, b = self.runner.model, self.body
-        self.mass = mass
-        """The plant's true mass now (the vehicle's subtree), kg."""
-        p = self.p
-        p.mass[0] = mass
-        p.inertia[:] = np.diag(inertia)
-        r = com - m.body_ipos[b]  # vehicle CoM relative to the body's own CoM, body frame
-        p.loff_on[0] = 0.0 if np.allclose(r, 0, atol=1e-12) else 1.0
-        p.loff[:] = r
-
-    def drop_mass(self, fraction: float | None = None) -> None:
-        """Remove ``fraction`` of the vehicle's current mass now (default: the configured one).
-
-        The mass comes off the free body (a payload at its CoM); with
-        ``events.mass_drop.scale_inertia`` that body's inertia shrinks in proportion.
-
-        Raises:
-          ConfigError: the fraction is outside [0, 1) or more than the free body carries.
-        """
-        md = self.cfg.events.mass_drop
-        f = md.fraction if fraction is None else fraction
-        if not 0 <= f < 1:
-            raise ConfigError(f"events.mass_drop.fraction: must be in [0, 1), got {f}")
-        m, b = self.runner.model, self.body
-        removed = f * self.mass
-        root = float(m.body_mass[b])
-        if removed >= root:
-            raise ConfigError(f"events.mass_drop.fraction: {f:g} of the vehicle ({self.mass:.4g} kg) is more than "
-                              f"its body '{self.airframe.body_name}' carries ({root:.4g} kg)")
-        k = (root - removed) / root
-        inertia = m.body_inertia[b] * k if md.scale_inertia else None
-        set_body_mass(m, self.runner.data, b, root - removed, inertia)
-        self.update_plant()
-
-    # ---- the air ------------------------------------------------------------------------
-    def add_gust(self, gust: GustCfg) -> None:
-        """Add a discrete gust to this lane's wind without a restart (``gust.time`` >= now): the
-        lane's config becomes a copy with it appended to ``wind.gusts``
-        (:meth:`quad_mj.sim.effects.Effects.add_gust`, whose errors it raises; ConfigError without drag)."""
-        if self.effects is None:
-            raise ConfigError(f"wind.gusts[{len(self.cfg.wind.gusts)}]: the air acts on the vehicle only through "
-                              "drag: a gust needs drag.rotor and/or drag.body on from the start of the run "
-                              "(docs/robustness.md)")
-        self.cfg = self.effects.add_gust(gust, self.runner.time)
-
-    def air_velocity(self) -> np.ndarray:
-        """(3,) the air velocity at the vehicle over the last physics step taken, world frame, m/s
-        (the wind field is uniform in space); before the first step the mean wind; zeros without drag
-        (the air then does not act)."""
-        fx, r = self.effects, self.runner
-        if fx is None or fx.wind is None:
-            return np.zeros(3)
-        rows = fx.wind_rows.size // 3
-        i = r.step_index - 1 - int(r.clock[plant.C_K0])  # the last step's row in the last chunk
-        if r.step_index == 0 or rows == 0:
-            return fx.wind.mean.copy()
-        return fx.air_velocity(min(max(i, 0), rows - 1))
-
-    # ---- state and results --------------------------------------------------------------
-    @property
-    def code(self) -> int:
-        """0 while flying, else the divergence code (:mod:`quad_mj.sim.kernels`)."""
-        return int(self.runner.lanes_table[self.index, L_CODE])
-
-    @property
-    def n_logged(self) -> int:
-        """Log rows written so far."""
-        if self.code:
-            return int(self.runner.lanes_table[self.index, L_DIVROW])
-        return int(self.runner.clock[plant.C_NLOGGED])
-
-    def sync(self) -> None:
-        """The Controller attributes and ``state`` from the workspaces (after compiled steps)."""
-        c = self.controller
-        if self.compiled:
-            c.read_outputs()  # type: ignore[attr-defined]
-        st, ST = self.state, self.p.state
-        for i, name in enumerate(State.__slots__):
-            setattr(st, name, float(ST[i]))
-
-    def divergence_reason(self, code: int) -> str:
-        """The quantity behind a kernel's divergence code, in words (from the workspace)."""
-        ST = self.p.state
-        if code == plant.NONFINITE_STATE:
-            for i, name in enumerate(State.__slots__[1:], start=1):
-                if not math.isfinite(ST[i]):
-                    return f"non-finite state: {name} = {ST[i]}"
-            return "non-finite state"
-        if code == plant.OUT_OF_BOX:
-            (bx0, by0, bz0), (bx1, by1, bz1) = self.p.box_min.tolist(), self.p.box_max.tolist()
-            return (f"position ({ST[1]:.3g}, {ST[2]:.3g}, {ST[3]:.3g}) m left the box "
-                    f"[{bx0:g}, {bx1:g}] x [{by0:g}, {by1:g}] x [{bz0:g}, {bz1:g}]")
-        if code == plant.OFF_TRACK:
-            t = float(self.p.div_t[0])
-            r = self.reference.sample_array(np.array([t]))[0, :3]
-            e = math.dist(ST[1:4], r)
-            return (f"position ({ST[1]:.3g}, {ST[2]:.3g}, {ST[3]:.3g}) m is {e:.4g} m from the reference "
-                    f"({r[0]:.3g}, {r[1]:.3g}, {r[2]:.3g}) m, beyond verdict.diverge_error = "
-                    f"{self.cfg.verdict.diverge_error:g} m")
-        c = self.controller
-        if self.compiled:
-            c.read_outputs()  # type: ignore[attr-defined]
-        return f"controller output is not finite (U_t={c.ut}, tau=({c.tx}, {c.ty}, {c.tz}))"
-
-    def status_text(self, what: str, t: float) -> str:
-        """The status of a lane that diverged at ``t`` (s) because of ``what``."""
-        n = self.n_logged
-        t_end = self.buf[n - 1, 0] if n else self.t_last  # (a streaming runner: the last drained row)
-        end = f"the log ends at t={t_end:.4f} s" if t_end is not None else "nothing was logged"
-        w = self.mj_warnings
-        warn = f", {w} MuJoCo warning{'s' if w != 1 else ''}" if w else ""
-        return f"diverged at t={t:.4f} s: {what} ({end}{warn})"
-
-    def log_rows(self, idx: slice | np.ndarray, keys: tuple[str, ...] | None = None) -> dict[str, np.ndarray]:
-        """Logged samples ``idx`` (below ``n_logged``) of the named fields, without copying the whole
-        log (views for a slice): for viewers that poll the log while it grows."""
-        rows = self.buf[: self.n_logged][idx]
-        out = {}
-        for k in keys or tuple(self.cols):
-            v = rows[:, self.cols[k]]
-            out[k] = v[:, 0] if k in ("t", "mass") else v
-        return out
-
-    def log(self, copy: bool = True) -> dict[str, Any]:
-        """The log so far as the documented dict of arrays: copies, or (``copy=False``) views of the
-        runner's arena, valid until the runner is reset or gone (a worker reducing it to metrics:
-        copying a 20 s, 1 kHz log costs more than its metrics).
-
-        Raises:
-          QuadMjError: a streaming runner (``stream=...``) keeps no whole-run log.
-        """
-        if self.runner.stream is not None:
-            raise QuadMjError("runner: a streaming runner keeps no log (its rows are drained as it flies)")
-        return log_dict(self.buf[: self.n_logged], self.cols, self.airframe,
-                        self.status if self.status != "running" else "incomplete", self.cfg.controller.name,
-                        copy)
 
 
 class Runner:
@@ -539,30 +149,51 @@ class Runner:
     """
 
     def __init__(self, cfgs: Sequence[Config], controllers: Sequence[Controller | None] | None = None, *,
-                 native: bool | None = None, stream: int | None = None) -> None:
+                 native: bool | None = None, stream: int | None = None, vehicle: LoadedVehicle | None = None) -> None:
+        """``vehicle``: the airframe already loaded for these configs (:func:`~quad_mj.vehicle.loaded.load_vehicle`,
+        as the flyability checks did; a copy of its model flies); None loads it here."""
         self._native_wanted = native
-        if stream is not None and (isinstance(stream, bool) or not isinstance(stream, int) or stream < 1):
-            raise ConfigError(f"runner: stream must be an integer >= 1 (physics steps), got {stream!r}")
-        self.stream = stream
+        self.stream = _check_stream(stream)
         """None: the log holds the whole run; else physics steps per :meth:`advance` at most, the log
         holds that many steps' rows and :meth:`drain` hands them over after each call (a caller
         that reduces the log as it goes, such as a sweep, keeps no whole-run log)."""
         self._compiled = False
-        if not cfgs:
-            raise ConfigError("batch: no configs")
-        for c in cfgs:  # a Config changed after load_config fails here, naming the key
-            revalidate(c)
-        if len({group_key(c) for c in cfgs}) > 1:
-            raise ConfigError(f"batch: configs differ in airframe or time base ({_GROUP_KEYS})")
-        G = len(cfgs)
-        cfg0 = cfgs[0]
-        sc = cfg0.sim
-        self.model_path = path = resolve_model(cfg0.model.path)
-        solo = self._vehicle_model(cfg0, path)
-        self.airframe = af = airframe_from_model(solo, str(path), cfg0.model.body)
-        cfgs = [lifted(solo, af, cfg) for cfg in cfgs]
+        self.install_callback = True
+        """False: :meth:`advance` installs no control callback; the caller has installed one that
+        steps this runner (:attr:`step_function` on :attr:`step_args`), e.g. one callback around
+        threads that each step a runner (``benchmarks/bench_native.py``)."""
+        self.before_stretch: Callable[[Runner], None] | None = None
+        """Called by :meth:`advance` once a stretch's inputs are ready (:attr:`step_args` holds them),
+        before MuJoCo steps it."""
+        _check_configs(cfgs)
+        solo = self._load_vehicle(cfgs[0], vehicle)
+        cfgs = [lifted(solo, self.airframe, cfg) for cfg in cfgs]
+        self._build_model(solo, cfgs[0], len(cfgs))
+        self._time_base(cfgs[0], stream, len(cfgs))
+        self._check_plant(solo, cfgs)
+        self._build_lanes(cfgs, controllers)
+        self._build_arena()
+        self._share_references()
+        self._build_clock()
+        self.reset()
+
+    # ---- construction, in the order __init__ calls them --------------------------------
+    def _load_vehicle(self, cfg0: Config, vehicle: LoadedVehicle | None) -> mujoco.MjModel:
+        """The lane's compiled airframe (one load, or a copy of ``vehicle``'s) and its Airframe."""
+        if vehicle is None:
+            vehicle = load_vehicle(cfg0)
+        elif not vehicle.fits(cfg0):
+            raise ConfigError(f"runner: the vehicle given was loaded for another model or time base ({_GROUP_KEYS})")
+        self.model_path = vehicle.path
+        self.airframe = vehicle.airframe
+        return copy.copy(vehicle.model)
+
+    def _build_model(self, solo: mujoco.MjModel, cfg0: Config, G: int) -> None:
+        """One lane flies ``solo``; G lanes a model of G copies of the airframe (refused when contacts
+        or constraints would couple them)."""
+        af, path = self.airframe, self.model_path
         if G == 1:
-            self.model = m = solo
+            self.model = solo
         else:
             why = lane_coupling(solo, mujoco.mj_name2id(solo, mujoco.mjtObj.mjOBJ_BODY, af.body_name))
             if why is not None:
@@ -571,7 +202,11 @@ class Runner:
             self.model = m = group_model(path, af.body_name, G, cfg0.plant.motor_tau, cfg0.plant.motor_dyntype)
             scale_model(m, cfg0.model.thrust_scale, cfg0.model.inertia_scale)
             m.opt.timestep, m.opt.integrator = solo.opt.timestep, solo.opt.integrator
-        self.data = mujoco.MjData(m)
+        self.data = mujoco.MjData(self.model)
+
+    def _time_base(self, cfg0: Config, stream: int | None, G: int) -> None:
+        """Substeps per control tick, physics steps, log rows (refused when the machine cannot hold them)."""
+        sc = cfg0.sim
         self.substeps = sc.substeps
         self.dt_control = self.substeps / sc.physics_hz
         self.n_steps = int(round(sc.duration * sc.physics_hz))
@@ -579,20 +214,34 @@ class Runner:
         if stream is not None:  # the most rows one advance(stream) can log: ceil(ceil(stream / sub) / every)
             ticks = -(-stream // self.substeps)
             self.n_log = min(self.n_log, -(-ticks // sc.log_every))
-        ncols = plant.row_width(af.nu)
-        check_memory(self.n_log, ncols, G)
-        for cfg in cfgs:  # refuse a CoM offset the vehicle cannot hover with, before touching the model
+        self.ncols = plant.row_width(self.airframe.nu)
+        check_memory(self.n_log, self.ncols, G)
+
+    def _check_plant(self, solo: mujoco.MjModel, cfgs: list[Config]) -> None:
+        """Refuse a CoM offset the vehicle cannot hover with, before touching the model; hand the
+        body drag to the drag kernel (MuJoCo's own fluid model off)."""
+        for cfg in cfgs:
             if any(cfg.plant.com_offset):
-                apply_mismatch(copy.copy(solo), af, com_offset=cfg.plant.com_offset)
-        if cfg0.drag.body and uses_native_fluid(m):  # the drag kernel applies MuJoCo's fluid model itself
-            disable_native_fluid(m)
-        ctrls = list(controllers) if controllers is not None else [None] * G
-        ctrls = [c or make_controller(_controller_class(cfg), af.nominal(cfg.controller.nominal.mass_scale,
-                                                                         cfg.controller.nominal.inertia_scale),
+                apply_mismatch(copy.copy(solo), self.airframe, com_offset=cfg.plant.com_offset)
+        if cfgs[0].drag.body and uses_native_fluid(self.model):  # the drag kernel applies MuJoCo's fluid model
+            disable_native_fluid(self.model)
+
+    def _build_lanes(self, cfgs: list[Config], controllers: Sequence[Controller | None] | None) -> None:
+        """One :class:`~quad_mj.sim.lane.Lane` per config, with its controller (given, or built from
+        the config for the nominal airframe)."""
+        af = self.airframe
+        ctrls = list(controllers) if controllers is not None else [None] * len(cfgs)
+        ctrls = [c or make_controller(resolve_controller(cfg.controller),
+                                      af.nominal(cfg.controller.nominal.mass_scale,
+                                                 cfg.controller.nominal.inertia_scale),
                                       controller_cfg(cfg, self.dt_control), self.dt_control)
                  for c, cfg in zip(ctrls, cfgs)]
         self.lanes = [Lane(self, v, cfg, c, self._body(v)) for v, (cfg, c) in enumerate(zip(cfgs, ctrls))]
-        # ---- the arena: per lane [PLANT | controller workspace | log rows] ------------------
+
+    def _build_arena(self) -> None:
+        """The arena, per lane [PLANT | controller workspace | log rows | effects], and the lanes
+        table the compiled step reads (offsets, actuators, kinds)."""
+        m, af, ncols, G = self.model, self.airframe, self.ncols, len(self.lanes)
         S = plant.plant_layout(af.nu).size
         sizes = [lane.controller.ws.size if lane.compiled else plant.OUT.size for lane in self.lanes]
         esz = [lane.effects.block.size if lane.effects is not None else 0 for lane in self.lanes]
@@ -622,7 +271,9 @@ class Runner:
             T[v, [L_SO, L_CO, L_OUT, L_KIND, L_LOG, L_NCOL, L_PARK]] = (so, co, out, kind, lo, ncols,
                                                                        1 if G > 1 else 0)
         self._py_lanes = [lane for lane in self.lanes if not lane.compiled]
-        # lanes with equal trajectories share one block of reference rows in X (sampled once per chunk)
+
+    def _share_references(self) -> None:
+        """Lanes with equal trajectories share one block of reference rows in X (sampled once per chunk)."""
         self._ref_first: list[int] = []  # the first lane of each block
         blocks = []
         for lane in self.lanes:
@@ -632,8 +283,12 @@ class Runner:
                 self._ref_first.append(lane.index)
             blocks.append(j)
         self._ref_block = np.array(blocks, dtype=np.int64)  # lane -> its block
-        cps = 4 if m.opt.integrator == mujoco.mjtIntegrator.mjINT_RK4 else 1  # callback calls per mj_step
-        self.clock = plant.new_clock(self.substeps, sc.log_every, self.n_log, cps)
+
+    def _build_clock(self) -> None:
+        """The step clock (callback calls per mj_step: 4 with RK4), the timed mass drops, MjData's arrays."""
+        m = self.model
+        cps = 4 if m.opt.integrator == mujoco.mjtIntegrator.mjINT_RK4 else 1
+        self.clock = plant.new_clock(self.substeps, self.lanes[0].cfg.sim.log_every, self.n_log, cps)
         self._dt = float(m.opt.timestep)
         self._X = np.zeros(0)
         self._drops: dict[int, list[Lane]] = {}
@@ -642,16 +297,6 @@ class Runner:
                 self._drops.setdefault(lane.drop_step, []).append(lane)
         d = self.data
         self._dargs = (d.qpos, d.qvel, d.xmat.reshape(-1), d.xfrc_applied.reshape(-1), d.ctrl, d.actuator_force)
-        self.reset()
-
-    @staticmethod
-    def _vehicle_model(cfg: Config, path: Path) -> mujoco.MjModel:
-        m = load_model(path, cfg.plant.motor_tau, cfg.plant.motor_dyntype)
-        m.opt.timestep = 1.0 / cfg.sim.physics_hz
-        if cfg.sim.integrator != "model":
-            m.opt.integrator = INTEGRATORS[cfg.sim.integrator]
-        scale_model(m, cfg.model.thrust_scale, cfg.model.inertia_scale)
-        return m
 
     def _body(self, v: int) -> int:
         """Lane v's free body in the model."""
@@ -723,11 +368,23 @@ class Runner:
         return self.step_index >= self.n_steps or all(lane.status != "running" for lane in self.lanes)
 
     # ---- the control callback ----------------------------------------------------------
+    @property
+    def step_function(self) -> Callable[..., None]:
+        """The compiled step of this runner's lanes (``runner_step`` of :mod:`quad_mj.sim.step`,
+        generated per run by :mod:`quad_mj.sim.stepgen`); call it on :attr:`step_args`."""
+        return self._step_mod.runner_step
+
+    @property
+    def step_args(self) -> tuple[Any, ...]:
+        """The compiled step's arguments for the stretch being stepped: MjData's arrays (qpos, qvel,
+        xmat, xfrc_applied, ctrl, actuator_force), the lanes table, the arena, the stretch's
+        reference rows, the clock and the timestep (s)."""
+        return (*self._dargs, self.lanes_table, self.arena, self._X, self.clock, self._dt)
+
     def _compiled_callback(self) -> Callable[[mujoco.MjModel, mujoco.MjData], None]:
         """All lanes compiled: the callback is one compiled call, no Python work around it (the
         step keeps time and bookkeeping in the clock; divergences are read after the stretch)."""
-        kern, args = self._step_mod.runner_step, (*self._dargs, self.lanes_table, self.arena, self._X, self.clock,
-                                                  self._dt)
+        kern, args = self.step_function, self.step_args
 
         def callback(m: mujoco.MjModel, d: mujoco.MjData) -> None:
             kern(*args)
@@ -878,13 +535,17 @@ class Runner:
         k = self.step_index
         end = min(k + min(n, self.stream or n), self.n_steps)
         self._prepare_inputs(k, end)
+        if self.before_stretch is not None:
+            self.before_stretch(self)
         clock = self.clock
         reg = None
-        if self.native:  # MuJoCo calls the compiled step itself, finding this MjData's arrays in a registry
+        if not self.install_callback:
+            installed: Any = contextlib.nullcontext()
+        elif self.native:  # MuJoCo calls the compiled step itself, finding this MjData's arrays in a registry
             nat = _native_callback(self._step_mod.runner_step)
             assert nat is not None
             reg = nat.register(m, d, self.lanes_table, self.arena, self._X, clock)
-            installed: Any = _SHARED.installed(nat.pointer, self._on_mj_warning)
+            installed = _SHARED.installed(nat.pointer, self._on_mj_warning)
         else:
             cb = self._python_callback() if self._py_lanes else self._compiled_callback()
             installed = control_callback(cb, self._on_mj_warning)

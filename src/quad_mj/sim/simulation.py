@@ -19,8 +19,11 @@ from quad_mj.config import Config
 from quad_mj.controllers.base import Controller
 from quad_mj.errors import DivergenceError
 from quad_mj.plant.wind import GustCfg
-from quad_mj.sim.runner import Runner, available_memory, check_memory, control_callback, log_dict
+from quad_mj.sim.callback import control_callback
+from quad_mj.sim.logbuf import available_memory, check_memory, log_dict
+from quad_mj.sim.runner import Runner
 from quad_mj.types import RefSample, State
+from quad_mj.vehicle.loaded import LoadedVehicle
 
 __all__ = ["Simulation", "control_callback", "log_dict", "check_memory", "available_memory"]
 
@@ -38,9 +41,10 @@ class Simulation(Runner):
       ConfigError, ModelError: bad config or airframe.
     """
 
-    def __init__(self, cfg: Config, controller: Controller | None = None, *, native: bool | None = None) -> None:
+    def __init__(self, cfg: Config, controller: Controller | None = None, *, native: bool | None = None,
+                 vehicle: LoadedVehicle | None = None) -> None:
         self.cfg = cfg
-        super().__init__([cfg], [controller], native=native)
+        super().__init__([cfg], [controller], native=native, vehicle=vehicle)
         lane = self.lane = self.lanes[0]
         self.cfg = lane.cfg  # lifted off the floor (sim.floor_lift), else cfg itself
         self.controller: Controller = lane.controller
@@ -82,11 +86,11 @@ class Simulation(Runner):
         return self.lane.compiled
 
     def drop_mass(self, fraction: float | None = None) -> None:
-        """Remove ``fraction`` of the vehicle's mass now (:meth:`quad_mj.sim.runner.Lane.drop_mass`)."""
+        """Remove ``fraction`` of the vehicle's mass now (:meth:`quad_mj.sim.lane.Lane.drop_mass`)."""
         self.lane.drop_mass(fraction)
 
     def add_gust(self, gust: GustCfg) -> None:
-        """Add a discrete gust now, without a restart (:meth:`quad_mj.sim.runner.Lane.add_gust`):
+        """Add a discrete gust now, without a restart (:meth:`quad_mj.sim.lane.Lane.add_gust`):
         ``cfg`` becomes a copy with the gust in ``wind.gusts`` and the run flies on exactly as one
         configured with it from the start.
 
@@ -98,7 +102,7 @@ class Simulation(Runner):
 
     def air_velocity(self) -> np.ndarray:
         """(3,) the air velocity at the vehicle over the last physics step, world frame, m/s
-        (:meth:`quad_mj.sim.runner.Lane.air_velocity`: mean wind before the first step, zeros without drag)."""
+        (:meth:`quad_mj.sim.lane.Lane.air_velocity`: mean wind before the first step, zeros without drag)."""
         return self.lane.air_velocity()
 
     def divergence_reason(self, code: int) -> str:
