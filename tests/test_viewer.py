@@ -299,4 +299,4 @@ def test_a_finished_flight_says_how_to_fly_again(make_app):
     app = make_app(load_config(None, ["sim.duration=0.2"]), speed=math.inf)
     app.start()
     wait_until(lambda: app.state == "done", T)
-    assert "done: Reset flies it again (or tick Loop at end)" in readout.markdown(app)
+    assert "done: Reset flies it again (or tick Loop at end)" in readout.markdown(app.actions, app.rtf)

@@ -22,9 +22,57 @@ MAX_LINES = 400
 
 def test_the_package_has_its_parts():
     names = {p.stem for p in MODULES}
-    assert {"__init__", "__main__", "app", "loop", "scene", "panel", "plots", "readout", "track", "settings",
-            "args"} <= names
+    assert {"__init__", "__main__", "app", "actions", "commands", "loop", "scene", "panel", "plots", "readout",
+            "track", "settings"} <= names
     assert not (ROOT / "apps" / "viewer.py").exists()  # the package, not a module beside it
+
+
+def viewer_imports() -> dict[str, set[str]]:
+    """Module -> the viewer modules it imports (relative or absolute, at any depth, type hints included)."""
+    out: dict[str, set[str]] = {}
+    names = {p.stem for p in MODULES}
+    for p in MODULES:
+        deps: set[str] = set()
+        for node in ast.walk(ast.parse(p.read_text())):
+            if isinstance(node, ast.ImportFrom):
+                mod = node.module or ""
+                if node.level == 1 and mod:
+                    deps.add(mod.split(".")[0])
+                elif node.level == 1:
+                    deps |= {a.name for a in node.names if a.name in names}
+                elif mod.startswith("quad_mj.apps.viewer."):
+                    deps.add(mod.split(".")[3])
+        out[p.stem] = deps - {p.stem}
+    return out
+
+
+def test_the_viewer_imports_point_one_way():
+    """No module imports the app, nor a module that imports it (type hints included): the panel and
+    the loop receive what they need (mjlab's viewer/base.py: one-way dependencies); no cycle at all."""
+    graph = viewer_imports()
+    assert not [m for m, deps in graph.items() if "app" in deps and m not in ("__init__", "__main__")]
+    state: dict[str, int] = {}
+
+    def visit(m: str, path: list[str]) -> None:
+        if state.get(m) == 1:
+            raise AssertionError(f"import cycle in apps/viewer: {' -> '.join([*path, m])}")
+        if state.get(m) == 2:
+            return
+        state[m] = 1
+        for d in sorted(graph.get(m, ())):
+            visit(d, [*path, m])
+        state[m] = 2
+
+    for m in sorted(graph):
+        visit(m, [])
+
+
+def test_the_cycle_check_finds_a_cycle(monkeypatch):
+    """The check above fails on a back-import (the viewer's old panel -> app, under TYPE_CHECKING)."""
+    real = viewer_imports()
+    monkeypatch.setitem(globals(), "viewer_imports", lambda: {**real, "panel": real["panel"] | {"app"}})
+    with pytest.raises(AssertionError):
+        test_the_viewer_imports_point_one_way()
 
 
 @pytest.mark.parametrize("path", MODULES, ids=lambda p: p.name)

@@ -3,19 +3,26 @@
 One :class:`ViewerApp` owns a viser server and the :class:`~quad_mj.sim.simulation.Simulation`
 (s) it flies. The design follows mjlab's viewer; one module per part:
 
-* ``app.py``       :class:`ViewerApp`, the composition: server, settings, vehicles, lifecycle,
-                   the public action helpers; :func:`serve` (what ``quad-mj view`` runs).
+* ``app.py``       :class:`ViewerApp`, the composition: server, scene, panel, loop, lifecycle;
+                   :func:`serve` (what ``quad-mj view`` runs).
+* ``actions.py``   the state (settings, vehicles, pause, speed, message) and every change to
+                   it, on the loop thread; it imports neither the panel nor the loop.
+* ``commands.py``  the requests any thread may make (each queues one action, returns a Future);
+                   ViewerApp is one, and the panel's callbacks call them.
 * ``loop.py``      the sim-loop thread, the only one that touches MuJoCo: the action queue,
                    pacing (speed 0.1x .. 10x or max), stepping, polling the log, the frame push.
 * ``scene.py``     the 3-D scene: vehicle meshes and frames, thrust arrows, trails, the
                    reference path and marker, the floor grid, the follow camera.
-* ``panel.py``     the GUI controls and their callbacks.
+* ``panel.py``     the GUI controls, wired to the commands, showing the actions' state.
 * ``plots.py``     the live uPlot charts (position error, attitude, actuator commands).
 * ``readout.py``   the read-out: sim time, RTF, metrics per vehicle.
 * ``track.py``     one flying vehicle (its Simulation, handles, samples) and the log polling.
 * ``settings.py``  what the GUI can change, and the per-vehicle configs it means.
-* ``plantctl.py``  the wind, drag, motor and sensor actions (a mixin of ViewerApp); "Gust now".
-* ``args.py``      the startup checks of ``--host``/``--port`` (imported before anything heavy).
+
+Every import points one way: app -> panel, loop, commands -> actions -> scene, plots, track,
+settings (a test checks that no module imports the app or a module that imports it, also for
+type hints). The startup checks of ``--host``/``--port`` are :mod:`quad_mj.serving` (imported
+before anything heavy; ``quad_mj.gym``'s ``watch()`` shares them).
 
 **Same flight as ``quad-mj run``.** The viewer builds the Simulation from the same config
 and only chooses how many steps each ``step(n)`` call takes; the flight does not depend on

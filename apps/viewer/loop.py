@@ -31,16 +31,24 @@ from .readout import Readout
 from .track import log_rows
 
 if TYPE_CHECKING:
-    from .app import ViewerApp
+    import viser
+
+    from .actions import Actions
 
 __all__ = ["SimLoop"]
 
 
 class SimLoop:
-    """The frame loop of ``app`` in a background thread, its action queue and its pacing state."""
+    """The frame loop of ``actions``' flight in a background thread, its action queue and its pacing
+    state: it steps the sims, pushes the scene at ``fps`` Hz of wall time on ``server`` and hands
+    the read-out's markdown to ``show_readout``."""
 
-    def __init__(self, app: ViewerApp) -> None:
-        self.app = app
+    def __init__(self, actions: Actions, server: viser.ViserServer, fps: float,
+                 show_readout: Callable[[str], None]) -> None:
+        self.actions = actions
+        self.server = server
+        self.fps = float(fps)
+        self.show_readout = show_readout
         self.rtf = 0.0
         """Measured real-time factor (sim s per wall s) over the last ~0.5 s of flight; 0 when idle."""
         self.readout = Readout()
@@ -88,7 +96,7 @@ class SimLoop:
 
     def _drain(self) -> bool:
         """Apply every queued action; True if any ran."""
-        app = self.app
+        app = self.actions
         ran = False
         while True:
             try:
@@ -116,12 +124,12 @@ class SimLoop:
 
     def active(self) -> bool:
         """Not paused and some vehicle still flying."""
-        return not self.app.paused and any(not tr.sim.done for tr in self.app.tracks)
+        return self.actions.active()
 
     def _advance(self, n: int) -> int:
         """Step every running sim by ``n`` physics steps (one ``step`` call each); the clock
         advance. The chunk size never changes the flight (Simulation.step is chunk-free)."""
-        app = self.app
+        app = self.actions
         self._compile_first()
         k = self._clock
         w = time.perf_counter()
@@ -142,7 +150,7 @@ class SimLoop:
         """Compile (or load) the sims' steps before their first physics step; a compile (first run
         on this machine of these controllers and effects) is said in the read-out while it lasts,
         instead of a flight that seems stuck at t = 0."""
-        app = self.app
+        app = self.actions
         fresh = [tr.sim for tr in app.tracks if tr.sim.needs_compile]
         if fresh:
             keep = app.message
@@ -160,7 +168,7 @@ class SimLoop:
     def _harvest(self) -> None:
         """Trail points and plot rows from the log rows logged since the last call, one every
         ``SAMPLE_DT`` of sim time: the pictures do not depend on speed or chunking."""
-        tracks, plots = self.app.tracks, self.app.plots
+        tracks, plots = self.actions.tracks, self.actions.plots
         n = max(tr.sim.n_logged for tr in tracks)
         i0 = self._next_row
         for tr in tracks:  # the newest logged position and reference (head of the trail, marker)
@@ -186,8 +194,8 @@ class SimLoop:
     def _run(self) -> None:
         """The loop thread: frames until :meth:`stop`; an unexpected error pauses the flight
         (and is shown) instead of ending the thread."""
-        app = self.app
-        frame_dt = 1.0 / app.fps
+        app = self.actions
+        frame_dt = 1.0 / self.fps
         self._anchor = None
         frame_end = time.perf_counter()
         while not self._stop.is_set():
@@ -208,7 +216,7 @@ class SimLoop:
     def _frame(self, t0: float, frame_end: float, frame_dt: float) -> None:
         """One frame: apply actions, step what the clock owes (or, at max speed, until the
         frame's physics budget), harvest samples, push the scene, refresh plots and read-outs."""
-        app = self.app
+        app = self.actions
         anchor = self._anchor  # (wall s, clock steps) of the speed schedule
         if self._drain():
             anchor = None
@@ -251,7 +259,7 @@ class SimLoop:
             self._rtf_mark = None
             self.rtf = 0.0
             return
-        t = self.app.sim_time
+        t = self.actions.sim_time
         if self._rtf_mark is None:
             self._rtf_mark = (now, t)
         elif now - self._rtf_mark[0] >= 0.5:
@@ -262,17 +270,17 @@ class SimLoop:
     def _push(self, active: bool) -> None:
         """Everything a frame sends, in one ``server.atomic()`` block (one wake-up of viser's
         thread): the scene update if anything moved, the plots and read-outs when due."""
-        app = self.app
+        app = self.actions
         scene, plots = app.scene, app.plots
         now = time.perf_counter()
         plots_due = plots.due(now, active)
-        readout = self.readout.poll(now, app)
+        readout = self.readout.poll(now, app, self.rtf)
         if not (scene.dirty or plots_due or readout is not None):
             return
-        with scene.lock, app.server.atomic():
+        with scene.lock, self.server.atomic():
             if scene.dirty:
                 scene.push(app.tracks)
             if plots_due:
                 plots.send(now)
             if readout is not None:
-                app.gui["readout"].content = readout
+                self.show_readout(readout)

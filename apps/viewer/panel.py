@@ -17,25 +17,28 @@ import viser
 from quad_mj import controllers
 from quad_mj.references import REFERENCE_KINDS
 
-from .plantctl import GUST_AMPLITUDE, GUST_DURATION
+from .actions import GUST_AMPLITUDE, GUST_DURATION
 from .settings import SENSOR_PRESETS, SPEEDS, TURBULENCE, speed_label
 
 if TYPE_CHECKING:
-    from .app import ViewerApp
+    from .actions import Actions
+    from .commands import Commands
+    from .scene import Scene
 
 __all__ = ["Panel"]
 
 
 class Panel:
-    """The GUI of ``app``'s server, wired to ``app``'s action helpers.
+    """The GUI ``gui`` (a viser server's), wired to ``commands`` and showing ``actions``' state.
 
     Attributes:
       controls: GUI handles by label (``"readout"``: the markdown read-out).
       plot_folder: the "Plots" folder, last in the panel.
     """
 
-    def __init__(self, app: ViewerApp) -> None:
-        gui = app.server.gui
+    def __init__(self, gui: viser.GuiApi, commands: Commands, actions: Actions) -> None:
+        app = actions
+        self.gui = gui
         g: dict[str, Any] = {}
         self.controls = g
         with gui.add_folder("Simulation"):
@@ -67,16 +70,16 @@ class Panel:
                                                 hint="Fraction of the mass removed by a drop (the paper: 0.3)")
         self._add_plant(app)
         with gui.add_folder("View"):
-            g["Follow camera"] = gui.add_checkbox("Follow camera", app.follow)
-            g["Body axes"] = gui.add_checkbox("Body axes", app.show_axes)
-            g["Thrust arrows"] = gui.add_checkbox("Thrust arrows", app.show_thrust)
+            g["Follow camera"] = gui.add_checkbox("Follow camera", app.scene.follow)
+            g["Body axes"] = gui.add_checkbox("Body axes", app.scene.show_axes)
+            g["Thrust arrows"] = gui.add_checkbox("Thrust arrows", app.scene.show_thrust)
         g["readout"] = gui.add_markdown("")
         self.plot_folder = gui.add_folder("Plots")
-        self._wire(app)
+        self._wire(commands)
 
-    def _add_plant(self, app: ViewerApp) -> None:
+    def _add_plant(self, app: Actions) -> None:
         """The "Wind & plant" folder: wind, turbulence, gusts, drag, motor time constant, sensors."""
-        gui, g, s = app.server.gui, self.controls, app.settings
+        gui, g, s = self.gui, self.controls, app.settings
         with gui.add_folder("Wind & plant"):
             g["Wind speed (m/s)"] = gui.add_slider("Wind speed (m/s)", 0.0, max(15.0, s.wind_speed), 0.5,
                                                    s.wind_speed, hint="Mean wind (wind.speed); 0: calm")
@@ -103,8 +106,8 @@ class Panel:
             g["Sensor delay (ticks)"] = gui.add_slider("Sensor delay (ticks)", 0, max(50, s.delay_ticks), 1,
                                                        s.delay_ticks, hint="Measurement delay, control ticks")
 
-    def _wire(self, app: ViewerApp) -> None:
-        """Each control's callback: one of ``app``'s action helpers (they queue, never block)."""
+    def _wire(self, app: Commands) -> None:
+        """Each control's callback: one of the commands (they queue, never block)."""
         g = self.controls
         g["Pause"].on_click(lambda _: app.toggle_pause())
         g["Reset"].on_click(lambda _: app.reset())
@@ -135,8 +138,8 @@ class Panel:
         g["Body axes"].on_update(lambda e: app.set_view(axes=e.target.value))
         g["Thrust arrows"].on_update(lambda e: app.set_view(thrust=e.target.value))
 
-    def sync(self, app: ViewerApp) -> None:
-        """Show ``app``'s current settings, pause state and speed; unchanged values send nothing."""
+    def sync(self, app: Actions) -> None:
+        """Show the current settings, pause state and speed; unchanged values send nothing."""
         s, g = app.settings, self.controls
         g["Controller"].value = s.controller
         g["Controller"].disabled = s.side_by_side
@@ -163,9 +166,9 @@ class Panel:
         if label is not None:
             g["Speed"].value = label
 
-    def show_view(self, app: ViewerApp) -> None:
-        """Show ``app``'s view toggles."""
+    def show_view(self, scene: Scene) -> None:
+        """Show the scene's view toggles."""
         g = self.controls
-        g["Follow camera"].value = app.follow
-        g["Body axes"].value = app.show_axes
-        g["Thrust arrows"].value = app.show_thrust
+        g["Follow camera"].value = scene.follow
+        g["Body axes"].value = scene.show_axes
+        g["Thrust arrows"].value = scene.show_thrust

@@ -19,7 +19,7 @@ from quad_mj.sim.simulation import Simulation
 from .track import Track, log_rows
 
 if TYPE_CHECKING:
-    from .app import ViewerApp
+    from .actions import Actions
 
 __all__ = ["Readout", "READOUT_HZ", "saturated", "update_metrics", "air_line"]
 
@@ -60,7 +60,7 @@ def air_line(sim: Simulation) -> str:
     return text
 
 
-def markdown(app: ViewerApp) -> str:
+def markdown(app: Actions, rtf: float) -> str:
     """Markdown: sim time, RTF, and per vehicle RMSE so far, saturation, mass, status, verdict."""
     sims, tracks = app.sims, app.tracks
     dur = sims[0].cfg.sim.duration if sims else 0.0
@@ -68,7 +68,7 @@ def markdown(app: ViewerApp) -> str:
     state = app.state
     if state == "done":  # the end stays on screen to be read (trail, errors); say how to fly again
         state = "done: Reset flies it again (or tick Loop at end)"
-    lines = [f"**t = {app.sim_time:.2f} s** / {dur:g} s · {state} · speed {spd} · RTF {app.rtf:.2f}", ""]
+    lines = [f"**t = {app.sim_time:.2f} s** / {dur:g} s · {state} · speed {spd} · RTF {rtf:.2f}", ""]
     air = air_line(sims[0]) if sims else ""
     if air:
         lines += [air, ""]
@@ -116,7 +116,7 @@ class Readout:
         """Refresh the text at the next poll, whenever the last one was (a message changed)."""
         self._t_text = 0.0
 
-    def poll(self, now: float, app: ViewerApp) -> str | None:
+    def poll(self, now: float, app: Actions, rtf: float) -> str | None:
         """The new read-out text if one is due at wall time ``now`` (s) and differs from the last."""
         if now - self._t_text < 1.0 / READOUT_HZ:
             return None
@@ -126,7 +126,7 @@ class Readout:
             update_metrics(app.tracks)
             # O(log length) each: keep them under ~1 % of the loop
             self._metrics_every = max(1.0, 100.0 * (time.perf_counter() - now))
-        text = markdown(app)
+        text = markdown(app, rtf)
         if text == self._sent:
             return None
         self._sent = text

@@ -16,10 +16,10 @@ from quad_mj.errors import QuadMjError
 if TYPE_CHECKING:
     from quad_mj.studies.executors import Executor
 
-from quad_mj.analysis.table import _cell, _csv_text
+from quad_mj.analysis.table import RESULTS_FILE, _cell, _csv_text
 from quad_mj.studies.folder import Plan, _DirLock, _write_spec, plan
 from quad_mj.studies.rows import _one_line, run_group, run_one, write_run_files
-from quad_mj.studies.spec import RESULTS_FILE, RUNS_DIR, RunSpec, SweepSpec, load_sweep
+from quad_mj.studies.spec import RUNS_DIR, RunSpec, SweepSpec, load_sweep
 
 
 @dataclasses.dataclass

@@ -18,11 +18,10 @@ from quad_mj.errors import ConfigError, QuadMjError
 if TYPE_CHECKING:
     pass
 
-from quad_mj.analysis.table import _read_csv, _torn_header
+from quad_mj.analysis.table import RESULTS_FILE, _read_csv, _torn_header
 from quad_mj.studies.expand import expand
 from quad_mj.studies.spec import (
     _FINAL,
-    RESULTS_FILE,
     SPEC_FILE,
     RunSpec,
     SweepSpec,

@@ -36,9 +36,9 @@ from matplotlib.figure import Figure
 from quad_mj.analysis.figures import CONTROLLER_COLORS, CONTROLLER_LABELS, save_figure
 from quad_mj.analysis.metrics import METRIC_DOCS
 from quad_mj.analysis.results import safe_name
-from quad_mj.analysis.table import read_results
+from quad_mj.analysis.table import RESULTS_FILE, read_results
 from quad_mj.errors import QuadMjError
-from quad_mj.studies.spec import RESULTS_FILE, SPEC_FILE, is_finite_number
+from quad_mj.studies.spec import SPEC_FILE, is_finite_number
 
 __all__ = ["PLOT_METRICS", "SUMMARY_METRICS", "CATEGORICAL_MAX", "RECOVERY_LIMIT", "sweep_plots", "summary_table"]
 

@@ -75,7 +75,7 @@ the last bits of a sum (the sums are added stretch by stretch).
 
 from __future__ import annotations
 
-from quad_mj.analysis.table import parse_cell, read_results
+from quad_mj.analysis.table import RESULTS_FILE, parse_cell, read_results
 from quad_mj.studies.execute import SweepOutcome, execute, run_sweep
 from quad_mj.studies.expand import draw, expand, run_id
 from quad_mj.studies.folder import Plan, plan, spec_hash
@@ -84,7 +84,6 @@ from quad_mj.studies.spec import (
     DISTRIBUTIONS,
     MAX_RUNS,
     MAX_VECTOR_SIZE,
-    RESULTS_FILE,
     RUNS_DIR,
     SPEC_FILE,
     STATUSES,
