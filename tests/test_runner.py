@@ -25,7 +25,8 @@ from quad_mj.sim.simulation import Simulation
 from quad_mj.vehicle.mixer import M_PCOLS, MIXER
 
 ROOT = Path(__file__).resolve().parents[1]
-README = (ROOT / "README.md").read_text()
+FORMATS = (ROOT / "docs" / "formats.md").read_text()  # the log table
+CONTROLLERS = (ROOT / "docs" / "controllers.md").read_text()  # the controller examples
 SHORT = ["sim.duration=1.5"]
 BUILTINS = ("gftsm_rbf", "gftsm", "pid", "se3")
 
@@ -51,14 +52,14 @@ def _python_path(name: str, cfg):
 
 
 def _example(name: str) -> str:
-    m = re.search(r"```python\n# " + re.escape(name) + r"\n(.*?)```", README, re.S)
-    assert m, f"README has no python example starting '# {name}'"
+    m = re.search(r"```python\n# " + re.escape(name) + r"\n(.*?)```", CONTROLLERS, re.S)
+    assert m, f"docs/controllers.md has no python example starting '# {name}'"
     return m.group(1)
 
 
 @pytest.fixture
 def user_module(tmp_path):
-    """The README's compiled controller example, written to a temporary file."""
+    """The compiled controller example of docs/controllers.md, written to a temporary file."""
     p = tmp_path / "my_ctrl.py"
     p.write_text(_example("my_ctrl.py"))
     return p
@@ -162,7 +163,7 @@ def test_the_log_layout_comes_from_its_declaration():
         assert lay.offsets["wrench"] == L_THRUST + L_WRENCH_NU * nu
         assert lay.offsets["mass"] == L_THRUST + L_WRENCH_NU * nu + L_MASS_AFTER_WRENCH
         assert log_columns(nu)["mass"] == slice(lay.size - 1, lay.size)
-    assert log_docs_table() in README  # the README's log table is the declaration's
+    assert log_docs_table() in FORMATS  # docs/formats.md's log table is the declaration's
 
 
 def test_the_mixer_layout_is_linear_in_nu_as_its_kernels_index_it():
