@@ -4,7 +4,7 @@ GFTSM-RBF tracks accurately, recovers quickly from the mass drop, removes the
 baseline's steady-state error and chatters far less than conventional GFTSM. The
 attitude claim of Figs 8-9 ("faster tracking speed and smoother yaw") is tested as the
 measurements split it: what holds and what does not, each test named for what it shows.
-The README's claims table names the test of every row.
+The claims table of docs/claims.md names the test of every row.
 
 Each configuration runs once per session (module-scoped fixtures); every assertion
 message carries the measured numbers."""

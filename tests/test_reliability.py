@@ -1,6 +1,6 @@
 """Reliability: nothing lost, nothing hangs, every bad value refused (issue 9's failures 1-9).
 
-Each test is named for the guarantee it checks; the README's "Guarantees" section lists them.
+Each test is named for the guarantee it checks; docs/cli.md's "Guarantees" section lists them.
 Tests that need real processes (parallel runs, killed sweeps, the viewer's startup) start
 ``quad-mj`` as a subprocess; the others call the CLI's ``main`` in this process.
 """

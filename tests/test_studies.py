@@ -1,4 +1,4 @@
-"""The bundled studies behind the README's claims table: the RBF sensitivity sweep, the terminal
+"""The bundled studies behind the claims table (docs/claims.md): the RBF sensitivity sweep, the terminal
 Monte Carlo study, and the script that draws the sensitivity figure (on synthetic rows)."""
 
 from __future__ import annotations

@@ -26,7 +26,7 @@ from quad_mj.studies.executors import LocalExecutor
 DATA = Path(__file__).parent / "data"
 #: largest relative difference allowed between a streamed metric and the whole log's: the sums of
 #: squares and of variations are added stretch by stretch (measured: 5.1e-16 over the 200-run Monte
-#: Carlo, 3.4e-16 here; the README's Speed section)
+#: Carlo, 3.4e-16 here; docs/speed.md)
 REL = 1e-14
 #: the versions tests/data/sweep_metrics_expected.csv was written with (main at 832871b). Another MuJoCo
 #: steps other physics (ci/min-versions.sh, MuJoCo 3.3.4: rmse_x 7e-8 and chattering_index 1 % apart after

@@ -3,7 +3,7 @@
 One viewer (the paper scenario) and one browser serve the whole module. The flight is
 paused between tests and resumed inside each one, so MuJoCo's process-global control
 callback is never installed while the shared fixtures check for leaks. The last test
-takes the README's screenshot from a real flight at ~6 s of sim time (written to
+takes docs/viewer.md's screenshot from a real flight at ~6 s of sim time (written to
 ``docs/viewer.png`` with ``QUAD_MJ_UPDATE_DOCS=1``).
 """
 
@@ -209,7 +209,7 @@ def test_wind_controls_in_the_page(flying, page):
 
 
 def test_docs_screenshot_of_a_real_flight(flying, page, tmp_path):
-    """The README's screenshot: the paper scenario at ~6 s (2x to get there, then paused for a steady
+    """docs/viewer.md's screenshot: the paper scenario at ~6 s (2x to get there, then paused for a steady
     render). Written to docs/viewer.png only with QUAD_MJ_UPDATE_DOCS=1 (tests do not edit the tree)."""
     flying.reset().result(T)
     flying.set_speed(2.0).result(T)
