@@ -188,6 +188,11 @@ def test_every_relative_link_of_the_readme_and_docs_resolves():
     assert not bad, "\n".join(bad)
 
 
+def test_the_readme_links_every_docs_page():
+    linked = set(re.findall(r"\]\(docs/([\w.-]+\.md)", README))
+    assert {p.name for p in DOCS.glob("*.md")} <= linked
+
+
 def test_every_config_section_is_in_the_formats_page():
     from quad_mj.config import Config
 
