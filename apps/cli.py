@@ -236,7 +236,7 @@ def cmd_inspect(args: argparse.Namespace) -> int:
     ccfg = load_config().controller
     lim = authority_tilt_limit(af, ccfg.attitude, ccfg.limits.max_tilt_deg, ccfg.limits.hold_collective)
     print(f"tilt limit the cascade will use: {lim:.1f} deg (config {ccfg.limits.max_tilt_deg:g}; "
-          "from the roll/pitch authority, README 'Swapping the airframe')")
+          "from the roll/pitch authority, docs/airframes.md)")
     from quad_mj.controllers.lag import crossover, lag_plan
     from quad_mj.vehicle.mixer import HOLD_LIFT, holds_collective
 
@@ -270,7 +270,7 @@ def cmd_inspect(args: argparse.Namespace) -> int:
 
 
 def _print_options(model: Any) -> None:
-    """The MJCF's <option> values: which quad-mj overrides and which it keeps (README)."""
+    """The MJCF's <option> values: which quad-mj overrides and which it keeps (docs/airframes.md)."""
     import mujoco
 
     o = model.opt

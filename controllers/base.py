@@ -82,7 +82,7 @@ class Controller(abc.ABC):
 class CompiledController(Controller):
     """A controller whose tick is a compiled kernel on its own declared workspace.
 
-    The compiled protocol (README, "Adding a controller")::
+    The compiled protocol (docs/controllers.md)::
 
         @register("my_name")
         class Mine(CompiledController):

@@ -171,7 +171,7 @@ def authority_tilt_limit(airframe: Airframe, gains: ChannelGains, max_tilt_deg: 
                          hold: str = "auto") -> float:
     """The tilt limit the attitude loop can follow on this airframe, degrees (<= max_tilt_deg).
 
-    The rule (README, "Swapping the airframe"): a commanded tilt step of theta asks the
+    The rule (docs/airframes.md): a commanded tilt step of theta asks the
     attitude loop for surface_decel(theta) to slide along its surface (Eq 2.9). The airframe
     gives A = min(roll, pitch) angular acceleration about hover (:meth:`Airframe.authority`);
     a demand beyond A is met by the mixer driving rotors to opposite limits, which moves the

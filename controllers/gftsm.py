@@ -18,7 +18,7 @@ threshold in k: up to 0.08 the baseline keeps tracking with the steady z offset 
 paper's Figs 5-6 show (6.4 cm) and its attitude tracked (roll within 1.3 deg, Fig 9);
 from 0.1 on, the sign term's chatter, whose lateral effect the nominal-mass thrust raises
 by 1/0.7 after the drop, starts a saturated limit cycle (roll +-51 deg). The earlier
-default 0.1 is kept as ``configs/paper_baseline_margin.yaml`` (README, claims table).
+default 0.1 is kept as ``configs/paper_baseline_margin.yaml`` (docs/claims.md).
 
 The roll and pitch references' second derivatives x_1d'', x_3d'' are not available
 analytically (phi_d, theta_d come out of Eq 2.5); differentiating the position loop's

@@ -28,7 +28,7 @@ class ChannelGains:
     alpha, beta: surface gains of Eq (2.9), 1/s and 1/s^(1-q/r).
     q, r: the terminal exponent q/r (0 < q < r). lam, delta: switching gains of
     Eq (2.12), 1/s and (units of s)^(1-q/r)/s; in quad-mj they act on the channel's
-    acceleration (see the README's errata table). eta: RBF adaptation rate (Eq 2.13).
+    acceleration (see the errata table of docs/equations.md). eta: RBF adaptation rate (Eq 2.13).
     """
 
     alpha: float = 4.5
@@ -43,7 +43,7 @@ class ChannelGains:
     inside |x| < eps, sig(x)^{q/r} is replaced by eps^{q/r-1} x (continuous at eps),
     capping the terminal terms' gain near 0. It applies to both terminal terms of the
     channel: beta sig(e)^{q/r} in the surface (Eq 2.9) and delta sig(s)^{q/r} in the
-    switching term (Eq 2.12). 0 keeps the paper's pure form (README errata: what a layer
+    switching term (Eq 2.12). 0 keeps the paper's pure form (docs/equations.md, errata: what a layer
     does and does not cure on the position loop)."""
     boundary_layer: float = 0.0
     """Robust option (docs/robustness.md, "GFTSM-RBF for real plants"): boundary layer phi of the

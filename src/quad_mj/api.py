@@ -140,9 +140,9 @@ class Result:
 
     Attributes:
       config: the resolved Config.
-      log: the documented arrays (``t`` (N,) s, ``pos`` (N, 3) m world, ... see README
+      log: the documented arrays (``t`` (N,) s, ``pos`` (N, 3) m world, ... see docs/formats.md
         "Log fields"), plus ``status`` and ``controller`` strings.
-      metrics: :func:`~quad_mj.analysis.metrics.compute_metrics` of the log (README "Metrics").
+      metrics: :func:`~quad_mj.analysis.metrics.compute_metrics` of the log (docs/formats.md, "Metrics").
       folder: where the run was saved (None until :meth:`save`).
     """
 

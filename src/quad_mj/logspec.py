@@ -3,7 +3,7 @@
 :data:`LOG` is the layout of one logged sample as the closed loop's compiled
 :func:`quad_mj.sim.kernels.log_row` writes it (one row per logged control tick, ``n_act``
 actuators). The same declaration gives the log dict's fields and shapes
-(:func:`log_columns`), the CSV header (``quad_mj.analysis.results``) and the README's log table
+(:func:`log_columns`), the CSV header (``quad_mj.analysis.results``) and the log table of docs/formats.md
 (``tests/test_docs.py`` checks that the table there is :meth:`Workspace.table` of it).
 """
 

@@ -79,7 +79,7 @@ _CSV_LAYOUT: tuple[tuple[str, tuple[str, ...] | None], ...] = tuple((f.name, f.p
 
 
 def log_docs_table() -> str:
-    """The README's log table (a test checks that the README shows exactly this)."""
+    """The log table of docs/formats.md (a test checks that the page shows exactly this)."""
     rows = ["| key | shape | unit | definition |", "| --- | --- | --- | --- |"]
     rows += [f"| `{k}` | {s} | {u} | {d} |" for k, (s, u, d) in LOG_FIELDS.items()]
     return "\n".join(rows)

@@ -148,7 +148,7 @@ def parse_check(text: Any, source: str = "--check", *, aggregates: bool = True,
     if metric not in units:
         hint = closest(metric, list(units))
         raise _err(source, f"unknown metric '{metric}' in '{text}'"
-                           + (f" (did you mean '{hint}'?)" if hint else " (the README's Metrics section lists them)"))
+                           + (f" (did you mean '{hint}'?)" if hint else " (docs/formats.md lists them)"))
     agg, share = m["agg"], None
     if m["share"] is not None:
         share = float(m["share"]) / 100.0

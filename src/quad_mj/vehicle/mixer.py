@@ -169,7 +169,7 @@ def fill_mixer(buf: np.ndarray, o: int, P: np.ndarray, lo: np.ndarray, hi: np.nd
 HOLD_LIFT = 1.5
 """The mixer holds the collective when the airframe's mid-range lift (:class:`Authority`) is at
 least this many weights: a saturating roll/pitch demand would otherwise lift it by half its
-weight or more (README, "Swapping the airframe")."""
+weight or more (docs/airframes.md)."""
 
 
 def holds_collective(airframe: Airframe) -> bool:
