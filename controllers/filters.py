@@ -100,7 +100,7 @@ def filter_step(buf: np.ndarray, o: int, u: float, fc: np.ndarray, ofc: int) -> 
     buf[o + F_Y] = ny
     buf[o + F_YD] = nyd
     buf[o + F_YDD] = (nyd - yd) * fc[ofc + FC_INVDT]  # y'' as the period's mean: the end-of-period value of the
-    # filter state is biased by -omega^2 dt/2 u' for a held input (found by tests/test_filters.py)
+    # filter state is biased by -omega^2 dt/2 u' for a held input (found by tests/unit/test_filters.py)
 
 
 class SecondOrderFilter:

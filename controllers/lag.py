@@ -33,7 +33,7 @@ derives it) is computed once, when the controller is built:
 
 For ideal motors and no delay (tau = T_d = 0) nothing changes: the rule returns k = 1 and
 no layer, and the controller is built exactly as before (the paper scenario's logs are
-bit-identical; ``tests/test_lag_rule.py``).
+bit-identical; ``tests/unit/test_lag_rule.py``).
 """
 
 from __future__ import annotations

@@ -22,7 +22,7 @@ onto ``||W_i|| <= w_max`` (on by default) and an optional leakage ``-eta*leakage
 
 Width: with the paper's sigma = 0.2 the units barely overlap and are ~0 once |x_kd|
 exceeds ~0.5, so the network stops learning on most trajectories
-(``tests/test_rbf.py`` shows it). quad-mj's default is sigma = 2.0; the paper's value
+(``tests/unit/test_rbf.py`` shows it). quad-mj's default is sigma = 2.0; the paper's value
 stays selectable (``controller.rbf.sigma: 0.2``).
 """
 

@@ -34,7 +34,7 @@ thrust direction is constant; the tilt rates of R_d are left to the feedback).
 Default gains are RotorPy 3.0.0's ``SE3Control`` (position k_x = (6.5, 6.5, 15) 1/s^2,
 k_v = (4, 4, 9) 1/s; attitude k_R = 310 1/s^2, k_Omega = 57 1/s, which RotorPy also
 multiplies by its mass and inertia). With zero reference yaw rate and inactive limits the
-wrench equals RotorPy's to rounding (``tests/test_se3.py``, which runs RotorPy's own code
+wrench equals RotorPy's to rounding (``tests/unit/test_se3.py``, which runs RotorPy's own code
 when it is installed; ``examples/rotorpy_se3.py`` flies it in quad-mj). RotorPy's
 ``w_des = (0, 0, psi_d')`` in the body frame is where the two differ otherwise.
 

@@ -1,6 +1,6 @@
 """Each expert policy on each task of quad_mj.gym: its return and whether it completes the task.
 
-Success (as in tests/test_gym.py): the episode reaches its time limit without termination and
+Success (as in tests/integration/test_gym.py): the episode reaches its time limit without termination and
 the mean position error over its last second is below 0.05 m (hover, track) or 0.25 m
 (recover). Returns are means over the seeds; the best possible return is the episode's length
 in seconds (the alive bonus with zero error).

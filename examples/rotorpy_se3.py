@@ -5,7 +5,7 @@
 
 It takes the same ``controller.params`` as ``se3`` (``k_x``, ``k_v``, ``k_R``, ``k_Omega``, acceleration
 units; RotorPy multiplies them by its mass and inertia, here the airframe's). RotorPy's own mixer
-(Crazyflie rotors) is not used: quad-mj mixes the wrench it returns. ``tests/test_se3.py`` compares it
+(Crazyflie rotors) is not used: quad-mj mixes the wrench it returns. ``tests/unit/test_se3.py`` compares it
 with ``se3`` state by state.
 """
 

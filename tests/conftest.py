@@ -1,6 +1,13 @@
 """Shared fixtures of the specification tests: the paper's airframe, small MJCF
 airframes written to ``tmp_path``, a controller that only holds a wrench, and a guard
-that no test leaves MuJoCo's process-global control callback installed."""
+that no test leaves MuJoCo's process-global control callback installed.
+
+The tiers are folders: ``unit/`` (one piece alone: a kernel, a parser, a controller's law; at
+most a short flight), ``integration/`` (pieces flying together: the runner, batches, sweeps, the
+API, the viewer's server, the gym envs) and ``system/`` (quad-mj as a user meets it: the paper's
+claims over whole flights, the CLI and the docs' commands, installs, killed processes, a
+browser, a cluster). Each test gets its folder's marker (``-m unit``), and ``subprocess`` when
+it (or a helper of its module) starts another process (docs/testing.md)."""
 
 from __future__ import annotations
 
@@ -28,6 +35,41 @@ PAPER_INERTIA = (0.0075, 0.0075, 0.0013)  # kg m^2 (Iz as printed, errata)
 PAPER_ARM = 0.25  # l, m
 PAPER_YAW_PER_N = 0.03826  # c/b = 1.140e-7 / 2.980e-6, m
 G = 9.81  # m/s^2
+
+
+TIERS = ("unit", "integration", "system")
+
+
+def _starts_processes(fn: object, module: object) -> bool:
+    """Does ``fn``'s source, or that of a module-level function it names, start a process?"""
+    import inspect
+
+    try:
+        src = inspect.getsource(fn)  # type: ignore[arg-type]
+    except (OSError, TypeError):
+        return False
+    if "subprocess." in src or "Popen(" in src:
+        return True
+    for name, obj in vars(module).items():
+        if inspect.isfunction(obj) and obj is not fn and f"{name}(" in src and obj.__module__ == module.__name__:
+            try:
+                if "subprocess." in inspect.getsource(obj):
+                    return True
+            except (OSError, TypeError):
+                continue
+    return False
+
+
+def pytest_collection_modifyitems(config: pytest.Config, items: list[pytest.Item]) -> None:
+    """The tier marker of each test's folder, and ``subprocess`` for the tests that start processes."""
+    for item in items:
+        parts = Path(str(item.fspath)).parts
+        tier = next((t for t in TIERS if t in parts[-3:-1]), None)
+        if tier is not None:
+            item.add_marker(getattr(pytest.mark, tier))
+        fn = getattr(item, "function", None)
+        if fn is not None and _starts_processes(fn, item.module):
+            item.add_marker(pytest.mark.subprocess)
 
 
 @pytest.fixture(autouse=True)

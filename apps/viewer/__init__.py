@@ -26,7 +26,7 @@ before anything heavy; ``quad_mj.gym``'s ``watch()`` shares them).
 
 **Same flight as ``quad-mj run``.** The viewer builds the Simulation from the same config
 and only chooses how many steps each ``step(n)`` call takes; the flight does not depend on
-the chunking (``tests/test_viewer.py`` checks it bit for bit). It uses only the public API
+the chunking (``tests/integration/test_viewer.py`` checks it bit for bit). It uses only the public API
 of :class:`~quad_mj.sim.simulation.Simulation`.
 
 A browser that connects later receives the whole current scene from viser; clients

@@ -4,7 +4,7 @@
 :func:`quad_mj.sim.kernels.log_row` writes it (one row per logged control tick, ``n_act``
 actuators). The same declaration gives the log dict's fields and shapes
 (:func:`log_columns`), the CSV header (``quad_mj.analysis.results``) and the log table of docs/formats.md
-(``tests/test_docs.py`` checks that the table there is :meth:`Workspace.table` of it).
+(``tests/system/test_docs.py`` checks that the table there is :meth:`Workspace.table` of it).
 """
 
 from __future__ import annotations
@@ -43,7 +43,7 @@ L_T, L_POS, L_VEL, L_POS_REF, L_VEL_REF, L_ATT, L_ATT_REF, L_OMEGA, L_THRUST = L
 L_WRENCH_NU = 2
 """The fields after the per-actuator ones start at L_THRUST + 2 n_act: the wrench there ..."""
 L_MASS_AFTER_WRENCH = 4
-"""... and the mass 4 columns later (``tests/test_runner.py`` checks both against :data:`LOG`)."""
+"""... and the mass 4 columns later (``tests/integration/test_runner.py`` checks both against :data:`LOG`)."""
 
 
 def row_width(nu: int) -> int:

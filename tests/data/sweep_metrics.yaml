@@ -1,4 +1,4 @@
-# A small Monte Carlo for tests/test_sweep_metrics.py: 2 draws x 2 cases x 2 controllers of a 4 s
+# A small Monte Carlo for tests/integration/test_sweep_metrics.py: 2 draws x 2 cases x 2 controllers of a 4 s
 # helix with a mass drop (two stretches of the streaming runner, so every sum is split once);
 # the "boxed" case leaves a low box and diverges.
 base: paper

@@ -10,7 +10,7 @@ from __future__ import annotations
 
 try:
     import gymnasium
-except ImportError as e:  # tests/test_gym.py hides gymnasium to check the message
+except ImportError as e:  # tests/integration/test_gym.py hides gymnasium to check the message
     raise ImportError("quad_mj.gym needs gymnasium: pip install 'quad-mj[gym]'") from e
 
 from quad_mj.gym.env import ACTION_SPACES, ATTITUDES, REWARD_DEFAULTS, QuadEnv

@@ -33,7 +33,7 @@ element's frame:
   ``tau_i = -pi d^3 mu w_i - rho b_i (b_j^4 + b_k^4) |w_i| w_i / 64`` (d the mean side), in
   the body's inertial frame, at its CoM.
 
-``tests/test_drag.py`` checks :func:`drag_loads` against MuJoCo's own ``qfrc_passive`` with
+``tests/unit/test_drag.py`` checks :func:`drag_loads` against MuJoCo's own ``qfrc_passive`` with
 ``opt.wind`` set (still air and wind, every bundled airframe): equal to rounding, so the body
 drag IS MuJoCo's model, with a wind of each lane's own. The box sides are fixed when the
 block is built: after a mass drop MuJoCo's own box would shrink, this one does not.

@@ -42,7 +42,7 @@ sqrt(1 - e^{-2 dt/T}) n_k``; the second-order v and w filters are state-space sy
 whose discrete noise covariance is the exact integral ``int_0^dt e^{A s} B B^T e^{A' s} ds``
 (Gauss-Legendre, exact to rounding for this integrand), started from their stationary
 covariance. So the samples have exactly the continuous process's autocovariance at the
-sample times (``tests/test_wind.py`` checks the spectrum against the formulas above).
+sample times (``tests/unit/test_wind.py`` checks the spectrum against the formulas above).
 """
 
 from __future__ import annotations

@@ -6,7 +6,7 @@ of the airframe in one MjModel, and MuJoCo's control callback runs every lane's 
 one compiled call. Controllers (any compiled one, quad-mj's or the user's; Python ones on
 the slow path), gains, disturbances, mass drops, references and initial states may differ
 per lane. The free bodies do not interact (contacts between copies are excluded,
-:mod:`quad_mj.vehicle.groups`), so each vehicle flies as it does alone (``tests/test_batch.py``
+:mod:`quad_mj.vehicle.groups`), so each vehicle flies as it does alone (``tests/integration/test_batch.py``
 compares); an airframe that can touch the world flies one per model.
 
 Measured here (``benchmarks/bench_throughput.py``): a group of a few tens of vehicles

@@ -3,12 +3,13 @@ slice of the arena (state, log rows) and its status."""
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from quad_mj.config import Config
+from quad_mj.config import Config, ControllerCfg
 from quad_mj.controllers.base import Controller, runs_compiled
 from quad_mj.errors import ConfigError, QuadMjError
 from quad_mj.plant.disturbances import Disturbance
@@ -251,3 +252,26 @@ class Lane:
                         copy)
 
 
+def controller_cfg(cfg: Config, dt_control: float) -> ControllerCfg:
+    """``cfg.controller`` as the controller is built with: ``actuators.delay`` None (the default)
+    becomes the sensors' delay, ``sensors.delay_ticks`` control periods of dt_control s (the actuator
+    rule needs it; :mod:`quad_mj.controllers.lag`)."""
+    c = cfg.controller
+    if c.actuators.delay is None:
+        c = dataclasses.replace(c, actuators=dataclasses.replace(c.actuators,
+                                                                 delay=cfg.sensors.delay_ticks * dt_control))
+    return c
+
+
+def python_tick(lane: Lane, t: float, W: np.ndarray, out: int, X: np.ndarray, ro: int) -> None:
+    """A Python controller's tick: the state and reference into its records, ``update``, and
+    its wrench and attitude reference into its OUT block of the arena."""
+    st, ST = lane.state, lane.p.state
+    for i, name in enumerate(State.__slots__):
+        setattr(st, name, float(ST[i]))
+    ref = lane.ref
+    for i, name in enumerate(RefSample.__slots__):
+        setattr(ref, name, float(X[ro + i]))
+    c = lane.controller
+    c.update(t, st, ref)
+    W[out : out + 7] = (c.ut, c.tx, c.ty, c.tz, c.roll_d, c.pitch_d, c.yaw_d)

@@ -531,3 +531,21 @@ class NativeCallback:
                  W, X, clock, m.opt.timestep)
 
         return callback
+
+
+_NATIVE: dict[int, Any] = {}
+_NATIVE_LOCK = threading.Lock()
+
+
+def native_callback(step: Any) -> Any:
+    """The native callback (:class:`quad_mj.sim.native.NativeCallback`) of a compiled step, built once
+    per process (loaded from numba's cache after the first); None where it cannot be built (numba
+    off, a MuJoCo whose structs it cannot read): the runner then calls the step from Python."""
+    key = id(step)
+    with _NATIVE_LOCK:  # threads starting at once build it once
+        if key not in _NATIVE:
+            try:
+                _NATIVE[key] = NativeCallback(step)
+            except (NativeError, ImportError, OSError):
+                _NATIVE[key] = None
+        return _NATIVE[key]

@@ -17,7 +17,7 @@ When every lane's controller is compiled (:func:`quad_mj.controllers.base.runs_c
 the callback is one compiled call, :func:`quad_mj.sim.step.runner_step` (or the generated
 step of :mod:`quad_mj.sim.stepgen` when a controller comes from the user's module); otherwise
 it calls that step's two halves and the Python ``update``s between them. Either way the
-numbers are the same (``tests/test_runner.py``). Timed events (the mass drop) fire between
+numbers are the same (``tests/integration/test_runner.py``). Timed events (the mass drop) fire between
 steps; the reference is sampled once per chunk of steps. A lane that diverges (non-finite
 state or output, farther than ``verdict.diverge_error`` from the reference, leaving the world
 box, a MuJoCo warning) stops with its log up to that moment
@@ -32,9 +32,7 @@ from __future__ import annotations
 
 import contextlib
 import copy
-import dataclasses
 import math
-import threading
 import time
 from collections.abc import Callable, Sequence
 from typing import Any
@@ -43,7 +41,7 @@ import mujoco
 import numpy as np
 
 from quad_mj import notices
-from quad_mj.config import Config, ControllerCfg, revalidate
+from quad_mj.config import Config, revalidate
 from quad_mj.controllers.base import Controller, make_controller, resolve_controller
 from quad_mj.errors import ConfigError, QuadMjError
 from quad_mj.jit import JIT, active_dir
@@ -71,10 +69,9 @@ from quad_mj.sim.kernels import (
     L_WIND,
     LANE,
 )
-from quad_mj.sim.lane import Lane
+from quad_mj.sim.lane import Lane, controller_cfg, python_tick
 from quad_mj.sim.logbuf import check_memory
 from quad_mj.sim.stepgen import compiled, mark_compiled, step_module
-from quad_mj.types import RefSample, State
 from quad_mj.vehicle.airframe import (
     apply_mismatch,
     scale_model,
@@ -96,17 +93,6 @@ def group_key(cfg: Config) -> tuple:
 
 _GROUP_KEYS = ("model.path, model.body, model.thrust_scale, model.inertia_scale, sim.physics_hz, sim.control_hz, "
                "sim.duration, sim.integrator, sim.log_every, plant.motor_tau, plant.motor_dyntype, drag.body")
-
-
-def controller_cfg(cfg: Config, dt_control: float) -> ControllerCfg:
-    """``cfg.controller`` as the controller is built with: ``actuators.delay`` None (the default)
-    becomes the sensors' delay, ``sensors.delay_ticks`` control periods of dt_control s (the actuator
-    rule needs it; :mod:`quad_mj.controllers.lag`)."""
-    c = cfg.controller
-    if c.actuators.delay is None:
-        c = dataclasses.replace(c, actuators=dataclasses.replace(c.actuators,
-                                                                 delay=cfg.sensors.delay_ticks * dt_control))
-    return c
 
 
 def _check_stream(stream: int | None) -> int | None:
@@ -398,7 +384,7 @@ class Runner:
         callback can read this MuJoCo's structs, unless the runner was made with ``native=False``."""
         if self._py_lanes or self._native_wanted is False:
             return False
-        return _native_callback(self._step_mod.runner_step) is not None
+        return native_callback(self._step_mod.runner_step) is not None
 
     @property
     def needs_compile(self) -> bool:
@@ -464,7 +450,7 @@ class Runner:
             ro0 = int(clock[plant.C_RI]) * plant.REF_W
             for lane, out, ref0 in lanes:
                 if T[lane.index, L_CODE] == 0:
-                    _python_tick(lane, t, W, out, X, ref0 + ro0)
+                    python_tick(lane, t, W, out, X, ref0 + ro0)
             step_end(li, *end)
 
         return callback
@@ -542,7 +528,7 @@ class Runner:
         if not self.install_callback:
             installed: Any = contextlib.nullcontext()
         elif self.native:  # MuJoCo calls the compiled step itself, finding this MjData's arrays in a registry
-            nat = _native_callback(self._step_mod.runner_step)
+            nat = native_callback(self._step_mod.runner_step)
             assert nat is not None
             reg = nat.register(m, d, self.lanes_table, self.arena, self._X, clock)
             installed = _SHARED.installed(nat.pointer, self._on_mj_warning)
@@ -594,35 +580,9 @@ class Runner:
                 lane.status = "completed"
 
 
-def _python_tick(lane: Lane, t: float, W: np.ndarray, out: int, X: np.ndarray, ro: int) -> None:
-    """A Python controller's tick: the state and reference into its records, ``update``, and
-    its wrench and attitude reference into its OUT block of the arena."""
-    st, ST = lane.state, lane.p.state
-    for i, name in enumerate(State.__slots__):
-        setattr(st, name, float(ST[i]))
-    ref = lane.ref
-    for i, name in enumerate(RefSample.__slots__):
-        setattr(ref, name, float(X[ro + i]))
-    c = lane.controller
-    c.update(t, st, ref)
-    W[out : out + 7] = (c.ut, c.tx, c.ty, c.tz, c.roll_d, c.pitch_d, c.yaw_d)
+def native_callback(step: Any) -> Any:
+    """:func:`quad_mj.sim.native.native_callback`, imported on first use (the native module loads
+    numba's C-callback machinery)."""
+    from quad_mj.sim.native import native_callback as build
 
-
-_NATIVE: dict[int, Any] = {}
-_NATIVE_LOCK = threading.Lock()
-
-
-def _native_callback(step: Any) -> Any:
-    """The native callback (:class:`quad_mj.sim.native.NativeCallback`) of a compiled step, built once
-    per process (loaded from numba's cache after the first); None where it cannot be built (numba
-    off, a MuJoCo whose structs it cannot read): the runner then calls the step from Python."""
-    key = id(step)
-    with _NATIVE_LOCK:  # threads starting at once build it once
-        if key not in _NATIVE:
-            try:
-                from quad_mj.sim.native import NativeCallback, NativeError
-
-                _NATIVE[key] = NativeCallback(step)
-            except (NativeError, ImportError, OSError):
-                _NATIVE[key] = None
-        return _NATIVE[key]
+    return build(step)

@@ -42,7 +42,7 @@ MIXER = Workspace("mixer", [
     Field("hold", (1,), "-", "1: hold the collective (holds_collective)"),
 ])
 """The mixer's buffer for nu actuators. Every field's offset is a multiple of nu (the kernels
-index P[i, j] at o + M_PCOLS i + j and field f at o + M_f nu; ``tests/test_mixer.py`` checks the
+index P[i, j] at o + M_PCOLS i + j and field f at o + M_f nu; ``tests/unit/test_mixer.py`` checks the
 multiples against the layout)."""
 M_PCOLS = 4
 _unit = MIXER.layout(nu=1).offsets

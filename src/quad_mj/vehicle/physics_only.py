@@ -8,7 +8,7 @@ the world body, like the scenes' floor). MuJoCo still
 poses every one of them each step (``mj_kinematics``) and passes them through the
 broad phase, so a batch that draws nothing runs faster without them. Sites, joints,
 actuators, bodies and inertials are kept, so the compiled physics is the same bit for
-bit (``tests/test_physics_only.py`` flies every bundled airframe both ways).
+bit (``tests/unit/test_physics_only.py`` flies every bundled airframe both ways).
 
 Kept regardless: geoms a contact pair, a tendon wrap or a sensor names (and every geom
 of a body a geom-distance sensor names), geoms with ``fluidshape="ellipsoid"`` (they

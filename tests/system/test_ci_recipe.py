@@ -14,7 +14,7 @@ import yaml
 
 pytestmark = pytest.mark.slow  # builds or starts whole processes (README 'Tests': the tiers)
 
-ROOT = Path(__file__).resolve().parents[1]
+ROOT = Path(__file__).resolve().parents[2]
 CI = ROOT / "examples" / "ci"
 
 

@@ -15,7 +15,7 @@ import pytest
 import quad_mj
 from quad_mj.apps.cli import main
 
-ROOT = Path(__file__).resolve().parents[1]
+ROOT = Path(__file__).resolve().parents[2]
 DOC = ROOT / "docs" / "api.md"
 SHORT = {"sim.duration": 2.0, "events.mass_drop.time": 1.0}
 

@@ -14,7 +14,7 @@ from pathlib import Path
 
 import pytest
 
-ROOT = Path(__file__).resolve().parents[1]
+ROOT = Path(__file__).resolve().parents[2]
 PKG = ROOT / "apps" / "viewer"
 MODULES = sorted(PKG.glob("*.py"))
 MAX_LINES = 400

@@ -174,7 +174,7 @@ def test_missing_ctrlrange(write_mjcf):
 
 
 def test_actuator_with_other_dynamics_is_rejected(write_mjcf):
-    # a first-order motor lag (dyntype filter / filterexact) is accepted: tests/test_motors.py
+    # a first-order motor lag (dyntype filter / filterexact) is accepted: tests/integration/test_motors.py
     p = write_mjcf(quad_mjcf(actuator_attr='dyntype="integrator"'), "dyn.xml")
     with pytest.raises(ModelError, match=re.escape(str(p)) + r": actuator 'rotor0': has a bias or dynamics other"):
         _load(p)

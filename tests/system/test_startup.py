@@ -27,7 +27,7 @@ from quad_mj.jit import JIT, active_dir
 from quad_mj.sim import stepgen
 from quad_mj.sim.simulation import Simulation
 
-ROOT = Path(__file__).resolve().parents[1]
+ROOT = Path(__file__).resolve().parents[2]
 HEAVY = ("numpy", "mujoco", "numba")
 
 
@@ -233,6 +233,7 @@ def test_a_read_only_warm_cache_runs_without_compiling_or_writing(tmp_path: Path
 
 
 @pytest.mark.skipif(not JIT, reason="numba off: nothing is cached")
+@pytest.mark.cold_cache
 def test_a_read_only_cache_without_the_step_compiles_in_memory_and_writes_nothing(tmp_path: Path) -> None:
     base = tmp_path / "ro"
     empty = base / Path(active_dir()).name

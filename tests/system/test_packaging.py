@@ -16,7 +16,7 @@ import pytest
 
 pytestmark = pytest.mark.slow  # builds or starts whole processes (README 'Tests': the tiers)
 
-ROOT = Path(__file__).resolve().parents[1]
+ROOT = Path(__file__).resolve().parents[2]
 
 
 @pytest.fixture(scope="module")

@@ -15,7 +15,7 @@ import pytest
 from quad_mj.analysis.metrics import METRIC_DOCS
 from quad_mj.analysis.results import LOG_FIELDS
 
-ROOT = Path(__file__).resolve().parents[1]
+ROOT = Path(__file__).resolve().parents[2]
 README = (ROOT / "README.md").read_text()
 DOCS = ROOT / "docs"
 FORMATS = (DOCS / "formats.md").read_text()  # the log fields, the metrics, the config sections

@@ -33,7 +33,7 @@ VIEWPORT = {"width": 960, "height": 600}  # small: swiftshader renders on the CP
 DOCS_VIEWPORT = {"width": 1280, "height": 800}
 SCENE = {"x": 0, "y": 0, "width": 600, "height": 600}  # the 3-D view, left of the control panel
 HIDE_TOASTS = ".mantine-Notifications-root { display: none !important; }"  # the "software WebGL" toast
-DOCS_PNG = Path(__file__).resolve().parents[1] / "docs" / "viewer.png"
+DOCS_PNG = Path(__file__).resolve().parents[2] / "docs" / "viewer.png"
 T = 30.0  # s, generous timeout of an action (applied within a frame; a first use may JIT-compile)
 
 sync_api = pytest.importorskip("playwright.sync_api", reason="playwright (Python) is not installed")

@@ -101,7 +101,7 @@ def test_the_example_of_docs_ci_runs_and_passes(pytester):
     import re
     from pathlib import Path
 
-    root = Path(__file__).resolve().parents[1]
+    root = Path(__file__).resolve().parents[2]
     (code,) = re.findall(r"```python\n(.*?)```", (root / "docs" / "ci.md").read_text(), re.S)
     pytester.makepyfile(test_docs_ci=code.replace('"examples/ci/sweep.yaml"',
                                                   repr(str(root / "examples" / "ci" / "sweep.yaml"))))

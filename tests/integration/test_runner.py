@@ -24,7 +24,7 @@ from quad_mj.sim.runner import Runner
 from quad_mj.sim.simulation import Simulation
 from quad_mj.vehicle.mixer import M_PCOLS, MIXER
 
-ROOT = Path(__file__).resolve().parents[1]
+ROOT = Path(__file__).resolve().parents[2]
 FORMATS = (ROOT / "docs" / "formats.md").read_text()  # the log table
 CONTROLLERS = (ROOT / "docs" / "controllers.md").read_text()  # the controller examples
 SHORT = ["sim.duration=1.5"]

@@ -169,7 +169,7 @@ def test_a_paper_flight_with_a_20_ms_motor_completes_and_the_metrics_name_their_
     assert m["chattering_index_applied"] is not None and m["chattering_index"] is not None
     assert m["chattering_index_applied"] < m["chattering_index"]  # the lag smooths what it applies
     assert np.all(np.isfinite(log["pos"])) and np.all(np.isfinite(log["thrust_applied"]))
-    # (it completes, but the printed gains do not track through a 20 ms lag: tests/test_lag_rule.py has the rule)
+    # (it completes, but the printed gains do not track through a 20 ms lag: tests/unit/test_lag_rule.py has the rule)
 
 
 def test_batched_runs_get_the_same_motors_as_solo_runs():

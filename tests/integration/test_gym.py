@@ -544,7 +544,7 @@ def _doc_examples():
     import re
     from pathlib import Path
 
-    text = (Path(__file__).resolve().parents[1] / "docs" / "gym.md").read_text()
+    text = (Path(__file__).resolve().parents[2] / "docs" / "gym.md").read_text()
     return re.findall(r"```python\n# example: (\S+)\n(.*?)```", text, re.S)
 
 
@@ -556,7 +556,7 @@ def test_docs_examples_run(name, code):
 def test_docs_name_every_task_action_space_and_reward_weight():
     from pathlib import Path
 
-    text = (Path(__file__).resolve().parents[1] / "docs" / "gym.md").read_text()
+    text = (Path(__file__).resolve().parents[2] / "docs" / "gym.md").read_text()
     assert len(_doc_examples()) >= 4
     for word in (*qg.TASKS, *qg.ACTION_SPACES, *qg.ENV_IDS, *(f"`{k}` = " for k in qg.REWARD_DEFAULTS)):
         assert word in text, word

@@ -358,6 +358,7 @@ def test_rollout_calls_the_native_callback_every_step(cb: native.NativeCallback,
 
 
 @pytest.mark.slow
+@pytest.mark.cold_cache
 def test_the_compiled_callback_is_cached_across_processes(tmp_path: Path) -> None:
     script = tmp_path / "steps.py"
     script.write_text(textwrap.dedent("""

@@ -413,7 +413,7 @@ def test_min_snap_through_2500_waypoints_is_solved_on_the_band() -> None:
 
 @pytest.mark.parametrize("method", ["min_jerk", "min_snap"])
 def test_the_banded_solve_gives_the_dense_solve_s_spline(method: str, monkeypatch: pytest.MonkeyPatch) -> None:
-    import quad_mj.references as R
+    import quad_mj.references.waypoints as R  # where the splines are solved
 
     dense = _waypoints(method, UNEVEN_POINTS, UNEVEN_TIMES)
     monkeypatch.setattr(R, "_DENSE_MAX", 0)

@@ -145,7 +145,7 @@ HOSTILE = {
     "rotors at half force": ({"model.thrust_scale": 0.5, "sim.duration": 3.0}, "lost", "|e| > 0.5 m for 1 s"),
     "30 m/s wind": ({**WIND30, "sim.duration": 5.0}, "diverged", "m from the reference"),
     "100x disturbances": ({"disturbance.scale": 100.0, "sim.duration": 3.0}, "lost", "actuators at a limit"),
-    # the printed gains on 50 ms motors (the actuator rule off; with it on they track: tests/test_lag_rule.py)
+    # the printed gains on 50 ms motors (the actuator rule off; with it on they track: tests/unit/test_lag_rule.py)
     "50 ms motors": ({"plant.motor_tau": 0.05, "controller.actuators.rule": False, "sim.duration": 3.0}, "lost",
                      "actuators at a limit"),
     "a start 40 m away": ({"sim.initial_position": [40.0, 0.0, 0.0], "sim.duration": 2.0}, "lost",

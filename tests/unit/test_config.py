@@ -155,7 +155,7 @@ def test_errors_from_a_file_are_prefixed_with_the_file(tmp_path):
 
 def test_empty_mapping_gives_the_defaults(tmp_path):
     p = tmp_path / "empty.yaml"
-    p.write_text("{}\n")  # (an empty file is refused: tests/test_reliability.py)
+    p.write_text("{}\n")  # (an empty file is refused: tests/system/test_reliability.py)
     assert load_config(p) == Config()
 
 

@@ -20,7 +20,7 @@ from quad_mj.errors import ConfigError
 from quad_mj.sim.simulation import Simulation
 from quad_mj.types import RefSample, State
 
-ROOT = Path(__file__).resolve().parents[1]
+ROOT = Path(__file__).resolve().parents[2]
 
 
 def _ctrl(af, *over: str) -> SE3:

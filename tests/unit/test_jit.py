@@ -44,6 +44,7 @@ def _probe(tmp_path: Path, env_extra: dict[str, str]) -> dict:
     return json.loads(out.stdout.strip().splitlines()[-1])
 
 
+@pytest.mark.cold_cache
 def test_other_numba_code_caches_where_numba_puts_it(tmp_path: Path) -> None:
     r = _probe(tmp_path, {})
     assert r["env"] is None and r["config"] == "", "quad-mj changed numba's process-wide cache setting"
@@ -53,6 +54,7 @@ def test_other_numba_code_caches_where_numba_puts_it(tmp_path: Path) -> None:
     assert any(Path(f).name.startswith("sliding.sig-") for f in r["quad_mj_files"]), "quad-mj kernel not cached"
 
 
+@pytest.mark.cold_cache
 def test_a_user_numba_cache_dir_is_respected_and_quad_mj_keeps_its_own(tmp_path: Path) -> None:
     user_cache = tmp_path / "usercache"
     r = _probe(tmp_path, {"NUMBA_CACHE_DIR": str(user_cache)})

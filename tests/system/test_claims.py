@@ -251,7 +251,7 @@ def fly(controller: str, *overrides: str) -> dict:
     """Metrics of the paper scenario flown by ``controller`` with ``overrides`` (cached per session),
     with the printed gains: these tests state the paper's claims for the printed controller under a
     realistic plant (docs/robustness.md), so the actuator rule is off (no effect on ideal motors
-    without delay; PID and SE(3) do not use it). tests/test_lag_rule.py covers the rule."""
+    without delay; PID and SE(3) do not use it). tests/unit/test_lag_rule.py covers the rule."""
     key = (controller, overrides)
     if key not in _realistic:
         cfg = load_config(overrides=[f"controller.name={controller}", "controller.actuators.rule=false", *overrides])

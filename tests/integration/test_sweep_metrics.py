@@ -23,7 +23,7 @@ from quad_mj.sim.logbuf import rows_dict
 from quad_mj.studies import sweeps as sw
 from quad_mj.studies.executors import LocalExecutor
 
-DATA = Path(__file__).parent / "data"
+DATA = Path(__file__).resolve().parents[1] / "data"
 #: largest relative difference allowed between a streamed metric and the whole log's: the sums of
 #: squares and of variations are added stretch by stretch (measured: 5.1e-16 over the 200-run Monte
 #: Carlo, 3.4e-16 here; docs/speed.md)

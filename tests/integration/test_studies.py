@@ -17,7 +17,7 @@ from quad_mj.studies.sweeps import columns, draw, expand, load_sweep
 
 pytestmark = pytest.mark.slow  # builds or starts whole processes (README 'Tests': the tiers)
 
-ROOT = Path(__file__).resolve().parents[1]
+ROOT = Path(__file__).resolve().parents[2]
 SWEEPS = ROOT / "configs" / "sweeps"
 
 

@@ -258,7 +258,7 @@ def test_the_standard_baselines_fly_the_paper_scenario(name, controller):
     7 s) with the PID and SE(3) baselines and their default gains (acceleration units) on every
     airframe: no divergence, the helix tracked to centimetres in x, y, and in z what each design
     predicts over the last second: pid's integrator has removed the drop's offset, se3 (no
-    integrator) holds f g / k_x,z = 0.2 m. (tests/test_pid.py, test_se3.py fly the full 20 s.)"""
+    integrator) holds f g / k_x,z = 0.2 m. (tests/unit/test_pid.py, test_se3.py fly the full 20 s.)"""
     cfg = load_config(None, [f"model.path={name}", f"controller.name={controller}", "sim.duration=10"])
     log = Simulation(cfg).run()
     assert log["status"] == "completed", (name, controller, log["status"])

@@ -21,7 +21,7 @@ from quad_mj.controllers.rbf import RBFCfg, RBFNetwork
 from quad_mj.paths import resolve_model
 from quad_mj.vehicle.airframe import airframe_from_model, load_model
 
-FIXTURE = Path(__file__).parent / "fixtures" / "x12_30ms.xml"
+FIXTURE = Path(__file__).resolve().parents[1] / "fixtures" / "x12_30ms.xml"
 
 
 def _airframe(path: str | Path, tau: float = 0.0):
