@@ -32,7 +32,11 @@ from numba import carray, types
 from quad_mj.config import load_config
 from quad_mj.controllers.ticks import controller_tick
 from quad_mj.sim.batch import BatchSimulation
-from quad_mj.sim.kernels import C_CALLS, C_RI, C_STEP, C_TICKS, L_CO, L_KIND, L_REF, L_SO, P_ST
+from quad_mj.sim.kernels import (
+    CK,
+    LN,
+    PL,
+)
 
 _P, _I = ctypes.c_void_p, ctypes.c_int64
 _TICK_SIG = types.void(types.int64, types.voidptr, types.int64, types.int64, types.voidptr, types.int64,
@@ -53,7 +57,8 @@ def _loops(step: object) -> tuple[object, object]:
         X = carray(xp, (nx,), dtype=np.float64)
         for _ in range(n):
             for v in range(g):
-                controller_tick(lanes[v, L_KIND], W, lanes[v, L_SO] + P_ST, X, lanes[v, L_REF], W, lanes[v, L_CO])
+                controller_tick(lanes[v, LN.kind], W, lanes[v, LN.plant] + PL.state, X, lanes[v, LN.ref], W,
+                                lanes[v, LN.ctrl])
 
     @numba.cfunc(_STEP_SIG)
     def whole(n, lp, g, nl, wp, nw, xp, nx, qp, vp, mp, fp, cp, ap, kp, nq, nv, nb, nu, nk, dt):  # noqa: ANN001, ANN202
@@ -65,7 +70,7 @@ def _loops(step: object) -> tuple[object, object]:
         ctrl, afrc = carray(cp, (nu,), dtype=np.float64), carray(ap, (nu,), dtype=np.float64)
         clock = carray(kp, (nk,), dtype=np.int64)
         for _ in range(n):  # the same control tick again and again (no log row: tick 1 of log_every 100)
-            clock[C_CALLS], clock[C_STEP], clock[C_TICKS], clock[C_RI] = 0, 0, 1, 0
+            clock[CK.calls], clock[CK.step], clock[CK.ticks], clock[CK.ri] = 0, 0, 1, 0
             step(qpos, qvel, xmat, xfrc, ctrl, afrc, lanes, W, X, clock, dt)
 
     tick_c = ctypes.CFUNCTYPE(None, _I, _P, _I, _I, _P, _I, _P, _I)(tick.address)

@@ -17,6 +17,7 @@ only the fields before the first sized one have offsets that do not depend on th
 
 from __future__ import annotations
 
+import collections
 import dataclasses
 import math
 from types import SimpleNamespace
@@ -108,6 +109,15 @@ class Workspace:
 
     def offsets(self, *names: str) -> tuple[int, ...]:
         return tuple(self.offset(n) for n in names)
+
+    def index(self) -> tuple[int, ...]:
+        """The offsets by field name as a named tuple (``PL.mass``, ``LN.qpos_adr``): the named view
+        a compiled kernel indexes its workspace with (dm_control's ``index`` is the model). numba
+        folds a global named tuple into constants, so the machine code is that of integer
+        constants. Holds every field whose offset does not depend on a size parameter."""
+        names = [f.name for f in self.fields if f.name in self._fixed]
+        cls = collections.namedtuple(f"{self.name.title().replace('_', '')}Index", names, module=__name__)
+        return cls(*(self._fixed[n] for n in names))
 
     @property
     def size(self) -> int:

@@ -192,10 +192,10 @@ def test_no_kernel_indexes_a_workspace_with_a_literal_offset():
 def test_the_plant_workspace_views_are_the_kernels_offsets():
     sim = Simulation(load_config(None, ["sim.duration=0.01"]))
     p = sim.lane.p
-    base = int(sim.lanes_table[0, plant.L_SO])
+    base = int(sim.lanes_table[0, plant.LN.plant])
     assert np.shares_memory(p.mass, sim.arena)
-    assert sim.arena[base + plant.P_MASS] == p.mass[0] == pytest.approx(sim.airframe.mass)
-    assert list(sim.arena[base + plant.P_BOX_MAX : base + plant.P_BOX_MAX + 3]) == sim.cfg.sim.box[1]
+    assert sim.arena[base + plant.PL.mass] == p.mass[0] == pytest.approx(sim.airframe.mass)
+    assert list(sim.arena[base + plant.PL.box_max : base + plant.PL.box_max + 3]) == sim.cfg.sim.box[1]
 
 
 # ----------------------------------------------------------------------------------- user controllers

@@ -91,3 +91,20 @@ def test_every_module_is_under_600_lines_and_sweeps_under_500(name: str, path: P
     n = len(path.read_text().splitlines())
     cap = MAX_STUDIES_LINES if name.startswith("quad_mj.studies") else MAX_LINES
     assert n < cap, f"{path.relative_to(ROOT)}: {n} lines (under {cap})"
+
+
+@pytest.mark.parametrize("old", sorted(__import__("quad_mj._moved", fromlist=["MOVED"]).MOVED))
+def test_an_old_flat_path_still_imports_as_the_moved_module_with_a_warning(old: str) -> None:
+    """quad-mj 0.1's module paths (CHANGELOG.md, "Moved") give the same module object, and say where it went."""
+    import sys
+    import warnings
+
+    from quad_mj._moved import MOVED
+
+    sys.modules.pop(old, None)
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        mod = importlib.import_module(old)
+    assert mod is importlib.import_module(MOVED[old])
+    assert mod.__spec__.name == MOVED[old]  # the shared module keeps its own spec
+    assert any(issubclass(w.category, DeprecationWarning) and MOVED[old] in str(w.message) for w in caught)

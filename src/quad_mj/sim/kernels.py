@@ -98,8 +98,8 @@ PLANT = Workspace("plant", [
     Field("mixer", ("mix",), "-", "the mixer (quad_mj.vehicle.mixer layout)"),
 ])
 """A lane's float64 workspace in the runner's arena (``mix`` = mixer_size(nu))."""
-(P_ST, P_DIST_ON, P_MASS, P_INERTIA, P_GYRO_H, P_AMP, P_OMEGA, P_PHASE, P_COM_ON, P_COM, P_BOX_MIN, P_BOX_MAX,
- P_DIV_ERR2, P_CLIPPED, P_DIV_T, P_LOFF_ON, P_LOFF, P_MIX) = PLANT.offsets(*(f.name for f in PLANT.fields))
+PL = PLANT.index()
+"""PLANT's offsets by field name (:meth:`~quad_mj.workspace.Workspace.index`)."""
 
 
 def plant_layout(nu: int):  # noqa: ANN201  (a workspace.Layout)
@@ -125,8 +125,8 @@ LANE = Workspace("lane", [
     Field("noise", doc="the chunk's sensor normals' offset in X (15 per control tick)"),
 ], dtype=np.int64)
 """One row of the runner's int64 lane table."""
-(L_QA, L_VA, L_BODY, L_CA, L_NU, L_SO, L_CO, L_OUT, L_KIND, L_LOG, L_NCOL, L_REF, L_CODE, L_DIVROW,
- L_PARK, L_EFF, L_WIND, L_NOISE) = LANE.offsets(*(f.name for f in LANE.fields))
+LN = LANE.index()
+"""LANE's offsets by field name (:meth:`~quad_mj.workspace.Workspace.index`)."""
 
 OUT = Workspace("out", [
     Field("wrench", (4,), "N, N m", "[U_t, tau_x, tau_y, tau_z]: thrust along body z, body-frame torques"),
@@ -134,7 +134,8 @@ OUT = Workspace("out", [
     Field("saturated", (1,), "-", "1: a limit acted this tick"),
 ])
 """What every controller tick writes (a field ``out`` of its workspace)."""
-O_UT, O_ROLLD, O_SAT = OUT.offsets("wrench", "att_ref", "saturated")
+OU = OUT.index()
+"""OUT's offsets by field name."""
 
 CLOCK = Workspace("clock", [
     Field("calls", doc="control-callback calls so far"), Field("step", doc="physics steps started"),
@@ -147,8 +148,8 @@ CLOCK = Workspace("clock", [
     Field("chunk0", doc="the first physics step of the chunk (row 0 of its inputs)"),
 ], dtype=np.int64)
 """The runner's int64 clock."""
-(C_CALLS, C_STEP, C_TICKS, C_NLOGGED, C_RI, C_SUB, C_LOGEVERY, C_NLOG, C_CPS, C_CODE,
- C_DIVSTEP, C_K0) = CLOCK.offsets(*(f.name for f in CLOCK.fields))
+CK = CLOCK.index()
+"""CLOCK's offsets by field name (:meth:`~quad_mj.workspace.Workspace.index`)."""
 NOT_PENDING, NO_TICK = -3, -2
 N_STATE = STATE.size
 REF_W = REF.size
@@ -196,7 +197,7 @@ def write_state(st: np.ndarray, o: int, t: float, x: float, y: float, z: float, 
 @njit(inline=True)
 def read_state(t: float, qpos: np.ndarray, qa: int, qvel: np.ndarray, va: int, xmat: np.ndarray, xa: int,
                W: np.ndarray, so: int) -> None:
-    """Fill the lane's ``state`` (W[so + P_ST:]) from the free joint's qpos[qa:qa+7],
+    """Fill the lane's ``state`` (W[so + PL.state:]) from the free joint's qpos[qa:qa+7],
     qvel[va:va+6] and the body's xmat[xa:xa+9] (:func:`write_state`).
 
     Position and velocity are the CoM's (world; :func:`com_shift` when the CoM is offset).
@@ -205,12 +206,12 @@ def read_state(t: float, qpos: np.ndarray, qa: int, qvel: np.ndarray, va: int, x
     qw, qx, qy, qz = qpos[qa + 3], qpos[qa + 4], qpos[qa + 5], qpos[qa + 6]
     vx, vy, vz = qvel[va], qvel[va + 1], qvel[va + 2]
     p, q, r = qvel[va + 3], qvel[va + 4], qvel[va + 5]
-    if W[so + P_COM_ON] != 0.0:
-        c = so + P_COM
+    if W[so + PL.com_on] != 0.0:
+        c = so + PL.com
         x, y, z, vx, vy, vz = com_shift(x, y, z, vx, vy, vz, p, q, r, xmat[xa], xmat[xa + 1], xmat[xa + 2],
                                         xmat[xa + 3], xmat[xa + 4], xmat[xa + 5], xmat[xa + 6], xmat[xa + 7],
                                         xmat[xa + 8], W[c], W[c + 1], W[c + 2])
-    write_state(W, so + P_ST, t, x, y, z, vx, vy, vz, qw, qx, qy, qz, p, q, r)
+    write_state(W, so + PL.state, t, x, y, z, vx, vy, vz, qw, qx, qy, qz, p, q, r)
 
 
 @njit(inline=True)
@@ -223,15 +224,15 @@ def apply_loads(t: float, qvel: np.ndarray, va: int, xmat: np.ndarray, xa: int, 
     I (d1, d2, d3) - omega x (0, 0, I_r Omega_r) in the body frame, rotated to world.
     d_k = a_k sin(w_k t + p_k) (scale folded into a_k).
     """
-    h = W[so + P_GYRO_H]
+    h = W[so + PL.gyro_h]
     bx = -qvel[va + 4] * h
     by = qvel[va + 3] * h
     bz = 0.0
-    on = W[so + P_DIST_ON] != 0.0
+    on = W[so + PL.dist_on] != 0.0
     fx = fy = fz = 0.0
     if on:
-        m = W[so + P_MASS]
-        a, w, ph, ii = so + P_AMP, so + P_OMEGA, so + P_PHASE, so + P_INERTIA
+        m = W[so + PL.mass]
+        a, w, ph, ii = so + PL.dist_amp, so + PL.dist_omega, so + PL.dist_phase, so + PL.inertia
         d0 = W[a] * math.sin(W[w] * t + W[ph])
         d1 = W[a + 1] * math.sin(W[w + 1] * t + W[ph + 1])
         d2 = W[a + 2] * math.sin(W[w + 2] * t + W[ph + 2])
@@ -246,8 +247,8 @@ def apply_loads(t: float, qvel: np.ndarray, va: int, xmat: np.ndarray, xa: int, 
     tx = R0 * bx + R1 * by + R2 * bz
     ty = R3 * bx + R4 * by + R5 * bz
     tw = R6 * bx + R7 * by + R8 * bz
-    if on and W[so + P_LOFF_ON] != 0.0:  # the force acts at the vehicle's CoM: add r x F
-        lx, ly, lz = W[so + P_LOFF], W[so + P_LOFF + 1], W[so + P_LOFF + 2]
+    if on and W[so + PL.loff_on] != 0.0:  # the force acts at the vehicle's CoM: add r x F
+        lx, ly, lz = W[so + PL.loff], W[so + PL.loff + 1], W[so + PL.loff + 2]
         rx = R0 * lx + R1 * ly + R2 * lz
         ry = R3 * lx + R4 * ly + R5 * lz
         rz = R6 * lx + R7 * ly + R8 * lz
@@ -265,20 +266,20 @@ def apply_loads(t: float, qvel: np.ndarray, va: int, xmat: np.ndarray, xa: int, 
 def check_state(W: np.ndarray, so: int, X: np.ndarray, ro: int) -> int:
     """OK, NONFINITE_STATE, OUT_OF_BOX (outside the world box) or OFF_TRACK (farther than
     ``div_err2``'s root from the reference position X[ro + R_X:], m) for the lane's state."""
-    o = so + P_ST
+    o = so + PL.state
     acc = 0.0
     for i in range(S_X, N_STATE):
         acc += W[o + i]
     if not math.isfinite(acc):
         return NONFINITE_STATE
     for i in range(3):
-        if not (W[so + P_BOX_MIN + i] < W[o + S_X + i] < W[so + P_BOX_MAX + i]):
+        if not (W[so + PL.box_min + i] < W[o + S_X + i] < W[so + PL.box_max + i]):
             return OUT_OF_BOX
     e2 = 0.0
     for i in range(3):
         d = W[o + S_X + i] - X[ro + R_X + i]
         e2 += d * d
-    if e2 > W[so + P_DIV_ERR2]:
+    if e2 > W[so + PL.div_err2]:
         return OFF_TRACK
     return OK
 
@@ -293,7 +294,7 @@ def log_row(W: np.ndarray, lo: int, so: int, X: np.ndarray, ro: int, out: int, c
     as the control callback finds it, i.e. the force MuJoCo applied over the physics step
     that ended at t (thrust_applied; it lags ctrl by that step, and by the motor's filter).
     """
-    st = so + P_ST
+    st = so + PL.state
     W[lo + L_T] = W[st + S_T]
     for i in range(3):
         W[lo + L_POS + i] = W[st + S_X + i]
@@ -301,15 +302,15 @@ def log_row(W: np.ndarray, lo: int, so: int, X: np.ndarray, ro: int, out: int, c
         W[lo + L_POS_REF + i] = X[ro + R_X + i]
         W[lo + L_VEL_REF + i] = X[ro + R_X + 3 + i]
         W[lo + L_ATT + i] = W[st + S_ROLL + i]
-        W[lo + L_ATT_REF + i] = W[out + O_ROLLD + i]
+        W[lo + L_ATT_REF + i] = W[out + OU.att_ref + i]
         W[lo + L_OMEGA + i] = W[st + S_P + i]
     for i in range(nu):
         W[lo + L_THRUST + i] = ctrl[ca + i]
         W[lo + L_THRUST + nu + i] = afrc[ca + i]
     lw = lo + L_THRUST + L_WRENCH_NU * nu  # the wrench, then the mass, after the per-actuator fields
     for i in range(4):
-        W[lw + i] = W[out + O_UT + i]
-    W[lw + L_MASS_AFTER_WRENCH] = W[so + P_MASS]
+        W[lw + i] = W[out + OU.wrench + i]
+    W[lw + L_MASS_AFTER_WRENCH] = W[so + PL.mass]
 
 
 @njit
@@ -317,14 +318,14 @@ def lane_diverge(v: int, code: int, t: float, li: int, qpos: np.ndarray, qvel: n
                  lanes: np.ndarray, W: np.ndarray, clock: np.ndarray) -> None:
     """Stop lane v: record the code, the log rows it keeps and the time; zero its commands; park a
     vehicle that shares its MjData with others (a NaN would make MuJoCo reset every vehicle)."""
-    lanes[v, L_CODE] = code
-    lanes[v, L_DIVROW] = li if li >= 0 else clock[C_NLOGGED]
-    W[lanes[v, L_SO] + P_DIV_T] = t
-    ca = lanes[v, L_CA]
-    for i in range(lanes[v, L_NU]):
+    lanes[v, LN.code] = code
+    lanes[v, LN.div_row] = li if li >= 0 else clock[CK.n_logged]
+    W[lanes[v, LN.plant] + PL.div_t] = t
+    ca = lanes[v, LN.act_adr]
+    for i in range(lanes[v, LN.nu]):
         ctrl[ca + i] = 0.0
-    if lanes[v, L_PARK] != 0 and code == NONFINITE_STATE:
-        qa, va = lanes[v, L_QA], lanes[v, L_VA]
+    if lanes[v, LN.park] != 0 and code == NONFINITE_STATE:
+        qa, va = lanes[v, LN.qpos_adr], lanes[v, LN.qvel_adr]
         for i in range(7):
             qpos[qa + i] = 0.0
         qpos[qa + 3] = 1.0
@@ -337,13 +338,13 @@ def new_clock(substeps: int, log_every: int, n_log: int, calls_per_step: int) ->
     """A fresh clock. calls_per_step: MuJoCo's control-callback calls per mj_step (4 for RK4,
     else 1), so that stretches without events can run as one ``mj_step(m, d, nstep)``."""
     c = np.zeros(CLOCK.size, dtype=np.int64)
-    c[C_SUB], c[C_LOGEVERY], c[C_NLOG], c[C_CPS] = substeps, log_every, n_log, calls_per_step
+    c[CK.substeps], c[CK.log_every], c[CK.n_log], c[CK.calls_per_step] = substeps, log_every, n_log, calls_per_step
     return c
 
 
 def reset_clock(clock: np.ndarray) -> None:
     """Back to step 0, nothing logged, not stopped (the configuration entries are kept)."""
-    clock[[C_CALLS, C_STEP, C_TICKS, C_NLOGGED, C_RI, C_CODE, C_DIVSTEP]] = 0
+    clock[[CK.calls, CK.step, CK.ticks, CK.n_logged, CK.ri, CK.code, CK.div_step]] = 0
 
 
 @njit(inline=True)
@@ -352,7 +353,7 @@ def step_time(clock: np.ndarray, dt: float) -> float:
 
     The runner uses it (not MuJoCo's ``d.time``, a running sum of timesteps), so the
     controller, the loads and the log see exactly the same times on every path."""
-    return clock[C_STEP] * dt
+    return clock[CK.step] * dt
 
 
 @njit(inline=True)
@@ -363,20 +364,20 @@ def claim_tick(clock: np.ndarray) -> int:
     stages) or once every lane has stopped (control held), NO_TICK for a physics step
     without control, else the log row of this control tick (-1: none).
     """
-    if clock[C_CODE] != 0:
+    if clock[CK.code] != 0:
         return NOT_PENDING
-    c = clock[C_CALLS]
-    clock[C_CALLS] = c + 1
-    if c % clock[C_CPS] != 0:
+    c = clock[CK.calls]
+    clock[CK.calls] = c + 1
+    if c % clock[CK.calls_per_step] != 0:
         return NOT_PENDING
-    k = clock[C_STEP]
-    clock[C_STEP] = k + 1
-    if k % clock[C_SUB] != 0:
+    k = clock[CK.step]
+    clock[CK.step] = k + 1
+    if k % clock[CK.substeps] != 0:
         return NO_TICK
-    j = clock[C_TICKS]
-    clock[C_TICKS] = j + 1
-    if j % clock[C_LOGEVERY] == 0 and clock[C_NLOGGED] < clock[C_NLOG]:
-        return clock[C_NLOGGED]
+    j = clock[CK.ticks]
+    clock[CK.ticks] = j + 1
+    if j % clock[CK.log_every] == 0 and clock[CK.n_logged] < clock[CK.n_log]:
+        return clock[CK.n_logged]
     return -1
 
 
@@ -385,10 +386,10 @@ def end_tick(clock: np.ndarray, li: int, alive: int, code: int) -> None:
     """After a control tick's work on every lane: the next reference row, the log row kept if
     it was written (by any lane still flying), and, when no lane flies any more, the code
     and step at which the run stopped (later calls then hold control)."""
-    clock[C_RI] += 1
+    clock[CK.ri] += 1
     if alive > 0:
         if li >= 0:
-            clock[C_NLOGGED] = li + 1
-    elif clock[C_CODE] == 0:
-        clock[C_CODE] = code
-        clock[C_DIVSTEP] = clock[C_STEP] - 1
+            clock[CK.n_logged] = li + 1
+    elif clock[CK.code] == 0:
+        clock[CK.code] = code
+        clock[CK.div_step] = clock[CK.step] - 1

@@ -19,8 +19,7 @@ from quad_mj.references import Reference, make_reference
 from quad_mj.sim import kernels as plant
 from quad_mj.sim.effects import Effects
 from quad_mj.sim.kernels import (
-    L_CODE,
-    L_DIVROW,
+    LN,
 )
 from quad_mj.sim.logbuf import log_dict
 from quad_mj.types import RefSample, State
@@ -167,7 +166,7 @@ class Lane:
         if fx is None or fx.wind is None:
             return np.zeros(3)
         rows = fx.wind_rows.size // 3
-        i = r.step_index - 1 - int(r.clock[plant.C_K0])  # the last step's row in the last chunk
+        i = r.step_index - 1 - int(r.clock[plant.CK.chunk0])  # the last step's row in the last chunk
         if r.step_index == 0 or rows == 0:
             return fx.wind.mean.copy()
         return fx.air_velocity(min(max(i, 0), rows - 1))
@@ -176,14 +175,14 @@ class Lane:
     @property
     def code(self) -> int:
         """0 while flying, else the divergence code (:mod:`quad_mj.sim.kernels`)."""
-        return int(self.runner.lanes_table[self.index, L_CODE])
+        return int(self.runner.lanes_table[self.index, LN.code])
 
     @property
     def n_logged(self) -> int:
         """Log rows written so far."""
         if self.code:
-            return int(self.runner.lanes_table[self.index, L_DIVROW])
-        return int(self.runner.clock[plant.C_NLOGGED])
+            return int(self.runner.lanes_table[self.index, LN.div_row])
+        return int(self.runner.clock[plant.CK.n_logged])
 
     def sync(self) -> None:
         """The Controller attributes and ``state`` from the workspaces (after compiled steps)."""

@@ -49,25 +49,8 @@ from quad_mj.sim import kernels as plant
 from quad_mj.sim.callback import _SHARED, control_callback
 from quad_mj.sim.effects import disable_native_fluid, uses_native_fluid
 from quad_mj.sim.kernels import (
-    L_BODY,
-    L_CA,
-    L_CO,
-    L_CODE,
-    L_DIVROW,
-    L_EFF,
-    L_KIND,
-    L_LOG,
-    L_NCOL,
-    L_NOISE,
-    L_NU,
-    L_OUT,
-    L_PARK,
-    L_QA,
-    L_REF,
-    L_SO,
-    L_VA,
-    L_WIND,
     LANE,
+    LN,
 )
 from quad_mj.sim.lane import Lane, controller_cfg, python_tick
 from quad_mj.sim.logbuf import check_memory
@@ -243,7 +226,7 @@ class Runner:
             lane._bind(W, so, lo, self.n_log, ncols)
             if lane.effects is not None:
                 lane.effects.bind(W, eo)
-            T[v, L_EFF] = eo if lane.effects is not None else -1
+            T[v, LN.effects] = eo if lane.effects is not None else -1
             c = lane.controller
             if lane.compiled:
                 c.bind(W[co : co + C])  # type: ignore[attr-defined]
@@ -253,9 +236,10 @@ class Runner:
             b = lane.body
             jnt = int(m.body_jntadr[b])
             a0 = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_ACTUATOR, _prefix(v) + af.rotors[0].name)
-            T[v, [L_QA, L_VA, L_BODY, L_CA, L_NU]] = (m.jnt_qposadr[jnt], m.jnt_dofadr[jnt], b, a0, af.nu)
-            T[v, [L_SO, L_CO, L_OUT, L_KIND, L_LOG, L_NCOL, L_PARK]] = (so, co, out, kind, lo, ncols,
-                                                                       1 if G > 1 else 0)
+            T[v, [LN.qpos_adr, LN.qvel_adr, LN.body, LN.act_adr, LN.nu]] = (
+                m.jnt_qposadr[jnt], m.jnt_dofadr[jnt], b, a0, af.nu)
+            T[v, [LN.plant, LN.ctrl, LN.out, LN.kind, LN.log, LN.ncol, LN.park]] = (
+                so, co, out, kind, lo, ncols, 1 if G > 1 else 0)
         self._py_lanes = [lane for lane in self.lanes if not lane.compiled]
 
     def _share_references(self) -> None:
@@ -299,7 +283,7 @@ class Runner:
         for v, lane in enumerate(self.lanes):
             x0, y0, z0 = lane.cfg.sim.initial_position
             yaw = lane.cfg.sim.initial_yaw
-            qa, ca = int(T[v, L_QA]), int(T[v, L_CA])
+            qa, ca = int(T[v, LN.qpos_adr]), int(T[v, LN.act_adr])
             d.qpos[qa : qa + 7] = (x0, y0, z0, math.cos(yaw / 2), 0.0, 0.0, math.sin(yaw / 2))
             lane.p.state[:] = 0.0
             if lane.effects is not None:
@@ -312,8 +296,8 @@ class Runner:
             lane.mj_warnings = 0
             lane.t_last = None
             lane.drained = False
-        T[:, L_CODE] = 0
-        T[:, L_DIVROW] = 0
+        T[:, LN.code] = 0
+        T[:, LN.div_row] = 0
         self.step_index = 0
         plant.reset_clock(self.clock)
         # (the logs are not cleared: rows past n_logged are never read, and are written before they are)
@@ -322,7 +306,7 @@ class Runner:
     @property
     def n_logged(self) -> int:
         """Log rows written so far (by every lane still flying)."""
-        return int(self.clock[plant.C_NLOGGED])
+        return int(self.clock[plant.CK.n_logged])
 
     def drain(self) -> list[np.ndarray]:
         """A streaming runner's new log rows: per lane, the rows (n, n_cols) logged by the last
@@ -340,7 +324,7 @@ class Runner:
                 lane.t_last = float(rows[-1, 0])
             lane.drained = lane.code != 0  # a lane that diverged logs no more rows
             out.append(rows)
-        self.clock[plant.C_NLOGGED] = 0
+        self.clock[plant.CK.n_logged] = 0
         return out
 
     @property
@@ -439,17 +423,17 @@ class Runner:
         begin = (qpos, qvel, xmat, xfrc, ctrl, afrc, T, W, X, clock, dt)
         end = (qpos, qvel, ctrl, afrc, T, W, X, clock, dt)
         step_begin, step_end = mod.step_begin, mod.step_end
-        lanes = [(lane, int(T[lane.index, L_OUT]), int(T[lane.index, L_REF])) for lane in self._py_lanes]
+        lanes = [(lane, int(T[lane.index, LN.out]), int(T[lane.index, LN.ref])) for lane in self._py_lanes]
         NOT_PENDING, NO_TICK = plant.NOT_PENDING, plant.NO_TICK
 
         def callback(m: mujoco.MjModel, d: mujoco.MjData) -> None:
             li = step_begin(*begin)
             if li == NOT_PENDING or li == NO_TICK:
                 return
-            t = float((clock[plant.C_STEP] - 1) * dt)
-            ro0 = int(clock[plant.C_RI]) * plant.REF_W
+            t = float((clock[plant.CK.step] - 1) * dt)
+            ro0 = int(clock[plant.CK.ri]) * plant.REF_W
             for lane, out, ref0 in lanes:
-                if T[lane.index, L_CODE] == 0:
+                if T[lane.index, LN.code] == 0:
                     python_tick(lane, t, W, out, X, ref0 + ro0)
             step_end(li, *end)
 
@@ -464,18 +448,18 @@ class Runner:
         clock = self.clock
         self._warned.append(msg)
         if len(self.lanes) > 1:
-            clock[plant.C_CODE] = plant.MUJOCO_WARNING  # hold every vehicle from now on
+            clock[plant.CK.code] = plant.MUJOCO_WARNING  # hold every vehicle from now on
             return
         lane = self.lanes[0]
         lane.mj_warnings += 1
-        if clock[plant.C_CODE] != 0:
+        if clock[plant.CK.code] != 0:
             return
         # QACC is checked after the step's forward pass (the tick is claimed), QPOS/QVEL before it
-        step = max(int(clock[plant.C_STEP]) - (1 if "QACC" in msg else 0), 0)
-        clock[plant.C_CODE] = plant.MUJOCO_WARNING
-        clock[plant.C_DIVSTEP] = step
-        self.lanes_table[0, L_CODE] = plant.MUJOCO_WARNING
-        self.lanes_table[0, L_DIVROW] = clock[plant.C_NLOGGED]
+        step = max(int(clock[plant.CK.step]) - (1 if "QACC" in msg else 0), 0)
+        clock[plant.CK.code] = plant.MUJOCO_WARNING
+        clock[plant.CK.div_step] = step
+        self.lanes_table[0, LN.code] = plant.MUJOCO_WARNING
+        self.lanes_table[0, LN.div_row] = clock[plant.CK.n_logged]
         text = msg.split(" The simulation is unstable")[0].rstrip(".")
         lane.reason = (f"MuJoCo: {text}", step * self._dt)
 
@@ -487,20 +471,20 @@ class Runner:
         t = np.arange(first, k1, sub) * self.model.opt.timestep
         nref = len(t)
         parts = [self.lanes[v].reference.sample_array(t).reshape(-1) for v in self._ref_first]
-        self.lanes_table[:, L_REF] = self._ref_block * (nref * plant.REF_W)
+        self.lanes_table[:, LN.ref] = self._ref_block * (nref * plant.REF_W)
         o = len(parts) * nref * plant.REF_W
         for v, lane in enumerate(self.lanes):  # then each lane's wind rows and sensor normals
             fx = lane.effects
             if fx is None:
                 continue
             fx.prepare(k0, k1)
-            self.lanes_table[v, L_WIND], self.lanes_table[v, L_NOISE] = o, o + fx.wind_rows.size
+            self.lanes_table[v, LN.wind], self.lanes_table[v, LN.noise] = o, o + fx.wind_rows.size
             parts += [fx.wind_rows, fx.noise]
             o += fx.wind_rows.size + fx.noise.size
         X = np.concatenate(parts) if parts else np.zeros(0)
         self._X = np.ascontiguousarray(X)
-        self.clock[plant.C_RI] = 0
-        self.clock[plant.C_K0] = k0
+        self.clock[plant.CK.ri] = 0
+        self.clock[plant.CK.chunk0] = k0
 
     # ---- stepping ----------------------------------------------------------------------
     def advance(self, n: int) -> None:
@@ -539,7 +523,7 @@ class Runner:
         mj_step = mujoco.mj_step
         try:
             with installed:
-                while k < end and clock[plant.C_CODE] == 0:
+                while k < end and clock[plant.CK.code] == 0:
                     for lane in self._drops.get(k, ()):
                         if lane.code == 0:
                             lane.drop_mass()
@@ -551,7 +535,7 @@ class Runner:
 
                 raise QuadMjError(f"native control callback: {CODE_NAMES.get(reg.code(), reg.code())}")
         except Exception as e:
-            k = int(clock[plant.C_STEP])
+            k = int(clock[plant.CK.step])
             self.step_index = k
             for lane in self.lanes:
                 if lane.status == "running":
@@ -564,8 +548,8 @@ class Runner:
         if self._warned and len(self.lanes) > 1:
             raise QuadMjError(f"batch: MuJoCo warned in the group ({self._warned[0]}); it resets every vehicle "
                               "of the model, so the group's runs must fly one by one")
-        if clock[plant.C_CODE] != 0:  # no lane flies any more: the run ends at that step
-            k = int(clock[plant.C_DIVSTEP]) + 1
+        if clock[plant.CK.code] != 0:  # no lane flies any more: the run ends at that step
+            k = int(clock[plant.CK.div_step]) + 1
         self.step_index = k
         for lane in self.lanes:
             lane.sync()

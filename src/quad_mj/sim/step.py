@@ -24,35 +24,14 @@ import numpy as np
 from quad_mj.jit import njit
 from quad_mj.sim.effects import NOISE_PER_TICK
 from quad_mj.sim.kernels import (
-    C_K0,
-    C_RI,
-    C_STEP,
-    C_TICKS,
-    L_BODY,
-    L_CA,
-    L_CO,
-    L_CODE,
-    L_EFF,
-    L_KIND,
-    L_LOG,
-    L_NCOL,
-    L_NOISE,
-    L_NU,
-    L_OUT,
-    L_QA,
-    L_REF,
-    L_SO,
-    L_VA,
-    L_WIND,
+    CK,
+    LN,
     NO_TICK,
     NONFINITE_OUTPUT,
     NOT_PENDING,
-    O_UT,
     OK,
-    P_CLIPPED,
-    P_DIST_ON,
-    P_MIX,
-    P_ST,
+    OU,
+    PL,
     REF_W,
     apply_loads,
     check_state,
@@ -82,21 +61,22 @@ def lane_sense(tick: bool, t: float, v: int, qpos: np.ndarray, qvel: np.ndarray,
     the gyroscopic torque, then the drag in the lane's wind, :func:`quad_mj.sim.effects.effects_loads`);
     on a control tick the state read-out, its check, then what the controller sees in its place
     (:func:`quad_mj.sim.effects.effects_sense`, the true state kept). Returns OK or a divergence code."""
-    so, b, va = lanes[v, L_SO], lanes[v, L_BODY], lanes[v, L_VA]
+    so, b, va = lanes[v, LN.plant], lanes[v, LN.body], lanes[v, LN.qvel_adr]
     fa = 6 * b
     apply_loads(t, qvel, va, xmat, 9 * b, W, so, xfrc, fa)
-    eo = lanes[v, L_EFF]
+    eo = lanes[v, LN.effects]
     if eo >= 0:
-        if W[so + P_DIST_ON] == 0.0:  # apply_loads leaves the force alone then: the drag adds to zero
+        if W[so + PL.dist_on] == 0.0:  # apply_loads leaves the force alone then: the drag adds to zero
             xfrc[fa], xfrc[fa + 1], xfrc[fa + 2] = 0.0, 0.0, 0.0
-        k = clock[C_STEP] - 1 - clock[C_K0]  # this physics step's row in the chunk
-        effects_loads(qvel, va, xmat, 9 * b, X, lanes[v, L_WIND] + 3 * k, afrc, lanes[v, L_CA], W, eo, xfrc, fa)
+        k = clock[CK.step] - 1 - clock[CK.chunk0]  # this physics step's row in the chunk
+        effects_loads(qvel, va, xmat, 9 * b, X, lanes[v, LN.wind] + 3 * k, afrc, lanes[v, LN.act_adr], W, eo, xfrc, fa)
     if not tick:
         return OK
-    read_state(t, qpos, lanes[v, L_QA], qvel, va, xmat, 9 * b, W, so)
-    code = check_state(W, so, X, lanes[v, L_REF] + clock[C_RI] * REF_W)
+    read_state(t, qpos, lanes[v, LN.qpos_adr], qvel, va, xmat, 9 * b, W, so)
+    code = check_state(W, so, X, lanes[v, LN.ref] + clock[CK.ri] * REF_W)
     if code == OK and eo >= 0:
-        effects_sense(W, so + P_ST, W, eo, X, lanes[v, L_NOISE] + NOISE_PER_TICK * clock[C_RI], clock[C_TICKS] - 1)
+        effects_sense(W, so + PL.state, W, eo, X, lanes[v, LN.noise] + NOISE_PER_TICK * clock[CK.ri],
+                      clock[CK.ticks] - 1)
     return code
 
 
@@ -105,15 +85,15 @@ def lane_act(v: int, li: int, ri: int, ctrl: np.ndarray, afrc: np.ndarray, lanes
              X: np.ndarray) -> int:
     """The second half of lane v's control tick, after its controller: check the wrench, mix it
     into ctrl, log row li (< 0: none) with the chunk's reference row ri. OK or a divergence code."""
-    out, so, ca, nu = lanes[v, L_OUT], lanes[v, L_SO], lanes[v, L_CA], lanes[v, L_NU]
-    if lanes[v, L_EFF] >= 0:  # the log and the checks see the true state again
-        effects_unsense(W, so + P_ST, W, lanes[v, L_EFF])
-    ut, tx, ty, tz = W[out + O_UT], W[out + O_UT + 1], W[out + O_UT + 2], W[out + O_UT + 3]
+    out, so, ca, nu = lanes[v, LN.out], lanes[v, LN.plant], lanes[v, LN.act_adr], lanes[v, LN.nu]
+    if lanes[v, LN.effects] >= 0:  # the log and the checks see the true state again
+        effects_unsense(W, so + PL.state, W, lanes[v, LN.effects])
+    ut, tx, ty, tz = W[out + OU.wrench], W[out + OU.wrench + 1], W[out + OU.wrench + 2], W[out + OU.wrench + 3]
     if not math.isfinite(ut + tx + ty + tz):
         return NONFINITE_OUTPUT
-    W[so + P_CLIPPED] = 1.0 if mix_kernel(W, so + P_MIX, nu, ut, tx, ty, tz, ctrl, ca) else 0.0
+    W[so + PL.clipped] = 1.0 if mix_kernel(W, so + PL.mixer, nu, ut, tx, ty, tz, ctrl, ca) else 0.0
     if li >= 0:
-        log_row(W, lanes[v, L_LOG] + li * lanes[v, L_NCOL], so, X, lanes[v, L_REF] + ri * REF_W, out, ctrl, afrc,
+        log_row(W, lanes[v, LN.log] + li * lanes[v, LN.ncol], so, X, lanes[v, LN.ref] + ri * REF_W, out, ctrl, afrc,
                 ca, nu)
     return OK
 
@@ -129,16 +109,16 @@ def step_begin(qpos: np.ndarray, qvel: np.ndarray, xmat: np.ndarray, xfrc: np.nd
     if li == NOT_PENDING:
         return li
     tick = li != NO_TICK
-    ri = clock[C_RI]
+    ri = clock[CK.ri]
     for v in range(lanes.shape[0]):
-        if lanes[v, L_CODE] != 0:
+        if lanes[v, LN.code] != 0:
             continue
         code = lane_sense(tick, t, v, qpos, qvel, xmat, xfrc, afrc, lanes, W, X, clock)
         if code != OK:
             lane_diverge(v, code, t, li if tick else -1, qpos, qvel, ctrl, lanes, W, clock)
-        elif tick and lanes[v, L_KIND] >= 0:
-            controller_tick(lanes[v, L_KIND], W, lanes[v, L_SO] + P_ST, X, lanes[v, L_REF] + ri * REF_W, W,
-                            lanes[v, L_CO])
+        elif tick and lanes[v, LN.kind] >= 0:
+            controller_tick(lanes[v, LN.kind], W, lanes[v, LN.plant] + PL.state, X, lanes[v, LN.ref] + ri * REF_W, W,
+                            lanes[v, LN.ctrl])
     return li
 
 
@@ -149,13 +129,13 @@ def step_end(li: int, qpos: np.ndarray, qvel: np.ndarray, ctrl: np.ndarray, afrc
     then the clock (:func:`quad_mj.sim.kernels.end_tick`)."""
     if li == NOT_PENDING or li == NO_TICK:
         return
-    t = (clock[C_STEP] - 1) * dt
-    ri = clock[C_RI]
+    t = (clock[CK.step] - 1) * dt
+    ri = clock[CK.ri]
     alive = 0
     last = OK
     for v in range(lanes.shape[0]):
-        if lanes[v, L_CODE] != 0:
-            last = lanes[v, L_CODE]
+        if lanes[v, LN.code] != 0:
+            last = lanes[v, LN.code]
             continue
         code = lane_act(v, li, ri, ctrl, afrc, lanes, W, X)
         if code != OK:
