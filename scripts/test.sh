@@ -2,7 +2,9 @@
 # Set up (scripts/setup.sh), then run the test suite on both cores (pytest-xdist, one file per
 # worker at a time). Extra arguments go to pytest.
 #   ./scripts/test.sh            everything CI runs (README "Tests")
-#   ./scripts/test.sh --fast     the edit-test tier: everything but the slow, browser, Ray and Ray-cluster tests
+#   ./scripts/test.sh --fast     the edit-test tier: everything but the slow, browser, Ray, Ray-cluster and
+#                                cold-cache tests
+#   ./scripts/test.sh tests/unit one tier by folder (unit, integration, system; or -m unit)
 # The optional extras the suite tests (the Ray executor, the Gymnasium envs) are installed too,
 # unless EXTRAS says otherwise (EXTRAS= for none: their tests are then skipped).
 # QUAD_MJ_TEST_WORKERS=1 runs in one process (pytest's own output, in order).
@@ -12,7 +14,7 @@ export EXTRAS=${EXTRAS-ray,gym}
 tier=()
 if [ "${1:-}" = "--fast" ]; then
   shift
-  tier=(-m "not slow and not browser and not ray and not ray_cluster")
+  tier=(-m "not slow and not browser and not ray and not ray_cluster and not cold_cache")
 fi
 bash scripts/setup.sh
 workers=${QUAD_MJ_TEST_WORKERS:-2}
