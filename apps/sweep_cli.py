@@ -1,7 +1,7 @@
 """``quad-mj sweep`` and ``quad-mj sweep-plot``: parameter sweeps and Monte Carlo studies.
 
 ``quad-mj sweep SWEEP.yaml --out DIR`` runs every run of the sweep (format: see
-:mod:`quad_mj.sweeps`) and streams one row per run into ``DIR/results.csv``;
+:mod:`quad_mj.studies.sweeps`) and streams one row per run into ``DIR/results.csv``;
 ``quad-mj sweep-plot DIR`` draws the summary figures into ``DIR/plots/``. Exit codes:
 0 every run was recorded and tracked; 1 some run raised an exception (status ``error``;
 ``--resume`` retries those) or, unless ``--allow-lost``, some flight was lost or diverged (its
@@ -45,7 +45,7 @@ def add_commands(sub: argparse._SubParsersAction) -> None:
     s.add_argument("--allow-lost", action="store_true",
                    help="exit 0 even when flights were lost or diverged (a study of where a controller fails; "
                         "default: exit 1)")
-    from quad_mj.apps.cli import add_gate_args
+    from quad_mj.apps.common import add_gate_args
 
     add_gate_args(s, sweep=True)
     s.set_defaults(fn=cmd_sweep)
@@ -67,7 +67,7 @@ def _check_outputs(folder: Path, plots: bool) -> None:
 
 
 def _write_summary(folder: Path, table: str) -> None:
-    from quad_mj.results import write_text
+    from quad_mj.analysis.results import write_text
 
     p = folder / "summary.md"
     try:
@@ -78,7 +78,7 @@ def _write_summary(folder: Path, table: str) -> None:
 
 def _summary(folder: Path) -> str:
     """The summary table of ``folder``, also written to ``folder/summary.md``."""
-    from quad_mj.sweep_plot import summary_table
+    from quad_mj.studies.plots import summary_table
 
     _check_outputs(folder, plots=False)
     table = summary_table(folder / "results.csv")
@@ -88,7 +88,7 @@ def _summary(folder: Path) -> str:
 
 def _plots(folder: Path) -> list[Path]:
     """The summary figures and table of ``folder`` (every check before the first figure is written)."""
-    from quad_mj.sweep_plot import summary_table, sweep_plots
+    from quad_mj.studies.plots import summary_table, sweep_plots
 
     _check_outputs(folder, plots=True)
     table = summary_table(folder / "results.csv")
@@ -99,7 +99,7 @@ def _plots(folder: Path) -> list[Path]:
 
 def cmd_sweep(args: argparse.Namespace) -> int:
     """``quad-mj sweep``."""
-    from quad_mj.executors import LocalExecutor, check_workers, make_executor
+    from quad_mj.studies.executors import LocalExecutor, check_workers, make_executor
 
     if args.address is not None and args.executor != "ray":
         raise QuadMjError("--address: only with --executor ray")
@@ -107,13 +107,13 @@ def cmd_sweep(args: argparse.Namespace) -> int:
     if args.executor == "local":  # its forkserver imports quad-mj while this process does the same
         LocalExecutor(args.workers).prestart()
 
-    from quad_mj.apps.cli import _Progress
-    from quad_mj.sweeps import execute, load_sweep, plan
+    from quad_mj.apps.common import Progress
+    from quad_mj.studies.sweeps import execute, load_sweep, plan
 
     spec = load_sweep(args.sweep)
     if args.force and not args.resume:
         raise QuadMjError("--force: only with --resume")
-    from quad_mj.apps.cli import gate_spec
+    from quad_mj.apps.common import gate_spec
 
     gs = gate_spec(args, _sweep_checks(spec), aggregates=True)
     p = plan(spec, args.out, resume=args.resume, force=args.force)
@@ -138,7 +138,7 @@ def cmd_sweep(args: argparse.Namespace) -> int:
     notice = sweep_notice(p.todo)
     if notice:
         print(f"quad-mj: {notice}", file=sys.stderr, flush=True)
-    bar = _Progress("sweep", False if args.quiet else None)
+    bar = Progress("sweep", False if args.quiet else None)
 
     def progress(done: int, total: int) -> None:
         bar.label = f"sweep {done}/{total}"
@@ -186,10 +186,10 @@ def _sweep_checks(spec: Any) -> list[Any]:
 
 def _judge_rows(args: argparse.Namespace, gs: Any, out: Path) -> bool:
     """The gate over every row of ``out/results.csv`` (a resumed sweep's earlier rows included)."""
-    from quad_mj.apps.cli import finish_gate
+    from quad_mj.apps.common import finish_gate
     from quad_mj.checks.gate import Flight
     from quad_mj.checks.report import SUMMARY_ENV
-    from quad_mj.sweeps import read_results
+    from quad_mj.studies.sweeps import read_results
 
     if not (gs.checks or gs.baseline_rows is not None or gs.junit or gs.summary or os.environ.get(SUMMARY_ENV)):
         return True

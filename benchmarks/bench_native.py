@@ -1,17 +1,17 @@
 """The native control callback and the physics-only model, measured side by side in one process.
 
 1. Per physics step on one vehicle (``models/paper_quad``, Euler, 1 ms): bare ``mj_step``;
-   the native callback (``quad_mj.native``) around a step function that only counts; a
+   the native callback (``quad_mj.sim.native``) around a step function that only counts; a
    bare numba cfunc that does nothing (what MuJoCo's call costs); the Python callback
    calling the same jitted step (``NativeCallback.python_callback``).
 2. Threads: 1 and 2 threads, each stepping its own MjData with ``mj_step(m, d, n)``,
    native vs Python callback (aggregate steps/s; the GIL serialises the Python one).
 3. ``mujoco.rollout.Rollout(nthread=...)`` with the native callback installed.
 4. The callback's build time: cold (empty cache folder, a fresh process) and warm.
-5. The physics-only model (``quad_mj.physics_only``): bare ``mj_step`` per airframe, with
+5. The physics-only model (``quad_mj.vehicle.physics_only``): bare ``mj_step`` per airframe, with
    and without the visual geoms.
 6. The paper's closed loop, one vehicle, the runner's compiled step
-   (``quad_mj._step.runner_step``): ``Simulation.run`` as it is (a Python callback calling
+   (``quad_mj.sim.step.runner_step``): ``Simulation.run`` as it is (a Python callback calling
    the step) vs the same run through the native callback; then 1 and 2 threads, each flying
    its own ``Simulation.run()``, native vs Python callback.
 7. Batches on threads: each group of G vehicles a ``BatchSimulation`` flying
@@ -36,7 +36,7 @@ import sys
 import tempfile
 import textwrap
 import time
-from collections.abc import Iterator
+from collections.abc import Iterator, Sequence
 from concurrent.futures import ThreadPoolExecutor
 
 import mujoco
@@ -45,14 +45,15 @@ import numpy as np
 from bench_throughput import configs, floor_rates
 from mujoco import rollout
 
-from quad_mj import native, physics_only
-from quad_mj import runner as runner_module
-from quad_mj.batch import BatchSimulation, run_batched
 from quad_mj.config import load_config
 from quad_mj.jit import njit
 from quad_mj.paths import models_dir
-from quad_mj.runner import Runner
-from quad_mj.simulation import Simulation
+from quad_mj.sim import native
+from quad_mj.sim.batch import BatchSimulation, run_batched
+from quad_mj.sim.callback import control_callback
+from quad_mj.sim.runner import Runner
+from quad_mj.sim.simulation import Simulation
+from quad_mj.vehicle import physics_only
 
 AIRFRAMES = ("paper_quad/quad.xml", "x250/x250.xml", "hex_x/hex_x.xml", "cf2/cf2.xml", "x2/x2.xml")
 
@@ -193,7 +194,7 @@ def build_times() -> None:
     code = textwrap.dedent("""
         import json, time
         t = time.perf_counter()
-        from quad_mj import native
+        from quad_mj.sim import native
         from quad_mj.jit import njit
         t_import = time.perf_counter() - t
 
@@ -213,7 +214,7 @@ def build_times() -> None:
                                          check=True).stdout.strip().splitlines()[-1]) for _ in range(2)]
     print("4. building the native callback around a trivial step, fresh processes")
     for label, (ti, tb, hit) in zip(("cold cache", "warm cache"), out):
-        print(f"   {label}: import quad_mj.native {ti:.2f} s, build {tb:.2f} s (from cache: {hit})")
+        print(f"   {label}: import quad_mj.sim.native {ti:.2f} s, build {tb:.2f} s (from cache: {hit})")
 
 
 def lean_models(steps: int, repeat: int) -> None:
@@ -227,37 +228,28 @@ def lean_models(steps: int, repeat: int) -> None:
 
 def _natively(runner: Runner, cb: native.NativeCallback) -> native.Registration:
     """Make ``runner`` step through the native callback around its compiled step (its arrays
-    registered; each chunk's inputs X handed over where it would make its Python callback). The
-    runner's own native path (Runner.native, which does the same through the public switch) is
-    turned off so that this benchmark's registration is the only one."""
-    runner._native_wanted = False
+    registered; each stretch's inputs X handed over before MuJoCo steps it). The runner then
+    installs no callback of its own (nor registers itself natively): run it inside
+    :func:`_installed_once`, so that this benchmark's registration is the only one."""
     reg = cb.register(runner.model, runner.data, runner.lanes_table, runner.arena, np.zeros(1), runner.clock)
-
-    def compiled_callback() -> object:
-        reg.update(X=runner._X)
-        return cb.pointer
-
-    runner._compiled_callback = compiled_callback
+    runner.before_stretch = lambda r: reg.update(X=r.step_args[8])
+    runner.install_callback = False
     return reg
 
 
 @contextlib.contextmanager
-def _installed_once(pointer: object) -> Iterator[None]:
-    """The callback installed once around threads that each run a runner (the runner installs
-    its own around every stretch, which threads must not do: the callback is process-global)."""
-    orig = runner_module.control_callback
-    runner_module.control_callback = lambda fn, warning=None: contextlib.nullcontext()
-    mujoco.set_mjcb_control(pointer)
-    try:
+def _installed_once(pointer: object, runners: Sequence[Runner] = ()) -> Iterator[None]:
+    """The callback installed once around threads that each step a runner (a runner installs its
+    own around every stretch, which threads must not do: the callback is process-global)."""
+    for r in runners:
+        r.install_callback = False
+    with control_callback(pointer):
         yield
-    finally:
-        mujoco.set_mjcb_control(None)
-        runner_module.control_callback = orig
 
 
 def closed_loop(repeat: int, duration: float = 5.0) -> None:
     cfg = load_config(overrides=[f"sim.duration={duration}"])
-    cb = native.NativeCallback(Simulation(load_config(overrides=["sim.duration=0.01"]))._step_mod.runner_step)
+    cb = native.NativeCallback(Simulation(load_config(overrides=["sim.duration=0.01"])).step_function)
     n = int(round(duration * cfg.sim.physics_hz))
     rounds = max(3, repeat // 5)
     best = {"bare mj_step": np.inf, "Simulation.run (Python callback)": np.inf, "native callback": np.inf}
@@ -274,7 +266,8 @@ def closed_loop(repeat: int, duration: float = 5.0) -> None:
         sim = Simulation(cfg)
         reg = _natively(sim, cb)
         t = time.perf_counter()
-        sim.run()
+        with _installed_once(cb.pointer):
+            sim.run()
         best["native callback"] = min(best["native callback"], time.perf_counter() - t)
         reg.close()
     bare = best["bare mj_step"]
@@ -285,7 +278,7 @@ def closed_loop(repeat: int, duration: float = 5.0) -> None:
 
     def python(m_: mujoco.MjModel, d_: mujoco.MjData) -> None:  # every runner's compiled call, by its data
         r = by_data[d_._address]
-        r._step_mod.runner_step(*r._dargs, r.lanes_table, r.arena, r._X, r.clock, r._dt)
+        r.step_function(*r.step_args)
 
     rates = {}
     for kind in ("native", "Python"):
@@ -295,7 +288,7 @@ def closed_loop(repeat: int, duration: float = 5.0) -> None:
                 sims = [Simulation(cfg) for _ in range(nt)]
                 by_data = {s.data._address: s for s in sims}
                 regs = [_natively(s, cb) for s in sims] if kind == "native" else []
-                with _installed_once(cb.pointer if kind == "native" else python), ThreadPoolExecutor(nt) as pool:
+                with _installed_once(cb.pointer if kind == "native" else python, sims), ThreadPoolExecutor(nt) as pool:
                     t = time.perf_counter()
                     list(pool.map(lambda s: s.run(), sims))
                     best_t = min(best_t, time.perf_counter() - t)
@@ -317,11 +310,13 @@ def _same_logs(a: list[dict], b: list[dict]) -> bool:
 def batch_on_threads(runs: int, duration: float, groups: tuple[int, ...], workers: int) -> None:
     cfgs = configs(runs, duration)
     steps = sum(int(round(c.sim.duration * c.sim.physics_hz)) for c in cfgs)
-    cb = native.NativeCallback(Simulation(load_config(overrides=["sim.duration=0.01"]))._step_mod.runner_step)
+    cb = native.NativeCallback(Simulation(load_config(overrides=["sim.duration=0.01"])).step_function)
     check = cfgs[: groups[0]]
     bs = BatchSimulation(check)
     reg = _natively(bs, cb)
-    same = _same_logs(bs.run(), BatchSimulation(check).run())
+    with _installed_once(cb.pointer):
+        logs = bs.run()
+    same = _same_logs(logs, BatchSimulation(check).run())
     reg.close()
     print(f"7. batches on threads: {runs} runs x {duration:g} s, drone-steps/s, {workers} threads / processes; "
           f"native logs identical to BatchSimulation.run: {same}")

@@ -36,9 +36,9 @@ from quad_mj.errors import ConfigError
 from quad_mj.workspace import Layout, Workspace
 
 if TYPE_CHECKING:
-    from quad_mj.airframe import Airframe
     from quad_mj.config import ControllerCfg
     from quad_mj.types import RefSample, State
+    from quad_mj.vehicle.airframe import Airframe
 
 __all__ = ["Controller", "CompiledController", "KernelController", "runs_compiled", "make_controller", "register",
            "get_controller", "registered", "load_module"]
@@ -82,7 +82,7 @@ class Controller(abc.ABC):
 class CompiledController(Controller):
     """A controller whose tick is a compiled kernel on its own declared workspace.
 
-    The compiled protocol (README, "Adding a controller")::
+    The compiled protocol (docs/controllers.md)::
 
         @register("my_name")
         class Mine(CompiledController):
@@ -95,7 +95,7 @@ class CompiledController(Controller):
 
     ``kernel(st, so, ref, ro, ws, wo)`` reads the state st[so:so+20] (:data:`quad_mj.types.STATE`)
     and the reference ref[ro:ro+12] (:data:`quad_mj.types.REF`) and writes the field ``out`` of
-    its workspace ws[wo:] (:data:`quad_mj.plant.OUT`: [U_t N, tau_x, tau_y, tau_z N m (body),
+    its workspace ws[wo:] (:data:`quad_mj.sim.kernels.OUT`: [U_t N, tau_x, tau_y, tau_z N m (body),
     roll_d, pitch_d, yaw_d rad, saturated 0/1]); it must allocate nothing. The runner copies the
     workspace into its arena (:meth:`bind`) and calls the kernel from its compiled step, solo,
     batched, in sweeps and in the viewer. :meth:`update` runs the same kernel from Python.
@@ -263,5 +263,38 @@ def get_controller(name: str, key: str = "controller.name") -> type[Controller]:
     return _REGISTRY[name]
 
 
+BUILTIN_MODULES = ("quad_mj.controllers.gftsm", "quad_mj.controllers.gftsm_rbf", "quad_mj.controllers.pid",
+                   "quad_mj.controllers.se3", "quad_mj.controllers.crazyflie")
+"""The built-in controllers' modules: each registers its controllers when imported. The registry
+names them like plug-ins (the interface never imports an implementation's code)."""
+
+
+_RESOLVED: dict[tuple[str, str | None], type[Controller]] = {}
+
+
+def resolve_controller(cfg: ControllerCfg) -> type[Controller]:
+    """The class of ``cfg.name``, resolved once per process and (name, module): importing
+    ``cfg.module`` first when the name is not registered (a worker that received the config,
+    not loaded it). The config's validation and the runner both call this; the second call is
+    a dictionary look-up.
+
+    Raises:
+      ConfigError: the module cannot be imported, or no controller of that name (closest named).
+    """
+    key = (cfg.name, cfg.module)
+    cls = _RESOLVED.get(key)
+    if cls is None or _REGISTRY.get(cfg.name) is not cls:  # re-registered since (a test, a reloaded module)
+        try:
+            cls = get_controller(cfg.name)
+        except ConfigError:
+            if not cfg.module:
+                raise
+            load_module(cfg.module)
+            cls = get_controller(cfg.name)
+        _RESOLVED[key] = cls
+    return cls
+
+
 def _builtins() -> None:
-    from quad_mj.controllers import crazyflie, gftsm, gftsm_rbf, pid, se3  # noqa: F401  (registration side effect)
+    for m in BUILTIN_MODULES:
+        importlib.import_module(m)  # registration side effect

@@ -32,7 +32,7 @@ from a C probe against the tree's headers, :func:`quad_mj.firmware.compiled.stru
 calls the functions of the run's own library copy by address from the runner's compiled step, so
 they run solo, batched and in sweeps with no Python per tick. :class:`FirmwareController` and its
 subclasses (:class:`PythonPid`, ...) fill the same structs through the SWIG bindings: the oracle
-the compiled path is tested against, bit for bit (``tests/test_firmware.py``).
+the compiled path is tested against, bit for bit (``tests/integration/test_firmware.py``).
 
 The airframe must be a Crazyflie-layout quad: four rotors M1 front-right, M2 back-right, M3
 back-left, M4 front-left, M1 and M3 turning the body clockwise (``models/cf2_rotors``).
@@ -88,9 +88,9 @@ from quad_mj.types import (
 from quad_mj.workspace import Field, Workspace
 
 if TYPE_CHECKING:
-    from quad_mj.airframe import Airframe
     from quad_mj.config import ControllerCfg
     from quad_mj.types import RefSample, State
+    from quad_mj.vehicle.airframe import Airframe
 
 __all__ = ["FirmwareController", "FirmwareParams", "CompiledFirmware", "CfPid", "CfMellinger", "CfBrescianini",
            "CfLee", "PythonPid", "PythonMellinger", "PythonBrescianini", "PythonLee", "cf_tick", "pwm_map",
@@ -410,7 +410,7 @@ class CompiledFirmware(CompiledController):
     """A firmware controller on the compiled path: :func:`cf_tick` calls the C functions of this run's library
     copy by address on the structs in the workspace, from the runner's compiled step (solo, batched, sweeps).
     The Python path (``python`` below, through the SWIG bindings) is its oracle: the two agree bit for bit
-    (``tests/test_firmware.py``)."""
+    (``tests/integration/test_firmware.py``)."""
 
     Params: ClassVar[type | None] = FirmwareParams
     workspace = CF_WS

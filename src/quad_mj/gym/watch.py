@@ -1,7 +1,7 @@
 """Watch a running env in the browser: the vehicle's pose and the reference, streamed to viser.
 
 ``env.unwrapped.watch(port=8080)`` starts a viser server with the airframe's meshes
-(:func:`quad_mj.scene_mesh.vehicle_meshes`), the episode's reference path and the current
+(:func:`quad_mj.vehicle.scene_mesh.vehicle_meshes`), the episode's reference path and the current
 reference point; every env step then calls :meth:`Watcher.tick`, which pushes the pose at
 most ``fps`` times per wall-clock second (so a fast training loop pays one clock read per
 step). Meshes are sent once; a new episode resends only the path.
@@ -17,7 +17,7 @@ import numpy as np
 import viser
 
 from quad_mj.errors import ConfigError, QuadMjError
-from quad_mj.scene_mesh import vehicle_meshes
+from quad_mj.vehicle.scene_mesh import vehicle_meshes
 
 __all__ = ["Watcher", "check_watch_args", "MAX_FPS"]
 
@@ -32,7 +32,7 @@ def check_watch_args(host: Any, port: Any, fps: Any) -> None:
       ConfigError: a port not an integer in 0..65535 or in use, a host not of this machine, an
         fps not a finite rate in (0, MAX_FPS] Hz; one line.
     """
-    from quad_mj.apps.viewer.args import check_address
+    from quad_mj.serving import check_address
 
     ok = isinstance(fps, (int, float, np.integer, np.floating)) and not isinstance(fps, bool)
     if not (ok and math.isfinite(fps) and 0 < fps <= MAX_FPS):
@@ -48,7 +48,7 @@ class Watcher:
 
     def __init__(self, env: Any, host: str = "127.0.0.1", port: int = 0, fps: float = 30.0) -> None:
         check_watch_args(host, port, fps)
-        from quad_mj.apps.viewer.args import quiet_bad_clients
+        from quad_mj.serving import quiet_bad_clients
 
         quiet_bad_clients()
         self.env = env

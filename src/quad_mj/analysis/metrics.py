@@ -1,0 +1,554 @@
+"""Scalar performance metrics of one run log, and tables comparing runs.
+
+Every metric is documented in :data:`METRIC_DOCS` (unit, definition). Position errors
+are ``e = pos - pos_ref`` (world frame, m); attitude errors ``att - att_ref`` wrapped to
+(-pi, pi] (rad); ``att_ref`` holds the commanded roll and pitch (the position loop's
+Eq 2.5 output after the attitude filter) and the reference yaw. A metric that is
+undefined for a log (too few samples, no mass drop, never recovering) is ``None``; no
+metric is ever NaN or inf.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Iterable, Mapping
+from typing import TYPE_CHECKING, Any
+
+import numpy as np
+
+from quad_mj.analysis.results import samples_2d
+from quad_mj.analysis.verdict import VerdictCfg, judge_log, saturated_samples
+
+if TYPE_CHECKING:
+    from quad_mj.config import Config
+
+__all__ = ["METRIC_DOCS", "MetricsReducer", "compute_metrics", "format_summary", "metrics_table", "wrap_angle"]
+
+_AXES = ("x", "y", "z")
+_ANGLES = ("roll", "pitch", "yaw")
+_ATT_BANDS = (("1deg", 1.0, "1 deg"), ("01deg", 0.1, "0.1 deg"))
+_WRENCH = ("Ut", "tau_x", "tau_y", "tau_z")
+_WRENCH_UNITS = ("N/s", "N m/s", "N m/s", "N m/s")
+_JUDGED = ("t", "pos", "pos_ref", "thrust")  # the log's fields the verdict reads (quad_mj.analysis.verdict.judge_log)
+
+#: name -> (unit, one-sentence definition) for every key returned by compute_metrics.
+METRIC_DOCS: dict[str, tuple[str, str]] = {
+    **{
+        f"rmse_{a}": ("m", f"RMS of the {a} position error pos_{a} - pos_ref_{a} over t >= warmup.")
+        for a in _AXES
+    },
+    "rmse_pos": ("m", "RMS of the Euclidean norm of the 3-D position error over t >= warmup."),
+    **{f"max_err_{a}": ("m", f"Maximum |pos_{a} - pos_ref_{a}| over t >= warmup.") for a in _AXES},
+    **{
+        f"att_rmse_{a}": (
+            "rad",
+            f"RMS of the {a} error att - att_ref, wrapped to (-pi, pi], over t >= warmup.",
+        )
+        for a in _ANGLES
+    },
+    **{
+        f"att_settle_{b}_{a}": (
+            "s",
+            (
+                f"Settling time of the {a} error: time from t = 0 until |att - att_ref| stays within {txt} "
+                "for good, before the mass drop (over the whole run without one); undefined if still outside."
+            ),
+        )
+        for b, _, txt in _ATT_BANDS
+        for a in _ANGLES
+    },
+    **{
+        f"att_rms_start_{a}": ("rad", f"RMS of the {a} error over the first transient_window seconds (0 <= t < 2 s).")
+        for a in _ANGLES
+    },
+    **{
+        f"att_peak_start_{a}": ("rad", f"Maximum |{a} error| over the first transient_window seconds.")
+        for a in _ANGLES
+    },
+    **{
+        f"att_settle_{b}_drop_{a}": (
+            "s",
+            (
+                f"Time from the mass drop until the {a} error stays within {txt} for good (0 if it never "
+                "leaves; undefined if still outside at the end or without a drop)."
+            ),
+        )
+        for b, _, txt in _ATT_BANDS
+        for a in _ANGLES
+    },
+    **{
+        f"att_rms_drop_{a}": ("rad", f"RMS of the {a} error over transient_window seconds from the mass drop.")
+        for a in _ANGLES
+    },
+    **{
+        f"att_peak_drop_{a}": ("rad", f"Maximum |{a} error| from the mass drop to the end of the run.")
+        for a in _ANGLES
+    },
+    "z_recovery_time": (
+        "s",
+        (
+            "Time from the mass drop until |e_z| enters the recovery band for good (0 if it never "
+            "leaves it; undefined if still outside at the end or without a drop)."
+        ),
+    ),
+    "z_peak_after_drop": ("m", "Maximum |e_z| from the mass drop to the end of the run."),
+    **{
+        f"steady_err_{a}": ("m", f"Mean |pos_{a} - pos_ref_{a}| over the last steady_window seconds.")
+        for a in _AXES
+    },
+    "chattering_index": (
+        "N/s",
+        (
+            "Total variation of the commanded actuator thrusts (log 'thrust', N for rotors), summed over "
+            "actuators, per second of run time: sum |u[k+1] - u[k]| / (t[-1] - t[0])."
+        ),
+    ),
+    "chattering_index_applied": (
+        "N/s",
+        "The same total variation of the applied thrusts (log 'thrust_applied', after the motor lag).",
+    ),
+    **{
+        f"chattering_index_wrench_{w}": (u, f"Total variation of the commanded {w} per second of run time.")
+        for w, u in zip(_WRENCH, _WRENCH_UNITS, strict=True)
+    },
+    "saturation_fraction": (
+        "-",
+        "Fraction of samples in which any actuator command is within sat_tol of its lower or upper limit.",
+    ),
+    "duration": ("s", "Logged run time t[-1] - t[0] (0 for fewer than two samples)."),
+    "samples": ("-", "Number of logged samples N."),
+    "diverged": ("-", "True if the run's status reports a divergence."),
+    "verdict": ("-", "tracked, lost or diverged, judged from the log under the config's verdict section "
+                     "(quad_mj.analysis.verdict; docs/verdicts.md)."),
+    "lost_at": ("s", "When the flight was lost or diverged (undefined when tracked)."),
+    "verdict_text": ("-", "The verdict in one line: how and from when (e.g. 'lost at t = 8.20 s: |e| > 0.5 m "
+                          "for 1 s; ...')."),
+}
+
+#: metrics left out of the default tables (long text: the CLI prints it as the status line)
+_NOT_IN_TABLES = ("verdict_text",)
+
+
+def wrap_angle(a: np.ndarray) -> np.ndarray:
+    """Angles ``a`` (rad, any shape) wrapped to (-pi, pi]: ``pi - mod(pi - a, 2 pi)``."""
+    a = np.asarray(a, dtype=float)
+    if a.ndim == 0:
+        return np.pi - np.mod(np.pi - a, 2.0 * np.pi)
+    x = np.subtract(np.pi, a)
+    out = ~((x >= 0.0) & (x < 2.0 * np.pi))  # np.mod is the identity on [0, 2 pi), and slow
+    if out.any():
+        x[out] = np.mod(x[out], 2.0 * np.pi)
+    return np.subtract(np.pi, x, out=x)
+
+
+def _num(x: Any) -> float | None:
+    """A finite Python float, or None."""
+    if x is None:
+        return None
+    v = float(x)
+    return v if math.isfinite(v) else None
+
+
+def _rms(e: np.ndarray) -> float | None:
+    return _num(np.sqrt(np.mean(np.square(e)))) if e.size else None
+
+
+class _Windows:
+    """Index sets ``lo <= t < hi`` of a log's time column: slices when t is non-decreasing
+    (a log always is), boolean masks otherwise. Either selects the same samples in order."""
+
+    def __init__(self, t: np.ndarray) -> None:
+        self.t = t
+        self.sorted = bool(np.all(t[1:] >= t[:-1]))
+
+    def __call__(self, lo: float = -math.inf, hi: float = math.inf) -> slice | np.ndarray:
+        t = self.t
+        if self.sorted:
+            return slice(int(np.searchsorted(t, lo, "left")), int(np.searchsorted(t, hi, "left")))
+        return (t >= lo) & (t < hi)
+
+
+def _field(log: Mapping[str, Any], key: str, n: int) -> np.ndarray | None:
+    """:func:`quad_mj.analysis.results.samples_2d`, without its conversions for an (n, k) float array
+    (a runner's rows)."""
+    a = log.get(key)
+    if isinstance(a, np.ndarray) and a.ndim == 2 and a.shape[0] == n and a.dtype == np.float64:
+        return a
+    return samples_2d(log, key, n)
+
+
+class _Recovery:
+    """Streaming settling times and peaks of ``|e|`` samples (n, k) over ``lo <= t < hi``, per
+    column and per band of ``bands``, fed in time order.
+
+    A settling time (from ``lo``) is 0 if |e| never leaves the band, None if it is outside at
+    the window's last sample (or the window is empty); the band crossing is interpolated
+    between the last sample out of band and the one after it. Only those two samples are kept
+    (per column and band)."""
+
+    def __init__(self, lo: float, hi: float, bands: tuple[float, ...], k: int) -> None:
+        self.lo, self.hi, self.bands, self.k = lo, hi, bands, k
+        self.n = 0
+        self.peak: Any = None  # (k,) max |e| so far
+        # per band, per column: the last sample out of band (|e|, t) and the one after it (None: not seen yet)
+        self.before: list[list[Any]] = [[None] * k for _ in bands]
+        self.after: list[list[Any]] = [[None] * k for _ in bands]
+
+    def feed(self, win: _Windows, e_abs: np.ndarray) -> None:
+        """The samples of one chunk: ``win`` over its times, ``e_abs`` (n, k) their |e|."""
+        t = win.t
+        if win.sorted and (t[-1] < self.lo or t[0] >= self.hi):  # (a chunk outside the window)
+            return
+        sel = win(self.lo, self.hi)
+        ta, ea = t[sel], e_abs[sel]
+        m = len(ta)
+        if not m:
+            return
+        self.n += m
+        top = ea.max(axis=0)
+        self.peak = top if self.peak is None else np.maximum(self.peak, top)  # (NaN stays NaN)
+        for band, before, after in zip(self.bands, self.before, self.after):
+            out = ~(ea < band)  # NaN counts as out of band
+            last = m - 1 - np.argmax(out[::-1], axis=0)  # per column, the last sample out of band
+            any_out = out[last, range(self.k)]
+            for j in range(self.k):
+                if any_out[j]:
+                    i = int(last[j])
+                    before[j] = (ea[i, j], ta[i])
+                    after[j] = (ea[i + 1, j], ta[i + 1]) if i + 1 < m else None
+                elif before[j] is not None and after[j] is None:
+                    after[j] = (ea[0, j], ta[0])
+
+    def result(self, band: int, j: int) -> tuple[float | None, float | None]:
+        """(settling time s from ``lo``, peak |e|) of column ``j`` for band number ``band``."""
+        if not self.n:
+            return None, None
+        peak = _num(self.peak[j])
+        if self.before[band][j] is None:
+            return 0.0, peak
+        if self.after[band][j] is None:
+            return None, peak
+        # linear interpolation of the band crossing between the sample out (e0) and the next (e1)
+        (e0, t0), (e1, t1) = self.before[band][j], self.after[band][j]
+        b = self.bands[band]
+        frac = (e0 - b) / (e0 - e1) if math.isfinite(e0) and e0 > e1 else 1.0
+        t_in = t0 + min(max(frac, 0.0), 1.0) * (t1 - t0)
+        return _num(max(t_in - self.lo, 0.0)), peak
+
+
+class _Variation:
+    """Streaming total variation sum_k |u[k+1] - u[k]| of (n, k) blocks fed in time order."""
+
+    __slots__ = ("total", "last")
+
+    def __init__(self) -> None:
+        self.total: Any = 0.0
+        self.last: np.ndarray | None = None
+
+    def feed(self, u: np.ndarray) -> None:
+        if not len(u):
+            return
+        if self.last is not None:  # the step across the chunk boundary
+            self.total = self.total + np.abs(u[0] - self.last[0]).sum()
+        if len(u) >= 2:
+            d = np.subtract(u[1:], u[:-1])  # np.diff, as one (n-1, k) block: the same sum
+            self.total = self.total + np.abs(d, out=d).sum()
+        self.last = u[-1:].copy()
+
+    def result(self, n: int, duration: float) -> float | None:
+        """Divided by ``duration`` (s); None for fewer than 2 samples or no duration."""
+        if self.last is None or n < 2 or duration <= 0.0:
+            return None
+        return _num(self.total / duration)
+
+
+class MetricsReducer:
+    """:func:`compute_metrics`, streamed: the one place that defines how a log reduces to metrics.
+
+    Feed the log's rows in time order, in chunks of any size (:meth:`feed`: a dict of arrays
+    as in a log), then :meth:`result`. Only running sums, extremes, counts, the two samples
+    around a band crossing and the last ``steady_window`` seconds of the position error are
+    kept, so a sweep reduces each run as it flies without keeping its log. One chunk gives
+    exactly :func:`compute_metrics`'s numbers; more chunks change a sum's rounding only (the
+    sums of squares and variations are added chunk by chunk), in the last bits.
+
+    A new metric: its entry in :data:`METRIC_DOCS`, its accumulator in :meth:`feed` and its
+    value in :meth:`result`.
+
+    Args: as :func:`compute_metrics` (``ctrl_range``: (nu, 2) actuator limits, as the log's).
+    """
+
+    def __init__(self, *, mass_drop_time: float | None = None, ctrl_range: Any = None, warmup: float = 2.0,
+                 transient_window: float = 2.0, recovery_band: float = 0.02, steady_window: float = 5.0,
+                 sat_tol: float = 1e-6, verdict: VerdictCfg | None = None) -> None:
+        self.td = None if mass_drop_time is None else float(mass_drop_time)
+        self.vcfg = verdict
+        self.judged: dict[str, list[np.ndarray]] = {k: [] for k in _JUDGED}  # what judge_log reads, kept
+        self.ctrl_range = None if ctrl_range is None else np.asarray(ctrl_range, dtype=float).reshape(-1, 2)
+        self.warmup, self.transient, self.band = warmup, transient_window, recovery_band
+        self.steady, self.sat_tol = steady_window, sat_tol
+        self.n = 0
+        self.t_first: Any = None
+        self.t_last: Any = None
+        self.has: dict[str, bool] = {}
+        # position error: sums of squares over t >= warmup (x, y, z, |e|^2), max |e|, the tail
+        self.n_w = 0
+        self.sq = [0.0, 0.0, 0.0]
+        self.sq_pos: Any = 0.0
+        self.max_e: list[Any] = [None, None, None]
+        self.tail: list[tuple[np.ndarray, np.ndarray]] = []
+        self.z_rec = _Recovery(self.td, math.inf, (recovery_band,), 1) if self.td is not None else None
+        # attitude error
+        self.att_sq = [0.0, 0.0, 0.0]
+        self.n_start = 0
+        self.start_sq = [0.0, 0.0, 0.0]
+        self.start_peak: list[Any] = [None, None, None]
+        self.settle: _Recovery | None = None  # per axis and band, from t[0] to the drop
+        self.settle_drop: _Recovery | None = None  # per axis and band, from the drop
+        self.n_drop = 0
+        self.drop_sq = [0.0, 0.0, 0.0]
+        # actuators
+        self.var = {k: _Variation() for k in ("thrust", "thrust_applied", *(f"wrench{i}" for i in range(4)))}
+        self.n_sat = 0
+        self.sat_counted = False
+
+    def _present(self, chunk: Mapping[str, Any], n: int, *keys: str) -> list[np.ndarray] | None:
+        """The fields ``keys`` of ``chunk`` as (n, k) arrays, or None if one is missing (decided by the
+        first chunk: a field missing there is left out of every later one)."""
+        name = "+".join(keys)
+        arrs = [_field(chunk, k, n) for k in keys]
+        ok = all(a is not None for a in arrs)
+        ok = self.has.setdefault(name, ok) and ok
+        return arrs if ok else None  # type: ignore[return-value]
+
+    def feed(self, chunk: Mapping[str, Any]) -> None:
+        """The next rows of the log: ``chunk['t']`` (n,) and the per-sample fields, n rows each."""
+        t = np.asarray(chunk.get("t", np.empty(0)), dtype=float).reshape(-1)
+        n = t.shape[0]
+        if n == 0:
+            return
+        first = self.n == 0
+        if first:
+            self.t_first = t[0]
+            hi = self.td if self.td is not None else math.inf
+            bands = tuple(math.radians(deg) for _, deg, _ in _ATT_BANDS)
+            self.settle = _Recovery(float(t[0]), hi, bands, 3)
+            if self.td is not None:
+                self.settle_drop = _Recovery(self.td, math.inf, bands, 3)
+        self.t_last = t[-1]
+        self.n += n
+        for k, col in self.judged.items():
+            a = t if k == "t" else _field(chunk, k, n)
+            if a is not None:
+                col.append(np.array(a, copy=True))
+        win = _Windows(t)
+        warm = win(self.warmup)
+        n_w = len(t[warm])
+        self.n_w += n_w
+
+        pe = self._present(chunk, n, "pos", "pos_ref")
+        if pe is not None:
+            e = pe[0] - pe[1]
+            ew = e[warm]
+            if ew.size:
+                for i in range(3):
+                    c = ew[:, i]
+                    self.sq[i] = self.sq[i] + np.sum(np.square(c))
+                    m = np.abs(c).max()
+                    self.max_e[i] = m if self.max_e[i] is None else np.maximum(self.max_e[i], m)
+                self.sq_pos = self.sq_pos + np.sum(np.sum(ew**2, axis=1))
+            keep = win(t[-1] - self.steady)  # the tail that can be part of the last steady_window
+            self.tail.append((t[keep].copy(), e[keep].copy()))
+            while len(self.tail) > 1 and self.tail[0][0][-1] < t[-1] - self.steady:
+                self.tail.pop(0)
+            if self.z_rec is not None:
+                self.z_rec.feed(win, np.abs(e[:, 2:3]))
+
+        pa = self._present(chunk, n, "att", "att_ref")
+        if pa is not None:
+            err = wrap_angle(pa[0] - pa[1])
+            ea = err[warm]
+            start = win(hi=self.t_first + self.transient)
+            n_start = len(t[start])
+            self.n_start += n_start
+            drop = win(self.td, self.td + self.transient) if self.td is not None else None
+            n_drop = len(t[drop]) if drop is not None else 0
+            self.n_drop += n_drop
+            abs_e = np.abs(err)
+            assert self.settle is not None
+            self.settle.feed(win, abs_e)
+            if self.settle_drop is not None:
+                self.settle_drop.feed(win, abs_e)
+            if n_start:
+                top = abs_e[start].max(axis=0)
+            for i in range(3):
+                if ea.size:
+                    self.att_sq[i] = self.att_sq[i] + np.sum(np.square(ea[:, i]))
+                if n_start:
+                    self.start_sq[i] = self.start_sq[i] + np.sum(np.square(err[start, i]))
+                    sp = self.start_peak[i]
+                    self.start_peak[i] = top[i] if sp is None else np.maximum(sp, top[i])
+                if n_drop:
+                    self.drop_sq[i] = self.drop_sq[i] + np.sum(np.square(err[drop, i]))
+
+        u = self._present(chunk, n, "thrust")
+        if u is not None:
+            self.var["thrust"].feed(u[0])
+            rng = self.ctrl_range
+            if rng is not None and rng.shape[0] == u[0].shape[1]:
+                self.n_sat += np.count_nonzero(saturated_samples(u[0], rng, self.sat_tol))
+                self.sat_counted = True
+        ua = self._present(chunk, n, "thrust_applied")
+        if ua is not None:
+            self.var["thrust_applied"].feed(ua[0])
+        w = self._present(chunk, n, "wrench")
+        if w is not None:
+            for i in range(min(4, w[0].shape[1])):
+                self.var[f"wrench{i}"].feed(w[0][:, i : i + 1])
+
+    def result(self, status: str = "") -> dict[str, Any]:
+        """Every metric of :data:`METRIC_DOCS` for the rows fed so far; ``status``: the run's."""
+        n = self.n
+        out: dict[str, Any] = dict.fromkeys(METRIC_DOCS)
+        out["samples"] = n
+        out["diverged"] = str(status).startswith("diverged")
+        out["duration"] = _num(self.t_last - self.t_first) if n >= 2 else 0.0
+        duration = out["duration"] or 0.0
+
+        def rms(s: Any, count: int) -> float | None:
+            return _num(np.sqrt(s / count)) if count else None
+
+        if n and self.has.get("pos+pos_ref"):
+            for i, a in enumerate(_AXES):
+                out[f"rmse_{a}"] = rms(self.sq[i], self.n_w)
+                out[f"max_err_{a}"] = _num(self.max_e[i]) if self.n_w else None
+            out["rmse_pos"] = rms(self.sq_pos, self.n_w)
+            tt = np.concatenate([t for t, _ in self.tail])
+            te = np.concatenate([e for _, e in self.tail])
+            tail = te[_Windows(tt)(self.t_last - self.steady)]
+            for i, a in enumerate(_AXES):
+                out[f"steady_err_{a}"] = _num(np.abs(tail[:, i]).mean())
+            if self.z_rec is not None:
+                out["z_recovery_time"], out["z_peak_after_drop"] = self.z_rec.result(0, 0)
+
+        if n and self.has.get("att+att_ref"):
+            for i, a in enumerate(_ANGLES):
+                out[f"att_rmse_{a}"] = rms(self.att_sq[i], self.n_w)
+                out[f"att_rms_start_{a}"] = rms(self.start_sq[i], self.n_start)
+                out[f"att_peak_start_{a}"] = _num(self.start_peak[i])
+                for j, (b, _, _) in enumerate(_ATT_BANDS):
+                    out[f"att_settle_{b}_{a}"] = self.settle.result(j, i)[0] if self.settle else None
+                if self.settle_drop is not None:
+                    peak = None
+                    for j, (b, _, _) in enumerate(_ATT_BANDS):
+                        out[f"att_settle_{b}_drop_{a}"], peak = self.settle_drop.result(j, i)
+                    out[f"att_peak_drop_{a}"] = peak
+                    out[f"att_rms_drop_{a}"] = rms(self.drop_sq[i], self.n_drop)
+
+        out["chattering_index"] = self.var["thrust"].result(n, duration)
+        out["chattering_index_applied"] = self.var["thrust_applied"].result(n, duration)
+        for i, w in enumerate(_WRENCH):
+            out[f"chattering_index_wrench_{w}"] = self.var[f"wrench{i}"].result(n, duration)
+        if n and self.sat_counted:
+            out["saturation_fraction"] = _num(self.n_sat / n)
+        judged: dict[str, Any] = {k: np.concatenate(v) for k, v in self.judged.items() if v and len(v) == len(
+            self.judged["t"])}
+        judged["status"] = status
+        if self.ctrl_range is not None:
+            judged["ctrl_range"] = self.ctrl_range
+        v = judge_log(judged, self.vcfg, self.sat_tol)
+        out["verdict"], out["lost_at"], out["verdict_text"] = v.level, v.since, v.text
+        return out
+
+
+def compute_metrics(
+    log: Mapping[str, Any],
+    config: Config | None = None,
+    *,
+    mass_drop_time: float | None = None,
+    warmup: float = 2.0,
+    transient_window: float = 2.0,
+    recovery_band: float = 0.02,
+    steady_window: float = 5.0,
+    sat_tol: float = 1e-6,
+) -> dict[str, Any]:
+    """Scalar metrics of one run ``log`` (see :data:`METRIC_DOCS` for each key).
+
+    config: the run's :class:`~quad_mj.config.Config`; its mass drop gives ``mass_drop_time``
+    (``compute_metrics(log, cfg)``). mass_drop_time: s, or None without a mass change (used
+    when no config is given; passing both is a TypeError). warmup: s; errors are measured over
+    ``t >= warmup``. transient_window: s, the windows of att_rms_start_*, att_peak_start_*
+    (from t = 0) and att_rms_drop_* (from the drop). recovery_band: m, for z_recovery_time.
+    steady_window: s, the tail
+    used for steady_err_*. sat_tol: command units, distance to a limit counted as saturated.
+    Values are floats or None (``samples`` an int, ``diverged`` a bool, ``verdict`` and
+    ``verdict_text`` strings); never NaN. The verdict's thresholds are the config's ``verdict``
+    section (without a config: :class:`~quad_mj.analysis.verdict.VerdictCfg`'s defaults).
+    The log is reduced as one chunk of :class:`MetricsReducer`.
+    """
+    vcfg = None
+    if config is not None:
+        if mass_drop_time is not None:
+            raise TypeError("compute_metrics: give config or mass_drop_time, not both")
+        mass_drop_time = config.events.mass_drop.drop_time
+        vcfg = config.verdict
+    r = MetricsReducer(mass_drop_time=mass_drop_time, ctrl_range=log.get("ctrl_range"), warmup=warmup,
+                       transient_window=transient_window, recovery_band=recovery_band,
+                       steady_window=steady_window, sat_tol=sat_tol, verdict=vcfg)
+    r.feed(log)
+    return r.result(str(log.get("status", "")))
+
+
+# --------------------------------------------------------------------------- tables
+
+
+def _fmt(v: Any) -> str:
+    if v is None:
+        return "—"
+    if isinstance(v, (bool, np.bool_)):
+        return "yes" if v else "no"
+    if isinstance(v, (int, np.integer)):
+        return str(int(v))
+    try:
+        f = float(v)
+    except (TypeError, ValueError):
+        return str(v)
+    return f"{f:.4g}" if math.isfinite(f) else "—"
+
+
+def _rows(metrics_by_name: Mapping[str, Mapping[str, Any]], keys: Iterable[str] | None) -> list[list[str]]:
+    """[metric, unit, value per run] rows; default keys: METRIC_DOCS order, then any extras."""
+    if keys is None:
+        present = {k for m in metrics_by_name.values() for k in m}
+        extra = [k for m in metrics_by_name.values() for k in m if k not in METRIC_DOCS]
+        keys = [k for k in METRIC_DOCS if k in present and k not in _NOT_IN_TABLES] + list(dict.fromkeys(extra))
+    return [
+        [k, METRIC_DOCS.get(k, ("", ""))[0], *(_fmt(m.get(k)) for m in metrics_by_name.values())]
+        for k in keys
+    ]
+
+
+def metrics_table(metrics_by_name: Mapping[str, Mapping[str, Any]], keys: Iterable[str] | None = None) -> str:
+    """A Markdown table: one row per metric (with its unit), one column per run name."""
+    header = ["metric", "unit", *metrics_by_name]
+    lines = [
+        "| " + " | ".join(header) + " |",
+        "|" + "|".join(["---", "---"] + ["---:"] * len(metrics_by_name)) + "|",
+    ]
+    lines += ["| " + " | ".join(row) + " |" for row in _rows(metrics_by_name, keys)]
+    return "\n".join(lines) + "\n"
+
+
+def format_summary(
+    metrics_by_name: Mapping[str, Mapping[str, Any]], keys: Iterable[str] | None = None
+) -> str:
+    """The same table as :func:`metrics_table`, as aligned plain text for a terminal."""
+    table = [["metric", "unit", *metrics_by_name], *_rows(metrics_by_name, keys)]
+    widths = [max(len(r[c]) for r in table) for c in range(len(table[0]))]
+
+    def line(r: list[str]) -> str:
+        cells = [r[0].ljust(widths[0]), r[1].ljust(widths[1])]
+        cells += [c.rjust(w) for c, w in zip(r[2:], widths[2:], strict=True)]
+        return "  ".join(cells).rstrip()
+
+    return "\n".join([line(table[0]), "  ".join("-" * w for w in widths), *map(line, table[1:])]) + "\n"

@@ -1,0 +1,118 @@
+"""The Ray executor against a local Ray instance gives the rows of the local executor.
+
+Skipped without ray (``pip install 'quad-mj[ray]'``). Starting Ray takes a few seconds.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import pytest
+
+ray = pytest.importorskip("ray")
+
+from quad_mj.studies import sweeps as sw  # noqa: E402
+from quad_mj.studies.executors import LocalExecutor, RayExecutor  # noqa: E402
+
+pytestmark = pytest.mark.ray  # starts a local Ray instance (README 'Tests': the tiers)
+
+SPEC = {
+    "set": {"sim.duration": 3.0, "events.mass_drop.time": 1.5},
+    "random": {"samples": 2, "seed": 11, "params": {"disturbance.scale": {"uniform": [0.5, 2.0]},
+                                                    "disturbance.phase": {"uniform_vector": {"size": 6,
+                                                                                             "range": [0, 6.28]}}}},
+    "repeat_over": {"controller.name": ["gftsm_rbf", "gftsm"]},
+}
+
+
+def _rows(folder: Path) -> list[dict]:
+    rows = sw.read_results(folder)
+    return sorted(({k: v for k, v in r.items() if k != "wall_time_s"} for r in rows), key=lambda r: r["run_id"])
+
+
+def test_ray_executor_matches_the_local_executor(tmp_path: Path) -> None:
+    spec = sw.parse_sweep(SPEC)
+    sw.run_sweep(spec, tmp_path / "local", executor=LocalExecutor(1))
+    assert not ray.is_initialized()
+    ex = RayExecutor(workers=2)
+    try:
+        assert ex.shared_filesystem and ex.workers == 2
+        res = sw.execute(sw.plan(spec, tmp_path / "ray"), ex, save_logs=True)
+    finally:
+        ex.close()
+    assert not ray.is_initialized()  # the executor shuts down the instance it started
+    assert res.ran == 4
+    local, remote = _rows(tmp_path / "local"), _rows(tmp_path / "ray")
+    assert len(local) == 4 and {r["status"] for r in local} == {"completed"}
+    assert local == remote
+    for r in remote:
+        assert (tmp_path / "ray" / "runs" / r["run_id"] / "log.npz").is_file()
+
+
+def test_the_runtime_env_reaches_the_tasks() -> None:
+    import os
+
+    ex = RayExecutor(workers=1, runtime_env={"env_vars": {"QUAD_MJ_RUNTIME_ENV_CHECK": "on the node"}})
+    try:
+        got = list(ex.imap_unordered(os.getenv, ["QUAD_MJ_RUNTIME_ENV_CHECK"]))
+    finally:
+        ex.close()
+    assert got == [("QUAD_MJ_RUNTIME_ENV_CHECK", "on the node")]
+
+
+class _FakeRay:
+    """Just enough of ray for RayExecutor.imap_unordered: task 'b' is stranded by a node that dies
+    (its wait never returns) until it is submitted again."""
+
+    def __init__(self) -> None:
+        self.alive = {"n1": True, "n2": True}
+        self.submitted: list[str] = []
+        self.cancelled: list[object] = []
+
+    class _Ref:
+        def __init__(self, item: str, stuck: bool) -> None:
+            self.item, self.stuck = item, stuck
+
+    def remote(self, fn):  # noqa: ANN001, ANN201  (ray.remote(...)(fn))
+        fake = self
+
+        class _R:
+            @staticmethod
+            def remote(item: str) -> _FakeRay._Ref:
+                first = item not in fake.submitted
+                fake.submitted.append(item)
+                if item == "b" and first:
+                    fake.alive["n1"] = False  # the node under b's lease dies: b never starts
+                return _FakeRay._Ref(item, stuck=item == "b" and first)
+
+        return lambda num_cpus, max_retries: (lambda f: _R)
+
+    def wait(self, refs, num_returns=1, timeout=None):  # noqa: ANN001, ANN201
+        ready = [r for r in refs if not r.stuck][:num_returns]
+        return ready, [r for r in refs if r not in ready]
+
+    def get(self, ref):  # noqa: ANN001, ANN201
+        return ref.item.upper()
+
+    def cancel(self, ref, force=False):  # noqa: ANN001, ANN201
+        self.cancelled.append(ref)
+
+    def nodes(self):  # noqa: ANN201
+        return [{"NodeID": k, "Alive": v} for k, v in self.alive.items()]
+
+
+def test_a_task_stranded_by_a_dead_node_is_submitted_again_not_waited_for_forever():
+    fake = _FakeRay()
+    ex = RayExecutor.__new__(RayExecutor)
+    ex._ray, ex.window, ex._remote = fake, 2, {}
+    ex.STALL_S = 0.0
+    fake.remote = fake.remote(None)  # type: ignore[method-assign]  (ray.remote(num_cpus=..., max_retries=...))
+    from concurrent.futures import ThreadPoolExecutor
+
+    pool = ThreadPoolExecutor(1)  # without the resubmission this would wait forever: fail instead
+    try:
+        out = dict(pool.submit(lambda: list(ex.imap_unordered(str.upper, ["a", "b", "c"]))).result(timeout=60))
+    finally:
+        pool.shutdown(wait=False)
+    assert out == {"a": "A", "b": "B", "c": "C"}
+    assert fake.submitted.count("b") == 2 and len(fake.cancelled) == 1
