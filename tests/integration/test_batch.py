@@ -8,7 +8,7 @@ import pytest
 from quad_mj.config import load_config
 from quad_mj.errors import ConfigError
 from quad_mj.sim.batch import BatchSimulation, group_key, run_batched
-from quad_mj.sim.kernels import L_REF
+from quad_mj.sim.kernels import LN
 from quad_mj.sim.simulation import Simulation
 
 
@@ -89,7 +89,7 @@ def test_lanes_with_the_same_trajectory_read_one_block_of_reference_rows():
     cfgs = [helix[0], circle, helix[1]]
     b = BatchSimulation(cfgs)
     b.advance(10)
-    ref = b.lanes_table[:, L_REF]
+    ref = b.lanes_table[:, LN.ref]
     assert ref[0] == ref[2] != ref[1]
     logs = BatchSimulation(cfgs).run()
     for c, lb in zip(cfgs, logs):

@@ -377,9 +377,9 @@ def test_absurd_values_are_one_line_exit_2(tmp_path, monkeypatch, capsys, settin
 
 
 def test_the_memory_a_run_needs_is_checked_before_allocating(monkeypatch):
-    from quad_mj.sim import runner, simulation
+    from quad_mj.sim import logbuf, simulation
 
-    monkeypatch.setattr(runner, "available_memory", lambda: 10 * 2**20)  # 10 MiB free
+    monkeypatch.setattr(logbuf, "available_memory", lambda: 10 * 2**20)  # 10 MiB free (check_memory's look-up)
     with pytest.raises(ConfigError, match=r"sim\.duration: the log \(20001 samples x 35 columns\) needs about "
                                           r"0\.0209 GiB, more than the 0\.00977 GiB available"):
         Simulation(load_config())

@@ -108,9 +108,9 @@ def test_a_first_run_announces_its_compile_once_and_enters_it_in_the_index(tmp_p
 
 
 def test_the_progress_eta_ignores_the_first_chunk() -> None:
-    from quad_mj.apps.cli import _Progress
+    from quad_mj.apps.common import Progress
 
-    bar = _Progress("x", enabled=True)
+    bar = Progress("x", enabled=True)
     bar.t0 -= 60.0  # a first chunk that took a minute (compiling)
     import io
 
