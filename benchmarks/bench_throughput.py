@@ -72,7 +72,7 @@ def lean_group_model(lane: Simulation, n: int, lean: bool = True) -> mujoco.MjMo
     names prefixed ``v{i}/``, the same motor dynamics, scales, timestep and integrator),
     without (lean) the geoms that neither collide nor carry mass."""
     # imported here, not at the top: --in-process also runs on the pre-runner tree (before/after)
-    from quad_mj.vehicle.loaded import INTEGRATORS
+    from quad_mj.sim.load import INTEGRATORS
     from quad_mj.vehicle.physics_only import strip_visual_geoms
 
     path, pc, name = str(lane.model_path), lane.cfg.plant, lane.airframe.body_name
@@ -99,7 +99,7 @@ def floor_rates(cfgs: list[Config], g: int, threads: int, repeat: int = 3) -> di
     group, hover commands, no callback) on ``threads`` threads, best of ``repeat`` (the
     physics-only and the full group model interleaved), with each model's geom count;
     keyed by lean (physics-only)."""
-    from quad_mj.vehicle.loaded import spin_up  # (see lean_group_model)
+    from quad_mj.sim.load import spin_up  # (see lean_group_model)
 
     lane = Simulation(cfgs[0])
     nu = lane.airframe.nu

@@ -24,9 +24,9 @@ if TYPE_CHECKING:
 
     from quad_mj.analysis.results import RunFolder
     from quad_mj.config import Config
+    from quad_mj.sim.load import LoadedVehicle
     from quad_mj.studies.executors import Executor
     from quad_mj.studies.sweeps import SweepSpec
-    from quad_mj.vehicle.loaded import LoadedVehicle
 
 __all__ = ["Comparison", "Result", "SweepResult", "compare", "load_run", "make_config", "run", "sweep"]
 
@@ -134,9 +134,9 @@ def check_flyable(cfg: Config) -> LoadedVehicle:
 
     from quad_mj.config import load_config
     from quad_mj.errors import QuadMjWarning
+    from quad_mj.sim.load import load_vehicle
     from quad_mj.vehicle.flyability import judge
     from quad_mj.vehicle.groups import floor_lift, start_contacts
-    from quad_mj.vehicle.loaded import load_vehicle
 
     vehicle = load_vehicle(cfg)
     path, m, af = vehicle.path, vehicle.model, vehicle.airframe

@@ -12,15 +12,21 @@ from __future__ import annotations
 
 import math
 from collections.abc import Iterable, Mapping
-from typing import TYPE_CHECKING, Any
+from typing import Any, Protocol
 
 import numpy as np
 
 from quad_mj.analysis.results import samples_2d
 from quad_mj.analysis.verdict import VerdictCfg, judge_log, saturated_samples
 
-if TYPE_CHECKING:
-    from quad_mj.config import Config
+
+class RunConfig(Protocol):
+    """What the metrics read of a run's :class:`~quad_mj.config.Config` (which is one): the mass drop
+    (``events.mass_drop.drop_time``) and the verdict thresholds (analysis reads configs, it does not
+    import them)."""
+
+    events: Any
+    verdict: VerdictCfg
 
 __all__ = ["METRIC_DOCS", "MetricsReducer", "compute_metrics", "format_summary", "metrics_table", "wrap_angle"]
 
@@ -463,7 +469,7 @@ class MetricsReducer:
 
 def compute_metrics(
     log: Mapping[str, Any],
-    config: Config | None = None,
+    config: RunConfig | None = None,
     *,
     mass_drop_time: float | None = None,
     warmup: float = 2.0,

@@ -5,8 +5,10 @@ from __future__ import annotations
 
 import dataclasses
 import math
-from typing import TYPE_CHECKING, Any
+from pathlib import Path
+from typing import Any, Protocol
 
+import mujoco
 import numpy as np
 
 from quad_mj.config import Config, ControllerCfg
@@ -24,19 +26,36 @@ from quad_mj.sim.kernels import (
 from quad_mj.sim.logbuf import log_dict
 from quad_mj.types import RefSample, State
 from quad_mj.vehicle.airframe import (
+    Airframe,
     apply_com_offset,
     mass_properties,
 )
 from quad_mj.vehicle.mixer import Mixer, fill_mixer
 
-if TYPE_CHECKING:
-    from quad_mj.sim.runner import Runner
+
+class LaneHost(Protocol):
+    """What a lane reads of the runner it belongs to (:class:`quad_mj.sim.runner.Runner` is one): the
+    shared model and data, the airframe, the lanes table and clock, the time base."""
+
+    model: mujoco.MjModel
+    data: mujoco.MjData
+    airframe: Airframe
+    model_path: Path
+    lanes_table: np.ndarray
+    clock: np.ndarray
+    stream: int | None
+
+    @property
+    def time(self) -> float: ...
+
+    @property
+    def step_index(self) -> int: ...
 
 
 class Lane:
-    """One vehicle of a :class:`Runner` (see the module docstring). Built by the runner only."""
+    """One vehicle of a runner (see the module docstring). Built by the runner only."""
 
-    def __init__(self, runner: Runner, index: int, cfg: Config, controller: Controller, body: int) -> None:
+    def __init__(self, runner: LaneHost, index: int, cfg: Config, controller: Controller, body: int) -> None:
         self.runner = runner
         self.index = index
         self.cfg = cfg

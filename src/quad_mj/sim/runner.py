@@ -53,6 +53,7 @@ from quad_mj.sim.kernels import (
     LN,
 )
 from quad_mj.sim.lane import Lane, controller_cfg, python_tick
+from quad_mj.sim.load import LoadedVehicle, lifted, load_vehicle, spin_up
 from quad_mj.sim.logbuf import check_memory
 from quad_mj.sim.stepgen import compiled, mark_compiled, step_module
 from quad_mj.vehicle.airframe import (
@@ -61,7 +62,6 @@ from quad_mj.vehicle.airframe import (
 )
 from quad_mj.vehicle.groups import LanesCoupledError, group_model, lane_coupling
 from quad_mj.vehicle.groups import lane_prefix as _prefix
-from quad_mj.vehicle.loaded import LoadedVehicle, lifted, load_vehicle, spin_up
 
 __all__ = ["Runner", "controller_cfg", "group_key", "step_needs"]
 
@@ -119,7 +119,7 @@ class Runner:
 
     def __init__(self, cfgs: Sequence[Config], controllers: Sequence[Controller | None] | None = None, *,
                  native: bool | None = None, stream: int | None = None, vehicle: LoadedVehicle | None = None) -> None:
-        """``vehicle``: the airframe already loaded for these configs (:func:`~quad_mj.vehicle.loaded.load_vehicle`,
+        """``vehicle``: the airframe already loaded for these configs (:func:`~quad_mj.sim.load.load_vehicle`,
         as the flyability checks did; a copy of its model flies); None loads it here."""
         self._native_wanted = native
         self.stream = _check_stream(stream)

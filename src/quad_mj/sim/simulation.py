@@ -20,10 +20,10 @@ from quad_mj.controllers.base import Controller
 from quad_mj.errors import DivergenceError
 from quad_mj.plant.wind import GustCfg
 from quad_mj.sim.callback import control_callback
+from quad_mj.sim.load import LoadedVehicle
 from quad_mj.sim.logbuf import available_memory, check_memory, log_dict
 from quad_mj.sim.runner import Runner
 from quad_mj.types import RefSample, State
-from quad_mj.vehicle.loaded import LoadedVehicle
 
 __all__ = ["Simulation", "control_callback", "log_dict", "check_memory", "available_memory"]
 
