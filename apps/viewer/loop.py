@@ -61,6 +61,8 @@ class SimLoop:
         self._step_cost = 2e-5  # wall s per physics step (all sims), measured
         self._push_cost = 2e-3  # wall s of one scene push + GUI refresh, measured
         self._rtf_mark: tuple[float, float] | None = None
+        self.compiling = False
+        """True while the loop thread compiles a step (the first run of a combination on this machine)."""
         self._anchor: tuple[float, int] | None = None
 
     # ---- thread and queue --------------------------------------------------------------
@@ -78,10 +80,12 @@ class SimLoop:
         self._thread.start()
 
     def stop(self, timeout: float) -> None:
-        """End the thread (after its current chunk) and cancel whatever is still queued."""
+        """End the thread (after its current chunk) and cancel whatever is still queued. A compile
+        in progress is not waited for (it cannot be interrupted and may take a minute): the thread
+        is a daemon, and what it compiles is cached only once complete."""
         self._stop.set()
         if self._thread is not None:
-            self._thread.join(timeout)
+            self._thread.join(0.5 if self.compiling else timeout)
         self._thread = None
         while True:
             try:
@@ -158,8 +162,12 @@ class SimLoop:
             app.message = f"compiling the controller (first run only, about {secs:.0f} s)"
             self.readout.due_now()
             self._push(False)
-            for sim in fresh:
-                sim.compile()
+            self.compiling = True
+            try:
+                for sim in fresh:
+                    sim.compile()
+            finally:
+                self.compiling = False
             app.message = keep
             self.readout.due_now()
         for tr in app.tracks:  # the cached ones load in well under a second

@@ -300,3 +300,27 @@ def test_a_finished_flight_says_how_to_fly_again(make_app):
     app.start()
     wait_until(lambda: app.state == "done", T)
     assert "done: Reset flies it again (or tick Loop at end)" in readout.markdown(app.actions, app.rtf)
+
+
+def test_stopping_during_a_compile_does_not_wait_for_it(make_app, monkeypatch):
+    """Ctrl-C while the first flight compiles (a minute on a cold cache) ends the viewer at once:
+    the loop thread is a daemon and a compile cannot be interrupted, so stop() does not join it."""
+    import threading
+
+    release, started = threading.Event(), threading.Event()
+
+    def slow_compile(self):  # noqa: ANN001, ANN202  (a compile of 20 s, or until released)
+        started.set()
+        release.wait(20)
+
+    monkeypatch.setattr(Simulation, "needs_compile", property(lambda self: True))
+    monkeypatch.setattr(Simulation, "compile", slow_compile)
+    app = make_app(load_config(overrides=["sim.duration=1"]))
+    app.start()
+    try:
+        assert started.wait(30) and wait_until(lambda: app.loop.compiling, 30)
+        app.stop(timeout=3600)  # a stop that joined the loop would return only once the compile ended
+        assert app.loop.compiling  # it returned while the compile still runs
+        assert "compiling the controller" in app.message
+    finally:
+        release.set()

@@ -752,7 +752,7 @@ def test_a_signalled_viewer_exits_as_run_does(tmp_path, sig, code, said):
     try:
         _wait_banner(p)
         p.send_signal(sig)
-        _, err = p.communicate(timeout=60)
+        _, err = p.communicate(timeout=180)  # a hang guard, not a time limit (one CI run took over 60 s)
     finally:
         p.kill()
     assert p.returncode == code and err.strip().splitlines() == [said], (p.returncode, err)
