@@ -108,9 +108,9 @@ def _states(seed: int = 23) -> dict[str, np.ndarray]:
     """N cases of K calls near hover or on a helix: position within 1 m of (0, 0, 1), velocity to 0.3 m/s,
     tilt to 0.03 rad, any yaw, body rates to 0.03 rad/s drifting 1 mrad/s per call; setpoints 0.05 m and
     0.05 m/s off, accelerations to 0.3 m/s^2, yaw 0.03 rad off the vehicle's, yaw rate to 0.5 rad/s (zero in
-    every second case). Small because the firmware's gains are stiff: a 0.1 rad attitude error with the
-    first call's D kick already saturates a torque command (the saturating case below). Rounded to float32
-    (the firmware's structs). Shapes (N, K, .)."""
+    every second case). Small because the firmware's gains are stiff: at 0.05 rad, 0.05 rad/s, 0.1 m, 0.1 m/s and
+    0.5 m/s^2 (yaw 0.05 rad off) 15 of 50 cases drove a motor out of [7000, 65535] (saturation: last test).
+    Rounded to float32 (the firmware's structs). Shapes (N, K, .)."""
     rng = np.random.default_rng(seed)
     j = np.arange(K)[None, :, None] / FW_HZ
     p0, v0 = rng.uniform(-1, 1, (N, 1, 3)) + [0, 0, 1], rng.uniform(-0.3, 0.3, (N, 1, 3))
@@ -291,6 +291,9 @@ def test_crazyflow_matches_the_firmware_on_the_same_states(runs):
     assert np.abs(si_fw[..., 0] - si_cf[..., 0]).max() < 1.5e-5  # N, of 0.19-0.33 N
     assert np.abs(si_fw[..., 1:3] - si_cf[..., 1:3]).max() < 4e-7  # N m, of up to 2.7e-3 N m
     assert np.abs(si_fw[..., 3] - si_cf[..., 3]).max() < 1e-7  # N m, of up to 4.4e-4 N m
+    dsi = np.abs(si_fw - si_cf).reshape(-1, 4).max(0)
+    print(f"\ncrazyflow vs firmware: thrust {rel.max():.2g} relative, torque commands {dt.max():.4g}, motors "
+          f"{dm.max():.2g} PWM, force {dsi[0]:.2g} N, torques {dsi[1:3].max():.2g} / {dsi[3]:.2g} N m")
     np.testing.assert_allclose(fw["i_error"], cf["random/fw/i_error"], rtol=0, atol=1e-6)
     # the firmware integrates -eR in its legacy frame (eR.y negated); crazyflow in the standard body frame
     np.testing.assert_allclose(fw["i_error_m"] * [1, -1, 1], cf["random/fw/i_error_m"], rtol=0, atol=1e-6)
@@ -324,6 +327,8 @@ def test_crazyflows_own_kd_z_changes_the_thrust_by_its_velocity_error(runs):
     q = s["quat"]
     zz = 1 - 2 * (q[..., 0] ** 2 + q[..., 1] ** 2)  # body z axis' world z component (the thrust projection)
     np.testing.assert_allclose(own[..., 0] - fwg[..., 0], 132000 * 0.1 * ev * zz, rtol=1e-6, atol=1e-3)
+    d = np.abs(own[..., 0] - fwg[..., 0])
+    print(f"\ncrazyflow's kd_z: thrust off by up to {d.max() / 132000 * 1e3:.2g} mN ({(d / fwg[..., 0]).max():.2%})")
 
 
 def test_where_the_motors_saturate_crazyflow_clips_each_motor_and_the_firmware_shifts_all(runs):
@@ -338,3 +343,4 @@ def test_where_the_motors_saturate_crazyflow_clips_each_motor_and_the_firmware_s
     assert c.max() == pytest.approx(65535) and c.min() == pytest.approx(MIN_PWM)
     unsat = (m > MIN_PWM) & (m < 65535)
     np.testing.assert_allclose(c[unsat], m[unsat], atol=4.0)
+    print(f"\nsaturated: crazyflow motors {np.round(c).tolist()}, the firmware's {p.tolist()}")
