@@ -31,7 +31,7 @@ import pytest
 
 from quad_mj.firmware import build as fb
 
-pytestmark = pytest.mark.slow
+pytestmark = [pytest.mark.slow, pytest.mark.subprocess]  # crazyflow runs in a child process (the fixture)
 
 
 def _tree() -> Path | None:
