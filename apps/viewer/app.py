@@ -177,9 +177,10 @@ class ViewerApp(Commands):
         if self._stopped:
             return
         self._stopped = True
-        self.loop.stop(timeout)  # fails whatever is still queued
         # a GUI value set while the server closes is never delivered, which is what stopping means
+        # (set first: a loop thread still compiling, which stop() does not wait for, may set one)
         warnings.filterwarnings("ignore", message="Queued a GuiUpdate", category=UserWarning)
+        self.loop.stop(timeout)  # fails whatever is still queued
         self.server.stop()
 
     def enqueue(self, action: Callable[[], Any]) -> concurrent.futures.Future:

@@ -729,8 +729,11 @@ def _free_port() -> int:
 
 def _start_viewer(tmp_path: Path, port: int) -> subprocess.Popen:
     env = {**os.environ, "QUAD_MJ_NO_JIT": "1"}  # no compile: the test is about the process, not the flight
+    # Ctrl-C as at a terminal: a suite started in the background (`cmd &` in a script) ignores SIGINT,
+    # and an ignored signal stays ignored in every child (a viewer there rightly keeps running)
     return subprocess.Popen([QUAD_MJ, "view", "--port", str(port), "--set", "sim.duration=2"], cwd=tmp_path,
-                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=env)
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=env,
+                            preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
 
 
 def _wait_banner(p: subprocess.Popen) -> str:
@@ -752,7 +755,7 @@ def test_a_signalled_viewer_exits_as_run_does(tmp_path, sig, code, said):
     try:
         _wait_banner(p)
         p.send_signal(sig)
-        _, err = p.communicate(timeout=180)  # a hang guard, not a time limit (one CI run took over 60 s)
+        _, err = p.communicate(timeout=60)
     finally:
         p.kill()
     assert p.returncode == code and err.strip().splitlines() == [said], (p.returncode, err)

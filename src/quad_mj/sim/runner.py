@@ -373,8 +373,9 @@ class Runner:
     @property
     def needs_compile(self) -> bool:
         """Will the first :meth:`advance` compile (this combination of controllers and effects is not
-        in the cache folder's index, :func:`quad_mj.sim.stepgen.compiled`) rather than load machine code?"""
-        return not self._compiled and not compiled(self._step_mod.name)
+        in the cache folder's index, :func:`quad_mj.sim.stepgen.compiled`) rather than load machine code?
+        Never with numba off (QUAD_MJ_NO_JIT=1: nothing compiles)."""
+        return JIT and not self._compiled and not compiled(self._step_mod.name)
 
     def compile_estimate(self) -> float:
         """Rough seconds :meth:`compile` takes when it compiles (:func:`quad_mj.notices.estimate`)."""
