@@ -135,6 +135,8 @@ class SimLoop:
         advance. The chunk size never changes the flight (Simulation.step is chunk-free)."""
         app = self.actions
         self._compile_first()
+        if self._stop.is_set():  # stopped while it compiled: no flight after the stop
+            return 0
         k = self._clock
         w = time.perf_counter()
         for tr in app.tracks:

@@ -319,8 +319,11 @@ def test_stopping_during_a_compile_does_not_wait_for_it(make_app, monkeypatch):
     app.start()
     try:
         assert started.wait(30) and wait_until(lambda: app.loop.compiling, 30)
+        thread = app.loop._thread
         app.stop(timeout=3600)  # a stop that joined the loop would return only once the compile ended
         assert app.loop.compiling  # it returned while the compile still runs
         assert "compiling the controller" in app.message
     finally:
         release.set()
+    thread.join(30)  # the compile ends; the stopped loop flies nothing after it (no callback left installed)
+    assert not thread.is_alive()
