@@ -46,10 +46,15 @@ class _SharedNative:
     several threads at once all use the same native callback (it finds each MjData's arrays
     in its registry), so it is installed when the first enters and restored when the last
     leaves; MuJoCo warnings are routed to the runner of the thread that raised them (MuJoCo
-    calls the handler in the thread that steps)."""
+    calls the handler in the thread that steps). Runners of *different* compiled steps (a group
+    of the GFTSM controllers and one of PID and SE(3): each has its own step) take turns, one
+    stretch at a time: a thread whose step is not the installed one waits until the last user
+    of that one leaves, and while it waits no new thread joins the installed one."""
 
     def __init__(self) -> None:
         self.lock = threading.Lock()
+        self.turn = threading.Condition(self.lock)
+        self.waiting = 0  # threads waiting to install a different step
         self.users = 0
         self.pointer: Any = None
         self.prev: Any = None
@@ -65,14 +70,17 @@ class _SharedNative:
     def installed(self, pointer: Any, warning: Callable[[str], None]) -> Iterator[None]:
         tid = threading.get_ident()
         with self.lock:
+            if self.users and (pointer is not self.pointer or self.waiting):
+                self.waiting += 1  # another step is installed (or waited for): our turn comes when it leaves
+                try:
+                    self.turn.wait_for(lambda: self.users == 0)
+                finally:
+                    self.waiting -= 1
             if self.users == 0:
                 self.prev, self.prev_w = mujoco.get_mjcb_control(), mujoco.get_mju_user_warning()
                 mujoco.set_mjcb_control(pointer)
                 mujoco.set_mju_user_warning(self.route)
                 self.pointer = pointer
-            elif pointer is not self.pointer:
-                raise QuadMjError("native runners of two different compiled steps cannot step in threads at once "
-                                  "(MuJoCo has one control callback)")
             self.users += 1
             self.routes[tid] = warning
         try:
@@ -85,6 +93,7 @@ class _SharedNative:
                     mujoco.set_mjcb_control(self.prev)
                     mujoco.set_mju_user_warning(self.prev_w)
                     self.pointer = self.prev = self.prev_w = None
+                    self.turn.notify_all()
 
 
 _SHARED = _SharedNative()
