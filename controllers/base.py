@@ -269,30 +269,21 @@ BUILTIN_MODULES = ("quad_mj.controllers.gftsm", "quad_mj.controllers.gftsm_rbf",
 names them like plug-ins (the interface never imports an implementation's code)."""
 
 
-_RESOLVED: dict[tuple[str, str | None], type[Controller]] = {}
-
-
 def resolve_controller(cfg: ControllerCfg) -> type[Controller]:
-    """The class of ``cfg.name``, resolved once per process and (name, module): importing
-    ``cfg.module`` first when the name is not registered (a worker that received the config,
-    not loaded it). The config's validation and the runner both call this; the second call is
-    a dictionary look-up.
+    """The class of ``cfg.name``, importing ``cfg.module`` first when the name is not registered in
+    this process (a worker that received the config, not loaded it). The config's validation and
+    the runner both call this; the registry is its cache (a dictionary look-up once registered).
 
     Raises:
       ConfigError: the module cannot be imported, or no controller of that name (closest named).
     """
-    key = (cfg.name, cfg.module)
-    cls = _RESOLVED.get(key)
-    if cls is None or _REGISTRY.get(cfg.name) is not cls:  # re-registered since (a test, a reloaded module)
-        try:
-            cls = get_controller(cfg.name)
-        except ConfigError:
-            if not cfg.module:
-                raise
-            load_module(cfg.module)
-            cls = get_controller(cfg.name)
-        _RESOLVED[key] = cls
-    return cls
+    try:
+        return get_controller(cfg.name)
+    except ConfigError:
+        if not cfg.module:
+            raise
+        load_module(cfg.module)
+        return get_controller(cfg.name)
 
 
 def _builtins() -> None:
