@@ -37,34 +37,60 @@ F = TypeVar("F", bound=Callable[..., Any])
 JIT = os.environ.get("QUAD_MJ_NO_JIT", "") in ("", "0")
 
 
-def _source_roots() -> list[Path]:
-    """The folders of quad-mj's Python sources (the controllers package is installed from its own folder)."""
-    roots = [Path(__file__).resolve().parent]
+def _roots() -> list[tuple[Path, tuple[str, ...]]]:
+    """quad-mj's source folders, each with its place in the installed package, most specific first:
+    the controllers package (its own folder ``controllers/`` in a checkout, ``quad_mj/controllers/`` in
+    a wheel) and the package itself."""
+    main = Path(__file__).resolve().parent
+    roots: list[tuple[Path, tuple[str, ...]]] = []
     try:
         spec = importlib.util.find_spec("quad_mj.controllers")
         if spec and spec.submodule_search_locations:
-            roots += [Path(p).resolve() for p in spec.submodule_search_locations]
+            roots += [(Path(p).resolve(), (main.name, "controllers")) for p in spec.submodule_search_locations]
     except (ImportError, ValueError):
         pass
-    return roots
+    return [*roots, (main, (main.name,))]
 
 
-_NEVER_COMPILED = frozenset({"notices.py", "warmup.py", "serving.py", "analysis", "studies", "checks"})
+def _source_files() -> dict[str, Path]:
+    """Every quad-mj source file that numba may compile, by its path in the installed package
+    (``sim/step.py``, ``controllers/sliding.py``): the same keys from a checkout and from a wheel."""
+    files: dict[str, Path] = {}
+    for root, place in _roots():
+        for f in sorted(root.rglob("*.py")):
+            rel = "/".join((*place[1:], *f.relative_to(root).parts))
+            if rel in _NEVER_COMPILED or rel.split("/", 1)[0] in _NEVER_COMPILED:
+                continue
+            files.setdefault(rel, f)
+    return dict(sorted(files.items()))
+
+
+_NEVER_COMPILED = frozenset({"notices.py", "warmup.py", "serving.py", "analysis", "studies", "checks",
+                             "apps", "models", "configs"})
 """quad-mj modules and subpackages numba never compiles (no kernel, and no kernel imports them):
-left out of the cache key, so that their wording, the metrics and the sweeps' bookkeeping change
-no machine code. Keep any ``njit`` out of them (a test checks)."""
+left out of the cache key, so that their wording, the metrics, the sweeps' bookkeeping and the apps
+change no machine code (``apps``, ``models`` and ``configs`` are also folders of their own in a
+checkout, not under ``src/quad_mj``). Keep any ``njit`` out of them (a test checks)."""
+
+
+def _numba_version() -> str:
+    try:
+        from importlib.metadata import version
+
+        return version("numba")
+    except Exception:  # noqa: BLE001  (numba absent or unreadable metadata: QUAD_MJ_NO_JIT runs)
+        return "none"
 
 
 def cache_dir() -> str:
-    """quad-mj's numba cache folder: ``<base>/numba-<hash of every quad-mj source file>``."""
-    h = hashlib.sha256()
-    for root in _source_roots():
-        for f in sorted(root.rglob("*.py")):
-            rel = f.relative_to(root).as_posix()
-            if rel in _NEVER_COMPILED or rel.split("/", 1)[0] in _NEVER_COMPILED:
-                continue
-            h.update(rel.encode())
-            h.update(f.read_bytes())
+    """quad-mj's numba cache folder: ``<base>/numba-<hash>``, the hash of every quad-mj source file
+    (by its path in the package, so a checkout and an installed wheel of the same code share it) and
+    of numba's version (numba drops an index written by another version: two versions on one machine,
+    as in CI's minimum-versions run, would otherwise recompile each other's kernels away)."""
+    h = hashlib.sha256(f"numba {_numba_version()}\n".encode())
+    for rel, f in _source_files().items():
+        h.update(rel.encode())
+        h.update(f.read_bytes())
     default = Path(os.environ.get("XDG_CACHE_HOME", Path.home() / ".cache")) / "quad-mj"
     base = Path(os.environ.get("QUAD_MJ_CACHE_DIR", default))
     return str(base / f"numba-{h.hexdigest()[:16]}")
@@ -84,15 +110,16 @@ if JIT:
     READ_ONLY_MISSES: list[str] = []
     """Functions compiled in this process that a read-only cache folder could not keep."""
 
-    _OWN = {*_source_roots(), Path(_CACHE_DIR, "steps").resolve()}
+    _OWN = [*_roots(), (Path(_CACHE_DIR, "steps").resolve(), ("steps",))]
 
     def _subpath(py_file: str) -> str | None:
         """The cache sub-folder of a quad-mj source file or generated step: its package folder's
-        path from the source root, '-'-joined (``quad_mj-sim``, ``controllers``, ``steps``)."""
+        path in the installed package, '-'-joined (``quad_mj-sim``, ``quad_mj-controllers``, ``steps``),
+        the same from a checkout and from a wheel."""
         d = Path(py_file).resolve().parent
-        for root in _OWN:
+        for root, place in _OWN:
             if d == root or root in d.parents:
-                return "-".join((root.name, *d.relative_to(root).parts))
+                return "-".join((*place, *d.relative_to(root).parts))
         return None
     # numba's locator of a user-given folder (public from numba 0.60 on, underscored before)
     _UserDir: Any = getattr(caching, "UserProvidedCacheLocator", None) or caching._UserProvidedCacheLocator

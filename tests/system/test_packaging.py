@@ -81,12 +81,18 @@ def test_the_installed_wheels_console_script_runs_with_its_dependencies_resolved
                          capture_output=True, text=True, cwd=tmp_path)
     assert run.returncode == 0, run.stderr
     assert "status: tracked: " in run.stdout and (tmp_path / "r" / "log.csv").is_file()
-    code = "import quad_mj, quad_mj.api; print(quad_mj.api.__file__, quad_mj.__version__)"
+    code = ("import quad_mj, quad_mj.api, quad_mj.jit as j; "
+            "print(quad_mj.api.__file__, quad_mj.__version__, j.cache_dir())")
     who = subprocess.run([str(py), "-c", code], capture_output=True, text=True, cwd=tmp_path, check=True).stdout.split()
     assert who[0].startswith(str(site))  # the wheel's copy
     from importlib.metadata import version
 
+    from quad_mj import jit
+
     assert who[1] == version("quad-mj")
+    # the same code installed from a wheel compiles into, and loads from, the checkout's cache folder
+    # (its controllers live in quad_mj/controllers/ there, in controllers/ here): the run above was warm
+    assert who[2] == jit.cache_dir()
     bad = subprocess.run([str(script), "run", "--set", "sim.nope=1"], capture_output=True, text=True, cwd=tmp_path)
     assert bad.returncode == 2 and bad.stderr.startswith("quad-mj: error: --set: sim.nope: unknown key")
 

@@ -29,6 +29,7 @@ import pytest
 
 pytest.importorskip("ray")
 
+from quad_mj.jit import cache_dir  # noqa: E402
 from quad_mj.studies.sweeps import read_results  # noqa: E402
 
 pytestmark = pytest.mark.ray_cluster
@@ -63,9 +64,12 @@ class Cluster:
         self.address = f"127.0.0.1:{self.port}"
         home = root / "home"
         home.mkdir()
-        # HOME holds the cluster's token (~/.ray/auth_token), as on a real node; nothing else changes
+        # HOME holds the cluster's token (~/.ray/auth_token), as on a real node; nothing else changes:
+        # the compiled kernels stay where this session's are (a fresh HOME would make each worker
+        # node compile them all again, a minute of the test's time that tests nothing of Ray)
         self.env = {**os.environ, "HOME": str(home), "RAY_USAGE_STATS_ENABLED": "0",
-                    "PYTHONUNBUFFERED": "1", "RAY_ENABLE_WINDOWS_OR_OSX_CLUSTER": "1"}
+                    "PYTHONUNBUFFERED": "1", "RAY_ENABLE_WINDOWS_OR_OSX_CLUSTER": "1",
+                    "QUAD_MJ_CACHE_DIR": str(Path(cache_dir()).parent)}
         # Every node and driver runs in a network namespace of its own with only loopback: a
         # multi-node Ray binds the machine's own address, which there is none of here, so all
         # the cluster's traffic stays on 127.0.0.1.

@@ -252,6 +252,8 @@ def test_the_modules_left_out_of_the_cache_key_hold_no_kernel() -> None:
 
     for name in jit._NEVER_COMPILED:
         path = ROOT / "src" / "quad_mj" / name
+        path = path if path.exists() else ROOT / name  # apps/, models/, configs/: their own folders here
+        assert path.exists(), name
         for f in sorted(path.rglob("*.py")) if path.is_dir() else [path]:
             text = f.read_text()
             assert "njit" not in text and "import numba" not in text, f

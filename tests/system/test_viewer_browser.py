@@ -35,6 +35,7 @@ SCENE = {"x": 0, "y": 0, "width": 600, "height": 600}  # the 3-D view, left of t
 HIDE_TOASTS = ".mantine-Notifications-root { display: none !important; }"  # the "software WebGL" toast
 DOCS_PNG = Path(__file__).resolve().parents[2] / "docs" / "viewer.png"
 T = 30.0  # s, generous timeout of an action (applied within a frame; a first use may JIT-compile)
+FIRST_FRAME = 120.0  # s, a fresh page's first SwiftShader frames (CI saw one screenshot take > 30 s under load)
 
 sync_api = pytest.importorskip("playwright.sync_api", reason="playwright (Python) is not installed")
 Image = pytest.importorskip("PIL.Image", reason="PIL is not installed")
@@ -44,6 +45,29 @@ if not Path(CHROMIUM).exists() and shutil.which("chromium") is None:
 
 def image(png: bytes) -> np.ndarray:
     return np.asarray(Image.open(io.BytesIO(png)).convert("RGB"), dtype=float)
+
+
+def shot(page) -> np.ndarray | None:
+    """The 3-D view as an (H, W, 3) float image, or None when the starved page gives no frame within T
+    (a screenshot waits for the next rendered frame: under both cores' load SwiftShader can take longer)."""
+    try:
+        return image(page.screenshot(clip=SCENE, timeout=T * 1000))
+    except sync_api.TimeoutError:
+        return None
+
+
+def next_shot(page, timeout: float = T) -> np.ndarray:
+    """The next frame the page gives within ``timeout`` (s); fails the test when none comes."""
+    end = time.perf_counter() + timeout
+    while (img := shot(page)) is None:
+        assert time.perf_counter() < end, f"the page gave no frame in {timeout:.0f} s"
+    return img
+
+
+def drawn(page) -> bool:
+    """The 3-D view shows more than its blank background."""
+    img = shot(page)
+    return img is not None and img.std() > 8.0
 
 
 def open_page(browser, app: ViewerApp):
@@ -81,6 +105,9 @@ def browser() -> Iterator:
 @pytest.fixture(scope="module")
 def page(app, browser):
     pg = open_page(browser, app)
+    # a fresh page compiles its shaders on the CPU: its first frame is waited for here, once, with a
+    # budget of its own, so that each test's timeouts measure the page's reaction, not its start
+    wait_until(lambda: drawn(pg), timeout=FIRST_FRAME, dt=0.5)
     yield pg
     pg.close()
 
@@ -98,8 +125,8 @@ def flying(app) -> Iterator[ViewerApp]:
 def test_page_connects_and_renders(flying, page):
     assert wait_until(lambda: len(flying.server.get_clients()) == 1)
     # SwiftShader renders on the CPU: on a loaded machine the first frames can take seconds
-    assert wait_until(lambda: image(page.screenshot(clip=SCENE)).std() > 8.0, timeout=T), "the 3-D view is blank"
-    img = image(page.screenshot(clip=SCENE))
+    assert wait_until(lambda: drawn(page), timeout=T), "the 3-D view is blank"
+    img = next_shot(page)
     # more than the white background: grid, reference path and vehicle are drawn
     assert (img.mean(axis=2) < 200).mean() > 0.002
 
@@ -107,12 +134,12 @@ def test_page_connects_and_renders(flying, page):
 def test_view_changes_while_the_vehicle_flies(flying, page):
     assert wait_until(lambda: flying.sim_time > 0.5)
     # the first frame can lag on a loaded machine (SwiftShader renders on the CPU): wait for a drawn one
-    assert wait_until(lambda: image(page.screenshot(clip=SCENE)).std() > 8.0, timeout=T)
-    a = image(page.screenshot(clip=SCENE))
+    assert wait_until(lambda: drawn(page), timeout=T)
+    a = next_shot(page)
 
     def moved() -> bool:
-        b = image(page.screenshot(clip=SCENE))
-        return bool(np.abs(a - b).mean() > 0.01 and (np.abs(a - b).max(axis=2) > 30).sum() > 20)
+        b = shot(page)
+        return b is not None and bool(np.abs(a - b).mean() > 0.01 and (np.abs(a - b).max(axis=2) > 30).sum() > 20)
 
     time.sleep(1.0)
     assert wait_until(moved, timeout=T)
@@ -189,10 +216,10 @@ def test_wind_controls_in_the_page(flying, page):
     # the wind arrow is drawn: the same paused scene at t = 0 without and with a 6 m/s wind
     flying.pause().result(T)
     flying.update_settings(gusts=()).result(T)
-    shots = [image(page.screenshot(clip=SCENE))]
+    shots = [next_shot(page)]
 
     def steady() -> bool:  # the page shows the calm scene: two shots in a row agree
-        shots.append(image(page.screenshot(clip=SCENE)))
+        shots.append(next_shot(page))
         return int((np.abs(shots[-1] - shots[-2]).max(axis=2) > 40).sum()) < 10
 
     assert wait_until(lambda: not flying.nodes["/wind"].visible, T) and wait_until(steady, T)
@@ -201,7 +228,7 @@ def test_wind_controls_in_the_page(flying, page):
     assert flying.nodes["/wind"].visible or wait_until(lambda: flying.nodes["/wind"].visible, T)
 
     def arrow_pixels() -> int:
-        return int((np.abs(image(page.screenshot(clip=SCENE)) - calm).max(axis=2) > 40).sum())
+        return int((np.abs(next_shot(page) - calm).max(axis=2) > 40).sum())
 
     assert wait_until(lambda: arrow_pixels() > 100, T)
     flying.update_settings(wind_speed=0.0, wind_direction=0.0, drag_body=False, drag_rotor=False).result(T)
@@ -223,7 +250,7 @@ def test_docs_screenshot_of_a_real_flight(flying, page, tmp_path):
         page.get_by_text("Wind & plant", exact=True).click()
         page.evaluate("document.querySelectorAll('*').forEach(e => { if (e.scrollTop) e.scrollTop = 0; })")
         time.sleep(1.0)  # let the browser lay out, receive and render the last frame and plots
-        png = page.screenshot()
+        png = page.screenshot(timeout=FIRST_FRAME * 1000)
     finally:
         page.set_viewport_size(VIEWPORT)
     assert image(png).std() > 8.0
