@@ -383,6 +383,34 @@ def test_the_compiled_callback_is_cached_across_processes(tmp_path: Path) -> Non
 
 
 
+@pytest.mark.slow
+@pytest.mark.cold_cache
+def test_two_processes_needing_the_same_step_at_once_compile_it_once(tmp_path: Path) -> None:
+    """Two cold processes start the same run together (a CI job's two test workers, runs started in
+    parallel): one compiles the step, the other waits for it and loads it (stepgen.compile_lock)."""
+    script = tmp_path / "fly.py"
+    script.write_text(textwrap.dedent("""
+        import pathlib, sys, time
+        from quad_mj.config import load_config
+        from quad_mj.sim.simulation import Simulation
+        sim = Simulation(load_config(overrides=["controller.name=pid", "sim.duration=0.05"]))
+        go = pathlib.Path(sys.argv[1])
+        while not go.exists():  # both processes are ready before either compiles
+            time.sleep(0.01)
+        print("compiled" if sim.compile() else "loaded")
+        sim.run()
+    """))
+    env = dict(os.environ, QUAD_MJ_CACHE_DIR=str(tmp_path / "cache"))
+    go = tmp_path / "go"
+    procs = [subprocess.Popen([sys.executable, str(script), str(go)], stdout=subprocess.PIPE,
+                              stderr=subprocess.PIPE, text=True, env=env) for _ in range(2)]
+    go.write_text("1")  # (each waits for it after its imports: they compile within a second of each other)
+    outs = [p.communicate(timeout=600) for p in procs]
+    assert all(p.returncode == 0 for p in procs), [e[-2000:] for _, e in outs]
+    said = sorted(o.strip().splitlines()[-1] for o, _ in outs)
+    assert said == ["compiled", "loaded"]
+
+
 BUILTINS = ("gftsm_rbf", "gftsm", "pid", "se3")
 
 

@@ -62,3 +62,50 @@ def test_a_user_numba_cache_dir_is_respected_and_quad_mj_keeps_its_own(tmp_path:
     assert list(user_cache.rglob("userlib.twice-*.nbi")), "user function not cached in NUMBA_CACHE_DIR"
     assert not list(user_cache.rglob("sliding.*.nbi")), "quad-mj kernel cached in the user's folder"
     assert any(Path(f).name.startswith("sliding.sig-") for f in r["quad_mj_files"]), "quad-mj kernel not cached"
+
+
+def test_a_step_being_compiled_elsewhere_is_waited_for(tmp_path: Path) -> None:
+    """stepgen.compile_lock: while another process holds a step's lock, taking it waits until that
+    process lets go (then the step is loaded from the cache, not compiled a second time)."""
+    import threading
+    import time
+
+    from quad_mj.sim.stepgen import compile_lock
+
+    holder = tmp_path / "held"
+    release = tmp_path / "release"
+    code = textwrap.dedent(f"""
+        import pathlib, time
+        from quad_mj.sim.stepgen import compile_lock
+        with compile_lock("quad_mj_step_test"):
+            pathlib.Path({str(holder)!r}).write_text("1")
+            while not pathlib.Path({str(release)!r}).exists():
+                time.sleep(0.01)
+    """)
+    child = subprocess.Popen([sys.executable, "-c", code])
+    try:
+        for _ in range(3000):
+            if holder.exists() or child.poll() is not None:
+                break
+            time.sleep(0.01)
+        assert holder.exists(), "the other process never took the lock"
+        got = threading.Event()
+
+        def take() -> None:
+            with compile_lock("quad_mj_step_test"):
+                got.set()
+
+        t = threading.Thread(target=take)
+        t.start()
+        assert not got.wait(0.5), "the lock was taken while another process held it"
+        release.write_text("1")
+        assert got.wait(30), "the lock was never handed over"
+        t.join()
+        with compile_lock("quad_mj_step_other"):  # another step's lock is another lock
+            pass
+    finally:
+        release.write_text("1")
+        child.wait(30)
+        for name in ("quad_mj_step_test", "quad_mj_step_other"):
+            (Path(jit.active_dir()) / "steps" / f"{name}.lock").unlink(missing_ok=True)
+    assert child.returncode == 0

@@ -55,7 +55,7 @@ from quad_mj.sim.kernels import (
 from quad_mj.sim.lane import Lane, controller_cfg, python_tick
 from quad_mj.sim.load import LoadedVehicle, lifted, load_vehicle, spin_up
 from quad_mj.sim.logbuf import check_memory
-from quad_mj.sim.stepgen import compiled, mark_compiled, step_module
+from quad_mj.sim.stepgen import compile_lock, compiled, mark_compiled, step_module
 from quad_mj.vehicle.airframe import (
     apply_mismatch,
     scale_model,
@@ -392,29 +392,35 @@ class Runner:
         return (f"compiling {what} (first run on this machine only, about {self.compile_estimate():.0f} s on 2 cores; "
                 f"cached in {active_dir()}; `quad-mj warmup` compiles ahead)")
 
-    def compile(self) -> None:
+    def compile(self) -> bool:
         """Compile this runner's step now, or load it from the cache (the first :meth:`advance` does);
-        a compile is announced first (:mod:`quad_mj.notices`) and entered in the cache folder's index."""
+        a compile is announced first (:mod:`quad_mj.notices`) and entered in the cache folder's index.
+        Whether this call compiled it (False: loaded, or compiled before, or by another process
+        meanwhile: :func:`quad_mj.sim.stepgen.compile_lock`)."""
         if self._compiled:
-            return
+            return False
         fresh = self.needs_compile
         if fresh:
             notices.announce(self.compile_description())
-        t0 = time.perf_counter()
-        if not self.native and JIT:  # the callback calls the step's compiled halves (or runner_step) from Python
-            import numba
+        # another process compiling the same step at once: wait for it, then load what it cached
+        with compile_lock(self._step_mod.name) if fresh else contextlib.nullcontext():
+            fresh = self.needs_compile
+            t0 = time.perf_counter()
+            if not self.native and JIT:  # the callback calls the step's compiled halves (or runner_step) from Python
+                import numba
 
-            mod = self._step_mod
-            args = (*self._dargs, self.lanes_table, self.arena, self._X, self.clock, self._dt)
-            if self._py_lanes:
-                mod.step_begin.compile(tuple(numba.typeof(a) for a in args))
-                li = numba.typeof(0)
-                mod.step_end.compile((li, *(numba.typeof(a) for a in (*args[:2], *args[4:]))))
-            else:
-                mod.runner_step.compile(tuple(numba.typeof(a) for a in args))
-        if fresh:
-            mark_compiled(self._step_mod.name, time.perf_counter() - t0)
+                mod = self._step_mod
+                args = (*self._dargs, self.lanes_table, self.arena, self._X, self.clock, self._dt)
+                if self._py_lanes:
+                    mod.step_begin.compile(tuple(numba.typeof(a) for a in args))
+                    li = numba.typeof(0)
+                    mod.step_end.compile((li, *(numba.typeof(a) for a in (*args[:2], *args[4:]))))
+                else:
+                    mod.runner_step.compile(tuple(numba.typeof(a) for a in args))
+            if fresh:
+                mark_compiled(self._step_mod.name, time.perf_counter() - t0)
         self._compiled = True
+        return fresh
 
     def _python_callback(self) -> Callable[[mujoco.MjModel, mujoco.MjData], None]:
         """Some lanes run a Python ``update``: the step's two compiled halves around them."""

@@ -24,11 +24,13 @@ not depend on which other lanes fly with it.
 
 from __future__ import annotations
 
+import contextlib
 import hashlib
 import importlib.util
 import inspect
 import os
 import sys
+from collections.abc import Iterator
 from pathlib import Path
 from types import ModuleType
 from typing import Any
@@ -37,7 +39,7 @@ from quad_mj.errors import ConfigError
 from quad_mj.jit import JIT, active_dir
 from quad_mj.sim import step as _step
 
-__all__ = ["StepModule", "step_module", "variant", "compiled", "mark_compiled"]
+__all__ = ["StepModule", "step_module", "variant", "compiled", "mark_compiled", "compile_lock"]
 
 _MARK = "from quad_mj.controllers.ticks import controller_tick  # DISPATCH  # isort: skip\n"
 _DRAG = "from quad_mj.sim.effects import effects_loads  # DRAG  # isort: skip\n"
@@ -124,6 +126,30 @@ def mark_compiled(name: str, seconds: float) -> None:
         _index(name).write_text(f"{seconds:.1f}\n")
     except OSError:
         pass
+
+
+@contextlib.contextmanager
+def compile_lock(name: str) -> Iterator[None]:
+    """Hold the step ``name``'s compile lock, across processes (``fcntl.flock`` on a file in the cache
+    folder's ``steps``): processes that need the same step at once (both test workers of a cold
+    CI job, eight runs started together, a sweep's worker processes) compile it once, and the
+    others then load it from the cache instead of each compiling it again on the same cores. A
+    cache folder that cannot hold the lock file (read-only), or a system without ``fcntl``,
+    compiles unlocked, as before."""
+    try:
+        import fcntl
+
+        folder = Path(active_dir()) / "steps"
+        folder.mkdir(parents=True, exist_ok=True)
+        fd = os.open(folder / f"{name}.lock", os.O_RDWR | os.O_CREAT, 0o644)
+    except (ImportError, OSError):
+        yield
+        return
+    try:
+        fcntl.flock(fd, fcntl.LOCK_EX)
+        yield
+    finally:
+        os.close(fd)  # (closing releases the lock)
 
 
 def _source(kinds: list[int], user: list[Any], drag: bool, sensors: bool) -> tuple[str, str]:
