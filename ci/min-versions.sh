@@ -6,6 +6,7 @@
 set -euo pipefail
 cd "$(dirname "$0")/.."
 PY=${PYTHON:-python3}
+unset PYTHONDONTWRITEBYTECODE  # (as scripts/test.sh: bytecode cached for the tests' processes)
 VENV=${MIN_VENV:-.venv-min}
 "$PY" -m venv --clear "$VENV"
 "$VENV/bin/python" -m pip install -q --disable-pip-version-check -c ci/constraints-min.txt '.[ray]' pytest pandas pytest-xdist

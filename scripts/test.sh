@@ -17,6 +17,10 @@ if [ "${1:-}" = "--fast" ]; then
   tier=(-m "not slow and not browser and not ray and not ray_cluster and not cold_cache")
 fi
 bash scripts/setup.sh
+# bytecode is cached for this run's processes (a machine that sets PYTHONDONTWRITEBYTECODE makes every
+# test worker re-rewrite every test module's asserts, and every quad-mj process the tests start
+# recompile quad-mj's sources: seconds per worker, about half a second per process)
+unset PYTHONDONTWRITEBYTECODE
 workers=${QUAD_MJ_TEST_WORKERS:-2}
 par=()
 if [ "$workers" != 1 ]; then par=(-n "$workers" --dist loadfile); fi

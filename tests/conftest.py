@@ -40,24 +40,42 @@ G = 9.81  # m/s^2
 TIERS = ("unit", "integration", "system")
 
 
+_STARTERS: dict[str, frozenset[str]] = {}
+
+
+def _module_starters(module: object) -> frozenset[str]:
+    """The names of ``module``'s own functions whose source starts a process (read once per module:
+    per test, ``inspect.getsource`` of every helper was seconds of the suite's collection)."""
+    import inspect
+
+    key = getattr(module, "__name__", "")
+    if key not in _STARTERS:
+        names = set()
+        for name, obj in vars(module).items():
+            if inspect.isfunction(obj) and obj.__module__ == key:
+                try:
+                    src = inspect.getsource(obj)
+                except (OSError, TypeError):
+                    continue
+                if "subprocess." in src or "Popen(" in src:
+                    names.add(name)
+        _STARTERS[key] = frozenset(names)
+    return _STARTERS[key]
+
+
 def _starts_processes(fn: object, module: object) -> bool:
     """Does ``fn``'s source, or that of a module-level function it names, start a process?"""
     import inspect
 
+    starters = _module_starters(module)
+    name = getattr(fn, "__name__", "")
+    if name in starters and vars(module).get(name) is fn:
+        return True
     try:
         src = inspect.getsource(fn)  # type: ignore[arg-type]
     except (OSError, TypeError):
         return False
-    if "subprocess." in src or "Popen(" in src:
-        return True
-    for name, obj in vars(module).items():
-        if inspect.isfunction(obj) and obj is not fn and f"{name}(" in src and obj.__module__ == module.__name__:
-            try:
-                if "subprocess." in inspect.getsource(obj):
-                    return True
-            except (OSError, TypeError):
-                continue
-    return False
+    return "subprocess." in src or "Popen(" in src or any(f"{n}(" in src for n in starters if n != name)
 
 
 def pytest_collection_modifyitems(config: pytest.Config, items: list[pytest.Item]) -> None:
