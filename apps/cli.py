@@ -21,6 +21,9 @@ from quad_mj.errors import QuadMjError
 
 __all__ = ["main", "ALLOW_LOST_HELP"]
 
+CSV_HELP = ("also write log.csv (one row per sample, for spreadsheets and pandas; about 1.3 s for a 20 s "
+            "flight; log.npz always holds the same numbers: quad-mj csv DIR writes it later)")
+
 
 
 def _load_cfg(args: argparse.Namespace) -> Any:
@@ -48,14 +51,16 @@ def cmd_run(args: argparse.Namespace) -> int:
     folder = RunFolder(args.out, cfg.controller.name, overwrite=args.overwrite)  # claimed (or refused) before flying
     bar = Progress(cfg.controller.name, None if not args.quiet else False)
     try:
-        res = run(cfg, out=folder, figures=args.figures, progress=bar)
+        res = run(cfg, out=folder, figures=args.figures, progress=bar, csv=args.csv)
     except BaseException:
         folder.abort()  # refused before flying (a bad model) or interrupted: nothing stays behind
         raise
     finally:
         bar.close()
     print(format_summary({cfg.controller.name: res.metrics}))
-    print(f"status: {res.verdict_text}\nwrote {res.folder}/ (log.npz, log.csv, metrics.json, config.yaml)")
+    files = ["log.npz", *(["log.csv"] if args.csv else []), "metrics.json", "config.yaml",
+             *(["figures"] if args.figures else [])]
+    print(f"status: {res.verdict_text}\nwrote {res.folder}/ ({', '.join(files)})")
     ok = finish_gate(args, gs, [_flight(cfg.controller.name, res, args.allow_lost)], res.folder, single=True)
     return 0 if ok else 1
 
@@ -87,7 +92,7 @@ def cmd_compare(args: argparse.Namespace) -> int:
         bars[name](frac)
 
     try:
-        comp = compare(base, controllers=args.controllers, out=folder, command=cmd, progress=progress)
+        comp = compare(base, controllers=args.controllers, out=folder, command=cmd, progress=progress, csv=args.csv)
     except BaseException:
         folder.abort()
         raise
@@ -101,6 +106,22 @@ def cmd_compare(args: argparse.Namespace) -> int:
     print(f"wrote {comp.folder}/ (report.md, {len(comp.figures)} figures, one folder per controller)")
     flights = [_flight(n, r, args.allow_lost) for n, r in comp.results.items()]
     return 0 if finish_gate(args, gs, flights, comp.folder, figures=comp.figures) else 1
+
+
+def cmd_csv(args: argparse.Namespace) -> int:
+    """``quad-mj csv DIR...``: each folder's log.csv from its log.npz (every folder checked first)."""
+    from pathlib import Path
+
+    from quad_mj.analysis.results import LOG_FILE, load_log, save_csv
+
+    dirs = [Path(d) for d in args.dirs]
+    for d in dirs:
+        if not (d / LOG_FILE).is_file():
+            raise QuadMjError(f"{d}: not a run folder (no {LOG_FILE})" if d.is_dir() else f"{d}: no such folder")
+    logs = [load_log(d / LOG_FILE) for d in dirs]  # every log read before the first file is written
+    for d, log in zip(dirs, logs):
+        print(f"wrote {save_csv(log, d)}")
+    return 0
 
 
 def cmd_models(args: argparse.Namespace) -> int:
@@ -333,11 +354,12 @@ def _parser() -> argparse.ArgumentParser:
         sp.add_argument("--set", action="append", metavar="KEY=VALUE", help="override a config key (repeatable)")
         sp.add_argument("--model", help="airframe: bundled name or MJCF path (same as --set model.path=...)")
 
-    r = sub.add_parser("run", help="one headless run: log.npz, log.csv, metrics.json, config.yaml")
+    r = sub.add_parser("run", help="one headless run: log.npz, metrics.json, config.yaml (--csv: and log.csv)")
     common(r)
     r.add_argument("--controller", help="controller name (gftsm_rbf, gftsm, pid, se3, or your own)")
     r.add_argument("--out", help="output folder (default: runs/<timestamp>-<controller>)")
     r.add_argument("--figures", action="store_true", help="also write the single-run figures")
+    r.add_argument("--csv", action="store_true", help=CSV_HELP)
     r.add_argument("--overwrite", action="store_true",
                    help="replace the run folder at --out (only one quad-mj wrote), once the new results are written")
     r.add_argument("--quiet", action="store_true", help="no progress bar")
@@ -352,12 +374,20 @@ def _parser() -> argparse.ArgumentParser:
     c.add_argument("--controllers", default="gftsm_rbf,gftsm",
                    help="comma-separated registered names, e.g. gftsm_rbf,gftsm,pid,se3 (default: gftsm_rbf,gftsm)")
     c.add_argument("--out", help="output folder (default: runs/<timestamp>-compare)")
+    c.add_argument("--csv", action="store_true", help=CSV_HELP)
     c.add_argument("--quiet", action="store_true")
     c.add_argument("--force", action="store_true",
                    help="fly even an airframe inspect judges unable to fly the scenario (same as model.force)")
     c.add_argument("--allow-lost", action="store_true", help=ALLOW_LOST_HELP)
     add_gate_args(c)
     c.set_defaults(fn=cmd_compare, controller=None)
+
+    x = sub.add_parser("csv", help="write log.csv beside log.npz in saved run folders",
+                       description="Write DIR/log.csv from DIR/log.npz (the same numbers, 17 significant digits) "
+                                   "for each run folder (quad-mj run, compare's per-controller folders, a sweep's "
+                                   "runs/<run_id>/).")
+    x.add_argument("dirs", nargs="+", metavar="DIR", help="a run folder holding log.npz")
+    x.set_defaults(fn=cmd_csv)
 
     m = sub.add_parser("models", help="list the bundled airframes")
     m.set_defaults(fn=cmd_models)

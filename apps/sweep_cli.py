@@ -39,7 +39,9 @@ def add_commands(sub: argparse._SubParsersAction) -> None:
     s.add_argument("--workers", type=int, metavar="N", help="parallel runs, 1..4096 (default: the number of CPUs)")
     s.add_argument("--batch", type=int, default=1, metavar="G",
                    help="fly up to G compatible runs per task in one batched model (same results; default 1)")
-    s.add_argument("--save-logs", action="store_true", help="also write DIR/runs/<run_id>/ (log.npz, log.csv, ...)")
+    s.add_argument("--save-logs", action="store_true",
+                   help="also write DIR/runs/<run_id>/ (log.npz, metrics.json, config.yaml)")
+    s.add_argument("--csv", action="store_true", help="with --save-logs: each run's log.csv too")
     s.add_argument("--plot", action="store_true", help="draw the summary figures (quad-mj sweep-plot) at the end")
     s.add_argument("--quiet", action="store_true", help="no progress bar")
     s.add_argument("--allow-lost", action="store_true",
@@ -99,10 +101,12 @@ def _plots(folder: Path) -> list[Path]:
 
 def cmd_sweep(args: argparse.Namespace) -> int:
     """``quad-mj sweep``."""
+    from quad_mj.studies.execute import check_csv
     from quad_mj.studies.executors import LocalExecutor, check_workers, make_executor
 
     if args.address is not None and args.executor != "ray":
         raise QuadMjError("--address: only with --executor ray")
+    check_csv(args.save_logs, args.csv)
     check_workers(args.workers)
     if args.executor == "local":  # its forkserver imports quad-mj while this process does the same
         LocalExecutor(args.workers).prestart()
@@ -147,7 +151,7 @@ def cmd_sweep(args: argparse.Namespace) -> int:
     try:
         if args.batch < 1:
             raise ConfigError(f"--batch: must be >= 1, got {args.batch}")
-        res = execute(p, ex, save_logs=args.save_logs, progress=progress, batch=args.batch)
+        res = execute(p, ex, save_logs=args.save_logs, progress=progress, batch=args.batch, csv=args.csv)
     except KeyboardInterrupt as e:  # main() prints it, with this, on one line
         bar.close()
         e.args = (f"the finished runs are in {p.out / 'results.csv'}: continue with --resume",)

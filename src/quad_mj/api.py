@@ -35,7 +35,8 @@ ConfigLike = Union[str, "os.PathLike[str]", Mapping[str, Any], "Config", None]
 Overrides = Mapping[str, Any] | Sequence[str] | Sequence[tuple[str, Any]] | str | None
 """``{"sim.duration": 5}``, ``["sim.duration=5"]``, ``[("sim.duration", 5)]`` or ``"sim.duration=5"``."""
 
-RUN_FILES = ("log.npz", "log.csv", "metrics.json", "config.yaml")
+RUN_FILES = ("log.npz", "metrics.json", "config.yaml")
+"""What a saved run's folder holds (``csv=True``: and log.csv; ``figures=True``: and the figures)."""
 
 
 def _callable(fn: Any, key: str) -> None:
@@ -173,13 +174,14 @@ def _simulate(cfg: Config, progress: Callable[[float], None] | None, vehicle: Lo
 
 def run(config: ConfigLike = None, *, model: str | os.PathLike[str] | None = None, controller: str | None = None,
         overrides: Overrides = None, out: str | os.PathLike[str] | RunFolder | None = None, figures: bool = False,
-        progress: Callable[[float], None] | None = None) -> Result:
+        progress: Callable[[float], None] | None = None, csv: bool = False) -> Result:
     """Fly one run (``quad-mj run``) and return its :class:`Result`.
 
     config, model, controller, overrides: see :func:`make_config`. out: also save the run
     there (a new or empty folder, claimed before flying, so a second command writing there is
-    refused; the files appear together at the end). figures: with ``out``, also the
-    single-run figures. progress: called with the fraction done (0..1) now and then.
+    refused; the files appear together at the end: log.npz, metrics.json, config.yaml). figures,
+    csv: with ``out``, also the single-run figures, log.csv. progress: called with the fraction done
+    (0..1) now and then.
 
     A lost or diverged flight is a result (``result.verdict``, ``result.verdict_text`` say how and
     from when; ``result.ok`` is True only for a flight that tracked), not an exception.
@@ -199,7 +201,7 @@ def run(config: ConfigLike = None, *, model: str | os.PathLike[str] | None = Non
             folder.abort()
         raise
     if folder is not None:
-        res.folder = _saved(folder, lambda tmp: res._write(tmp, figures))
+        res.folder = _saved(folder, lambda tmp: res._write(tmp, figures, csv))
     return res
 
 
@@ -247,12 +249,13 @@ def load_run(folder: str | os.PathLike[str]) -> Result:
 def compare(config: ConfigLike = None, *, controllers: Iterable[str] | str = ("gftsm_rbf", "gftsm"),
             model: str | os.PathLike[str] | None = None, overrides: Overrides = None,
             out: str | os.PathLike[str] | RunFolder | None = None, command: str | None = None,
-            progress: Callable[[str, float], None] | None = None) -> Comparison:
+            progress: Callable[[str, float], None] | None = None, csv: bool = False) -> Comparison:
     """Fly each controller on the same scenario (``quad-mj compare``).
 
     controllers: names, or one comma-separated string. config, model, overrides: see
     :func:`make_config` (``controller.name`` is set per run). out: also save there (run
-    folders, figures, report.md; checked before flying). progress: ``progress(name, fraction)``.
+    folders, figures, report.md; checked before flying; ``csv``: each run folder's log.csv too).
+    progress: ``progress(name, fraction)``.
     command: report.md's ``Command:`` line (default: this call, marked as made through the
     Python API: ``quad_mj.compare(controllers=[...]) (Python API)``).
 
@@ -289,7 +292,7 @@ def compare(config: ConfigLike = None, *, controllers: Iterable[str] | str = ("g
         raise
     if folder is not None:
         figs: list[Path] = []
-        comp.folder = _saved(folder, lambda tmp: figs.extend(comp._write(tmp, command)))
+        comp.folder = _saved(folder, lambda tmp: figs.extend(comp._write(tmp, command, csv)))
         comp.figures = [comp.folder / p.name for p in figs]
     return comp
 
@@ -339,14 +342,14 @@ def _sweep_spec(spec: str | os.PathLike[str] | Mapping[str, Any] | SweepSpec) ->
 def sweep(spec: str | os.PathLike[str] | Mapping[str, Any] | SweepSpec, out: str | os.PathLike[str] | None = None,
           *, executor: str | Executor = "local", workers: int | None = None, address: str | None = None,
           resume: bool = False, force: bool = False, save_logs: bool = False, batch: int = 1,
-          progress: Callable[[int, int], None] | None = None) -> SweepResult:
+          progress: Callable[[int, int], None] | None = None, csv: bool = False) -> SweepResult:
     """Run a sweep or Monte Carlo study (``quad-mj sweep``) and return its results table.
 
     spec: a sweep file, its content as a dict (format: docs/monte_carlo.md), or a SweepSpec.
     out: the sweep folder (results.csv, sweep.yaml, runs/ with ``save_logs``); None: a
     temporary folder, removed afterwards (the rows are returned). executor: ``"local"``,
     ``"ray"`` or an executor object (left open); workers, address: as ``--workers``,
-    ``--address``. resume, force, save_logs, batch: as the CLI flags. progress: ``progress(done, total)``.
+    ``--address``. resume, force, save_logs, batch, csv: as the CLI flags. progress: ``progress(done, total)``.
 
     Raises:
       ConfigError: bad spec (one line naming the file, section and key).
@@ -354,9 +357,11 @@ def sweep(spec: str | os.PathLike[str] | Mapping[str, Any] | SweepSpec, out: str
         wrong type (before any run).
     """
     from quad_mj.errors import ConfigError
+    from quad_mj.studies.execute import check_csv
     from quad_mj.studies.executors import check_workers, make_executor
     from quad_mj.studies.sweeps import execute, plan, read_results
 
+    check_csv(save_logs, csv)
     if address is not None and isinstance(executor, str) and executor != "ray":
         raise QuadMjError("--address: only with --executor ray")
     _callable(progress, "progress")
@@ -385,7 +390,7 @@ def sweep(spec: str | os.PathLike[str] | Mapping[str, Any] | SweepSpec, out: str
         else:
             ex, own = executor, False
         try:
-            outcome = execute(p, ex, save_logs=save_logs, progress=progress, batch=batch)
+            outcome = execute(p, ex, save_logs=save_logs, progress=progress, batch=batch, csv=csv)
         finally:
             if own:
                 ex.close()

@@ -65,11 +65,11 @@ def _source_files() -> dict[str, Path]:
     return dict(sorted(files.items()))
 
 
-_NEVER_COMPILED = frozenset({"notices.py", "warmup.py", "serving.py", "analysis", "studies", "checks",
-                             "apps", "models", "configs"})
+_NEVER_COMPILED = frozenset({"notices.py", "warmup.py", "serving.py", "api.py", "outcomes.py", "testing.py",
+                             "pytest_plugin.py", "analysis", "studies", "checks", "apps", "models", "configs"})
 """quad-mj modules and subpackages numba never compiles (no kernel, and no kernel imports them):
-left out of the cache key, so that their wording, the metrics, the sweeps' bookkeeping and the apps
-change no machine code (``apps``, ``models`` and ``configs`` are also folders of their own in a
+left out of the cache key, so that their wording, the metrics, the sweeps' bookkeeping, the Python
+API and the apps change no machine code (``apps``, ``models`` and ``configs`` are also folders of their own in a
 checkout, not under ``src/quad_mj``). Keep any ``njit`` out of them (a test checks)."""
 
 

@@ -98,21 +98,21 @@ class Result:
             return Verdict(m["verdict"], m.get("lost_at"), m["verdict_text"])
         return judge_log(self.log, self.config.verdict)  # metrics saved before verdicts existed
 
-    def save(self, folder: str | os.PathLike[str], *, figures: bool = False) -> Path:
-        """Write ``folder/`` log.npz, log.csv, metrics.json, config.yaml (as ``quad-mj run --out``;
-        ``figures``: also the single-run figures). The folder must be new or empty; files are
-        written to a temporary sibling folder that is moved into place at the end.
+    def save(self, folder: str | os.PathLike[str], *, figures: bool = False, csv: bool = False) -> Path:
+        """Write ``folder/`` log.npz, metrics.json, config.yaml (as ``quad-mj run --out``; ``figures``:
+        also the single-run figures; ``csv``: also log.csv). The folder must be new or empty; files
+        are written to a temporary sibling folder that is moved into place at the end.
 
         Raises:
           QuadMjError: the folder exists and is not empty, or no folder can be made there.
         """
-        self.folder = _saved(_run_folder(folder, "run"), lambda tmp: self._write(tmp, figures))
+        self.folder = _saved(_run_folder(folder, "run"), lambda tmp: self._write(tmp, figures, csv))
         return self.folder
 
-    def _write(self, folder: Path, figures: bool) -> None:
+    def _write(self, folder: Path, figures: bool, csv: bool = False) -> None:
         from quad_mj.studies.rows import write_run_files
 
-        write_run_files(folder, self.config, self.log, self.metrics)
+        write_run_files(folder, self.config, self.log, self.metrics, csv=csv)
         if figures:
             from quad_mj.analysis.figures import single_run_figures
 
@@ -216,12 +216,12 @@ class Comparison:
         self.figures = [self.folder / p.name for p in figs]
         return self.folder
 
-    def _write(self, folder: Path, command: str) -> list[Path]:
+    def _write(self, folder: Path, command: str, csv: bool = False) -> list[Path]:
         from quad_mj.analysis.figures import comparison_figures
         from quad_mj.analysis.results import write_text
 
         for n, r in self.results.items():
-            r._write(folder / n, False)
+            r._write(folder / n, False, csv)
         base = next(iter(self.results.values())).config
         md = base.events.mass_drop
         drop = md.drop_time

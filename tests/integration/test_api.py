@@ -62,8 +62,8 @@ def test_import_is_light_and_the_version_comes_from_the_metadata():
 
 
 def test_run_equals_the_cli_run_bit_for_bit(tmp_path):
-    res = quad_mj.run(overrides=SHORT, out=tmp_path / "api")
-    args = ["run", "--quiet", "--out", str(tmp_path / "cli")]
+    res = quad_mj.run(overrides=SHORT, out=tmp_path / "api", csv=True)
+    args = ["run", "--quiet", "--csv", "--out", str(tmp_path / "cli")]
     for k, v in SHORT.items():
         args += ["--set", f"{k}={v}"]
     assert main(args) == 0
@@ -76,6 +76,11 @@ def test_run_equals_the_cli_run_bit_for_bit(tmp_path):
     assert api_files.keys() == cli_files.keys() == {"log.npz", "log.csv", "metrics.json", "config.yaml"}
     for name in ("log.csv", "metrics.json", "config.yaml"):
         assert api_files[name] == cli_files[name], name
+    # without csv: log.npz alone holds the samples, and `quad-mj csv` writes the same log.csv from it later
+    quad_mj.run(overrides=SHORT, out=tmp_path / "plain")
+    assert {p.name for p in (tmp_path / "plain").iterdir()} == {"log.npz", "metrics.json", "config.yaml"}
+    assert main(["csv", str(tmp_path / "plain")]) == 0
+    assert (tmp_path / "plain" / "log.csv").read_bytes() == api_files["log.csv"]
 
 
 def test_overrides_in_every_form_give_the_same_config():
@@ -170,8 +175,8 @@ def test_compare_writes_what_the_cli_writes(tmp_path, monkeypatch):
     # <clone>/.venv/.../pytest/__main__.py; neither report may take pytest's arguments for its own
     monkeypatch.setattr(sys, "argv", [str(tmp_path / "quad-mj/.venv/lib/pytest/__main__.py"), "-q", "--durations=15"])
     over = {**SHORT, "sim.duration": 1.5}
-    cmp = quad_mj.compare(overrides=over, out=tmp_path / "api")
-    args = ["compare", "--quiet", "--out", str(tmp_path / "cli")]
+    cmp = quad_mj.compare(overrides=over, out=tmp_path / "api", csv=True)
+    args = ["compare", "--quiet", "--csv", "--out", str(tmp_path / "cli")]
     for k, v in over.items():
         args += ["--set", f"{k}={v}"]
     assert main(args) == 0
@@ -262,7 +267,7 @@ def test_arguments_of_the_wrong_type_are_one_line_errors_before_anything_flies(t
 
 
 def test_load_run_reads_a_folder_with_only_log_csv_and_its_status(tmp_path):
-    res = quad_mj.run(overrides={"sim.duration": 3.0, "sim.box_max": [50, 50, 0.3]}, out=tmp_path / "d")
+    res = quad_mj.run(overrides={"sim.duration": 3.0, "sim.box_max": [50, 50, 0.3]}, out=tmp_path / "d", csv=True)
     (tmp_path / "d" / "log.npz").unlink()
     back = quad_mj.load_run(tmp_path / "d")
     assert back.status == res.status and back.status.startswith("diverged")
@@ -272,3 +277,23 @@ def test_load_run_reads_a_folder_with_only_log_csv_and_its_status(tmp_path):
         quad_mj.load_run(tmp_path / "d")
     with pytest.raises(quad_mj.QuadMjError, match="no such run folder"):
         quad_mj.load_run(tmp_path / "nope")
+
+
+def test_csv_where_there_is_no_log_is_one_line_exit_2_and_nothing_written(tmp_path, capsys):
+    """``sweep --csv`` needs ``--save-logs`` (the API's sweep too); ``quad-mj csv`` needs run folders,
+    and checks every one before it writes the first log.csv."""
+    sweep = tmp_path / "s.yaml"
+    sweep.write_text("set: {sim.duration: 0.2}\ngrid: {disturbance.scale: [1.0]}\n")
+    out = tmp_path / "out"
+    why = "--csv: the runs' log.csv files are written only with --save-logs"
+    assert main(["sweep", str(sweep), "--out", str(out), "--csv"]) == 2
+    assert capsys.readouterr().err == f"quad-mj: error: {why}\n"
+    with pytest.raises(quad_mj.QuadMjError, match=why):
+        quad_mj.sweep(sweep, out, csv=True)
+    assert not out.exists()
+    quad_mj.run(overrides={"sim.duration": 0.2}, out=tmp_path / "ok")
+    (tmp_path / "empty").mkdir()
+    for bad, why in ((tmp_path / "empty", "not a run folder (no log.npz)"), (tmp_path / "nope", "no such folder")):
+        assert main(["csv", str(tmp_path / "ok"), str(bad)]) == 2
+        assert capsys.readouterr().err == f"quad-mj: error: {bad}: {why}\n"
+    assert not (tmp_path / "ok" / "log.csv").exists()  # the good folder first: still nothing written

@@ -191,7 +191,7 @@ def test_results_keep_thrust_applied_in_npz_and_csv(tmp_path):
     log = Simulation(load_config(None, [("plant.motor_tau", TAU), ("sim.duration", 0.5)])).run()
     cols = csv_columns(log)
     assert "thrust_rotor1" in cols and "thrust_applied_rotor1" in cols
-    save_log(log, tmp_path)
+    save_log(log, tmp_path, csv=True)
     for f in ("log.npz", "log.csv"):
         back = load_log(tmp_path / f)
         np.testing.assert_allclose(back["thrust_applied"], log["thrust_applied"], rtol=1e-12)

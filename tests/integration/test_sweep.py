@@ -280,12 +280,14 @@ def test_save_logs_writes_one_folder_per_run(tmp_path: Path, shared: bool) -> No
     path = write_sweep(tmp_path, {"set": FAST, "grid": {"disturbance.scale": [0.5, 1.0]}})
     ex = LocalExecutor(1)
     ex.shared_filesystem = shared
-    sw.run_sweep(path, tmp_path / "out", save_logs=True, executor=ex)
+    sw.run_sweep(path, tmp_path / "out", save_logs=True, executor=ex, csv=not shared)
     rows = sw.read_results(tmp_path / "out")
     assert len(rows) == 2
     for r in rows:
         d = tmp_path / "out" / "runs" / r["run_id"]
-        assert {p.name for p in d.iterdir()} >= {"log.npz", "log.csv", "metrics.json", "config.yaml"}
+        # log.csv only when asked (asked here where the parent writes the files, not where the workers do)
+        assert {p.name for p in d.iterdir()} == {"log.npz", "metrics.json", "config.yaml"} | (
+            set() if shared else {"log.csv"})
         assert load_log(d)["meta"]["run_id"] == r["run_id"]
         assert json.loads((d / "metrics.json").read_text())["samples"] == r["samples"]
 

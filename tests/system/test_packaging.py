@@ -80,7 +80,7 @@ def test_the_installed_wheels_console_script_runs_with_its_dependencies_resolved
     run = subprocess.run([str(script), "run", "--quiet", "--out", "r", "--set", "sim.duration=0.2"],
                          capture_output=True, text=True, cwd=tmp_path)
     assert run.returncode == 0, run.stderr
-    assert "status: tracked: " in run.stdout and (tmp_path / "r" / "log.csv").is_file()
+    assert "status: tracked: " in run.stdout and (tmp_path / "r" / "log.npz").is_file()
     code = ("import quad_mj, quad_mj.api, quad_mj.jit as j; "
             "print(quad_mj.api.__file__, quad_mj.__version__, j.cache_dir())")
     who = subprocess.run([str(py), "-c", code], capture_output=True, text=True, cwd=tmp_path, check=True).stdout.split()

@@ -28,7 +28,7 @@ from quad_mj.errors import ConfigError, QuadMjError
 from quad_mj.sim.simulation import Simulation
 
 QUAD_MJ = str(Path(sys.executable).parent / "quad-mj")
-RUN_FILES = {"log.npz", "log.csv", "metrics.json", "config.yaml"}
+RUN_FILES = {"log.npz", "metrics.json", "config.yaml"}
 
 
 def _cli(capsys, *argv: str) -> tuple[int, str, str]:

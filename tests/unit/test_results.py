@@ -55,6 +55,7 @@ def assert_same_log(a: dict, b: dict) -> None:
 def test_save_load_round_trip_is_bit_identical(tmp_path: Path) -> None:
     log = make_log()
     save_log(log, tmp_path / "run")
+    assert [p.name for p in (tmp_path / "run").iterdir()] == ["log.npz"]  # log.csv only when asked
     assert_same_log(log, load_log(tmp_path / "run"))
     assert_same_log(log, load_log(tmp_path / "run" / "log.npz"))
 
@@ -65,7 +66,7 @@ def test_round_trip_of_empty_diverged_log_and_dict_meta(tmp_path: Path) -> None:
         for k, v in make_log().items()
     }
     log["status"] = "diverged at t=0.000 s: non-finite state"
-    save_log({**log, "meta": {"seed": 3, "gain": float("nan")}}, tmp_path)
+    save_log({**log, "meta": {"seed": 3, "gain": float("nan")}}, tmp_path, csv=True)
     back = load_log(tmp_path)
     assert back.pop("meta") == {"seed": 3, "gain": None}
     assert_same_log(log, back)
@@ -77,7 +78,7 @@ def test_round_trip_of_empty_diverged_log_and_dict_meta(tmp_path: Path) -> None:
 
 def test_csv_has_one_column_per_component(tmp_path: Path) -> None:
     log = make_log(n=50)
-    save_log(log, tmp_path)
+    save_log(log, tmp_path, csv=True)
     text = (tmp_path / "log.csv").read_text()
     lines = text.splitlines()
     rows = list(csv.reader(lines))  # nothing but the header and the samples
@@ -98,7 +99,7 @@ def test_csv_has_one_column_per_component(tmp_path: Path) -> None:
 
 
 def test_writes_are_atomic_and_leave_no_temp_files(tmp_path: Path) -> None:
-    save_log(make_log(n=20), tmp_path)
+    save_log(make_log(n=20), tmp_path, csv=True)
     write_json(tmp_path / "metrics.json", {"a": float("nan"), "b": np.float64(1.5), "c": [np.inf, 2]})
     write_text(tmp_path / "report.md", "# report\n")
     assert sorted(p.name for p in tmp_path.iterdir()) == ["log.csv", "log.npz", "metrics.json", "report.md"]
@@ -127,7 +128,7 @@ def test_save_log_rejects_mismatched_lengths(tmp_path: Path) -> None:
     log = make_log(n=20)
     log["pos"] = log["pos"][:-1]
     with pytest.raises(QuadMjError, match="pos"):
-        save_log(log, tmp_path)
+        save_log(log, tmp_path, csv=True)
     assert not any(tmp_path.iterdir())
 
 
@@ -193,7 +194,7 @@ def _same_samples(log: dict, back: dict) -> None:
 def test_load_log_reads_the_csv_exactly_and_the_status_from_metrics_json(tmp_path: Path) -> None:
     log = make_log(n=20)
     log["status"] = "diverged at t=1.000 s: left the box"
-    save_log(log, tmp_path)
+    save_log(log, tmp_path, csv=True)
     (tmp_path / "log.npz").unlink()
     write_json(tmp_path / "metrics.json", {"rmse_z": 0.1, "status": log["status"]})
     back = load_log(tmp_path)  # a folder with only log.csv
@@ -203,7 +204,7 @@ def test_load_log_reads_the_csv_exactly_and_the_status_from_metrics_json(tmp_pat
 
 def test_load_log_reads_older_csv_files_with_comment_lines(tmp_path: Path) -> None:
     log = make_log(n=5)
-    save_log(log, tmp_path)
+    save_log(log, tmp_path, csv=True)
     old = tmp_path / "old.csv"  # the format before the status moved out of log.csv
     old.write_text("# status: completed\n# controller: gftsm\n" + (tmp_path / "log.csv").read_text())
     back = load_log(old)
@@ -224,7 +225,7 @@ def test_a_csv_that_is_not_a_log_is_one_error(tmp_path: Path) -> None:
 def test_pandas_reads_log_csv_with_no_options(tmp_path: Path) -> None:
     pd = pytest.importorskip("pandas")
     log = make_log(n=30)
-    save_log(log, tmp_path)
+    save_log(log, tmp_path, csv=True)
     df = pd.read_csv(tmp_path / "log.csv")
     assert df.shape == (30, 31) and list(df.dtypes.unique()) == [np.dtype(float)]
     assert np.allclose(df["pos_y"].to_numpy(), log["pos"][:, 1], rtol=1e-10, atol=0)

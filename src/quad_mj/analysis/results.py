@@ -37,6 +37,7 @@ from quad_mj.workspace import Field
 
 __all__ = [
     "CSV_FILE",
+    "save_csv",
     "LOG_FIELDS",
     "log_docs_table",
     "LOG_FILE",
@@ -238,20 +239,32 @@ def _csv_text(log: Mapping[str, Any], n: int) -> str:
     return buf.getvalue()
 
 
-def save_log(log: Mapping[str, Any], out_dir: Path) -> None:
-    """Write ``out_dir/log.npz`` (exact, all fields) and ``out_dir/log.csv`` atomically.
+def save_log(log: Mapping[str, Any], out_dir: Path, *, csv: bool = False) -> None:
+    """Write ``out_dir/log.npz`` (exact, all fields), and with ``csv`` also ``out_dir/log.csv``
+    (:func:`save_csv`), atomically. ``out_dir`` is created.
 
-    The CSV is a header row and one row per sample (see :func:`csv_columns`), nothing
-    else, so ``pandas.read_csv(path)`` reads it with no options; the run's status and
-    controller are in ``log.npz`` (and in the run folder's ``metrics.json``). ``out_dir``
-    is created.
-    """
+    log.csv is written only when asked: formatting a 20 s flight's 700,000 floats losslessly
+    (``%.17g``) takes about 1.3 s in Python on this project's machines, a third of a warm
+    ``quad-mj run``, while log.npz takes milliseconds and holds the same numbers exactly
+    (``quad-mj csv DIR`` writes the CSV of a saved run later)."""
     out_dir = Path(out_dir)
-    n = _check_shapes(log)
+    _check_shapes(log)
     arrays = _npz_arrays(log)
     # uncompressed: a run's float64 samples shrink by ~4 % compressed, for 15x the time (zlib)
     _atomic_write(out_dir / LOG_FILE, lambda f: np.savez(f, **arrays))
-    write_text(out_dir / CSV_FILE, _csv_text(log, n))
+    if csv:
+        save_csv(log, out_dir)
+
+
+def save_csv(log: Mapping[str, Any], out_dir: Path) -> Path:
+    """Write ``out_dir/log.csv`` atomically and return its path: a header row and one row per sample
+    (see :func:`csv_columns`), every float with 17 significant digits (read back exactly), nothing
+    else, so ``pandas.read_csv(path)`` reads it with no options; the run's status and controller are
+    in ``log.npz`` (and in the run folder's ``metrics.json``)."""
+    n = _check_shapes(log)
+    path = Path(out_dir) / CSV_FILE
+    write_text(path, _csv_text(log, n))
+    return path
 
 
 def _split_columns(cols: list[str]) -> dict[str, list[int]]:

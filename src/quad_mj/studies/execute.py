@@ -38,9 +38,20 @@ class SweepOutcome:
 
 
 
+def check_csv(save_logs: bool, csv: bool) -> None:
+    """Refuse ``--csv`` without ``--save-logs`` (before a sweep plans anything).
+
+    Raises:
+      QuadMjError: csv without save_logs."""
+    if csv and not save_logs:
+        raise QuadMjError("--csv: the runs' log.csv files are written only with --save-logs")
+
+
 def execute(p: Plan, executor: Executor, *, save_logs: bool = False,
-            progress: Callable[[int, int], None] | None = None, batch: int = 1) -> SweepOutcome:
+            progress: Callable[[int, int], None] | None = None, batch: int = 1, csv: bool = False) -> SweepOutcome:
     """Run ``p.todo`` on ``executor``, streaming one row per finished run to ``results.csv``.
+
+    save_logs: also write ``runs/<run_id>/`` (log.npz, metrics.json, config.yaml; with ``csv`` log.csv).
 
     progress: called as ``progress(done, total)`` after every run of this call.
     batch: fly up to this many compatible runs per task as one batched model
@@ -52,19 +63,20 @@ def execute(p: Plan, executor: Executor, *, save_logs: bool = False,
     t0 = time.perf_counter()
     out = p.out
     runs_dir = out / RUNS_DIR
+    check_csv(save_logs, csv)
     if save_logs and runs_dir.exists() and not runs_dir.is_dir():
         raise QuadMjError(f"--save-logs: {runs_dir}: exists and is not a folder")
     out.mkdir(parents=True, exist_ok=True)
     lock = p.lock or _DirLock(out)
     lock.acquire()
     try:
-        return _execute(p, executor, save_logs, progress, t0, batch)
+        return _execute(p, executor, save_logs, progress, t0, batch, csv)
     finally:
         lock.release()
 
 
 def _execute(p: Plan, executor: Executor, save_logs: bool, progress: Callable[[int, int], None] | None,
-             t0: float, batch: int = 1) -> SweepOutcome:
+             t0: float, batch: int = 1, csv_files: bool = False) -> SweepOutcome:
     from quad_mj.analysis.results import write_text
 
     out = p.out
@@ -80,6 +92,7 @@ def _execute(p: Plan, executor: Executor, save_logs: bool, progress: Callable[[i
     shared = getattr(executor, "shared_filesystem", True)
     if save_logs:
         for r in todo:
+            r.log_csv = csv_files
             if shared:
                 r.log_dir = str((out / RUNS_DIR / r.run_id).resolve())
             else:
@@ -149,14 +162,14 @@ def _write_returned_log(out: Path, spec: RunSpec, log: Mapping[str, Any], row: M
     from quad_mj.config import load_config
 
     metrics = {k: row.get(k) for k in METRIC_DOCS}
-    write_run_files(out / RUNS_DIR / spec.run_id, load_config(data=spec.config), log, metrics)
+    write_run_files(out / RUNS_DIR / spec.run_id, load_config(data=spec.config), log, metrics, csv=spec.log_csv)
 
 
 
 
 def run_sweep(sweep: str | Path | SweepSpec, out: str | Path, *, executor: Executor | None = None,
               resume: bool = False, save_logs: bool = False,
-              progress: Callable[[int, int], None] | None = None) -> SweepOutcome:
+              progress: Callable[[int, int], None] | None = None, csv: bool = False) -> SweepOutcome:
     """Load (if a path), plan and execute a sweep; the default executor runs in this process.
 
     Raises:
@@ -168,7 +181,7 @@ def run_sweep(sweep: str | Path | SweepSpec, out: str | Path, *, executor: Execu
     p = plan(spec, out, resume=resume)
     ex = executor or LocalExecutor(workers=1)
     try:
-        return execute(p, ex, save_logs=save_logs, progress=progress)
+        return execute(p, ex, save_logs=save_logs, progress=progress, csv=csv)
     finally:
         if executor is None:
             ex.close()

@@ -99,19 +99,20 @@ def _row(spec: RunSpec, cfg: Any, status: str, metrics: dict[str, Any], log: dic
     if log is not None:
         log["meta"] = {"run_id": spec.run_id, "sample": spec.sample, "varied": spec.varied}
         if spec.log_dir:
-            write_run_files(Path(spec.log_dir), cfg, log, metrics)
+            write_run_files(Path(spec.log_dir), cfg, log, metrics, csv=spec.log_csv)
         if spec.return_log:
             row["_log"] = log
     row["wall_time_s"] = wall
     return row
 
 
-def write_run_files(folder: Path, cfg: Any, log: Mapping[str, Any], metrics: Mapping[str, Any]) -> None:
-    """``folder/`` log.npz, log.csv, metrics.json (the metrics and the run's status), config.yaml
-    (atomic writes)."""
+def write_run_files(folder: Path, cfg: Any, log: Mapping[str, Any], metrics: Mapping[str, Any], *,
+                    csv: bool = False) -> None:
+    """``folder/`` log.npz, metrics.json (the metrics and the run's status), config.yaml, and with
+    ``csv`` log.csv (atomic writes)."""
     from quad_mj.analysis.results import save_log, write_json, write_text
     from quad_mj.config import dump_config
 
-    save_log(log, folder)
+    save_log(log, folder, csv=csv)
     write_json(folder / "metrics.json", {**metrics, "status": str(log.get("status", ""))})
     write_text(folder / "config.yaml", dump_config(cfg, absolute=True))

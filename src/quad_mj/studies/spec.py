@@ -159,7 +159,9 @@ class RunSpec:
     config: dict[str, Any]
     """The resolved config (``Config.to_dict()``)."""
     log_dir: str | None = None
-    """Write log.npz, log.csv, metrics.json, config.yaml here (in the worker)."""
+    """Write log.npz, metrics.json, config.yaml here (in the worker)."""
+    log_csv: bool = False
+    """With ``log_dir``: also log.csv."""
     return_log: bool = False
     """Return the log in the row under ``_log`` (for the parent to write)."""
 
