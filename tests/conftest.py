@@ -78,8 +78,26 @@ def _starts_processes(fn: object, module: object) -> bool:
     return "subprocess." in src or "Popen(" in src or any(f"{n}(" in src for n in starters if n != name)
 
 
+def _schedule_rank(item: pytest.Item) -> int:
+    """Where ``item``'s module goes in the run order: the longest modules first (the two-node Ray
+    cluster, the rest of the system tier, the browser, the integration tier, the unit tier last), so
+    that pytest-xdist's workers, which take one module at a time in this order, end together instead
+    of one of them starting the cluster's two minutes when the other has nothing left. (The browser
+    comes after the other system modules rather than beside the cluster: its software-rendered
+    frames are what a loaded machine slows most.)"""
+    if item.get_closest_marker("ray_cluster"):
+        return 0
+    if item.get_closest_marker("browser"):
+        return 2
+    for rank, tier in ((1, "system"), (3, "integration"), (4, "unit")):
+        if item.get_closest_marker(tier):
+            return rank
+    return 5
+
+
 def pytest_collection_modifyitems(config: pytest.Config, items: list[pytest.Item]) -> None:
-    """The tier marker of each test's folder, and ``subprocess`` for the tests that start processes."""
+    """The tier marker of each test's folder, and ``subprocess`` for the tests that start processes;
+    then the longest modules first (:func:`_schedule_rank`; each module's own order is kept)."""
     for item in items:
         parts = Path(str(item.fspath)).parts
         tier = next((t for t in TIERS if t in parts[-3:-1]), None)
@@ -88,6 +106,12 @@ def pytest_collection_modifyitems(config: pytest.Config, items: list[pytest.Item
         fn = getattr(item, "function", None)
         if fn is not None and _starts_processes(fn, item.module):
             item.add_marker(pytest.mark.subprocess)
+    first = {}  # module -> its rank (the smallest of its tests': a module stays together)
+    for item in items:
+        key = str(item.fspath)
+        first[key] = min(first.get(key, 9), _schedule_rank(item))
+    order = {id(it): i for i, it in enumerate(items)}
+    items.sort(key=lambda it: (first[str(it.fspath)], order[id(it)]))
 
 
 @pytest.fixture(autouse=True)
