@@ -1,5 +1,5 @@
 #!/usr/bin/env bash
-# The fast tests against the declared MINIMUM versions of the dependencies, in a separate venv
+# The unit and integration tiers' fast tests against the declared MINIMUM versions of the dependencies, in a separate venv
 # (./.venv-min): the package is installed from a wheel built here (not editable) with
 # ci/constraints-min.txt, so the lower bounds in pyproject.toml are known to be true.
 #   bash ci/min-versions.sh [extra pytest args]
@@ -21,4 +21,7 @@ assert not bad, "not at the minimum: " + ", ".join(bad)
 print("minimum versions:", ", ".join(p for p in pins if p))
 PY
 # from the root: quad_mj is imported from the installed wheel (the checkout keeps it under src/)
-exec "$VENV/bin/python" -m pytest -q -p no:cacheprovider -n 2 --dist loadfile -m "not slow and not browser and not ray_cluster" "$@"
+# the unit and integration tiers' fast tests: the pieces and how they fly together, at the lowest
+# versions (the system tier, whole processes, installs and the browser, runs at the current ones)
+exec "$VENV/bin/python" -m pytest -q -p no:cacheprovider -n 2 --dist loadfile \
+  -m "(unit or integration) and not slow and not browser and not ray_cluster and not cold_cache" "$@"
