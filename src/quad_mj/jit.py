@@ -164,7 +164,10 @@ if JIT:
             from numba.core.runtime import rtsys
 
             rtsys.initialize(target_context)
-            return self._load_overload(sig, target_context)
+            got = self._load_overload(sig, target_context)
+            if got is None and not _INLINE_PATCHED:  # a miss: numba compiles next
+                _patch_inliner()
+            return got
 
         def save_overload(self, sig: Any, data: Any) -> None:
             """numba's, except that a cache folder that cannot be written (read-only) keeps the
@@ -205,8 +208,20 @@ if JIT:
         icc.InlineWorker.inline_ir = ns["inline_ir"]
         return True
 
-    FAST_INLINE = _one_copy_per_inline()
-    """Whether numba's inliner copies each callee once (:func:`_one_copy_per_inline`)."""
+    FAST_INLINE = False
+    """Whether numba's inliner copies each callee once (:func:`_one_copy_per_inline`): set by the
+    first compile of a quad-mj function in this process (False until then, and where numba's
+    source is not the expected one)."""
+    _INLINE_PATCHED = False
+
+    def _patch_inliner() -> None:
+        """:func:`_one_copy_per_inline`, once per process, before quad-mj's first compile (a cache miss):
+        a warm run, which only loads machine code, skips importing numba's inliner and reading its
+        source (about 0.1 s of every warm start)."""
+        global FAST_INLINE, _INLINE_PATCHED
+        if not _INLINE_PATCHED:
+            _INLINE_PATCHED = True
+            FAST_INLINE = _one_copy_per_inline()
 
     def njit(fn: F | None = None, *, inline: bool = False) -> Any:
         """Compile ``fn`` in nopython mode (GIL released), cached in quad-mj's own folder.

@@ -24,11 +24,13 @@ _PROBE = textwrap.dedent(
     from quad_mj import jit
     from quad_mj.controllers.sliding import sig  # a quad-mj kernel: compiled and cached on first call
     import userlib
+    before = jit.FAST_INLINE
     sig(-0.5, 0.5)
     userlib.twice(2.0)
     quad_mj_files = sorted(str(p) for p in __import__("pathlib").Path(jit.cache_dir()).rglob("*.nbi"))
     print(json.dumps({"env": os.environ.get("NUMBA_CACHE_DIR"), "config": numba.config.CACHE_DIR,
-                      "quad_mj_dir": jit.cache_dir(), "quad_mj_files": quad_mj_files}))
+                      "quad_mj_dir": jit.cache_dir(), "quad_mj_files": quad_mj_files,
+                      "inline": [before, jit.FAST_INLINE]}))
     """
 )
 
@@ -52,6 +54,8 @@ def test_other_numba_code_caches_where_numba_puts_it(tmp_path: Path) -> None:
     assert not any("userlib" in f for f in r["quad_mj_files"]), "user function cached in quad-mj's folder"
     assert r["quad_mj_dir"].startswith(str(tmp_path / "qm"))
     assert any(Path(f).name.startswith("sliding.sig-") for f in r["quad_mj_files"]), "quad-mj kernel not cached"
+    # numba's inliner is made to copy each callee once by quad-mj's first compile, not on import
+    assert r["inline"] == [False, True]
 
 
 @pytest.mark.cold_cache
