@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import os
 import re
+import shutil
 import subprocess
 import sys
 import sysconfig
@@ -19,12 +20,32 @@ pytestmark = pytest.mark.slow  # builds or starts whole processes (README 'Tests
 ROOT = Path(__file__).resolve().parents[2]
 
 
+def _sources(root: Path, dest: Path) -> Path:
+    """A copy of the checkout's tracked files (what a clean clone builds from): a build in the
+    checkout itself would leave, and later reuse, setuptools' ``build/`` folder there, whose stale
+    files (a module since moved) a wheel would carry."""
+    try:
+        files = subprocess.run(["git", "-C", str(root), "ls-files", "-z", "--cached", "--others", "--exclude-standard"],
+                               capture_output=True, check=True).stdout.decode().split("\0")
+    except (OSError, subprocess.CalledProcessError):  # not a git checkout: everything but the usual products
+        junk = shutil.ignore_patterns(".git", ".venv*", "build", "dist", "__pycache__", "*.egg-info", "runs")
+        shutil.copytree(root, dest, ignore=junk, dirs_exist_ok=True)
+        return dest
+    for rel in filter(None, files):
+        src = root / rel
+        if src.is_file():
+            (dest / rel).parent.mkdir(parents=True, exist_ok=True)
+            shutil.copy2(src, dest / rel)
+    return dest
+
+
 @pytest.fixture(scope="module")
 def build(tmp_path_factory) -> tuple[Path, str]:
     """(the wheel, the build's verbose output)."""
     out = tmp_path_factory.mktemp("wheel")
+    src = _sources(ROOT, tmp_path_factory.mktemp("src"))
     env = {k: v for k, v in os.environ.items() if k != "PYTHONDONTWRITEBYTECODE"}  # else a distutils notice
-    r = subprocess.run([sys.executable, "-m", "pip", "wheel", "--no-deps", "-v", "-w", str(out), str(ROOT)],
+    r = subprocess.run([sys.executable, "-m", "pip", "wheel", "--no-deps", "-v", "-w", str(out), str(src)],
                        capture_output=True, text=True, env=env)
     if r.returncode != 0:
         pytest.fail(f"pip wheel failed: {r.stderr[-2000:]}")
