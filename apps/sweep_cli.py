@@ -36,7 +36,9 @@ def add_commands(sub: argparse._SubParsersAction) -> None:
     s.add_argument("--executor", choices=("local", "ray"), default="local",
                    help="local processes (default) or Ray (pip install 'quad-mj[ray]')")
     s.add_argument("--address", metavar="ADDR", help="Ray cluster to connect to (default: start a local instance)")
-    s.add_argument("--workers", type=int, metavar="N", help="parallel runs, 1..4096 (default: the number of CPUs)")
+    s.add_argument("--workers", type=int, metavar="N",
+                   help="parallel runs, 1..4096 (default: the number of CPUs; a sweep of under 250,000 physics "
+                        "steps in all flies in this process)")
     s.add_argument("--batch", type=int, default=1, metavar="G",
                    help="fly up to G compatible runs per task in one batched model (same results; default 1)")
     s.add_argument("--save-logs", action="store_true",
@@ -129,7 +131,7 @@ def cmd_sweep(args: argparse.Namespace) -> int:
                 p.lock.release()
             raise
     collapsed = spec.n_combinations - len(p.runs)
-    ex = make_executor(args.executor, workers=args.workers, address=args.address)
+    ex = make_executor(args.executor, workers=args.workers, address=args.address, runs=p.todo)
     where = f"ray ({args.address or 'local instance'})" if args.executor == "ray" else "local"
     print(f"sweep {spec.source}: {len(p.runs)} runs"
           + (f" ({collapsed} duplicate draws collapsed)" if collapsed else "")

@@ -382,7 +382,7 @@ def sweep(spec: str | os.PathLike[str] | Mapping[str, Any] | SweepSpec, out: str
         p = plan(s, folder, resume=resume, force=force)
         if isinstance(executor, str):
             try:
-                ex, own = make_executor(executor, workers=workers, address=address), True
+                ex, own = make_executor(executor, workers=workers, address=address, runs=p.todo), True
             except BaseException:
                 if p.lock is not None:
                     p.lock.release()

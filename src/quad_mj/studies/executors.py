@@ -27,7 +27,7 @@ import functools
 import multiprocessing
 import os
 import signal
-from collections.abc import Callable, Iterable, Iterator
+from collections.abc import Callable, Iterable, Iterator, Sequence
 from concurrent.futures.process import BrokenProcessPool
 from typing import Any, Protocol, TypeVar
 
@@ -312,8 +312,29 @@ class RayExecutor:
             self._started = False
 
 
-def make_executor(kind: str = "local", *, workers: int | None = None, address: str | None = None) -> Executor:
-    """``local`` or ``ray`` (see the classes).
+SMALL_SWEEP_STEPS = 250_000
+"""Physics steps in all (runs x duration x physics rate) under which a local sweep given no
+``--workers`` flies in its own process: starting worker processes (each imports quad-mj and numba,
+about 2 s on this project's 2-core machines) takes longer than flying that many steps here
+(about 15 us a step: 250,000 are under 4 s, of which two workers would save at most half)."""
+
+
+def local_workers(runs: Sequence[Any] | None, workers: int | None) -> int | None:
+    """``workers`` for a local sweep of ``runs`` (RunSpecs): as given; when not given, 1 (this
+    process) for a sweep under :data:`SMALL_SWEEP_STEPS` physics steps, else None (one per CPU)."""
+    if workers is not None or runs is None:
+        return workers
+    steps = 0.0
+    for r in runs:
+        sim = r.config.get("sim", {})
+        steps += float(sim.get("duration", 0.0)) * float(sim.get("physics_hz", 0.0))
+    return 1 if steps < SMALL_SWEEP_STEPS else None
+
+
+def make_executor(kind: str = "local", *, workers: int | None = None, address: str | None = None,
+                  runs: Sequence[Any] | None = None) -> Executor:
+    """``local`` or ``ray`` (see the classes). ``runs``: the RunSpecs a local executor given no
+    ``workers`` will fly (:func:`local_workers`: a small sweep flies in this process).
 
     Raises:
       QuadMjError: unknown kind, ``address`` with local, ray missing, ``workers`` not in 1..MAX_WORKERS.
@@ -322,7 +343,7 @@ def make_executor(kind: str = "local", *, workers: int | None = None, address: s
     if kind == "local":
         if address is not None:
             raise QuadMjError("--address: only with --executor ray")
-        return LocalExecutor(workers)
+        return LocalExecutor(local_workers(runs, workers))
     if kind == "ray":
         return RayExecutor(address, workers)
     raise QuadMjError(f"--executor: unknown executor '{kind}' (local, ray)")

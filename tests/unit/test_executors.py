@@ -1,0 +1,29 @@
+"""How a local sweep picks its worker processes (quad_mj.studies.executors)."""
+
+from __future__ import annotations
+
+from types import SimpleNamespace
+
+from quad_mj.studies.executors import SMALL_SWEEP_STEPS, local_workers, make_executor
+
+
+def _runs(n: int, duration: float, hz: float = 1000.0) -> list[SimpleNamespace]:
+    return [SimpleNamespace(config={"sim": {"duration": duration, "physics_hz": hz}}) for _ in range(n)]
+
+
+def test_a_small_sweep_without_workers_flies_in_this_process() -> None:
+    """Two 1 s flights are 2,000 steps: a worker pool would start slower than they fly."""
+    assert local_workers(_runs(2, 1.0), None) == 1
+    ex = make_executor("local", runs=_runs(2, 1.0))
+    assert ex.workers == 1
+
+
+def test_a_large_sweep_without_workers_takes_every_cpu_and_workers_given_are_kept() -> None:
+    big = _runs(200, 20.0)  # the Monte Carlo: 4,000,000 steps
+    assert 200 * 20.0 * 1000.0 > SMALL_SWEEP_STEPS
+    assert local_workers(big, None) is None  # LocalExecutor: one per CPU
+    assert local_workers(_runs(2, 1.0), 2) == 2 and local_workers(big, 1) == 1
+    assert local_workers(None, None) is None  # runs unknown: as before
+    # the boundary: 12 paper flights (240,000 steps) fly here, 13 (260,000) in a pool
+    assert local_workers(_runs(12, 20.0), None) == 1
+    assert local_workers(_runs(13, 20.0), None) is None
