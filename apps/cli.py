@@ -452,6 +452,28 @@ def _capped(msg: str, limit: int = 1000) -> str:
         f"{msg[-200:]}"
 
 
+def _signal_in(e: BaseException) -> KeyboardInterrupt | None:
+    """The SIGTERM (:class:`Terminated`) or Ctrl-C behind ``e`` (its causes and contexts), if any."""
+    seen: set[int] = set()
+    cur: BaseException | None = e
+    while cur is not None and id(cur) not in seen:
+        if isinstance(cur, KeyboardInterrupt):
+            return cur
+        seen.add(id(cur))
+        cur = cur.__cause__ or cur.__context__
+    return None
+
+
+def _interrupted(e: KeyboardInterrupt) -> int:
+    """The one line and exit code of a SIGTERM (143) or a Ctrl-C (130)."""
+    note = f": {e.args[0]}" if e.args else ""
+    if isinstance(e, Terminated):
+        print(f"quad-mj: terminated (SIGTERM){note}", file=sys.stderr)
+        return 128 + signal.SIGTERM
+    print(f"quad-mj: interrupted{note}", file=sys.stderr)
+    return 130
+
+
 def main(argv: list[str] | None = None) -> int:
     """The ``quad-mj`` command; returns the exit code (SIGTERM: 143, Ctrl-C: 130, one line each)."""
     args = _parser().parse_args(argv)
@@ -481,12 +503,13 @@ def main(argv: list[str] | None = None) -> int:
         where = f"{e.filename}: " if e.filename else ""
         print(f"quad-mj: error: {where}{e.strerror or e}", file=sys.stderr)
         return 2
-    except Terminated as e:
-        print(f"quad-mj: terminated (SIGTERM){': ' if e.args else ''}{e.args[0] if e.args else ''}", file=sys.stderr)
-        return 128 + signal.SIGTERM
-    except KeyboardInterrupt as e:
-        print(f"quad-mj: interrupted{': ' if e.args else ''}{e.args[0] if e.args else ''}", file=sys.stderr)
-        return 130
+    except (Terminated, KeyboardInterrupt) as e:
+        return _interrupted(e)
+    except ImportError as e:  # a signal while an extension module initialised (mujoco): it raises ImportError
+        stop = _signal_in(e)
+        if stop is None:
+            raise
+        return _interrupted(stop)
     finally:
         if prev is not None:
             signal.signal(signal.SIGTERM, prev)

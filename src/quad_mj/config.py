@@ -14,6 +14,7 @@ import dataclasses
 import functools
 import math
 import re
+import stat
 from pathlib import Path
 from typing import Any, Literal
 
@@ -437,9 +438,13 @@ def read_yaml(path: Path) -> dict[str, Any]:
     """A YAML mapping from ``path``.
 
     Raises:
-      ConfigError: unreadable, not YAML, or not a mapping (names the file).
+      ConfigError: not a regular file (a FIFO would block the read), unreadable, not YAML, or not a
+        mapping (names the file).
     """
     try:
+        if not stat.S_ISREG(path.stat().st_mode):
+            what = "a folder" if path.is_dir() else "a FIFO" if path.is_fifo() else "not a regular file"
+            raise ConfigError(f"{path}: is {what}, not a YAML file")
         raw = path.read_bytes()
     except OSError as e:
         raise ConfigError(f"{path}: cannot read: {e.strerror}") from None

@@ -297,3 +297,26 @@ def test_csv_where_there_is_no_log_is_one_line_exit_2_and_nothing_written(tmp_pa
         assert main(["csv", str(tmp_path / "ok"), str(bad)]) == 2
         assert capsys.readouterr().err == f"quad-mj: error: {bad}: {why}\n"
     assert not (tmp_path / "ok" / "log.csv").exists()  # the good folder first: still nothing written
+
+
+def test_a_signal_while_an_extension_module_initialises_is_its_one_line(monkeypatch, capsys):
+    """SIGTERM (or Ctrl-C) landing inside ``import mujoco`` surfaces as an ImportError raised from it:
+    still the signal's one line and exit code (143, 130), no traceback; another ImportError is not."""
+    from quad_mj.apps import cli
+
+    def stopped_import(stop: BaseException):
+        def fn(args):
+            try:
+                raise stop
+            except BaseException as inner:
+                raise ImportError("initialization failed") from inner
+        return fn
+
+    for stop, code, line in ((cli.Terminated(), 143, "quad-mj: terminated (SIGTERM)\n"),
+                             (KeyboardInterrupt(), 130, "quad-mj: interrupted\n")):
+        monkeypatch.setattr(cli, "cmd_models", stopped_import(stop))
+        assert cli.main(["models"]) == code
+        assert capsys.readouterr().err == line
+    monkeypatch.setattr(cli, "cmd_models", stopped_import(ValueError("not a signal")))
+    with pytest.raises(ImportError, match="initialization failed"):
+        cli.main(["models"])

@@ -253,12 +253,18 @@ def test_a_motor_that_never_responds_is_refused(write_mjcf):
         _load(p)
 
 
-@pytest.mark.parametrize("where", ["mesh", "include"])
+@pytest.mark.parametrize("where", ["mesh", "include", "cube texture"])
 def test_a_fifo_the_model_names_is_refused_not_read(tmp_path, where):
-    # a FIFO as a mesh (or an included file) blocked MuJoCo's read for ever: inspect and run hung
+    # a FIFO as a mesh, an included file or a cube texture's face blocked MuJoCo's read for ever:
+    # inspect and run hung
     os.mkfifo(tmp_path / "fifo.stl")
     if where == "mesh":
         asset = '<asset><mesh name="m" file="fifo.stl"/></asset>\n  <worldbody>'
+        text = quad_mjcf().replace("<worldbody>", asset, 1)
+    elif where == "cube texture":
+        asset = ('<asset><texture name="sky" type="skybox" fileright="fifo.stl" fileleft="fifo.stl" '
+                 'fileup="fifo.stl" filedown="fifo.stl" filefront="fifo.stl" fileback="fifo.stl"/></asset>\n'
+                 '  <worldbody>')
         text = quad_mjcf().replace("<worldbody>", asset, 1)
     else:
         text = quad_mjcf().replace("<worldbody>", '<include file="fifo.stl"/>\n  <worldbody>', 1)
@@ -267,5 +273,5 @@ def test_a_fifo_the_model_names_is_refused_not_read(tmp_path, where):
                          capture_output=True, text=True, timeout=120)
     assert out.returncode == 2, out.stderr
     assert out.stderr.strip().splitlines() == [
-        f"quad-mj: error: {tmp_path / 'model.xml'}: {'asset' if where == 'mesh' else 'included'} file "
+        f"quad-mj: error: {tmp_path / 'model.xml'}: {'included' if where == 'include' else 'asset'} file "
         f"{tmp_path / 'fifo.stl'} is a FIFO; MJCF files and the assets they name must be regular files"]

@@ -208,7 +208,9 @@ def test_a_baseline_with_other_columns_compares_the_metrics_it_shares():
     base = {"r0": {"run_id": "r0", "sigma": 0.5, "rmse_z": 0.01, "some_old_column": 3.0}}
     now = {"r0": {"run_id": "r0", "sigma": 0.5, "rmse_z": 0.01, "rmse_x": 0.002}}
     rep = compare_rows(now, base)
-    assert rep.ok and [d.metric for d in rep.deltas] == ["rmse_z"]
+    # the shared metric is compared; the one the baseline lacks is named as extra, not a regression
+    assert rep.ok and sorted((d.metric, d.verdict) for d in rep.deltas) == [("rmse_x", "extra"), ("rmse_z", "same")]
+    assert "| r0 | rmse_x |  | 0.002 m |  | extra |" in rep.table()
 
 
 def test_mann_whitney_finds_a_shifted_distribution_and_not_a_permuted_one():
@@ -302,6 +304,7 @@ def test_a_flight_whose_verdict_got_worse_is_a_regression_and_words_are_not_chec
     base = {"r": {"verdict": "tracked", "verdict_text": "tracked: ...", "rmse_z": 0.01}}
     rep = compare_rows({"r": {"verdict": "lost", "verdict_text": "lost at t = 3 s", "rmse_z": 0.01}}, base)
     assert not rep.ok and rep.lines() == ["baseline: r: the flight's verdict worse: tracked -> lost"]
+    assert "| r | verdict | tracked | lost |  | worse |" in rep.table()  # the words, not 'undefined'
     assert compare_rows({"r": dict(base["r"])}, base).ok
     for word in ("verdict < 1", "lost_at > 5 s"):
         with pytest.raises(ConfigError, match="unknown metric"):

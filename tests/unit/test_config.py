@@ -288,3 +288,24 @@ def test_a_controller_module_that_exits_at_import_is_exit_2_naming_the_key(tmp_p
     err = capsys.readouterr().err
     assert err == f"quad-mj: error: --set: controller.module: cannot import '{mod}': {why} (the module exited)\n"
     assert not (tmp_path / "r").exists()
+
+
+def test_a_fifo_given_as_a_config_or_a_sweep_file_is_refused_not_read(tmp_path) -> None:
+    """A FIFO would block the read for ever (``quad-mj sweep FIFO`` hung; ``run`` refused it already):
+    one line naming it, exit 2, nothing written."""
+    import os
+    import subprocess
+    import sys
+
+    from quad_mj.config import read_yaml
+
+    fifo = tmp_path / "spec.yaml"
+    os.mkfifo(fifo)
+    with pytest.raises(ConfigError, match=re.escape(f"{fifo}: is a FIFO, not a YAML file")):
+        read_yaml(fifo)
+    with pytest.raises(ConfigError, match="is a folder, not a YAML file"):
+        read_yaml(tmp_path)
+    out = subprocess.run([sys.executable, "-m", "quad_mj.apps.cli", "sweep", str(fifo), "--out", str(tmp_path / "o")],
+                         capture_output=True, text=True, timeout=120)
+    assert out.returncode == 2 and out.stderr == f"quad-mj: error: {fifo}: is a FIFO, not a YAML file\n"
+    assert not (tmp_path / "o").exists()

@@ -411,12 +411,35 @@ def test_min_snap_through_2500_waypoints_is_solved_on_the_band() -> None:
     np.testing.assert_allclose(ref.sample_array(inner - 1e-9), ref.sample_array(inner + 1e-9), atol=1e-6)
 
 
+def test_a_run_solves_its_waypoint_spline_once(monkeypatch: pytest.MonkeyPatch) -> None:
+    """The config's checks and the flight build the reference several times: one solve (a 2,500-point
+    min_snap solve takes seconds), and every build gets the same coefficients, its own copy."""
+    import quad_mj.references.waypoints as R
+    from quad_mj.config import load_config
+    from quad_mj.sim.simulation import Simulation
+
+    solves = []
+    real = R._solve_spline
+    monkeypatch.setattr(R, "_SPLINES", {})
+    monkeypatch.setattr(R, "_solve_spline", lambda *a: solves.append(1) or real(*a))
+    pts = [[0, 0, 1, 0], [1, 0, 1.2, 0.3], [1, 1, 1.4, 0.6], [0, 1, 1.2, 0.3], [0, 0, 1, 0]]
+    cfg = load_config(overrides=["trajectory.kind=waypoints", f"trajectory.waypoints.points={pts}",
+                                 "trajectory.waypoints.method=min_snap", "sim.duration=0.2",
+                                 "events.mass_drop.enabled=false"])
+    Simulation(cfg).run()
+    assert len(solves) == 1
+    a, b = _waypoints("min_snap", UNEVEN_POINTS, UNEVEN_TIMES), _waypoints("min_snap", UNEVEN_POINTS, UNEVEN_TIMES)
+    assert np.array_equal(a.sample_array(TIMES), b.sample_array(TIMES))
+    assert len(solves) == 2  # the second build of the same knots was not solved again
+
+
 @pytest.mark.parametrize("method", ["min_jerk", "min_snap"])
 def test_the_banded_solve_gives_the_dense_solve_s_spline(method: str, monkeypatch: pytest.MonkeyPatch) -> None:
     import quad_mj.references.waypoints as R  # where the splines are solved
 
     dense = _waypoints(method, UNEVEN_POINTS, UNEVEN_TIMES)
     monkeypatch.setattr(R, "_DENSE_MAX", 0)
+    monkeypatch.setattr(R, "_SPLINES", {})  # solved again, not the dense solve remembered
     banded = _waypoints(method, UNEVEN_POINTS, UNEVEN_TIMES)
     t = np.linspace(-0.5, 7.5, 801)
     np.testing.assert_allclose(banded.sample_array(t), dense.sample_array(t), rtol=1e-9, atol=1e-10)

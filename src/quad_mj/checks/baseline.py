@@ -107,6 +107,8 @@ class Delta:
     now: float | None
     verdict: str  # same | better | worse | changed | missing | extra
     note: str = ""
+    words: tuple[str, str] | None = None
+    """For a metric that is a word (the flight's verdict): (baseline, now)."""
 
     @property
     def regression(self) -> bool:
@@ -169,8 +171,11 @@ class BaselineReport:
         out = ["| row | metric | baseline | now | change | verdict |", "| --- | --- | ---: | ---: | ---: | --- |"]
         for d in rows:
             u = units.get(d.metric, "-")
-            base = "" if d.metric == "*" else format_value(d.base, u)
-            now = "" if d.metric == "*" else format_value(d.now, u)
+            if d.words is not None:
+                base, now = d.words
+            else:
+                base = "" if d.metric == "*" or d.base is None else format_value(d.base, u)
+                now = "" if d.metric == "*" or d.now is None else format_value(d.now, u)
             out.append(f"| {d.row} | {d.metric} | {base} | {now} | {d.change()} | {d.verdict} |")
         counts = ", ".join(f"{n} {v}" for v, n in sorted(self.counts().items()))
         return "\n".join(out) + f"\n\nAgainst `{self.source}`: {counts or 'nothing compared'}.\n"
@@ -257,7 +262,7 @@ def _verdict_delta(row: str, base: str, now: str) -> Delta:
     """The flight's verdict against the baseline's: tracked < lost < diverged (worse is a regression)."""
     b, n = _RANK.get(base), _RANK.get(now)
     verdict = "same" if base == now else ("worse" if b is None or n is None or n > b else "better")
-    return Delta(row, "verdict", None, None, verdict, f"{base} -> {now}" if base != now else "")
+    return Delta(row, "verdict", None, None, verdict, f"{base} -> {now}" if base != now else "", (base, now))
 
 
 def compare_rows(now: Mapping[str, Mapping[str, Any]], base: Mapping[str, Mapping[str, Any]], *,
@@ -288,6 +293,8 @@ def compare_rows(now: Mapping[str, Mapping[str, Any]], base: Mapping[str, Mappin
             rep.deltas.append(_verdict_delta(name, brow["verdict"], nrow["verdict"]))
         for m in metrics:
             if m not in brow:
+                if m in nrow:  # a metric this run has and the baseline had not (an older version's)
+                    rep.deltas.append(Delta(name, m, None, number(nrow[m]), "extra", "metric not in the baseline"))
                 continue
             if m not in nrow:
                 rep.deltas.append(Delta(name, m, number(brow[m]), None, "missing", "metric not produced"))

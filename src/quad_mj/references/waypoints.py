@@ -45,7 +45,23 @@ _DENSE_MAX = 1600
 always were (the same bits); larger ones by :func:`_solve_banded`, in time linear in the size."""
 
 
+_SPLINES: dict[tuple[bytes, bytes, tuple[int, ...], int], np.ndarray] = {}
+"""The last few splines solved, by their knots: a run builds its reference a few times (the config's
+checks, the flight's lanes), and a 2,500-point min_snap solve takes seconds."""
+
+
 def _spline_coefficients(durations: np.ndarray, values: np.ndarray, n: int) -> np.ndarray:
+    """:func:`_solve_spline`, once per knots and values in a process (a copy of the stored result)."""
+    d, v = np.ascontiguousarray(durations, float), np.ascontiguousarray(values, float)
+    key = (d.tobytes(), v.tobytes(), v.shape, n)
+    if key not in _SPLINES:
+        if len(_SPLINES) >= 8:
+            _SPLINES.pop(next(iter(_SPLINES)))
+        _SPLINES[key] = _solve_spline(d, v, n)
+    return _SPLINES[key].copy()
+
+
+def _solve_spline(durations: np.ndarray, values: np.ndarray, n: int) -> np.ndarray:
     """Coefficients (M, n, D) in normalized time s in [0, 1] of the piecewise polynomial of
     n coefficients through values (M + 1, D): continuous through derivative n - 2 at
     interior knots, derivatives 1 .. (n - 2) / 2 zero at both ends.

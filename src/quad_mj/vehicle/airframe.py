@@ -213,7 +213,9 @@ def set_motor_dynamics(spec: mujoco.MjSpec, tau: float, dyntype: str = "filterex
         a.dynprm[0] = tau
 
 
-_FILE_ATTR = re.compile(rb"""\b(file|meshdir|texturedir|assetdir)\s*=\s*(?:"([^"]*)"|'([^']*)')""")
+# file=, and a cube or skybox texture's six faces (fileright= ... fileback=); the folders they are under
+_FILE_ATTR = re.compile(
+    rb"""\b(file(?:right|left|up|down|front|back)?|meshdir|texturedir|assetdir)\s*=\s*(?:"([^"]*)"|'([^']*)')""")
 _INCLUDE = re.compile(rb"""<\s*include\b[^>]*?\bfile\s*=\s*(?:"([^"]*)"|'([^']*)')""")
 
 
@@ -258,7 +260,7 @@ def check_named_files(path: Path) -> None:
             todo.append(top.parent / os.fsdecode(m.group(1) if m.group(1) is not None else m.group(2)))
         for m in _FILE_ATTR.finditer(text):
             val = m.group(2) if m.group(2) is not None else m.group(3)
-            (files if m.group(1) == b"file" else dirs).append(val)
+            (files if m.group(1).startswith(b"file") else dirs).append(val)
     bases = [top.parent] + [top.parent / os.fsdecode(d) for d in dirs]
     for f in files:
         name = os.fsdecode(f)
