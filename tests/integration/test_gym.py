@@ -140,7 +140,9 @@ def test_vector_env_equals_single_envs_step_for_step():
 # second below the bound (recover: SE(3) has no integral action, so the 30 % drop leaves it a
 # steady offset of about 0.2 m; docs/gym.md)
 _SUCCESS = {"hover": 0.05, "track": 0.05, "recover": 0.25}
-_SHORT = {"hover": {"duration": 3.0}, "track": {"duration": 5.0}, "recover": {"duration": 4.0}}
+# episodes as short as the check allows: a second to settle (hover, track) before the last second
+# that is judged; recover's drop is drawn in 1..3 s, so it needs the full 4 s
+_SHORT = {"hover": {"duration": 2.0}, "track": {"duration": 3.0}, "recover": {"duration": 4.0}}
 
 
 def _fly(env, policy, seed=0):
@@ -567,7 +569,7 @@ def test_user_mjcf_airframes_fly(name):
     """Any MJCF airframe by path: the pid expert holds each bundled one through the rate loop."""
     from quad_mj.paths import bundled_models
 
-    env = qg.QuadEnv("hover", "thrust_rates", model=bundled_models()[name], duration=3.0)
+    env = qg.QuadEnv("hover", "thrust_rates", model=bundled_models()[name], duration=2.0)  # settled within 1 s
     assert env.airframe.source.endswith(f"{name}/scene.xml")
     _, terminated, errs, _ = _fly(env, qg.expert("pid", env), seed=0)
     assert not terminated and errs[-1000:].mean() < _SUCCESS["hover"]
