@@ -190,7 +190,10 @@ def test_run_exits_1_on_a_lost_flight_with_the_verdict_as_its_status_line(tmp_pa
 
 
 @pytest.mark.slow
-def test_compare_in_strong_wind_exits_1_and_its_report_gives_each_verdict(tmp_path, capsys):
+def test_compare_in_strong_wind_exits_1_and_its_report_gives_each_verdict(tmp_path, capsys, monkeypatch):
+    from quad_mj.analysis import figures
+
+    monkeypatch.setattr(figures, "comparison_figures", lambda *a, **kw: [])  # not looked at here (test_compare.py)
     sets = [x for k, v in {**WIND30, "sim.duration": 4.0}.items() for x in ("--set", f"{k}={v}")]
     out = tmp_path / "c"
     assert main(["compare", "--quiet", "--out", str(out), *sets]) == 1
