@@ -36,11 +36,10 @@ def test_comparison_figures_draw_one_line_per_controller(tmp_path: Path, monkeyp
     from quad_mj.analysis import figures
 
     seen: dict[str, list[str]] = {}
-    real = figures._stacked
 
-    def spy(path, title, ylabels, lines, *a, **kw):
+    def spy(path, title, ylabels, lines, *a, **kw):  # records the series; drawing them is not what is checked
         seen[Path(path).name] = [ln[0] for ln in lines]
-        return real(path, title, ylabels, lines, *a, **kw)
+        return Path(path)
 
     monkeypatch.setattr(figures, "_stacked", spy)
     assert main(["compare", "--controllers", "pid,se3,gftsm", "--out", str(tmp_path / "c"), *SHORT]) == 0
