@@ -5,9 +5,8 @@ from __future__ import annotations
 
 import math
 import shutil
-import subprocess
-import sys
 from pathlib import Path
+from types import SimpleNamespace
 
 import mujoco
 import numpy as np
@@ -87,23 +86,28 @@ def test_the_airframe_reports_the_time_constant_of_each_actuator(tmp_path, dynty
     assert sim.model.na == 4  # one activation per motor, from the config key on an ideal airframe
 
 
-def _cli(*args: str) -> subprocess.CompletedProcess:
-    return subprocess.run([sys.executable, "-m", "quad_mj.apps.cli", *args], capture_output=True, text=True)
+def _cli(capsys: pytest.CaptureFixture[str], *args: str) -> SimpleNamespace:
+    """``quad-mj ARGS`` through the CLI's main in this process: its exit code and output."""
+    from quad_mj.apps.cli import main
+
+    rc = main(list(args))
+    out, err = capsys.readouterr()
+    return SimpleNamespace(returncode=rc, stdout=out, stderr=err)
 
 
 @pytest.mark.slow
-def test_inspect_prints_the_time_constants(tmp_path):
+def test_inspect_prints_the_time_constants(tmp_path, capsys):
     path = _mjcf_with(tmp_path, f'dyntype="filterexact" dynprm="{TAU}"')
-    r = _cli("inspect", str(path))
+    r = _cli(capsys, "inspect", str(path))
     assert r.returncode == 0, r.stderr
     line = next(ln for ln in r.stdout.splitlines() if ln.startswith("motor tau"))
     assert line.count("0.02") == 4 and "filterexact" in line
-    r = _cli("inspect", "paper_quad", "--motor-tau", "0.035", "--motor-dyntype", "filter")
+    r = _cli(capsys, "inspect", "paper_quad", "--motor-tau", "0.035", "--motor-dyntype", "filter")
     line = next(ln for ln in r.stdout.splitlines() if ln.startswith("motor tau"))
     assert line.count("0.035") == 4 and "filter" in line
-    r = _cli("inspect", "paper_quad")
+    r = _cli(capsys, "inspect", "paper_quad")
     assert "motor tau  0 s: ideal" in r.stdout
-    r = _cli("inspect", "paper_quad", "--motor-tau", "-1")
+    r = _cli(capsys, "inspect", "paper_quad", "--motor-tau", "-1")
     assert r.returncode == 2 and r.stderr.strip().count("\n") == 0 and "--motor-tau" in r.stderr
 
 
@@ -125,8 +129,9 @@ def test_filter_at_the_timestep_and_filterexact_below_it_are_accepted():
     assert Simulation(load_config(None, [("plant.motor_tau", 1e-4)])).model.na == 4
 
 
-def test_a_bad_key_on_the_command_line_exits_2_with_one_line():
-    r = _cli("run", "--quiet", "--set", "plant.motor_tau=-1")
+def test_a_bad_key_on_the_command_line_exits_2_with_one_line(tmp_path, monkeypatch, capsys):
+    monkeypatch.chdir(tmp_path)  # a run that wrongly went ahead writes there
+    r = _cli(capsys, "run", "--quiet", "--set", "plant.motor_tau=-1")
     assert r.returncode == 2 and "plant.motor_tau" in r.stderr and r.stderr.strip().count("\n") == 0
     assert "Traceback" not in r.stderr
 
