@@ -462,11 +462,15 @@ def test_a_sweep_grid_with_non_finite_values_is_refused_before_the_first_run(tmp
                                            (["--host", "no-such-host.invalid"], "--host no-such-host.invalid: cannot "
                                                                                 "resolve this name"),
                                            (["--model", "nosuch.xml"], "model.path: 'nosuch.xml'")])
-def test_bad_viewer_arguments_fail_before_the_server_starts(tmp_path, args, message):
-    p = subprocess.run([QUAD_MJ, "view", *args], cwd=tmp_path, capture_output=True, text=True, timeout=60)
-    assert p.returncode == 2
-    assert p.stdout == ""  # no banner: no server was started
-    _one_error_line(p.stderr, message)
+def test_bad_viewer_arguments_fail_before_the_server_starts(tmp_path, monkeypatch, capsys, args, message):
+    # in this process: the refusal is the command's, before serve() (a server that would start is recorded, not run)
+    monkeypatch.chdir(tmp_path)
+    started = []
+    monkeypatch.setattr("quad_mj.apps.viewer.serve", lambda cfg, **kw: started.append(kw))
+    rc, out, err = _cli(capsys, "view", *args)
+    assert rc == 2 and started == []
+    assert out == ""  # no banner: no server was started
+    _one_error_line(err, message)
 
 
 def test_a_viewer_beyond_loopback_warns_that_anyone_can_control_it(monkeypatch, capsys):
@@ -567,7 +571,7 @@ def test_an_unstable_run_writes_no_mujoco_log_in_the_cwd(tmp_path, monkeypatch, 
 
 
 @pytest.mark.slow
-def test_a_killed_run_leaves_no_staging_folder(tmp_path):
+def test_a_killed_run_leaves_no_staging_folder(tmp_path, monkeypatch):
     """SIGKILL during the simulation: nothing is left (the results are staged only while they
     are written, and a staging folder of a dead process is removed by the next run)."""
     long_run = ["--set", "sim.duration=100000", "--set", "sim.log_every=1000", "--set", "trajectory.kind=hover"]
@@ -584,8 +588,8 @@ def test_a_killed_run_leaves_no_staging_folder(tmp_path):
     dead = tmp_path / ".res.staging-999999999-0123abcd"  # a staging folder of a process that is gone
     dead.mkdir()
     (dead / "log.npz").write_text("half")
-    assert subprocess.run([QUAD_MJ, "run", "--quiet", "--set", "sim.duration=0.2", "--out", "res"], cwd=tmp_path,
-                          capture_output=True, timeout=300).returncode == 0
+    monkeypatch.chdir(tmp_path)  # the next run: in this process (only the killed one needs its own)
+    assert main(["run", "--quiet", "--set", "sim.duration=0.2", "--out", "res"]) == 0
     assert sorted(p.name for p in tmp_path.iterdir()) == ["res"]
 
 
