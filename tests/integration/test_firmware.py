@@ -11,6 +11,7 @@ import shutil
 import subprocess
 import sys
 from pathlib import Path
+from types import SimpleNamespace
 
 import numpy as np
 import pytest
@@ -47,24 +48,32 @@ def _airframe(name: str):
     return airframe_from_model(load_model(p), str(p))
 
 
-def _cli(*args: str, env: dict[str, str] | None = None) -> subprocess.CompletedProcess[str]:
-    import os
+def _cli(capsys: pytest.CaptureFixture[str], monkeypatch: pytest.MonkeyPatch, *args: str,
+         env: dict[str, str] | None = None) -> SimpleNamespace:
+    """``quad-mj ARGS`` run from the clone through the CLI's main in this process (``env`` set for the
+    call): its exit code and output."""
+    from quad_mj.apps.cli import main
 
-    e = {**os.environ, **(env or {})}
-    return subprocess.run([sys.executable, "-m", "quad_mj.apps.cli", *args], capture_output=True, text=True, env=e,
-                          cwd=ROOT)
+    with monkeypatch.context() as m:
+        m.chdir(ROOT)
+        for k, v in (env or {}).items():
+            m.setenv(k, v)
+        capsys.readouterr()
+        rc = main(list(args))
+        out, err = capsys.readouterr()
+    return SimpleNamespace(returncode=rc, stdout=out, stderr=err)
 
 
 # ---------------------------------------------------------------- refusals (no build needed)
-def test_a_missing_source_is_one_line_naming_the_fix(tmp_path):
-    r = _cli("firmware", "build", "--source", str(tmp_path / "nowhere"))
+def test_a_missing_source_is_one_line_naming_the_fix(tmp_path, capsys, monkeypatch):
+    r = _cli(capsys, monkeypatch, "firmware", "build", "--source", str(tmp_path / "nowhere"))
     assert r.returncode == 2 and r.stdout == ""
     (line,) = r.stderr.splitlines()
     assert "--source" in line and "is not a folder" in line and "git clone --recursive" in line
 
 
-def test_a_folder_that_is_not_a_firmware_tree_is_refused_by_the_env_variable(tmp_path):
-    r = _cli("firmware", "build", env={fb.ENV_SOURCE: str(tmp_path)})
+def test_a_folder_that_is_not_a_firmware_tree_is_refused_by_the_env_variable(tmp_path, capsys, monkeypatch):
+    r = _cli(capsys, monkeypatch, "firmware", "build", env={fb.ENV_SOURCE: str(tmp_path)})
     assert r.returncode == 2
     (line,) = r.stderr.splitlines()
     assert f"${fb.ENV_SOURCE}" in line and "not a Crazyflie firmware tree" in line and "no Makefile" in line
@@ -92,6 +101,11 @@ def test_a_missing_tool_is_refused_naming_the_fix(monkeypatch, tool, fix):
 
 @needs_tree
 def test_a_missing_swig_stops_the_build_and_writes_no_cache_entry(monkeypatch, tmp_path):
+    # quad_mj.jit fixes this process's numba cache folder when it is first imported: import it before
+    # pointing the cache elsewhere, or every later test in this process compiles into tmp_path
+    # (the flights of this file compiled for minutes)
+    import quad_mj.jit  # noqa: F401
+
     monkeypatch.setenv("QUAD_MJ_CACHE_DIR", str(tmp_path / "cache"))
     monkeypatch.setattr(fb.shutil, "which", lambda name, *a, **k: None)
     with pytest.raises(fb.FirmwareError, match="swig not found"):
@@ -159,10 +173,10 @@ def built() -> fb.BuildResult:
 
 
 @needs_build
-def test_the_second_build_is_a_no_op_and_the_source_is_never_written(built):
+def test_the_second_build_is_a_no_op_and_the_source_is_never_written(built, capsys, monkeypatch):
     assert TREE is not None
     before = fb.tree_hash(TREE)
-    r = _cli("firmware", "build")
+    r = _cli(capsys, monkeypatch, "firmware", "build")
     assert r.returncode == 0, r.stderr
     assert "already built (nothing to do)" in r.stdout and str(built.path) in r.stdout
     assert fb.tree_hash(TREE) == before == built.key
@@ -243,9 +257,12 @@ def test_the_built_in_controllers_fly_the_per_rotor_crazyflie(name):
 
 
 @needs_build
-def test_compare_takes_the_firmware_controllers(built, tmp_path):
-    r = _cli("compare", "--model", "cf2_rotors", "--controllers", "cf_mellinger,pid", "--set", "sim.duration=3",
-             "--out", str(tmp_path / "cmp"), "--quiet")
+def test_compare_takes_the_firmware_controllers(built, tmp_path, capsys, monkeypatch):
+    from quad_mj.analysis import figures
+
+    monkeypatch.setattr(figures, "comparison_figures", lambda *a, **kw: [])  # not looked at here (test_compare.py)
+    r = _cli(capsys, monkeypatch, "compare", "--model", "cf2_rotors", "--controllers", "cf_mellinger,pid",
+             "--set", "sim.duration=3", "--out", str(tmp_path / "cmp"), "--quiet")
     assert r.returncode == 0, r.stderr[-2000:]
     assert "cf_mellinger" in (tmp_path / "cmp" / "report.md").read_text()
 
