@@ -230,10 +230,25 @@ def _pairs(rows: Sequence[Row], default: str) -> tuple[str, str, list[tuple[Row,
 
 
 
-def _grid(n: int, title: str, max_cols: int = 4) -> tuple[Figure, list[Axes]]:
+def _grid(n: int, title: str, max_cols: int = 4, *, legend: bool = False, xlabels: bool = False,
+          title_lines: int = 1) -> tuple[Figure, list[Axes]]:
+    """A figure of ``n`` axes, at most ``max_cols`` a row, with fixed margins in inches (no layout
+    engine: matplotlib's constrained layout laid each figure out again pass by pass, a third of a
+    sweep plot's seconds); ``legend``: room for one row of legend under the axes; ``xlabels``: for
+    an axis label (and rotated category ticks) under each row; ``title_lines``: of each axes' title."""
     cols = min(n, max_cols)
     nrows = math.ceil(n / cols)
-    fig = Figure(figsize=(3.6 * cols, 3.0 * nrows + 0.6), layout="constrained")
+    width = 3.6 * cols
+    under = 0.75 if xlabels else 0.4  # in: tick labels (and an axis label) under each row
+    over = 0.2 + 0.2 * title_lines  # in: each axes' title
+    bottom = under + (0.45 if legend else 0.0)
+    top = 0.35 + over  # the figure's title, then the first row's
+    height = 3.0 * nrows + 0.6 + (0.45 if legend else 0.0)
+    fig = Figure(figsize=(width, height))
+    gap = under + over  # between rows
+    axes_h = (height - bottom - top - (nrows - 1) * gap) / nrows
+    fig.subplots_adjust(left=0.75 / width, right=1 - 0.2 / width, bottom=bottom / height, top=1 - top / height,
+                        wspace=1.0 / 2.6, hspace=gap / axes_h)
     axs = fig.subplots(nrows, cols, squeeze=False).ravel().tolist()
     for ax in axs[n:]:
         ax.set_visible(False)
@@ -303,7 +318,7 @@ def _vs_key(rows: Sequence[Row], key: str, names: list[str], colors: dict[str, s
         return None
     distinct = list(dict.fromkeys(xs))
     continuous = all(_is_num(x) for x in xs) and len(distinct) > CATEGORICAL_MAX
-    fig, axs = _grid(len(PLOT_METRICS), f"Metrics against {key} ({_status_note(rows)})")
+    fig, axs = _grid(len(PLOT_METRICS), f"Metrics against {key} ({_status_note(rows)})", legend=True, xlabels=True)
     rng = np.random.default_rng(0)
     cats: list[Any] = []
     if not continuous:
@@ -330,7 +345,7 @@ def _vs_key(rows: Sequence[Row], key: str, names: list[str], colors: dict[str, s
         _log_scale(ax, allv)
         ax.grid(True, alpha=0.3)
     handles = [fig.axes[0].scatter([], [], color=colors[n], label=_label(n)) for n in names]
-    fig.legend(handles=handles, loc="outside lower center", ncols=len(names), frameon=False)
+    fig.legend(handles=handles, loc="lower center", bbox_to_anchor=(0.5, 0.0), ncols=len(names), frameon=False)
     return save_figure(fig, path)
 
 
@@ -338,7 +353,7 @@ def _paired(pairs: tuple[str, str, list[tuple[Row, Row]]], colors: dict[str, str
     a, b, twins = pairs
     metrics = [m for m in PLOT_METRICS if m in SUMMARY_METRICS or m == "saturation_fraction"]
     fig, axs = _grid(len(metrics), f"Paired runs: same draws, {_label(a)} vs {_label(b)} ({len(twins)} pairs)",
-                     max_cols=len(metrics))
+                     max_cols=len(metrics), xlabels=True, title_lines=2)
     for ax, m in zip(axs, metrics):
         pts = [(float(y[m]), float(x[m])) for x, y in twins if _is_num(x.get(m)) and _is_num(y.get(m))]
         if not pts:
@@ -372,7 +387,8 @@ def _recovery_cdf(rows: Sequence[Row], names: list[str], colors: dict[str, str],
                   path: Path) -> Path | None:
     if not any(_is_num(r.get("z_recovery_time")) for r in rows):
         return None
-    fig = Figure(figsize=(6.4, 4.2), layout="constrained")
+    fig = Figure(figsize=(6.4, 4.2))
+    fig.subplots_adjust(left=0.75 / 6.4, right=1 - 0.2 / 6.4, bottom=0.6 / 4.2, top=1 - 0.45 / 4.2)
     ax = fig.subplots()
     tmax = RECOVERY_LIMIT * 1.2
     for n in names:
