@@ -211,6 +211,10 @@ def serve(cfg: Config, host: str = "127.0.0.1", port: int = 8080, *, checked: bo
         Simulation(cfg)
         if not loopback:
             print(exposure_warning(host, port), file=sys.stderr, flush=True)
+    # a GUI value set as the server closes is never delivered, which is what stopping means: ignored from
+    # the start (a filter added only at stop() can be undone by another thread's warnings.catch_warnings()
+    # that began before it and restores the filters it saved: seen under load, a viser line on a signal)
+    warnings.filterwarnings("ignore", message="Queued a GuiUpdate", category=UserWarning)
     app = ViewerApp(cfg, host=host, port=port)
     app.start()
     print(f"quad-mj viewer: http://{host}:{app.port}", flush=True)
