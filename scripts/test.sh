@@ -23,5 +23,7 @@ bash scripts/setup.sh
 unset PYTHONDONTWRITEBYTECODE
 workers=${QUAD_MJ_TEST_WORKERS:-2}
 par=()
-if [ "$workers" != 1 ]; then par=(-n "$workers" --dist loadfile); fi
+# --no-loadscope-reorder: the modules in the order tests/conftest.py sorts them (longest first), not
+# xdist's default of the modules with the most tests first (which put the one-test Ray cluster last)
+if [ "$workers" != 1 ]; then par=(-n "$workers" --dist loadfile --no-loadscope-reorder); fi
 exec .venv/bin/python -m pytest -q "${par[@]}" "${tier[@]}" "$@"

@@ -81,8 +81,9 @@ def _starts_processes(fn: object, module: object) -> bool:
 def _schedule_rank(item: pytest.Item) -> int:
     """Where ``item``'s module goes in the run order: the longest modules first (the two-node Ray
     cluster, the rest of the system tier, the browser, the integration tier, the unit tier last), so
-    that pytest-xdist's workers, which take one module at a time in this order, end together instead
-    of one of them starting the cluster's two minutes when the other has nothing left. (The browser
+    that pytest-xdist's workers, which take one module at a time in this order (scripts/test.sh passes
+    ``--no-loadscope-reorder``: by default xdist takes the modules with the most tests first), end
+    together instead of one of them starting the cluster's minutes when the other has nothing left. (The browser
     comes after the other system modules rather than beside the cluster: its software-rendered
     frames are what a loaded machine slows most.)"""
     if item.get_closest_marker("ray_cluster"):

@@ -389,11 +389,22 @@ def test_two_processes_needing_the_same_step_at_once_compile_it_once(tmp_path: P
     """Two cold processes start the same run together (a CI job's two test workers, runs started in
     parallel): one compiles the step, the other waits for it and loads it (stepgen.compile_lock)."""
     script = tmp_path / "fly.py"
+    # a Python controller: its step (the plant's halves around the Python tick) is the quickest to compile
     script.write_text(textwrap.dedent("""
         import pathlib, sys, time
         from quad_mj.config import load_config
+        from quad_mj.controllers.base import Controller, register
         from quad_mj.sim.simulation import Simulation
-        sim = Simulation(load_config(overrides=["controller.name=pid", "sim.duration=0.05"]))
+
+        @register("hold_lock_test")
+        class Hold(Controller):
+            name = "hold_lock_test"
+            def reset(self):
+                pass
+            def update(self, t, state, ref):
+                self.ut, self.tx, self.ty, self.tz = self.airframe.weight, 0.0, 0.0, 0.0
+
+        sim = Simulation(load_config(overrides=["controller.name=hold_lock_test", "sim.duration=0.05"]))
         go = pathlib.Path(sys.argv[1])
         while not go.exists():  # both processes are ready before either compiles
             time.sleep(0.01)
