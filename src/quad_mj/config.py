@@ -14,7 +14,6 @@ import dataclasses
 import functools
 import math
 import re
-import stat
 from pathlib import Path
 from typing import Any, Literal
 
@@ -30,7 +29,7 @@ from quad_mj.controllers.lag import ActuatorsCfg
 from quad_mj.controllers.rbf import RBFCfg
 from quad_mj.controllers.sliding import ChannelGains
 from quad_mj.errors import ConfigError
-from quad_mj.paths import resolve_config
+from quad_mj.paths import not_regular, resolve_config
 from quad_mj.plant.disturbances import DisturbanceCfg
 from quad_mj.plant.drag import DragCfg
 from quad_mj.plant.events import EventsCfg
@@ -442,9 +441,9 @@ def read_yaml(path: Path) -> dict[str, Any]:
         mapping (names the file).
     """
     try:
-        if not stat.S_ISREG(path.stat().st_mode):
-            what = "a folder" if path.is_dir() else "a FIFO" if path.is_fifo() else "not a regular file"
-            raise ConfigError(f"{path}: is {what}, not a YAML file")
+        kind = not_regular(path.stat().st_mode)  # one stat: what it is, or None for a regular file
+        if kind is not None:
+            raise ConfigError(f"{path}: is {kind}, not a YAML file")
         raw = path.read_bytes()
     except OSError as e:
         raise ConfigError(f"{path}: cannot read: {e.strerror}") from None

@@ -8,11 +8,21 @@ lookup works from ``pip install .``, ``pip install -e .`` and a bare checkout.
 from __future__ import annotations
 
 import importlib.resources
+import stat
 from pathlib import Path
 
 from quad_mj.errors import ConfigError
 
 _CHECKOUT = Path(__file__).resolve().parents[2]
+
+
+def not_regular(mode: int) -> str | None:
+    """What a path of ``mode`` (``os.stat(path).st_mode``) is when it is not a regular file: ``'a FIFO'``
+    (a reader would block on it for ever), ``'a folder'`` or ``'not a regular file'``; None for a
+    regular file. The one test of the MJCF's named files and of config files before they are read."""
+    if stat.S_ISREG(mode):
+        return None
+    return "a FIFO" if stat.S_ISFIFO(mode) else "a folder" if stat.S_ISDIR(mode) else "not a regular file"
 
 
 def _data_dir(package: str, folder: str) -> Path:

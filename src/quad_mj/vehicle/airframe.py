@@ -20,13 +20,13 @@ import dataclasses
 import math
 import os
 import re
-import stat
 from pathlib import Path
 
 import mujoco
 import numpy as np
 
 from quad_mj.errors import ModelError
+from quad_mj.paths import not_regular
 
 __all__ = ["Rotor", "Airframe", "Authority", "load_model", "scale_model", "airframe_from_model", "mass_properties",
            "rank_diagnosis", "apply_com_offset", "apply_mismatch"]
@@ -225,9 +225,8 @@ def _check_regular(p: Path, what: str, top: Path) -> None:
         st = p.stat()
     except OSError:
         return  # missing: MuJoCo says so, naming it
-    if not stat.S_ISREG(st.st_mode):
-        kind = "a FIFO" if stat.S_ISFIFO(st.st_mode) else ("a folder" if stat.S_ISDIR(st.st_mode) else
-                                                           "not a regular file")
+    kind = not_regular(st.st_mode)
+    if kind is not None:
         raise ModelError(f"{top}: {what} {p} is {kind}; MJCF files and the assets they name must be regular files")
     if not os.access(p, os.R_OK):
         raise ModelError(f"{top}: {what} {p} is not readable")
