@@ -40,6 +40,12 @@ from .track import Track
 __all__ = ["ViewerApp", "serve"]
 
 
+def _ignore_undelivered_gui_updates() -> None:
+    """Silence viser's "Queued a GuiUpdate on a closed connection": a GUI value set while the server
+    closes is never delivered, which is what stopping means."""
+    warnings.filterwarnings("ignore", message="Queued a GuiUpdate", category=UserWarning)
+
+
 class ViewerApp(Commands):
     """A viser server showing live flight(s) of quad-mj.
 
@@ -177,9 +183,8 @@ class ViewerApp(Commands):
         if self._stopped:
             return
         self._stopped = True
-        # a GUI value set while the server closes is never delivered, which is what stopping means
-        # (set first: a loop thread still compiling, which stop() does not wait for, may set one)
-        warnings.filterwarnings("ignore", message="Queued a GuiUpdate", category=UserWarning)
+        # set first: a loop thread still compiling, which stop() does not wait for, may set a GUI value
+        _ignore_undelivered_gui_updates()
         self.loop.stop(timeout)  # fails whatever is still queued
         self.server.stop()
 
@@ -211,10 +216,10 @@ def serve(cfg: Config, host: str = "127.0.0.1", port: int = 8080, *, checked: bo
         Simulation(cfg)
         if not loopback:
             print(exposure_warning(host, port), file=sys.stderr, flush=True)
-    # a GUI value set as the server closes is never delivered, which is what stopping means: ignored from
-    # the start (a filter added only at stop() can be undone by another thread's warnings.catch_warnings()
-    # that began before it and restores the filters it saved: seen under load, a viser line on a signal)
-    warnings.filterwarnings("ignore", message="Queued a GuiUpdate", category=UserWarning)
+    # from the start as well: under load the signalled viewer still printed viser's line once stop() had
+    # set the filter (one cause that fits: another thread's warnings.catch_warnings(), begun before it,
+    # restoring the filters it saved; not confirmed)
+    _ignore_undelivered_gui_updates()
     app = ViewerApp(cfg, host=host, port=port)
     app.start()
     print(f"quad-mj viewer: http://{host}:{app.port}", flush=True)
