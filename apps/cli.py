@@ -475,8 +475,23 @@ def _interrupted(e: KeyboardInterrupt) -> int:
 
 
 def main(argv: list[str] | None = None) -> int:
-    """The ``quad-mj`` command; returns the exit code (SIGTERM: 143, Ctrl-C: 130, one line each)."""
+    """The ``quad-mj`` command; returns the exit code (SIGTERM: 143, Ctrl-C: 130, one line each).
+
+    As the process's entry (``argv`` None: the console script, ``python -m``), ``view`` ends the
+    process with its code once its output is flushed, without the interpreter's shutdown: the
+    viewer leaves daemon threads (the web server's event loop, the sim loop) in C extensions, and
+    meeting the shutdown there crashed one signalled viewer in CI (SIGSEGV after its one line)."""
     args = _parser().parse_args(argv)
+    code = _main(args, argv)
+    if argv is None and args.fn is cmd_view:
+        sys.stdout.flush()
+        sys.stderr.flush()
+        os._exit(code)
+    return code
+
+
+def _main(args: argparse.Namespace, argv: list[str] | None) -> int:
+    """:func:`main` after the arguments are parsed."""
     args.argv = list(sys.argv[1:] if argv is None else argv)  # for report.md's Command line
     # no command draws with MuJoCo's OpenGL (figures: matplotlib; the viewer: the browser): skip loading
     # its windowing library (GLFW) on import; a MUJOCO_GL the user set is kept
