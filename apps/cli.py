@@ -16,6 +16,7 @@ import sys
 import warnings
 from typing import Any
 
+from quad_mj import _gl
 from quad_mj.apps.common import ALLOW_LOST_HELP, Progress, add_gate_args, command_line, finish_gate, gate_spec
 from quad_mj.errors import QuadMjError
 
@@ -494,7 +495,10 @@ def _main(args: argparse.Namespace, argv: list[str] | None) -> int:
     """:func:`main` after the arguments are parsed."""
     args.argv = list(sys.argv[1:] if argv is None else argv)  # for report.md's Command line
     # no command draws with MuJoCo's OpenGL (figures: matplotlib; the viewer: the browser): skip loading
-    # its windowing library (GLFW) on import; a MUJOCO_GL the user set is kept
+    # its GL libraries on import (GLFW, or PyOpenGL's EGL, 0.1-0.2 s, which `import quad_mj` chose on a
+    # machine without a display); a MUJOCO_GL the user set is kept
+    if _gl.CHOSEN is not None and os.environ.get("MUJOCO_GL") == _gl.CHOSEN and "mujoco" not in sys.modules:
+        os.environ["MUJOCO_GL"] = "disable"  # quad-mj's own headless pick, not the user's
     os.environ.setdefault("MUJOCO_GL", "disable")
     warnings.showwarning = _show_warning
     prev = None

@@ -10,6 +10,10 @@ of the bare ``mj_step`` (``benchmarks/bench_closed_loop.py``).
 ``QUAD_MJ_NO_JIT=1`` runs the very same functions as plain Python (for debugging
 and for checking that compiled and interpreted results agree).
 
+numba is imported when it is first needed, not with quad-mj: :func:`njit` returns a
+:class:`Deferred` that makes the dispatcher on first use, so a warm run, which loads its
+closed loop's machine code without numba (:mod:`quad_mj.sim.objcode`), never imports it.
+
 Cache trap: numba invalidates a cached function only when *its own* file changes, not
 when a kernel it calls (and inlined) in another module does, so a stale fused kernel
 can silently run old code. quad-mj therefore keys its cache folder on a hash of every
@@ -66,7 +70,8 @@ def _source_files() -> dict[str, Path]:
 
 
 _NEVER_COMPILED = frozenset({"notices.py", "warmup.py", "serving.py", "api.py", "outcomes.py", "testing.py",
-                             "pytest_plugin.py", "analysis", "studies", "checks", "apps", "models", "configs"})
+                             "pytest_plugin.py", "sim/objcode.py", "analysis", "studies", "checks", "apps", "models",
+                             "configs"})
 """quad-mj modules and subpackages numba never compiles (no kernel, and no kernel imports them):
 left out of the cache key, so that their wording, the metrics, the sweeps' bookkeeping, the Python
 API and the apps change no machine code (``apps``, ``models`` and ``configs`` are also folders of their own in a
@@ -102,22 +107,106 @@ def active_dir() -> str:
     return _CACHE_DIR if JIT else cache_dir()
 
 
-if JIT:
-    import numba
+READ_ONLY_MISSES: list[str] = []
+"""Functions compiled in this process that a read-only cache folder could not keep."""
+
+FAST_INLINE = False
+"""Whether numba's inliner copies each callee once (:func:`_one_copy_per_inline`): set by the
+first compile of a quad-mj function in this process (False until then, and where numba's
+source is not the expected one)."""
+_INLINE_PATCHED = False
+
+_CACHE_DIR = cache_dir() if JIT else ""
+
+_READY = False
+_DEFERRED: list[Deferred] = []
+
+
+class Deferred:
+    """A numba object (a jitted function, an intrinsic) that is made when numba is first needed.
+
+    quad-mj's kernels are decorated at import, but a warm run loads its closed loop as machine code
+    without numba (:mod:`quad_mj.sim.objcode`): importing numba and making ~100 dispatchers was
+    half a second of every start. A ``Deferred`` stands for its numba object everywhere (module
+    globals, dispatch tables, closures: its identity is the one the rest of quad-mj sees) and makes
+    it on first use: a call from Python, any dispatcher attribute (``overloads``, ``compile``), or
+    numba typing a function that refers to it (numba types it as the object it stands for, see
+    :func:`numba_ready`). ``py_func`` (the Python function) needs no numba."""
+
+    def __init__(self, make: Callable[[], Any], py_func: Any = None) -> None:
+        self._make = make
+        self._obj: Any = None
+        self.py_func = py_func
+        if py_func is not None:
+            self.__name__ = py_func.__name__
+            self.__qualname__ = py_func.__qualname__
+            self.__module__ = py_func.__module__
+            self.__doc__ = py_func.__doc__
+            self.__wrapped__ = py_func
+        _DEFERRED.append(self)
+
+    @property
+    def made(self) -> Any:
+        """The numba object (made now if it was not)."""
+        if self._obj is None:
+            numba_ready()
+            if self._obj is None:
+                self._obj = self._make()
+        return self._obj
+
+    def __call__(self, *args: Any, **kwargs: Any) -> Any:
+        return self.made(*args, **kwargs)
+
+    def __getattr__(self, name: str) -> Any:
+        if name.startswith("__") or name in ("_make", "_obj", "py_func"):
+            raise AttributeError(name)
+        return getattr(self.made, name)
+
+    def __repr__(self) -> str:
+        return f"<quad_mj kernel {self.__qualname__ if self.py_func is not None else self._make!r}>"
+
+
+def numba_loaded() -> bool:
+    """Has this process imported numba for quad-mj (a compile, or a kernel called from Python)?"""
+    return _READY
+
+
+def numba_ready() -> None:
+    """Import numba and set up quad-mj's cache classes, once per process (see :class:`Deferred`)."""
+    global _READY
+    if _READY or not JIT:
+        return
+    _setup_numba()
+    _READY = True
+
+
+def _setup_numba() -> None:
+    global _Cache
     from numba.core import caching
+    from numba.extending import typeof_impl
 
-    _CACHE_DIR = cache_dir()
-    READ_ONLY_MISSES: list[str] = []
-    """Functions compiled in this process that a read-only cache folder could not keep."""
+    @typeof_impl.register(Deferred)
+    def _typeof_deferred(val: Deferred, c: Any) -> Any:
+        """numba types a Deferred as what it stands for: a dispatcher by its type, an intrinsic (which
+        numba finds in its typing context's registry of globals, not by ``typeof``) by its entry."""
+        made = val.made
+        ty = typeof_impl(made, c)
+        if ty is None:
+            from numba.core.registry import cpu_target
 
-    _OWN = [*_roots(), (Path(_CACHE_DIR, "steps").resolve(), ("steps",))]
+            tc = cpu_target.typing_context
+            tc.refresh()  # (an intrinsic made just now is in the registry from the next refresh on)
+            ty = tc._get_global_type(made)
+        return ty
+
+    _own = [*_roots(), (Path(_CACHE_DIR, "steps").resolve(), ("steps",))]
 
     def _subpath(py_file: str) -> str | None:
         """The cache sub-folder of a quad-mj source file or generated step: its package folder's
         path in the installed package, '-'-joined (``quad_mj-sim``, ``quad_mj-controllers``, ``steps``),
         the same from a checkout and from a wheel."""
         d = Path(py_file).resolve().parent
-        for root, place in _OWN:
+        for root, place in _own:
             if d == root or root in d.parents:
                 return "-".join((*place, *d.relative_to(root).parts))
         return None
@@ -153,7 +242,9 @@ if JIT:
     class _Impl(caching.CompileResultCacheImpl):
         _locator_classes = [_Locator, *caching.CompileResultCacheImpl._locator_classes]
 
-    class _Cache(caching.FunctionCache):
+    class Cache(caching.FunctionCache):
+        """numba's function cache in quad-mj's folder (what ``cache=True`` does, with our locator)."""
+
         _impl_class = _Impl
 
         def load_overload(self, sig: Any, target_context: Any) -> Any:
@@ -177,67 +268,89 @@ if JIT:
             except OSError:
                 READ_ONLY_MISSES.append(getattr(self._py_func, "__qualname__", "?"))
 
-    def _one_copy_per_inline() -> bool:
-        """Make numba's inliner copy a callee's IR in one ``deepcopy`` instead of one per block.
-
-        ``InlineWorker.inline_ir`` copies the callee block by block, each with a fresh memo, so
-        every block copies the function's whole scope (every variable) again: quadratic in the
-        size of the callee, and the callees of ``njit(inline=True)`` grow as they inline theirs
-        (in the step's cold compile this copying was about a quarter of numba's time). One
-        ``deepcopy`` of the blocks shares one copy of the scope: the same IR, variable for
-        variable. Applied only when numba's source has the expected lines (else left alone);
-        the compiled code is the same (``benchmarks/golden.py check``)."""
-        import inspect
-        import textwrap
-
-        from numba.core import inline_closurecall as icc
-
-        try:
-            src = textwrap.dedent(inspect.getsource(icc.InlineWorker.inline_ir))
-        except (OSError, TypeError):
-            return False
-        per_block = ("        for block_label, block in the_ir.blocks.items():\n"
-                     "            new_block = copy.deepcopy(the_ir.blocks[block_label])\n"
-                     "            kernel_copy.blocks[block_label] = new_block\n")
-        if src.count(per_block) != 1 or src.count("def copy_ir(the_ir):") != 1:
-            return False
-        src = src.replace(per_block, "        kernel_copy.blocks = copy.deepcopy(the_ir.blocks)\n")
-        ns: dict[str, Any] = {}
-        exec(compile(src, icc.__file__, "exec"), icc.__dict__, ns)  # noqa: S102  (numba's own function, one line changed)
-        icc.InlineWorker.numba_inline_ir = icc.InlineWorker.inline_ir  # numba's own (for comparisons)
-        icc.InlineWorker.inline_ir = ns["inline_ir"]
-        return True
-
-    FAST_INLINE = False
-    """Whether numba's inliner copies each callee once (:func:`_one_copy_per_inline`): set by the
-    first compile of a quad-mj function in this process (False until then, and where numba's
-    source is not the expected one)."""
-    _INLINE_PATCHED = False
-
-    def _patch_inliner() -> None:
-        """:func:`_one_copy_per_inline`, once per process, before quad-mj's first compile (a cache miss):
-        a warm run, which only loads machine code, skips importing numba's inliner and reading its
-        source (about 0.1 s of every warm start)."""
-        global FAST_INLINE, _INLINE_PATCHED
-        if not _INLINE_PATCHED:
-            _INLINE_PATCHED = True
-            FAST_INLINE = _one_copy_per_inline()
-
-    def njit(fn: F | None = None, *, inline: bool = False) -> Any:
-        """Compile ``fn`` in nopython mode (GIL released), cached in quad-mj's own folder.
-
-        ``@njit(inline=True)``: numba inlines the function into its compiled callers
-        (``inline='always'``): no call, no array arguments passed and reference-counted per call."""
-        if fn is None:
-            return lambda f: njit(f, inline=inline)
-        d = numba.njit(nogil=True, inline="always" if inline else "never")(fn)
-        d._cache = _Cache(d.py_func)  # what cache=True does (Dispatcher.enable_caching), with our locator
-        return d  # type: ignore[return-value]
-
-else:
-
-    def njit(fn: F | None = None, *, inline: bool = False) -> Any:
-        return fn if fn is not None else (lambda f: f)
+    _Cache = Cache
 
 
-__all__ = ["njit", "JIT", "cache_dir", "active_dir"]
+_Cache: Any = None
+"""numba's function cache class in quad-mj's folder (set by :func:`numba_ready`)."""
+
+
+def cache_class() -> Any:
+    """:data:`_Cache`, numba set up first (for a cache of one's own, e.g. the native callback's)."""
+    numba_ready()
+    return _Cache
+
+
+def _one_copy_per_inline() -> bool:
+    """Make numba's inliner copy a callee's IR in one ``deepcopy`` instead of one per block.
+
+    ``InlineWorker.inline_ir`` copies the callee block by block, each with a fresh memo, so
+    every block copies the function's whole scope (every variable) again: quadratic in the
+    size of the callee, and the callees of ``njit(inline=True)`` grow as they inline theirs
+    (in the step's cold compile this copying was about a quarter of numba's time). One
+    ``deepcopy`` of the blocks shares one copy of the scope: the same IR, variable for
+    variable. Applied only when numba's source has the expected lines (else left alone);
+    the compiled code is the same (``benchmarks/golden.py check``)."""
+    import inspect
+    import textwrap
+
+    from numba.core import inline_closurecall as icc
+
+    try:
+        src = textwrap.dedent(inspect.getsource(icc.InlineWorker.inline_ir))
+    except (OSError, TypeError):
+        return False
+    per_block = ("        for block_label, block in the_ir.blocks.items():\n"
+                 "            new_block = copy.deepcopy(the_ir.blocks[block_label])\n"
+                 "            kernel_copy.blocks[block_label] = new_block\n")
+    if src.count(per_block) != 1 or src.count("def copy_ir(the_ir):") != 1:
+        return False
+    src = src.replace(per_block, "        kernel_copy.blocks = copy.deepcopy(the_ir.blocks)\n")
+    ns: dict[str, Any] = {}
+    exec(compile(src, icc.__file__, "exec"), icc.__dict__, ns)  # noqa: S102  (numba's own function, one line changed)
+    icc.InlineWorker.numba_inline_ir = icc.InlineWorker.inline_ir  # numba's own (for comparisons)
+    icc.InlineWorker.inline_ir = ns["inline_ir"]
+    return True
+
+
+def _patch_inliner() -> None:
+    """:func:`_one_copy_per_inline`, once per process, before quad-mj's first compile (a cache miss):
+    a warm run, which only loads machine code, skips importing numba's inliner and reading its
+    source (about 0.1 s of every warm start)."""
+    global FAST_INLINE, _INLINE_PATCHED
+    if not _INLINE_PATCHED:
+        _INLINE_PATCHED = True
+        FAST_INLINE = _one_copy_per_inline()
+
+
+def _make_dispatcher(fn: Any, inline: bool) -> Any:
+    import numba
+
+    d = numba.njit(nogil=True, inline="always" if inline else "never")(fn)
+    d._cache = _Cache(d.py_func)  # what cache=True does (Dispatcher.enable_caching), with our locator
+    return d
+
+
+def njit(fn: F | None = None, *, inline: bool = False) -> Any:
+    """Compile ``fn`` in nopython mode (GIL released), cached in quad-mj's own folder.
+
+    ``@njit(inline=True)``: numba inlines the function into its compiled callers
+    (``inline='always'``): no call, no array arguments passed and reference-counted per call.
+    The dispatcher is made when numba is first needed (:class:`Deferred`); with numba off
+    (``QUAD_MJ_NO_JIT=1``) ``fn`` itself is returned."""
+    if fn is None:
+        return lambda f: njit(f, inline=inline)
+    if not JIT:
+        return fn
+    f = fn
+    return Deferred(lambda: _make_dispatcher(f, inline), f)
+
+
+def deferred(make: Callable[[], Any]) -> Any:
+    """A numba object other than a jitted function (an ``intrinsic``), made by ``make()`` once numba
+    is needed (:class:`Deferred`); ``make()`` itself with numba off."""
+    return Deferred(make) if JIT else make()
+
+
+__all__ = ["njit", "deferred", "Deferred", "JIT", "cache_dir", "active_dir", "numba_ready", "numba_loaded",
+           "cache_class"]

@@ -31,6 +31,10 @@ waits until the slot's busy flag (set by the callback around its work, fenced) i
 so a slot's arrays are never released while the callback uses them. The registry keeps
 the registered objects alive until :meth:`Registration.close`.
 
+How it is built: numba compiles the callback (:mod:`quad_mj.sim.native_build`) and caches it; its
+object code is also kept beside numba's cache, and a later process loads that with llvmlite alone,
+without importing numba (:mod:`quad_mj.sim.objcode`: the same machine code; a warm run's start).
+
 Errors never leave the callback: a step that raises (numba's exceptions, e.g. an
 integer division by zero), a call for an MjData nobody registered, an MjData stepped
 with another model than it was registered with, or one registered with another
@@ -57,6 +61,52 @@ import numpy as np
 
 from quad_mj import jit
 from quad_mj.errors import QuadMjError
+from quad_mj.sim import objcode
+from quad_mj.sim.registry import (  # the registry's layout and its table (re-exported: OK, CODE_NAMES, ...)
+    _TABLE,
+    CAPACITY,
+    CODE_NAMES,
+    H_AFRC,
+    H_CTRL,
+    H_DT,
+    H_DWORDS,
+    H_HIGH,
+    H_LASTMISS,
+    H_MAGIC,
+    H_MISSES,
+    H_MWORDS,
+    H_QPOS,
+    H_QVEL,
+    H_XFRC,
+    H_XMAT,
+    HEADER,
+    K_BUSY,
+    K_CALLS,
+    K_CLOCK,
+    K_CODE,
+    K_G,
+    K_KEY,
+    K_LANES,
+    K_MODEL,
+    K_NBODY,
+    K_NCLOCK,
+    K_NL,
+    K_NQ,
+    K_NU,
+    K_NV,
+    K_NW,
+    K_NX,
+    K_OWNER,
+    K_W,
+    K_X,
+    MAGIC,
+    OK,
+    SLOT,
+    STEP_RAISED,
+    SYMBOL,
+    WRONG_CALLBACK,
+    WRONG_MODEL,
+)
 
 __all__ = ["NativeCallback", "Registration", "NativeError", "struct_offsets", "misses", "reset_misses",
            "OK", "STEP_RAISED", "WRONG_MODEL", "WRONG_CALLBACK", "CODE_NAMES", "CAPACITY"]
@@ -66,22 +116,6 @@ class NativeError(QuadMjError):
     """The native callback cannot be built or a registration is invalid."""
 
 
-# slot codes (Registration.code)
-OK, STEP_RAISED, WRONG_MODEL, WRONG_CALLBACK = 0, 1, 2, 3
-CODE_NAMES = {OK: "ok", STEP_RAISED: "the step function raised an exception",
-              WRONG_MODEL: "the MjData was stepped with another MjModel than it was registered with",
-              WRONG_CALLBACK: "the MjData is registered with another native callback"}
-
-SYMBOL = "quad_mj_native_registry_v1"
-CAPACITY = 256  # MjData registered at once
-HEADER, SLOT = 32, 32  # int64 words
-# header words
-H_MAGIC, H_HIGH, H_MISSES, H_LASTMISS, H_DWORDS, H_MWORDS, H_DT = 0, 1, 2, 3, 4, 5, 6
-H_QPOS, H_QVEL, H_XMAT, H_XFRC, H_CTRL, H_AFRC = 8, 9, 10, 11, 12, 13
-# slot words
-(K_KEY, K_MODEL, K_BUSY, K_CALLS, K_CODE, K_OWNER, K_NQ, K_NV, K_NBODY, K_NU, K_LANES, K_G, K_NL, K_W, K_NW,
- K_X, K_NX, K_CLOCK, K_NCLOCK) = range(19)
-MAGIC = 0x716D6A6E  # 'qmjn'
 
 _FIELDS = ("qpos", "qvel", "xmat", "xfrc_applied", "ctrl", "actuator_force")
 _HWORD = dict(zip(_FIELDS, (H_QPOS, H_QVEL, H_XMAT, H_XFRC, H_CTRL, H_AFRC)))
@@ -159,140 +193,15 @@ def struct_offsets() -> dict[str, int]:
 
 # --------------------------------------------------------------------------- the registry
 
-_TABLE = np.zeros(HEADER + CAPACITY * SLOT, dtype=np.int64)
 _LOCK = threading.Lock()
 _LIVE: dict[int, Registration] = {}  # slot -> its registration (keeps every registered object alive)
 _OFFSETS: dict[str, int] | None = None
-
-if jit.JIT:
-    import llvmlite.binding as _llvm
-    from llvmlite import ir as _ir
-    from numba import carray, types
-    from numba.core import cgutils
-    from numba.core.ccallback import CFunc
-    from numba.core.errors import NumbaError
-    from numba.extending import intrinsic
-
-    _llvm.add_symbol(SYMBOL, _TABLE.ctypes.data)  # resolved when a callback's machine code is linked
-
-    @intrinsic
-    def _table_address(typingctx: Any) -> Any:
-        """The registry's address: the linker symbol SYMBOL (no constant in the machine code)."""
-        def codegen(context: Any, builder: Any, sig: Any, args: Any) -> Any:
-            mod = builder.module
-            gv = mod.globals.get(SYMBOL)
-            if gv is None:
-                gv = _ir.GlobalVariable(mod, _ir.IntType(64), name=SYMBOL)
-                gv.linkage = "external"
-            return builder.ptrtoint(gv, _ir.IntType(64))
-        return types.int64(), codegen
-
-    @intrinsic
-    def _address(typingctx: Any, p: Any) -> Any:
-        """A void pointer as an int64."""
-        def codegen(context: Any, builder: Any, sig: Any, args: Any) -> Any:
-            return builder.ptrtoint(args[0], _ir.IntType(64))
-        return types.int64(types.voidptr), codegen
-
-    def _pointer_intrinsic(dtype: Any) -> Any:
-        @intrinsic
-        def ptr(typingctx: Any, a: Any) -> Any:
-            def codegen(context: Any, builder: Any, sig: Any, args: Any) -> Any:
-                return builder.inttoptr(args[0], context.get_value_type(sig.return_type))
-            return types.CPointer(dtype)(types.int64), codegen
-        return ptr
-
-    _f64p = _pointer_intrinsic(types.float64)
-    _i64p = _pointer_intrinsic(types.int64)
-
-    @intrinsic
-    def _fence(typingctx: Any) -> Any:
-        """A sequentially consistent memory fence."""
-        def codegen(context: Any, builder: Any, sig: Any, args: Any) -> Any:
-            builder.fence("seq_cst")
-            return cgutils.get_null_value(_ir.IntType(64))
-        return types.int64(), codegen
-
-    @jit.njit
-    def _publish(table: np.ndarray, i: int, value: int) -> None:
-        """table[i] = value between two fences (what the callback reads next sees the
-        slot's other words written before)."""
-        _fence()
-        table[i] = value
-        _fence()
-
-    _TABLE_LEN = _TABLE.shape[0]
-
-    def _callback_source(step: Any, owner: int) -> Callable[[Any, Any], None]:
-        """The Python source of the callback for ``step``; ``owner`` tags its slots."""
-
-        def native_control(m: Any, d: Any) -> None:
-            tab = carray(_i64p(_table_address()), (_TABLE_LEN,))
-            da = _address(d)
-            s = -1
-            for i in range(tab[H_HIGH]):
-                if tab[HEADER + i * SLOT + K_KEY] == da:
-                    s = HEADER + i * SLOT
-                    break
-            if s < 0:
-                tab[H_MISSES] += 1
-                tab[H_LASTMISS] = da
-                return
-            tab[s + K_BUSY] = 1
-            _fence()
-            if tab[s + K_KEY] != da:  # unregistered meanwhile
-                tab[s + K_BUSY] = 0
-                tab[H_MISSES] += 1
-                tab[H_LASTMISS] = da
-                return
-            tab[s + K_CALLS] += 1
-            if tab[s + K_CODE] == OK:
-                if tab[s + K_OWNER] != owner:
-                    tab[s + K_CODE] = WRONG_CALLBACK
-                elif tab[s + K_MODEL] != _address(m):
-                    tab[s + K_CODE] = WRONG_MODEL
-                else:
-                    dw = carray(_i64p(da), (tab[H_DWORDS],))
-                    mw = carray(_f64p(_address(m)), (tab[H_MWORDS],))
-                    nbody = tab[s + K_NBODY]
-                    qpos = carray(_f64p(dw[tab[H_QPOS]]), (tab[s + K_NQ],))
-                    qvel = carray(_f64p(dw[tab[H_QVEL]]), (tab[s + K_NV],))
-                    xmat = carray(_f64p(dw[tab[H_XMAT]]), (nbody * 9,))
-                    xfrc = carray(_f64p(dw[tab[H_XFRC]]), (nbody * 6,))
-                    ctrl = carray(_f64p(dw[tab[H_CTRL]]), (tab[s + K_NU],))
-                    afrc = carray(_f64p(dw[tab[H_AFRC]]), (tab[s + K_NU],))
-                    lanes = carray(_i64p(tab[s + K_LANES]), (tab[s + K_G], tab[s + K_NL]))
-                    W = carray(_f64p(tab[s + K_W]), (tab[s + K_NW],))
-                    X = carray(_f64p(tab[s + K_X]), (tab[s + K_NX],))
-                    clock = carray(_i64p(tab[s + K_CLOCK]), (tab[s + K_NCLOCK],))
-                    try:
-                        step(qpos, qvel, xmat, xfrc, ctrl, afrc, lanes, W, X, clock, mw[tab[H_DT]])
-                    except Exception:  # noqa: BLE001  (numba: recorded, never propagated)
-                        tab[s + K_CODE] = STEP_RAISED
-            _fence()
-            tab[s + K_BUSY] = 0
-
-        return native_control
-
-    class _CallbackCache(jit._Cache):
-        """quad-mj's cache folder, keyed on the step function's identity instead of numba's
-        pickle of the closure (a dispatcher pickles with a per-process id, which would
-        never hit across processes)."""
-
-        def __init__(self, py_func: Any, key: str) -> None:
-            self._step_key = key
-            super().__init__(py_func)
-
-        def _index_key(self, sig: Any, codegen: Any) -> Any:
-            code = hashlib.sha256(self._py_func.__code__.co_code).hexdigest()
-            return (sig, codegen.magic_tuple(), (code, self._step_key))
-
 
 def _step_key(step: Any) -> str:
     """A stable identity of a jitted step function: module, name, bytecode, constants and
     the text of its source file (quad-mj's own files are in the cache folder's name)."""
     f = getattr(step, "py_func", None)
-    if f is None or not hasattr(step, "overloads"):
+    if f is None or not (isinstance(step, jit.Deferred) or hasattr(step, "overloads")):
         raise NativeError(f"native: the step function {step!r} is not a numba-jitted function "
                           "(quad_mj.jit.njit or numba.njit)")
     h = hashlib.sha256()
@@ -415,7 +324,7 @@ class Registration:
             if _LIVE.get(self.slot) is not self:
                 return
             b = self._base
-            _publish(_TABLE, b + K_KEY, 0)
+            _publish(b + K_KEY, 0)
             t0 = time.monotonic()
             while _TABLE[b + K_BUSY] != 0:
                 if time.monotonic() - t0 > timeout:
@@ -430,9 +339,15 @@ class Registration:
         self.close()
 
 
+def _publish(i: int, value: int) -> None:
+    """``_TABLE[i] = value`` between two fences (what the callback reads next sees the slot's other
+    words written before): :func:`quad_mj.sim.objcode.publisher`, no numba."""
+    objcode.publisher()(_TABLE.ctypes.data, i, value)
+
+
 def _fence_py() -> None:
     if jit.JIT:
-        _publish(_TABLE, H_MAGIC, MAGIC)
+        _publish(H_MAGIC, MAGIC)
 
 
 class NativeCallback:
@@ -454,21 +369,35 @@ class NativeCallback:
         key = _step_key(step)
         self.owner = int(key[:15], 16)  # tags this callback's slots (a constant of its machine code)
         t0 = time.perf_counter()
-        pyfunc = _callback_source(step, self.owner)
-        cf = CFunc(pyfunc, ((types.voidptr, types.voidptr), types.void), locals={},
-                   options={"nopython": True, "nogil": True})
-        cf._cache = _CallbackCache(pyfunc, key)
+        self.cfunc: Any = None
+        loaded = objcode.load(Path(jit.active_dir(), "steps"), key, {SYMBOL: _TABLE.ctypes.data})
+        if loaded is not None:  # its machine code as numba compiled it, loaded without numba
+            address = loaded.address
+        else:
+            address = self._build(step, key)
+        self.loaded_without_numba = loaded is not None
+        self.build_seconds = time.perf_counter() - t0
+        self.from_cache = loaded is not None or self.cfunc.cache_hits > 0
+        self.pointer = ctypes.cast(address, ctypes.CFUNCTYPE(None, ctypes.c_void_p, ctypes.c_void_p))
+
+    def _build(self, step: Any, key: str) -> int:
+        """Compile the callback with numba, or load it from numba's cache; its address."""
+        from quad_mj.sim.native_build import numba_parts
+
+        nb = numba_parts()
+        pyfunc = nb.callback_source(step, self.owner)
+        cf = nb.CFunc(pyfunc, ((nb.types.voidptr, nb.types.voidptr), nb.types.void), locals={},
+                      options={"nopython": True, "nogil": True})
+        cf._cache = nb.CallbackCache(pyfunc, key)
         try:
             cf.compile()
-        except NumbaError as e:
+        except nb.NumbaError as e:
             first = str(e).strip().splitlines()[0] if str(e).strip() else type(e).__name__
             raise NativeError(f"native: the step function {getattr(step, '__name__', step)!r} does not compile for "
                               "step(qpos, qvel, xmat, xfrc, ctrl, afrc, lanes, W, X, clock, dt) with float64 1-D "
                               f"buffers, int64 2-D lanes, int64 1-D clock, float dt: {first}") from None
-        self.build_seconds = time.perf_counter() - t0
-        self.from_cache = cf.cache_hits > 0
         self.cfunc = cf
-        self.pointer = ctypes.cast(cf.address, ctypes.CFUNCTYPE(None, ctypes.c_void_p, ctypes.c_void_p))
+        return int(cf.address)
 
     def installed(self) -> contextlib.AbstractContextManager[None]:
         """Install the callback as ``mjcb_control`` (and drop MuJoCo's warning text) for a ``with``
@@ -516,8 +445,8 @@ class NativeCallback:
             _LIVE[i] = reg
             reg.update(lanes=lanes, W=W, X=X, clock=clock)
             if _TABLE[H_HIGH] < i + 1:
-                _publish(_TABLE, H_HIGH, i + 1)
-            _publish(_TABLE, b + K_KEY, d._address)
+                _publish(H_HIGH, i + 1)
+            _publish(b + K_KEY, d._address)
         return reg
 
     def python_callback(self, reg: Registration) -> Callable[[mujoco.MjModel, mujoco.MjData], None]:
