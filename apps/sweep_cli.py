@@ -139,11 +139,12 @@ def cmd_sweep(args: argparse.Namespace) -> int:
           + f"; running {len(p.todo)} on {ex.workers} {where} worker{'s' if ex.workers != 1 else ''}")
     if p.stale:
         print(f"note: {p.stale} rows of {p.out / 'results.csv'} are not runs of this sweep (kept)")
-    from quad_mj.warmup import sweep_notice
+    if not (isinstance(ex, LocalExecutor) and ex.workers == 1):  # (in this process each run says so itself)
+        from quad_mj.warmup import sweep_notice
 
-    notice = sweep_notice(p.todo)
-    if notice:
-        print(f"quad-mj: {notice}", file=sys.stderr, flush=True)
+        notice = sweep_notice(p.todo)
+        if notice:
+            print(f"quad-mj: {notice}", file=sys.stderr, flush=True)
     bar = Progress("sweep", False if args.quiet else None)
 
     def progress(done: int, total: int) -> None:

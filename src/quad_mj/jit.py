@@ -157,8 +157,27 @@ class Deferred:
     def __call__(self, *args: Any, **kwargs: Any) -> Any:
         return self.made(*args, **kwargs)
 
+    @property
+    def _numba_type_(self) -> Any:
+        """numba's type of what this stands for (numba's ``typeof`` reads ``_numba_type_``: a compiled
+        function that refers to a Deferred, quad-mj's or the user's own ``numba.njit``, types it so):
+        a dispatcher's type, or an intrinsic's entry in the typing context's registry of globals."""
+        made = self.made
+        from numba.core.registry import cpu_target
+        from numba.core.typing.typeof import Purpose, typeof
+
+        try:
+            return typeof(made, Purpose.constant)
+        except ValueError:
+            tc = cpu_target.typing_context
+            tc.refresh()  # (an intrinsic made just now is in the registry from the next refresh on)
+            ty = tc._get_global_type(made)
+            if ty is None:
+                raise
+            return ty
+
     def __getattr__(self, name: str) -> Any:
-        if name.startswith("__") or name in ("_make", "_obj", "py_func"):
+        if name.startswith("__") or name in ("_make", "_obj", "py_func", "_numba_type_"):
             raise AttributeError(name)
         return getattr(self.made, name)
 
@@ -183,21 +202,6 @@ def numba_ready() -> None:
 def _setup_numba() -> None:
     global _Cache
     from numba.core import caching
-    from numba.extending import typeof_impl
-
-    @typeof_impl.register(Deferred)
-    def _typeof_deferred(val: Deferred, c: Any) -> Any:
-        """numba types a Deferred as what it stands for: a dispatcher by its type, an intrinsic (which
-        numba finds in its typing context's registry of globals, not by ``typeof``) by its entry."""
-        made = val.made
-        ty = typeof_impl(made, c)
-        if ty is None:
-            from numba.core.registry import cpu_target
-
-            tc = cpu_target.typing_context
-            tc.refresh()  # (an intrinsic made just now is in the registry from the next refresh on)
-            ty = tc._get_global_type(made)
-        return ty
 
     _own = [*_roots(), (Path(_CACHE_DIR, "steps").resolve(), ("steps",))]
 

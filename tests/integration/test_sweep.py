@@ -625,3 +625,20 @@ def test_sweep_plot_into_a_plots_file_is_one_line_and_writes_nothing(tmp_path: P
     (d / "plots").unlink()
     assert main(["sweep-plot", str(d)]) == 0  # the same folder plots once the path is free
     assert (d / "summary.md").is_file() and (d / "plots" / "metrics_by_controller.png").is_file()
+
+
+def test_a_small_sweep_flying_here_announces_a_first_compile_once(tmp_path: Path, monkeypatch: pytest.MonkeyPatch,
+                                                                  capsys: pytest.CaptureFixture[str]) -> None:
+    """In this process each run announces its own compile; the sweep adds no second line for workers."""
+    from quad_mj.apps.cli import main
+    from quad_mj.jit import JIT
+    from quad_mj.sim import stepgen
+
+    monkeypatch.setattr(stepgen, "_index", lambda name: tmp_path / f"{name}.compiled")  # an empty index
+    spec = tmp_path / "two.yaml"
+    spec.write_text("base: paper\nset:\n  sim.duration: 0.05\nrepeat_over:\n  controller.name: [gftsm_rbf, gftsm]\n")
+    assert main(["sweep", str(spec), "--out", str(tmp_path / "out"), "--quiet"]) == 0
+    err = capsys.readouterr().err
+    lines = [ln for ln in err.splitlines() if "compiling the closed loop" in ln]
+    assert len(lines) == (1 if JIT else 0), err
+    assert "in the workers" not in err

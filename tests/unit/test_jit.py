@@ -113,3 +113,33 @@ def test_a_step_being_compiled_elsewhere_is_waited_for(tmp_path: Path) -> None:
         for name in ("quad_mj_step_test", "quad_mj_step_other"):
             (Path(jit.active_dir()) / "steps" / f"{name}.lock").unlink(missing_ok=True)
     assert child.returncode == 0
+
+
+_LAZY = textwrap.dedent(
+    """
+    import json, sys
+    import quad_mj.config, quad_mj.sim.runner, quad_mj.controllers.crazyflie  # every kernel module, via the runner
+    from quad_mj import jit
+    from quad_mj.controllers.sliding import sig
+    after_import = "numba" in sys.modules
+    import numba
+
+    @numba.njit
+    def user(x):  # a user's own numba function calling a quad-mj kernel, compiled before quad-mj needs numba
+        return sig(x, 0.5)
+
+    print(json.dumps({"after_import": after_import, "kind": type(sig).__name__, "ready_before": jit.numba_loaded(),
+                      "user": user(2.0), "python": sig.py_func(2.0, 0.5), "ready": jit.numba_loaded(),
+                      "name": sig.__qualname__, "doc": bool(sig.__doc__)}))
+    """
+)
+
+
+def test_kernels_are_made_when_numba_is_first_needed() -> None:
+    """Importing quad-mj's kernels imports no numba; a user's numba function that calls one compiles."""
+    r = subprocess.run([sys.executable, "-c", _LAZY], capture_output=True, text=True, timeout=600)
+    assert r.returncode == 0, r.stderr[-3000:]
+    got = json.loads(r.stdout.strip().splitlines()[-1])
+    assert got["after_import"] is False and got["kind"] == "Deferred" and got["ready_before"] is False
+    assert got["user"] == got["python"] and got["ready"] is True
+    assert got["name"] == "sig" and got["doc"]
