@@ -110,6 +110,8 @@ def test_a_matching_sidecar_loads_and_every_mismatch_is_refused(sidecar: tuple[P
     assert objcode.load(variant("bytes", obj=flipped), key, sym) is None  # the SHA-256 no longer matches
     assert objcode.load(variant("symbol", {"undefined": [*meta["undefined"], "quad_mj_no_such_symbol"]}), key,
                         sym) is None
+    alloc = [*meta["undefined"], "NRT_MemInfo_alloc_safe_aligned"]  # a step that allocates: numba's runtime first
+    assert objcode.load(variant("alloc", {"undefined": alloc}), key, sym) is None
     assert objcode.load(variant("json", None), "another-key", sym) is None
     (tmp_path / "json" / f"native-{key}.json").write_text("{not json")
     assert objcode.load(tmp_path / "json", key, sym) is None

@@ -12,7 +12,8 @@ same way (numba's helper functions, its runtime, the Python C-API, libm, the reg
 What is checked before a load, else the caller falls back to numba (which loads or compiles as
 always): the sidecar's format, the SHA-256 of the object, the host (LLVM's process triple, CPU name
 and features, and every ``NUMBA_*`` variable of the environment, which can change numba's code),
-and that every symbol the object leaves undefined resolves in this process. ELF (Linux) only:
+and that every symbol the object leaves undefined resolves in this process (and is not one of numba's
+allocations: a callback whose step allocates loads through numba, which sets up its runtime). ELF (Linux) only:
 elsewhere :func:`load` returns None. This module holds no kernel and changes no machine code; it is
 left out of the cache folder's key (:data:`quad_mj.jit._NEVER_COMPILED`), the sidecar carries its
 own format number.
@@ -35,6 +36,10 @@ from typing import Any
 __all__ = ["save", "load", "exists", "host", "undefined_symbols", "Loaded"]
 
 FORMAT = 1
+_NRT_RELEASE = frozenset({"NRT_Free", "NRT_MemInfo_call_dtor"})
+"""numba's runtime functions a callback may call without numba having set its runtime up: the release
+of memory it did not allocate (every callback links them; a step that allocates nothing never calls
+them). A callback that needs any other (an allocation) is loaded through numba."""
 _ENGINES: list[Any] = []  # keeps every loaded object's engine (and so its code) alive
 
 
@@ -181,6 +186,8 @@ which loads numba's own cache of it)."""
         return None
     llvm = _llvm()
     undefined = meta.get("undefined") or []
+    if any(n.startswith(("NRT_", "_nrt")) and n not in _NRT_RELEASE for n in undefined):
+        return None  # it allocates (a user's kernel): numba sets its runtime up first
     helpers: dict[str, int] | None = None
     for name in undefined:
         if name in symbols:
