@@ -110,8 +110,8 @@ def cmd_sweep(args: argparse.Namespace) -> int:
         raise QuadMjError("--address: only with --executor ray")
     check_csv(args.save_logs, args.csv)
     check_workers(args.workers)
-    if args.executor == "local":  # its forkserver imports quad-mj while this process does the same
-        LocalExecutor(args.workers).prestart()
+    if args.executor == "local" and args.workers is not None:  # its forkserver imports quad-mj while this process does
+        LocalExecutor(args.workers).prestart()  # (without --workers a small sweep flies here: started below if not)
 
     from quad_mj.apps.common import Progress
     from quad_mj.studies.sweeps import execute, load_sweep, plan
@@ -132,6 +132,8 @@ def cmd_sweep(args: argparse.Namespace) -> int:
             raise
     collapsed = spec.n_combinations - len(p.runs)
     ex = make_executor(args.executor, workers=args.workers, address=args.address, runs=p.todo)
+    if isinstance(ex, LocalExecutor) and args.workers is None:
+        ex.prestart()  # (a small sweep, flying in this process, starts none: 0.8 s of a two-run sweep's 2.6 s)
     where = f"ray ({args.address or 'local instance'})" if args.executor == "ray" else "local"
     print(f"sweep {spec.source}: {len(p.runs)} runs"
           + (f" ({collapsed} duplicate draws collapsed)" if collapsed else "")

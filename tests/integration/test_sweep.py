@@ -642,3 +642,25 @@ def test_a_small_sweep_flying_here_announces_a_first_compile_once(tmp_path: Path
     lines = [ln for ln in err.splitlines() if "compiling the closed loop" in ln]
     assert len(lines) == (1 if JIT else 0), err
     assert "in the workers" not in err
+
+
+_SMALL = """
+import sys
+from multiprocessing import forkserver
+from quad_mj.apps.cli import main
+code = main(["sweep", sys.argv[1], "--out", sys.argv[2], "--quiet"] + sys.argv[3:])
+print(code, forkserver._forkserver._forkserver_pid is not None)
+"""
+
+
+@pytest.mark.parametrize(("extra", "started"), [([], False), (["--workers", "2"], True)])
+def test_a_small_sweep_flying_here_starts_no_worker_process(tmp_path: Path, extra: list[str], started: bool) -> None:
+    """Without --workers a small sweep flies in this process: no forkserver (0.8 s of a two-run sweep)."""
+    import subprocess
+
+    spec = tmp_path / "two.yaml"
+    spec.write_text("base: paper\nset:\n  sim.duration: 0.05\ngrid:\n  disturbance.scale: [0.5, 1.0]\n")
+    r = subprocess.run([sys.executable, "-c", _SMALL, str(spec), str(tmp_path / "out"), *extra], capture_output=True,
+                       text=True, timeout=600)
+    assert r.returncode == 0, r.stderr[-3000:]
+    assert r.stdout.split()[-2:] == ["0", str(started)]
