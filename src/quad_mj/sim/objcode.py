@@ -202,11 +202,14 @@ which loads numba's own cache of it)."""
         if not addr:
             return None
         llvm.add_symbol(name, addr)
-    tm = llvm.Target.from_default_triple().create_target_machine(jit=True)
-    engine = llvm.create_mcjit_compiler(llvm.parse_assembly(""), tm)
-    engine.add_object_file(llvm.ObjectFileRef.from_data(obj))
-    engine.finalize_object()
-    address = engine.get_function_address(meta["symbol"])
+    try:
+        tm = llvm.Target.from_default_triple().create_target_machine(jit=True)
+        engine = llvm.create_mcjit_compiler(llvm.parse_assembly(""), tm)
+        engine.add_object_file(llvm.ObjectFileRef.from_data(obj))
+        engine.finalize_object()
+        address = engine.get_function_address(meta["symbol"])
+    except Exception:  # noqa: BLE001  (whatever llvmlite refuses: numba builds it instead)
+        return None
     if not address:
         return None
     _ENGINES.append(engine)
