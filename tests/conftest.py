@@ -11,6 +11,7 @@ it (or a helper of its module) starts another process (docs/testing.md)."""
 
 from __future__ import annotations
 
+import inspect
 import math
 import os
 import time
@@ -40,42 +41,74 @@ G = 9.81  # m/s^2
 TIERS = ("unit", "integration", "system")
 
 
-_STARTERS: dict[str, frozenset[str]] = {}
+def _starts(src: str) -> bool:
+    return "subprocess." in src or "Popen(" in src
 
 
-def _module_starters(module: object) -> frozenset[str]:
-    """The names of ``module``'s own functions whose source starts a process (read once per module:
-    per test, ``inspect.getsource`` of every helper was seconds of the suite's collection)."""
-    import inspect
+class _ModuleSource:
+    """One test module's functions (and its classes' methods) by the line their code starts on (the first
+    decorator's, as ``co_firstlineno``), each with its source text, from one ``ast`` parse of the file:
+    ``inspect.getsource`` per test tokenized the file from each function on, half of each worker's
+    collection (10-18 s of a 2-core machine's load)."""
 
+    def __init__(self, module: object) -> None:
+        import ast
+
+        self.by_line: dict[int, str] = {}
+        self.starters: frozenset[str] = frozenset()
+        path = getattr(module, "__file__", None)
+        self.file = str(path)
+        try:
+            text = Path(path).read_text() if path else ""
+            tree = ast.parse(text)
+        except (OSError, SyntaxError, ValueError):
+            return
+        lines = text.splitlines(keepends=True)
+        todo: list[ast.AST] = [tree]  # the module's and its classes' functions (a test is one of them)
+        while todo:
+            for node in getattr(todo.pop(), "body", ()):
+                if isinstance(node, ast.ClassDef):
+                    todo.append(node)
+                elif isinstance(node, (ast.FunctionDef, ast.AsyncFunctionDef)):
+                    first = min([node.lineno, *(d.lineno for d in node.decorator_list)])
+                    self.by_line[first] = "".join(lines[first - 1 : node.end_lineno])
+        key = getattr(module, "__name__", "")
+        self.starters = frozenset(  # the module's own functions whose source starts a process
+            name for name, obj in vars(module).items()
+            if inspect.isfunction(obj) and obj.__module__ == key and _starts(self.source(obj) or ""))
+
+    def source(self, fn: object) -> str | None:
+        """``fn``'s source text if it is a function of this module's file, else None."""
+        code = getattr(inspect.unwrap(fn), "__code__", None)  # type: ignore[arg-type]
+        if code is None or code.co_filename != self.file:
+            return None
+        return self.by_line.get(code.co_firstlineno)
+
+
+_SOURCES: dict[str, _ModuleSource] = {}
+
+
+def _module_source(module: object) -> _ModuleSource:
     key = getattr(module, "__name__", "")
-    if key not in _STARTERS:
-        names = set()
-        for name, obj in vars(module).items():
-            if inspect.isfunction(obj) and obj.__module__ == key:
-                try:
-                    src = inspect.getsource(obj)
-                except (OSError, TypeError):
-                    continue
-                if "subprocess." in src or "Popen(" in src:
-                    names.add(name)
-        _STARTERS[key] = frozenset(names)
-    return _STARTERS[key]
+    if key not in _SOURCES:
+        _SOURCES[key] = _ModuleSource(module)
+    return _SOURCES[key]
 
 
 def _starts_processes(fn: object, module: object) -> bool:
     """Does ``fn``'s source, or that of a module-level function it names, start a process?"""
-    import inspect
-
-    starters = _module_starters(module)
+    mod = _module_source(module)
+    starters = mod.starters
     name = getattr(fn, "__name__", "")
     if name in starters and vars(module).get(name) is fn:
         return True
-    try:
-        src = inspect.getsource(fn)  # type: ignore[arg-type]
-    except (OSError, TypeError):
-        return False
-    return "subprocess." in src or "Popen(" in src or any(f"{n}(" in src for n in starters if n != name)
+    src = mod.source(fn)
+    if src is None:  # not a function of the module's file (imported, generated): ask inspect
+        try:
+            src = inspect.getsource(fn)  # type: ignore[arg-type]
+        except (OSError, TypeError):
+            return False
+    return _starts(src) or any(f"{n}(" in src for n in starters if n != name)
 
 
 def _schedule_rank(item: pytest.Item) -> int:
