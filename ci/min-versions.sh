@@ -20,6 +20,17 @@ bad = [f"{n}: {version(n)} != {v}" for n, v in (p.split("==") for p in pins if "
 assert not bad, "not at the minimum: " + ", ".join(bad)
 print("minimum versions:", ", ".join(p for p in pins if p))
 PY
+# numba 0.59 (the minimum; 0.68 hashes the content instead) knows a cached kernel is fresh by its source file's mtime and size, not
+# its content: the wheel installed afresh in every run has new mtimes, so every
+# kernel outside the generated steps compiled again in every run (84 cache files; a few minutes of the
+# two workers). Each installed source file gets an mtime made from its content: the same code finds its
+# cache, other code has another mtime (and the cache folder's name already changes with any source).
+"$VENV/bin/python" - <<'PY'
+import hashlib, os, pathlib, quad_mj
+for f in pathlib.Path(quad_mj.__file__).parent.rglob("*.py"):
+    t = 10**9 + int(hashlib.sha256(f.read_bytes()).hexdigest()[:7], 16)  # s: 2001 to 2009, by content
+    os.utime(f, (t, t))
+PY
 # from the root: quad_mj is imported from the installed wheel (the checkout keeps it under src/)
 # the unit and integration tiers' fast tests: the pieces and how they fly together, at the lowest
 # versions (the system tier, whole processes, installs and the browser, runs at the current ones)
