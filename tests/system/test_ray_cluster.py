@@ -38,7 +38,7 @@ RAY = str(Path(sys.executable).with_name("ray"))
 NODE_LIFETIME_S = 420  # every node process is killed by `timeout` after this, whatever happens
 READY = "block forever"  # what `ray start --block` prints once its node is up
 LOOPBACK = ("--node-ip-address", "127.0.0.1")  # every node on loopback: no traffic to the machine's own address
-N_RUNS = 24
+N_RUNS = 12  # the node is killed after 2 rows; a run is about a second on a 1-CPU node
 SWEEP = f"""\
 set: {{sim.duration: 20.0}}
 random:
@@ -110,8 +110,16 @@ class Cluster:
             p.wait(timeout=20)
 
     def stop(self) -> None:
+        """SIGTERM to every node at once, 3 s for them to end, then SIGKILL to what is left of each
+        group. (A worker node's ``ray start --block`` did not end on SIGTERM: its ``timeout -k 10``
+        killed it 10 s later, the teardown's 11 s when the nodes were stopped one by one.)"""
         for p in reversed(self.nodes):
-            self.kill(p, signal.SIGTERM)
+            with contextlib.suppress(ProcessLookupError):
+                os.killpg(p.pid, signal.SIGTERM)
+        end = time.monotonic() + 3.0
+        for p in reversed(self.nodes):
+            with contextlib.suppress(subprocess.TimeoutExpired):
+                p.wait(timeout=max(0.0, end - time.monotonic()))
             if p.poll() is None:
                 self.kill(p, signal.SIGKILL)
             with contextlib.suppress(ProcessLookupError):  # stragglers of the group
@@ -167,7 +175,7 @@ def test_a_cluster_needs_its_token_and_survives_losing_a_worker_node(cluster: Cl
         assert "ray get-auth-token --generate" in (c.root / "head-without-token.log").read_text()
     else:  # an older Ray without token authentication by default: that head is a normal one
         c.kill(p)
-    if c.ray("get-auth-token", "--help").returncode == 0:
+    if token_required or c.ray("get-auth-token", "--help").returncode == 0:  # (each ray command: seconds)
         assert c.ray("get-auth-token", "--generate").returncode == 0
         assert (Path(c.env["HOME"]) / ".ray" / "auth_token").is_file()
 
