@@ -116,6 +116,7 @@ def test_gust_now_keeps_the_flight_and_flies_as_the_configured_gust(make_app):
     assert v[1] == pytest.approx(5.0 * gust_profile(np.array([t_last]), g)[0], abs=1e-9) and v[1] > 1.0
     assert abs(v[0]) < 1e-12 and v[2] == 0.0
     assert wait_until(lambda: np.allclose(arrow(app), WIND_SCALE * v, rtol=0, atol=ATOL), T)
+    app.set_speed("max").result(T)  # the rest of the flight at once (at 0.5x: 7 s of waiting)
     app.resume().result(T)
     assert wait_until(lambda: sim.done, T)
     app.stop()  # joins the loop thread before the headless run flies
