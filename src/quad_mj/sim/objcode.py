@@ -22,6 +22,7 @@ own format number.
 from __future__ import annotations
 
 import ctypes
+import functools
 import glob
 import hashlib
 import importlib.machinery
@@ -123,6 +124,7 @@ def save(folder: str | Path, key: str, obj: bytes, symbol: str) -> bool:
     return True
 
 
+@functools.cache
 def _numba_helpers() -> dict[str, int]:
     """numba's C helpers and runtime functions by the symbol names its machine code calls them by
     (``numba_*``, ``NRT_*``): from its extension modules, loaded by path when numba itself is not
@@ -188,15 +190,13 @@ which loads numba's own cache of it)."""
     undefined = meta.get("undefined") or []
     if any(n.startswith(("NRT_", "_nrt")) and n not in _NRT_RELEASE for n in undefined):
         return None  # it allocates (a user's kernel): numba sets its runtime up first
-    helpers: dict[str, int] | None = None
     for name in undefined:
         if name in symbols:
             addr: int | None = symbols[name]
         elif llvm.address_of_symbol(name):
             continue
         elif name.startswith(("numba_", "NRT_", "_nrt")):
-            helpers = _numba_helpers() if helpers is None else helpers
-            addr = helpers.get(name)
+            addr = _numba_helpers().get(name)
         else:
             addr = _in_process(name)
         if not addr:
