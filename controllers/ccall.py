@@ -15,6 +15,7 @@ This module lives in the controllers package on purpose: its sources key quad-mj
 from __future__ import annotations
 
 import ctypes
+import functools
 from typing import Any
 
 from quad_mj.jit import JIT, deferred
@@ -88,13 +89,7 @@ def _intrinsics() -> tuple[Any, Any, Any, Any]:
 
 
 if JIT:  # made when numba is first needed (quad_mj.jit.Deferred): a warm run loads machine code without it
-    _MADE: list[Any] = []
-
-    def _made(i: int) -> Any:
-        if not _MADE:
-            _MADE.extend(_intrinsics())
-        return _MADE[i]
-
-    call_ctrl5, call_ctrl6, call_pd, call_cap = (deferred(lambda i=i: _made(i)) for i in range(4))
+    _made = functools.cache(_intrinsics)
+    call_ctrl5, call_ctrl6, call_pd, call_cap = (deferred(lambda i=i: _made()[i]) for i in range(4))
 else:
     call_ctrl5, call_ctrl6, call_pd, call_cap = _py_ctrl5, _py_ctrl6, _py_pd, _py_cap

@@ -119,7 +119,6 @@ _INLINE_PATCHED = False
 _CACHE_DIR = cache_dir() if JIT else ""
 
 _READY = False
-_DEFERRED: list[Deferred] = []
 
 
 class Deferred:
@@ -131,7 +130,7 @@ class Deferred:
     globals, dispatch tables, closures: its identity is the one the rest of quad-mj sees) and makes
     it on first use: a call from Python, any dispatcher attribute (``overloads``, ``compile``), or
     numba typing a function that refers to it (numba types it as the object it stands for, see
-    :func:`numba_ready`). ``py_func`` (the Python function) needs no numba."""
+    ``_numba_type_``). ``py_func`` (the Python function) needs no numba."""
 
     def __init__(self, make: Callable[[], Any], py_func: Any = None) -> None:
         self._make = make
@@ -143,15 +142,13 @@ class Deferred:
             self.__module__ = py_func.__module__
             self.__doc__ = py_func.__doc__
             self.__wrapped__ = py_func
-        _DEFERRED.append(self)
 
     @property
     def made(self) -> Any:
         """The numba object (made now if it was not)."""
-        if self._obj is None:
+        if self._obj is None:  # (two threads at once may each make one: either serves, the last is kept)
             numba_ready()
-            if self._obj is None:
-                self._obj = self._make()
+            self._obj = self._make()
         return self._obj
 
     def __call__(self, *args: Any, **kwargs: Any) -> Any:
