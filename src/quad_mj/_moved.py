@@ -8,7 +8,6 @@ subpackage (the lane kernels it held are ``quad_mj.sim.kernels``)."""
 from __future__ import annotations
 
 import importlib
-import importlib.abc
 import importlib.machinery
 import sys
 import warnings
@@ -28,8 +27,12 @@ MOVED: dict[str, str] = {f"quad_mj.{old}": f"quad_mj.{new}" for old, new in {
 """Old dotted path -> new dotted path."""
 
 
-class _Alias(importlib.abc.MetaPathFinder, importlib.abc.Loader):
-    """Finds an old path and loads it as the module at its new one (warning once per import)."""
+class _Alias:
+    """Finds an old path and loads it as the module at its new one (warning once per import).
+
+    A meta path finder and loader by protocol (``find_spec``; ``create_module``, ``exec_module``), not
+    by ``importlib.abc``'s base classes: importing those imports ``importlib.resources``, 20-70 ms of
+    every quad-mj start."""
 
     def find_spec(self, name: str, path: object = None, target: object = None) -> importlib.machinery.ModuleSpec | None:
         if name not in MOVED:

@@ -152,7 +152,10 @@ class Deferred:
         return self._obj
 
     def __call__(self, *args: Any, **kwargs: Any) -> Any:
-        return self.made(*args, **kwargs)
+        obj = self._obj  # (made: one attribute read, not the property: 0.9 -> 0.6 us per call from Python)
+        if obj is None:
+            obj = self.made
+        return obj(*args, **kwargs)
 
     @property
     def _numba_type_(self) -> Any:

@@ -8,6 +8,17 @@ The controllers themselves are ``quad_mj.controllers.crazyflie`` (``cf_pid``,
 ``cf_mellinger``, ``cf_brescianini``, ``cf_lee``).
 """
 
-from quad_mj.firmware.build import BuildResult, build_bindings, find_source
+from typing import Any
 
 __all__ = ["BuildResult", "build_bindings", "find_source"]
+
+
+def __getattr__(name: str) -> Any:
+    """``quad_mj.firmware.build``'s names, imported when first asked for: the command line imports
+    this package for its ``firmware`` command's arguments, and the build's imports (``importlib.metadata``,
+    ``tempfile``, ``subprocess``) were 40-60 ms of every ``quad-mj`` start."""
+    if name in __all__:
+        from quad_mj.firmware import build
+
+        return getattr(build, name)
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")

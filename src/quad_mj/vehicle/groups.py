@@ -85,9 +85,11 @@ def lane_coupling(m: mujoco.MjModel, root: int) -> str | None:
         return None
     if m.npair:
         return f"it has explicit contact pairs ({_name(m, mujoco.mjtObj.mjOBJ_PAIR, 0, 'pair')})"
-    mine = np.flatnonzero(m.body_rootid[m.geom_bodyid] == root)
-    live = np.flatnonzero((m.geom_contype != 0) | (m.geom_conaffinity != 0))
-    for g1 in np.intersect1d(mine, live):
+    own = m.body_rootid[m.geom_bodyid] == root
+    alive = (m.geom_contype != 0) | (m.geom_conaffinity != 0)
+    mine = np.flatnonzero(own)
+    live = np.flatnonzero(alive)
+    for g1 in np.flatnonzero(own & alive):  # (not np.intersect1d: its np.unique imports numpy.ma, 20 ms)
         for g2 in live:
             if g2 != g1 and (g2 not in mine or g2 > g1) and _can_touch(m, int(g1), int(g2)):
                 geom = mujoco.mjtObj.mjOBJ_GEOM
