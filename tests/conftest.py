@@ -22,9 +22,17 @@ import mujoco
 import numpy as np
 import pytest
 
+import quad_mj.jit  # noqa: F401  (seeds this session's cache folder with the prebuilt closed loops: below)
 from quad_mj.controllers.base import Controller
 from quad_mj.paths import models_dir
 from quad_mj.vehicle.airframe import Airframe, airframe_from_model, load_model
+
+# The prebuilt closed loops (quad_mj.jit.PREBUILT) were seeded into this session's cache folder when
+# quad_mj.jit was imported above; the processes the tests start with a cache
+# folder of their own (cold compiles, read-only caches, two processes compiling one step) compile as
+# a fresh machine without them would. tests/integration/test_prebuilt.py turns them on where it
+# tests them.
+os.environ["QUAD_MJ_PREBUILT"] = "0"
 
 # Ray instances the tests start stay on loopback: with this, Ray's single-node mode uses 127.0.0.1
 # instead of the machine's own address (the two-node cluster test sets it per process)

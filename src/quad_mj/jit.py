@@ -32,6 +32,7 @@ import contextlib
 import hashlib
 import importlib.util
 import os
+import sys
 from collections.abc import Callable
 from pathlib import Path
 from typing import Any, TypeVar
@@ -116,7 +117,55 @@ first compile of a quad-mj function in this process (False until then, and where
 source is not the expected one)."""
 _INLINE_PATCHED = False
 
+PREBUILT = Path(__file__).resolve().parent / "prebuilt"
+"""Closed loops compiled ahead for a generic CPU (``scripts/prebuild.py``): the native callbacks of the
+steps a first run most often needs (each built-in controller alone and all together, no effects), with
+``MANIFEST.json`` naming the cache folder (:func:`cache_dir`'s name: these sources, this numba) they
+belong to. :func:`_seed` copies them into that folder: a fresh machine's first ``quad-mj run`` or
+``view`` of the paper then loads machine code instead of compiling for a minute."""
+
+
+def _seed(folder: str) -> int:
+    """Copy :data:`PREBUILT`'s files into ``folder``'s ``steps/`` where they are missing, when they
+    belong to ``folder`` (its name, this Python, this OS and machine) and no ``NUMBA_*`` variable is set
+    (each can change numba's code: that process compiles its own); the number copied. Each file is
+    written whole (a temporary, renamed), the step's index entry last, so a process that finds the
+    entry finds its machine code. ``QUAD_MJ_PREBUILT=0`` seeds nothing; a folder that cannot be
+    written is left as it is. The machine code is checked again when loaded
+    (:func:`quad_mj.sim.objcode.load`: its SHA-256, LLVM's triple, every symbol)."""
+    if os.environ.get("QUAD_MJ_PREBUILT", "1") == "0" or any(k.startswith("NUMBA_") for k in os.environ):
+        return 0
+    try:
+        import json
+        import platform
+
+        man = json.loads((PREBUILT / "MANIFEST.json").read_text())
+        if man.get("cache_folder") != Path(folder).name or man.get("python") != "{}.{}".format(*sys.version_info[:2]) \
+                or man.get("platform") != sys.platform or man.get("machine") != platform.machine():
+            return 0
+        order = {".o": 0, ".json": 1, ".compiled": 2}  # an entry's machine code before the index says it is there
+        files = sorted((f for f in man.get("files", []) if Path(f).suffix in order and Path(f).name == f),
+                       key=lambda f: order[Path(f).suffix])
+        dst = Path(folder, "steps")
+        n = 0
+        for name in files:
+            out = dst / name
+            if out.exists():
+                continue
+            data = (PREBUILT / name).read_bytes()
+            dst.mkdir(parents=True, exist_ok=True)
+            tmp = out.with_name(f".{name}.{os.getpid()}.tmp")
+            tmp.write_bytes(data)
+            os.replace(tmp, out)
+            n += 1
+        return n
+    except (OSError, ValueError, AttributeError, TypeError):
+        return 0
+
+
 _CACHE_DIR = cache_dir() if JIT else ""
+if JIT:
+    _seed(_CACHE_DIR)
 
 _READY = False
 

@@ -27,7 +27,7 @@ FLY = textwrap.dedent("""
     import numpy as np
     import quad_mj
     from quad_mj import jit
-    r = quad_mj.run("paper", overrides={"sim.duration": 0.5})
+    r = quad_mj.run("paper", overrides={"sim.duration": 0.5, "drag.body": True})
     np.savez(sys.argv[1], **{k: np.asarray(v) for k, v in r.log.items()})
     print(json.dumps({"numba": "numba" in sys.modules, "loaded": jit.numba_loaded(),
                       "verdict": r.metrics["verdict"]}))
@@ -45,12 +45,14 @@ def _fly(tmp_path: Path, name: str, **env: str) -> tuple[dict, dict[str, np.ndar
 
 @pytest.fixture(scope="module")
 def sidecar() -> tuple[Path, str]:
-    """The paper step's callback, compiled or loaded in this process: its steps folder and key."""
+    """The callback of the paper's step with body drag, compiled or loaded in this process: its steps folder
+    and key (a step numba compiles on this machine: the prebuilt ones, quad_mj.jit.PREBUILT, have no
+    effects on, and their sidecars hold the generic CPU's code with no numba cache beside it)."""
     from quad_mj.api import make_config
     from quad_mj.sim import native
     from quad_mj.sim.simulation import Simulation
 
-    sim = Simulation(make_config("paper", overrides={"sim.duration": 0.05}))
+    sim = Simulation(make_config("paper", overrides={"sim.duration": 0.05, "drag.body": True}))
     assert sim.native  # builds the callback (compiles it, or loads it)
     folder, key = Path(jit.active_dir(), "steps"), native._step_key(sim.step_function)
     assert objcode.exists(folder, key), "no sidecar was written"
@@ -115,7 +117,7 @@ def test_a_matching_sidecar_loads_and_every_mismatch_is_refused(sidecar: tuple[P
     assert objcode.load(variant("json", None), "another-key", sym) is None
     (tmp_path / "json" / f"native-{key}.json").write_text("{not json")
     assert objcode.load(tmp_path / "json", key, sym) is None
-    monkeypatch.setenv("NUMBA_CPU_NAME", "generic")  # the host as numba would compile for it has changed
+    monkeypatch.setenv("NUMBA_CPU_NAME", "another-cpu")  # the host as numba would compile for it has changed
     assert objcode.load(o.parent, key, sym) is None
     monkeypatch.delenv("NUMBA_CPU_NAME")
     monkeypatch.setenv("QUAD_MJ_OBJCODE", "0")

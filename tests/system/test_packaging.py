@@ -73,6 +73,10 @@ def test_every_data_folder_is_a_listed_package(wheel):
                 rel = f.relative_to(ROOT / top).as_posix()
                 assert f"{pkg.replace('.', '/')}/{rel}" in names, f"{top}/{rel} is not in the wheel (pyproject.toml)"
     assert "quad_mj/py.typed" in names
+    prebuilt = ROOT / "src" / "quad_mj" / "prebuilt"
+    for f in prebuilt.iterdir():  # the closed loops a wheel's first run loads instead of compiling
+        if f.is_file():
+            assert f"quad_mj/prebuilt/{f.name}" in names, f"src/quad_mj/prebuilt/{f.name} is not in the wheel"
 
 
 def test_the_installed_wheels_console_script_runs_with_its_dependencies_resolved(wheel, tmp_path):

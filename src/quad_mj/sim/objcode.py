@@ -34,7 +34,7 @@ import sys
 from pathlib import Path
 from typing import Any
 
-__all__ = ["save", "load", "exists", "host", "undefined_symbols", "Loaded"]
+__all__ = ["save", "load", "exists", "host", "host_matches", "undefined_symbols", "Loaded", "PORTABLE_CPU"]
 
 FORMAT = 1
 _NRT_RELEASE = frozenset({"NRT_Free", "NRT_MemInfo_call_dtor"})
@@ -70,8 +70,37 @@ def host() -> dict[str, Any]:
         features = llvm.get_host_cpu_features().flatten()
     except RuntimeError:
         features = ""
-    return {"triple": llvm.get_process_triple(), "cpu": env.get("NUMBA_CPU_NAME") or llvm.get_host_cpu_name(),
-            "features": env.get("NUMBA_CPU_FEATURES") or features, "env": env}
+    cpu = env.get("NUMBA_CPU_NAME") or llvm.get_host_cpu_name()
+    if cpu == PORTABLE_CPU and "NUMBA_CPU_FEATURES" not in env:
+        features = ""  # (numba compiles for the generic CPU without features unless told otherwise)
+    return {"triple": llvm.get_process_triple(), "cpu": cpu, "features": env.get("NUMBA_CPU_FEATURES") or features,
+            "env": env}
+
+
+PORTABLE_CPU = "generic"
+"""The CPU name of machine code that runs on every CPU of its LLVM triple (``NUMBA_CPU_NAME=generic``:
+the prebuilt closed loops, :data:`quad_mj.jit.PREBUILT`)."""
+_PYTHON = "{}.{}".format(*sys.version_info[:2])
+_CPU_VARS = ("NUMBA_CPU_NAME", "NUMBA_CPU_FEATURES")
+
+
+def host_matches(built: Any) -> bool:
+    """May machine code compiled for ``built`` (a sidecar's :func:`host`) run here? When it is this host
+    exactly, or when it was compiled for the generic CPU of this host's triple (no CPU features) and
+    this process sets no ``NUMBA_*`` variable but those it was compiled with, CPU aside (a process that
+    names a CPU gets code for that CPU). (The generic CPU's code gives the same numbers:
+    numba allows no floating-point contraction or reassociation without ``fastmath``, which quad-mj's
+    kernels do not use; benchmarks/golden.py checks the paper's logs through it.)"""
+    here = host()
+    if built == here:
+        return True
+    if not isinstance(built, dict) or built.get("cpu") != PORTABLE_CPU or built.get("triple") != here["triple"]:
+        return False
+
+    env = built.get("env")
+    if not isinstance(env, dict):
+        return False
+    return {k: v for k, v in env.items() if k not in _CPU_VARS} == here["env"]
 
 
 def undefined_symbols(obj: bytes) -> list[str] | None:
@@ -112,7 +141,7 @@ def save(folder: str | Path, key: str, obj: bytes, symbol: str) -> bool:
     folder = Path(folder)
     o, j = _paths(folder, key)
     meta = {"format": FORMAT, "symbol": symbol, "sha256": hashlib.sha256(obj).hexdigest(), "undefined": undef,
-            "host": host()}
+            "host": host(), "python": _PYTHON}
     try:
         folder.mkdir(parents=True, exist_ok=True)
         for path, data in ((o, obj), (j, json.dumps(meta, indent=1).encode())):
@@ -184,7 +213,8 @@ which loads numba's own cache of it)."""
         return None
     if not isinstance(meta, dict) or meta.get("format") != FORMAT or not isinstance(meta.get("symbol"), str):
         return None
-    if hashlib.sha256(obj).hexdigest() != meta.get("sha256") or meta.get("host") != host():
+    if hashlib.sha256(obj).hexdigest() != meta.get("sha256") or not host_matches(meta.get("host")) \
+            or meta.get("python", _PYTHON) != _PYTHON:
         return None
     llvm = _llvm()
     undefined = meta.get("undefined") or []
