@@ -6,6 +6,10 @@
 #     layers of the terminal terms (the widths the actuator rule derives under a lag)
 #   controller.rbf.e_modification: 0.1   e-modification (leakage) in the adaptive law
 #   controller.actuators.phase_margin_deg: 40   the actuator rule's margin
+#   controller.limits.hold_collective: always   the mixer holds the collective when roll/pitch torque
+#     saturates the rotors (noise, gusts), instead of moving it behind the altitude loop's back
+#   controller.limits.authority_tilt: false   the tilt limit is max_tilt_deg (35), not lowered from the
+#     nominal mass and inertia (a mis-estimated model lowered it to 14-20 deg on some draws)
 # and leaves off (measured, docs/robustness.md: they cost more than they give on the Monte Carlo)
 #   controller.rbf.leakage (sigma-modification), controller.{attitude,position}.derivative_filter,
 #   controller.actuators.lag_compensation
@@ -169,8 +173,8 @@ controller:
     max_tilt_deg: 35.0
     min_vertical_accel: 0.2
     max_thrust_frac: 0.9
-    authority_tilt: true
-    hold_collective: auto
+    authority_tilt: false
+    hold_collective: always
   attitude_filter:
     omega: 100.0
     zeta: 1.0

@@ -31,12 +31,17 @@ ROBUST_OPTIONS: dict[str, Any] = {
     "attitude.boundary_layer": 0.0133,     # rad/s: delta sig(s)^{q/r} linear inside (slope = lambda_2 at the edge)
     "rbf.e_modification": 0.1,             # e-modification of the adaptive law (bounded weights)
     "actuators.phase_margin_deg": 40.0,    # the actuator rule's margin (default 45)
+    "limits.hold_collective": "always",    # the mixer keeps the collective when roll/pitch torque saturates
+    "limits.authority_tilt": False,        # the tilt limit is max_tilt_deg, not lowered from the nominal model
 }
 """The robust option set (controller keys, relative to ``controller.``): each off in the paper
 configs. The layers are the widths the actuator rule derives under a lag (so on lagged plants the
-rule's plan is the default's), here also on ideal motors. docs/robustness.md measures each option
-alone (also the ones left out of the set: sigma-leakage, filtered derivatives, lag compensation) and
-the set."""
+rule's plan is the default's), here also on ideal motors. The two limits keys act where the realistic
+Monte Carlo lost its draws: a roll/pitch demand that saturates the rotors (sensor noise, gusts) no
+longer moves the collective behind the altitude loop's back (the z losses), and the tilt limit is no
+longer lowered from a mis-estimated nominal mass and inertia (to 14-20 deg on some draws, too little
+to hold the drag of a 5 m/s wind). docs/robustness.md measures each option alone (also the ones left
+out of the set: sigma-leakage, filtered derivatives, lag compensation) and the set."""
 
 
 def robust_cfg(cfg: ControllerCfg) -> ControllerCfg:

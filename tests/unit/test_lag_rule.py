@@ -182,6 +182,7 @@ def test_configs_robust_yaml_loads_and_is_the_robust_controller():
     paper = load_config().controller  # the paper configs keep every option off
     assert paper.attitude.boundary_layer == 0 and paper.rbf.e_modification == 0 and paper.rbf.leakage == 0
     assert paper.attitude.derivative_filter == 0 and not paper.actuators.lag_compensation
+    assert paper.limits.hold_collective == "auto" and paper.limits.authority_tilt
     from quad_mj.api import _controller_names
     from quad_mj.controllers.base import get_controller
 
@@ -191,6 +192,28 @@ def test_configs_robust_yaml_loads_and_is_the_robust_controller():
     for key, value in ROBUST_OPTIONS.items():
         group, name = key.split(".")
         assert getattr(getattr(ctrl.cfg, group), name) == value, key
+
+
+def test_the_robust_set_holds_the_collective_in_the_mixer_it_flies():
+    """The mixer follows the controller's own limits: gftsm_rbf_robust holds the collective on the
+    paper's quad (mid-range lift 1.09 weights: 'auto' leaves it free), the printed controller does not."""
+    from quad_mj.sim.simulation import Simulation
+
+    def hold(name: str) -> bool:
+        return Simulation(load_config(None, ["sim.duration=0.01", f"controller.name={name}"])).mixer.hold
+
+    assert hold("gftsm_rbf_robust") and not hold("gftsm_rbf")
+    assert Simulation(load_config("robust", ["sim.duration=0.01"])).mixer.hold  # configs/robust.yaml likewise
+
+
+def test_the_robust_set_keeps_its_tilt_limit_under_a_mis_estimated_model():
+    """A nominal model 25 % light and 27 % over-inertial (a draw of the realistic Monte Carlo) makes the
+    authority rule lower the printed controller's tilt limit below 20 deg, too little to hold the drag
+    of a 5 m/s wind; the robust set keeps max_tilt_deg."""
+    af = _airframe("paper_quad").nominal(0.75, 1.27)
+    c = load_config().controller
+    assert GFTSMRBF(af, c, 0.001).max_tilt_deg < 20.0
+    assert GFTSMRBFRobust(af, c, 0.001).max_tilt_deg == c.limits.max_tilt_deg == 35.0
 
 
 @pytest.mark.parametrize("key, value, msg", [

@@ -52,7 +52,7 @@ class Expert:
         af = u.airframe
         self._mode = K._modes_of(u.action_kind)
         self._nu = af.nu
-        self._mix = Mixer(af, cfg.limits.hold_collective).buf.copy()
+        self._mix = Mixer(af, self.controller.cfg.limits.hold_collective).buf.copy()  # the controller's own limits
         self._u = np.zeros(af.nu)
         self._w = np.zeros(4)
         self._a = np.zeros(u.action_space.shape[0])

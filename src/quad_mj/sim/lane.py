@@ -66,7 +66,9 @@ class Lane:
         self.controller = controller
         self.compiled = runs_compiled(controller)
         """True when the runner's compiled step runs this lane's controller (else its Python update)."""
-        self.mixer = Mixer(self.nominal, cfg.controller.limits.hold_collective)
+        self.mixer = Mixer(self.nominal, controller.cfg.limits.hold_collective)
+        """The mixer, holding the collective as the controller's own limits say (a variant such as
+        ``gftsm_rbf_robust`` sets its limits on top of the run's ``controller`` section)."""
         self.reference: Reference = make_reference(cfg.trajectory)
         self.disturbance = Disturbance(cfg.disturbance)
         self.body = body
