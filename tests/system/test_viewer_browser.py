@@ -185,7 +185,10 @@ def test_a_second_page_sees_the_same_flight(flying, browser, page):
         assert wait_until(lambda: len(flying.server.get_clients()) == 2)
         assert second.locator("canvas").first.is_visible()
         assert wait_until(lambda: abs(page_time(second) - flying.sim_time) < 1.0, T)
-        assert abs(page_time(page) - page_time(second)) < 1.0
+        # the second page's time lies between two reads of the first page's (each read of a starved
+        # SwiftShader page can take a second while the flight goes on: CI saw 1.09 s between two reads)
+        before, other, after = page_time(page), page_time(second), page_time(page)
+        assert before - 0.5 < other < after + 0.5, (before, other, after)
     finally:
         second.close()
     assert wait_until(lambda: len(flying.server.get_clients()) == 1)
