@@ -1,10 +1,13 @@
 """The Ray executor against a local Ray instance gives the rows of the local executor.
 
-Skipped without ray (``pip install 'quad-mj[ray]'``). Starting Ray takes a few seconds.
+Skipped without ray (``pip install 'quad-mj[ray]'``). Starting Ray and its worker processes takes
+10-20 s on 2 cores: one instance, started by one executor, serves the module's tests (its teardown
+checks that the executor shuts down the instance it started).
 """
 
 from __future__ import annotations
 
+from collections.abc import Iterator
 from pathlib import Path
 
 import pytest
@@ -16,8 +19,8 @@ from quad_mj.studies.executors import LocalExecutor, RayExecutor  # noqa: E402
 
 pytestmark = pytest.mark.ray  # starts a local Ray instance (README 'Tests': the tiers)
 
-SPEC = {
-    "set": {"sim.duration": 3.0, "events.mass_drop.time": 1.5},
+SPEC = {  # 1 s flights: the rows are compared, not the flights judged (the mass drop is inside them)
+    "set": {"sim.duration": 1.0, "events.mass_drop.time": 0.5},
     "random": {"samples": 2, "seed": 11, "params": {"disturbance.scale": {"uniform": [0.5, 2.0]},
                                                     "disturbance.phase": {"uniform_vector": {"size": 6,
                                                                                              "range": [0, 6.28]}}}},
@@ -30,17 +33,28 @@ def _rows(folder: Path) -> list[dict]:
     return sorted(({k: v for k, v in r.items() if k != "wall_time_s"} for r in rows), key=lambda r: r["run_id"])
 
 
-def test_ray_executor_matches_the_local_executor(tmp_path: Path) -> None:
-    spec = sw.parse_sweep(SPEC)
-    sw.run_sweep(spec, tmp_path / "local", executor=LocalExecutor(1))
+ENV_CHECK = {"env_vars": {"QUAD_MJ_RUNTIME_ENV_CHECK": "on the node"}}
+
+
+@pytest.fixture(scope="module")
+def ray_executor() -> Iterator[RayExecutor]:
+    """One RayExecutor (2 workers, a runtime_env) on the local instance it starts, for the module."""
     assert not ray.is_initialized()
-    ex = RayExecutor(workers=2)
+    ex = RayExecutor(workers=2, runtime_env=ENV_CHECK)
     try:
-        assert ex.shared_filesystem and ex.workers == 2
-        res = sw.execute(sw.plan(spec, tmp_path / "ray"), ex, save_logs=True)
+        yield ex
     finally:
         ex.close()
     assert not ray.is_initialized()  # the executor shuts down the instance it started
+
+
+def test_ray_executor_matches_the_local_executor(tmp_path: Path, ray_executor: RayExecutor) -> None:
+    spec = sw.parse_sweep(SPEC)
+    sw.run_sweep(spec, tmp_path / "local", executor=LocalExecutor(1))
+    ex = ray_executor
+    assert ex.shared_filesystem and ex.workers == 2
+    res = sw.execute(sw.plan(spec, tmp_path / "ray"), ex, save_logs=True)
+    assert ray.is_initialized()  # (the executor keeps its instance between batches)
     assert res.ran == 4
     local, remote = _rows(tmp_path / "local"), _rows(tmp_path / "ray")
     assert len(local) == 4 and {r["status"] for r in local} == {"completed"}
@@ -49,14 +63,11 @@ def test_ray_executor_matches_the_local_executor(tmp_path: Path) -> None:
         assert (tmp_path / "ray" / "runs" / r["run_id"] / "log.npz").is_file()
 
 
-def test_the_runtime_env_reaches_the_tasks() -> None:
+def test_the_runtime_env_reaches_the_tasks(ray_executor: RayExecutor) -> None:
     import os
 
-    ex = RayExecutor(workers=1, runtime_env={"env_vars": {"QUAD_MJ_RUNTIME_ENV_CHECK": "on the node"}})
-    try:
-        got = list(ex.imap_unordered(os.getenv, ["QUAD_MJ_RUNTIME_ENV_CHECK"]))
-    finally:
-        ex.close()
+    assert "QUAD_MJ_RUNTIME_ENV_CHECK" not in os.environ  # the driver's own environment does not have it
+    got = list(ray_executor.imap_unordered(os.getenv, ["QUAD_MJ_RUNTIME_ENV_CHECK"]))
     assert got == [("QUAD_MJ_RUNTIME_ENV_CHECK", "on the node")]
 
 
