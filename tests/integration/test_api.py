@@ -174,6 +174,12 @@ def test_compare_writes_what_the_cli_writes(tmp_path, monkeypatch):
     # pytest run from a clone in a folder named quad-mj (git clone's default): argv[0] is
     # <clone>/.venv/.../pytest/__main__.py; neither report may take pytest's arguments for its own
     monkeypatch.setattr(sys, "argv", [str(tmp_path / "quad-mj/.venv/lib/pytest/__main__.py"), "-q", "--durations=15"])
+    # each figure is built but not rendered (18 renders were most of this test's time): which files
+    # both write is compared here, their pictures are looked at in test_compare.py and test_results.py
+    from quad_mj.analysis import figures
+    from quad_mj.analysis.results import write_bytes
+
+    monkeypatch.setattr(figures, "save_figure", lambda fig, path: write_bytes(path, b"unrendered") or path)
     over = {**SHORT, "sim.duration": 1.5}
     cmp = quad_mj.compare(overrides=over, out=tmp_path / "api", csv=True)
     args = ["compare", "--quiet", "--csv", "--out", str(tmp_path / "cli")]

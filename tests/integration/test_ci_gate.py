@@ -77,7 +77,10 @@ def test_a_baseline_compared_with_itself_passes_and_a_regression_fails(tmp_path,
 
 
 @pytest.mark.slow
-def test_compare_judges_each_controller(tmp_path, capsys):
+def test_compare_judges_each_controller(tmp_path, capsys, monkeypatch):
+    from quad_mj.analysis import figures
+
+    monkeypatch.setattr(figures, "comparison_figures", lambda *a, **kw: [])  # not looked at here (test_compare.py)
     junit = tmp_path / "j.xml"
     rc = main(["compare", "--quiet", *SHORT, "--out", str(tmp_path / "c"), "--check", "rmse_z < 3 cm",
                "--junit", str(junit)])
