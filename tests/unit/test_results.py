@@ -137,6 +137,15 @@ def test_log_fields_document_every_key() -> None:
     assert all(len(v) == 3 for v in LOG_FIELDS.values())
 
 
+@pytest.fixture
+def small_figures(monkeypatch: pytest.MonkeyPatch) -> None:
+    """Figures rendered at a quarter of their dpi (every artist is still drawn): the tests that use it
+    check that each figure is drawn and written as a PNG, not how it looks."""
+    from quad_mj.analysis import figures
+
+    monkeypatch.setattr(figures, "DPI", 30)
+
+
 def _assert_pngs(paths: list[Path], names: list[str]) -> None:
     assert [p.name for p in paths] == names
     for p in paths:
@@ -145,7 +154,7 @@ def _assert_pngs(paths: list[Path], names: list[str]) -> None:
     assert not [p for p in paths[0].parent.iterdir() if p.suffix != ".png"]
 
 
-def test_comparison_figures_write_valid_pngs(tmp_path: Path) -> None:
+def test_comparison_figures_write_valid_pngs(tmp_path: Path, small_figures: None) -> None:
     logs = {"gftsm_rbf": make_log("gftsm_rbf"), "gftsm": make_log("gftsm", seed=1)}
     paths = comparison_figures(logs, tmp_path, mass_drop_time=7.0)
     _assert_pngs(
@@ -163,7 +172,7 @@ def test_comparison_figures_write_valid_pngs(tmp_path: Path) -> None:
 
 
 @pytest.mark.slow
-def test_single_run_and_empty_logs_do_not_crash(tmp_path: Path) -> None:
+def test_single_run_and_empty_logs_do_not_crash(tmp_path: Path, small_figures: None) -> None:
     empty = {
         k: (v[:0] if isinstance(v, np.ndarray) and k not in ("ctrl_range", "actuator_names") else v)
         for k, v in make_log("pid").items()
@@ -237,7 +246,7 @@ def test_pandas_reads_log_csv_with_no_options(tmp_path: Path) -> None:
 
 
 @pytest.mark.parametrize("n", [1, 2])
-def test_figures_of_a_one_sample_log_are_drawn_quietly(tmp_path: Path, n: int) -> None:
+def test_figures_of_a_one_sample_log_are_drawn_quietly(tmp_path: Path, n: int, small_figures: None) -> None:
     # a run that diverged at t = 0 or a one-step log: matplotlib warned "identical low and high xlims"
     import warnings
 
