@@ -535,7 +535,7 @@ def test_watch_refuses_a_bad_address_or_rate_in_one_line(kw, piece):
 
 @pytest.mark.parametrize("reference", ["figure8", "waypoints"])
 def test_expert_tracks_every_reference(reference):
-    env = qg.QuadEnv("track", reference=reference, duration=4.0)
+    env = qg.QuadEnv("track", reference=reference, **_SHORT["track"])  # a second to settle, the last judged
     _, terminated, errs, _ = _fly(env, qg.expert("pid", env), seed=2)
     assert not terminated and errs[-1000:].mean() < _SUCCESS["track"]
     kinds = {"figure8": "figure8", "waypoints": "waypoints"}
@@ -550,7 +550,14 @@ def _doc_examples():
     return re.findall(r"```python\n# example: (\S+)\n(.*?)```", text, re.S)
 
 
-@pytest.mark.parametrize(("name", "code"), _doc_examples(), ids=[n for n, _ in _doc_examples()])
+# the examples that fly whole episodes step by step from Python (8,000-13,000 env steps at about
+# 0.5-1 ms each, the env's per-step Python cost; the demonstrations' waypoint reference is sampled
+# in numpy at each step): the full suite runs them, the fast tier the short ones
+_LONG_EXAMPLES = {"expert", "demonstrations", "imitation"}
+
+
+@pytest.mark.parametrize(("name", "code"), [pytest.param(n, c, id=n, marks=[pytest.mark.slow] if n in _LONG_EXAMPLES
+                                                         else []) for n, c in _doc_examples()])
 def test_docs_examples_run(name, code):
     exec(compile(code, f"docs/gym.md:{name}", "exec"), {"__name__": "__docs__"})
 
@@ -559,7 +566,7 @@ def test_docs_name_every_task_action_space_and_reward_weight():
     from pathlib import Path
 
     text = (Path(__file__).resolve().parents[2] / "docs" / "gym.md").read_text()
-    assert len(_doc_examples()) >= 4
+    assert len(_doc_examples()) >= 4 and _LONG_EXAMPLES <= {n for n, _ in _doc_examples()}
     for word in (*qg.TASKS, *qg.ACTION_SPACES, *qg.ENV_IDS, *(f"`{k}` = " for k in qg.REWARD_DEFAULTS)):
         assert word in text, word
 
