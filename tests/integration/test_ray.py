@@ -7,15 +7,20 @@ checks that the executor shuts down the instance it started).
 
 from __future__ import annotations
 
+import importlib.util
 from collections.abc import Iterator
 from pathlib import Path
 
 import pytest
 
-ray = pytest.importorskip("ray")
+from quad_mj.studies import sweeps as sw
+from quad_mj.studies.executors import LocalExecutor, RayExecutor
 
-from quad_mj.studies import sweeps as sw  # noqa: E402
-from quad_mj.studies.executors import LocalExecutor, RayExecutor  # noqa: E402
+# ray itself is imported by the tests that start it, not at collection: every pytest-xdist worker
+# collects this module, and importing ray is a second of each worker's start-up (the fast tier
+# deselects these tests altogether)
+if importlib.util.find_spec("ray") is None:
+    pytest.skip("ray is not installed (pip install 'quad-mj[ray]')", allow_module_level=True)
 
 pytestmark = pytest.mark.ray  # starts a local Ray instance (README 'Tests': the tiers)
 
@@ -39,6 +44,8 @@ ENV_CHECK = {"env_vars": {"QUAD_MJ_RUNTIME_ENV_CHECK": "on the node"}}
 @pytest.fixture(scope="module")
 def ray_executor() -> Iterator[RayExecutor]:
     """One RayExecutor (2 workers, a runtime_env) on the local instance it starts, for the module."""
+    import ray
+
     assert not ray.is_initialized()
     ex = RayExecutor(workers=2, runtime_env=ENV_CHECK)
     try:
@@ -54,6 +61,8 @@ def test_ray_executor_matches_the_local_executor(tmp_path: Path, ray_executor: R
     ex = ray_executor
     assert ex.shared_filesystem and ex.workers == 2
     res = sw.execute(sw.plan(spec, tmp_path / "ray"), ex, save_logs=True)
+    import ray
+
     assert ray.is_initialized()  # (the executor keeps its instance between batches)
     assert res.ran == 4
     local, remote = _rows(tmp_path / "local"), _rows(tmp_path / "ray")

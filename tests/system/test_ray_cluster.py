@@ -14,6 +14,7 @@ this test process dies), the driver under a subprocess timeout; the nodes get 1 
 from __future__ import annotations
 
 import contextlib
+import importlib.util
 import os
 import shutil
 import signal
@@ -27,10 +28,11 @@ from pathlib import Path
 
 import pytest
 
-pytest.importorskip("ray")
+from quad_mj.jit import cache_dir
+from quad_mj.studies.sweeps import read_results
 
-from quad_mj.jit import cache_dir  # noqa: E402
-from quad_mj.studies.sweeps import read_results  # noqa: E402
+if importlib.util.find_spec("ray") is None:  # (not imported here: the nodes and drivers are other processes)
+    pytest.skip("ray is not installed (pip install 'quad-mj[ray]')", allow_module_level=True)
 
 pytestmark = pytest.mark.ray_cluster
 
