@@ -158,6 +158,16 @@ def _no_leaked_control_callback():
     assert leaked is None, "a test left mujoco's global control callback installed"
 
 
+@pytest.fixture
+def small_figures(monkeypatch: pytest.MonkeyPatch) -> None:
+    """quad-mj's figures (runs, comparisons, sweep plots) rendered at 30 dpi instead of 120, every
+    artist still drawn: for the tests that check which figures are written and that each is a PNG,
+    not how they look (a figure's rendering is most of a short compare's or sweep's time)."""
+    from quad_mj.analysis import figures
+
+    monkeypatch.setattr(figures, "DPI", 30)
+
+
 @pytest.fixture(scope="session")
 def paper_xml() -> Path:
     """The bare airframe file of the paper's quadrotor (no scene)."""

@@ -14,7 +14,8 @@ FOUR = ["gftsm_rbf", "gftsm", "pid", "se3"]
 
 
 @pytest.mark.slow
-def test_compare_takes_the_paper_pair_and_the_baselines(tmp_path: Path, capsys: pytest.CaptureFixture[str]):
+def test_compare_takes_the_paper_pair_and_the_baselines(tmp_path: Path, capsys: pytest.CaptureFixture[str],
+                                                        small_figures: None):
     out = tmp_path / "cmp"
     assert main(["compare", "--controllers", ",".join(FOUR), "--out", str(out), *SHORT]) == 0
     header = capsys.readouterr().out.splitlines()[0].split()

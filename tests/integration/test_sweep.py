@@ -382,7 +382,8 @@ def test_cli_bad_sweep_exits_2_and_writes_nothing(tmp_path: Path, capsys: pytest
 
 
 @pytest.mark.slow
-def test_cli_sweep_with_plots_and_summary(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+def test_cli_sweep_with_plots_and_summary(tmp_path: Path, capsys: pytest.CaptureFixture[str],
+                                         small_figures: None) -> None:
     from quad_mj.apps.cli import main
 
     path = write_sweep(tmp_path, {

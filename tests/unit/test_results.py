@@ -137,15 +137,6 @@ def test_log_fields_document_every_key() -> None:
     assert all(len(v) == 3 for v in LOG_FIELDS.values())
 
 
-@pytest.fixture
-def small_figures(monkeypatch: pytest.MonkeyPatch) -> None:
-    """Figures rendered at a quarter of their dpi (every artist is still drawn): the tests that use it
-    check that each figure is drawn and written as a PNG, not how it looks."""
-    from quad_mj.analysis import figures
-
-    monkeypatch.setattr(figures, "DPI", 30)
-
-
 def _assert_pngs(paths: list[Path], names: list[str]) -> None:
     assert [p.name for p in paths] == names
     for p in paths:
