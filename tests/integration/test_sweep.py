@@ -615,8 +615,8 @@ def test_sweep_plot_refusals_are_one_line_and_write_nothing(tmp_path: Path, caps
             ["results.csv", *(["summary.md"] if folder is d4 else [])]), folder
 
 
-def test_sweep_plot_into_a_plots_file_is_one_line_and_writes_nothing(tmp_path: Path,
-                                                                     capsys: pytest.CaptureFixture[str]) -> None:
+def test_sweep_plot_into_a_plots_file_is_one_line_and_writes_nothing(tmp_path: Path, capsys: pytest.CaptureFixture[str],
+                                                                     small_figures: None) -> None:
     from quad_mj.apps.cli import main
 
     d = _plot_folder(tmp_path / "mc")
