@@ -145,7 +145,7 @@ def _assert_pngs(paths: list[Path], names: list[str]) -> None:
     assert not [p for p in paths[0].parent.iterdir() if p.suffix != ".png"]
 
 
-def test_comparison_figures_write_valid_pngs(tmp_path: Path) -> None:
+def test_comparison_figures_write_valid_pngs(tmp_path: Path, small_figures: None) -> None:
     logs = {"gftsm_rbf": make_log("gftsm_rbf"), "gftsm": make_log("gftsm", seed=1)}
     paths = comparison_figures(logs, tmp_path, mass_drop_time=7.0)
     _assert_pngs(
@@ -163,7 +163,7 @@ def test_comparison_figures_write_valid_pngs(tmp_path: Path) -> None:
 
 
 @pytest.mark.slow
-def test_single_run_and_empty_logs_do_not_crash(tmp_path: Path) -> None:
+def test_single_run_and_empty_logs_do_not_crash(tmp_path: Path, small_figures: None) -> None:
     empty = {
         k: (v[:0] if isinstance(v, np.ndarray) and k not in ("ctrl_range", "actuator_names") else v)
         for k, v in make_log("pid").items()
@@ -237,7 +237,7 @@ def test_pandas_reads_log_csv_with_no_options(tmp_path: Path) -> None:
 
 
 @pytest.mark.parametrize("n", [1, 2])
-def test_figures_of_a_one_sample_log_are_drawn_quietly(tmp_path: Path, n: int) -> None:
+def test_figures_of_a_one_sample_log_are_drawn_quietly(tmp_path: Path, n: int, small_figures: None) -> None:
     # a run that diverged at t = 0 or a one-step log: matplotlib warned "identical low and high xlims"
     import warnings
 
