@@ -9,9 +9,15 @@ PY=${PYTHON:-python3}
 if [ ! -x .venv/bin/python ]; then
   "$PY" -m venv .venv
 fi
-.venv/bin/python -m pip install -q --disable-pip-version-check --upgrade pip
 extras="test${EXTRAS:+,$EXTRAS}"
-.venv/bin/python -m pip install -q --disable-pip-version-check -e ".[$extras]"
+# pip runs when the venv was not set up from this pyproject.toml with these extras (a stamp in the venv:
+# pip's own check that everything is installed took 15-20 s of every ./scripts/test.sh --fast)
+stamp="$(sha256sum pyproject.toml | cut -c1-16) $extras"
+if [ "$(cat .venv/.quad-mj-setup 2>/dev/null)" != "$stamp" ] || ! .venv/bin/python -c "import quad_mj" 2>/dev/null; then
+  .venv/bin/python -m pip install -q --disable-pip-version-check --upgrade pip
+  .venv/bin/python -m pip install -q --disable-pip-version-check -e ".[$extras]"
+  echo "$stamp" > .venv/.quad-mj-setup
+fi
 if [ "${WITH_BROWSER:-1}" = 1 ] && ! command -v chromium >/dev/null 2>&1; then
   if [ "$(id -u)" = 0 ] && command -v apt-get >/dev/null 2>&1; then
     echo "setup: installing Debian's chromium for the browser tests"
