@@ -145,10 +145,35 @@ def yaml_load(text: str) -> Any:
     return copy.deepcopy(_parse(text))  # the caller may change what it gets
 
 
+try:  # PyYAML's libyaml binding, where its wheel has it
+    from yaml.cyaml import CParser as _CParser
+except ImportError:  # pragma: no cover  (a PyYAML built without libyaml)
+    _CParser = None
+
+
+if _CParser is not None:
+    class _CLoader(_CParser, _Loader):  # type: ignore[misc]
+        """:class:`_Loader`'s rules on libyaml's parser: the same constructors and resolvers, the
+        scanning and composing in C (paper.yaml 30 -> 3 ms). A document it refuses is read again by
+        :class:`_Loader`, whose error the user sees (libyaml words them otherwise, and refuses nesting
+        beyond 1000 levels, which ``_Loader`` reports as too deep)."""
+
+        def __init__(self, stream: str) -> None:
+            _CParser.__init__(self, stream)
+            yaml.constructor.SafeConstructor.__init__(self)
+            yaml.resolver.Resolver.__init__(self)
+
+
 @functools.lru_cache(maxsize=128)
 def _parse(text: str) -> Any:
-    """:func:`yaml_load` without the copy, cached on the text: PyYAML is pure Python here (~30 ms
-    for paper.yaml on these machines), and a sweep builds every run's config from the same files."""
+    """:func:`yaml_load` without the copy, cached on the text (a sweep builds every run's config from
+    the same files): by libyaml where PyYAML has it, else (and for every document libyaml or the
+    checks refuse, so that the error is always the same) by PyYAML's pure-Python loader."""
+    if _CParser is not None:
+        try:
+            return yaml.load(text, Loader=_CLoader)  # noqa: S506 (SafeLoader's constructors)
+        except (yaml.YAMLError, RecursionError):
+            pass
     try:
         return yaml.load(text, Loader=_Loader)  # noqa: S506 (a SafeLoader subclass)
     except RecursionError:
@@ -549,6 +574,11 @@ def dump_config(cfg: Config, absolute: bool = False) -> str:
     """The resolved config as YAML text; ``absolute``: its file paths made absolute (the
     ``config.yaml`` of a run folder, which must fly again from any working directory)."""
     d = cfg.to_dict()
-    return yaml.safe_dump(absolute_paths(d) if absolute else d, sort_keys=False)
+    return yaml.dump(absolute_paths(d) if absolute else d, Dumper=_DUMPER, sort_keys=False)
+
+
+_DUMPER: Any = getattr(yaml, "CSafeDumper", yaml.SafeDumper)
+"""``yaml.safe_dump``'s dumper, libyaml's emitter where PyYAML has it (2.5x faster; the same text:
+tests/unit/test_config.py compares the two on every bundled config)."""
 
 

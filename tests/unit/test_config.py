@@ -197,6 +197,76 @@ def test_a_parsed_file_is_parsed_once_and_never_shared(tmp_path):
         load_config(p)
 
 
+# ------------------------------------------------------------- libyaml and PyYAML, the same
+def _shipped_yaml() -> list:
+    from pathlib import Path
+
+    root = Path(__file__).resolve().parents[2]
+    files = sorted([*root.glob("configs/**/*.yaml"), *root.glob("tests/**/*.yaml"), *root.glob("docs/**/*.yaml")])
+    assert len(files) > 15, files  # (the configs, the sweeps, the tests' data)
+    return files
+
+
+def _same(a, b) -> bool:
+    """Equal values of equal types, in the same key order (1 == 1.0 == True would pass ==)."""
+    if type(a) is not type(b):
+        return False
+    if isinstance(a, dict):
+        return list(a) == list(b) and all(_same(a[k], b[k]) for k in a)
+    if isinstance(a, list):
+        return len(a) == len(b) and all(map(_same, a, b))
+    return a == b or (isinstance(a, float) and math.isnan(a) and math.isnan(b))
+
+
+@pytest.mark.skipif(not hasattr(yaml, "CSafeLoader"), reason="PyYAML without libyaml")
+def test_libyaml_reads_every_shipped_file_as_the_pure_python_loader_does():
+    """Configs are read by libyaml's parser under quad-mj's own rules (duplicate keys, every float
+    form): the values, their types and their order are those of the pure-Python loader."""
+    from quad_mj import config as C
+
+    for f in _shipped_yaml():
+        text = f.read_text(encoding="utf-8")
+        assert _same(yaml.load(text, Loader=C._CLoader), yaml.load(text, Loader=C._Loader)), f  # noqa: S506
+    rules = "a: 1e-3\nb: 2E6\nc: 0x1F\nd: .inf\ne: yes\nf: ~\ng: &g [1, 2]\nh: *g\n"
+    assert _same(yaml.load(rules, Loader=C._CLoader), yaml.load(rules, Loader=C._Loader))  # noqa: S506
+    assert yaml.load(rules, Loader=C._CLoader)["a"] == 1e-3  # noqa: S506
+    with pytest.raises(yaml.YAMLError, match="duplicate key"):
+        yaml.load("a: 1\na: 2\n", Loader=C._CLoader)  # noqa: S506
+
+
+@pytest.mark.skipif(not hasattr(yaml, "CSafeDumper"), reason="PyYAML without libyaml")
+@pytest.mark.parametrize("absolute", [False, True])
+def test_libyaml_writes_every_bundled_config_as_pyyaml_does(absolute):
+    """A run folder's config.yaml is the same text with and without libyaml."""
+    from pathlib import Path
+
+    from quad_mj.config import absolute_paths
+
+    for f in sorted((Path(__file__).resolve().parents[2] / "configs").glob("*.yaml")):
+        d = load_config(f).to_dict()
+        d = absolute_paths(d) if absolute else d
+        assert dump_config(load_config(f), absolute=absolute) == yaml.safe_dump(d, sort_keys=False), f
+
+
+def test_what_libyaml_refuses_is_reported_as_pyyaml_words_it(tmp_path, monkeypatch):
+    """A document libyaml refuses is read again by the pure-Python loader, whose error is the one
+    users have always seen: libyaml's own limit of 1000 levels of nesting reads "nested too deeply"
+    (above), an undefined alias names the alias."""
+    p = tmp_path / "bad.yaml"
+    p.write_text("sim: {duration: *nowhere}\n")
+    with pytest.raises(ConfigError) as e:
+        load_config(p)
+    assert "found undefined alias 'nowhere'" in str(e.value), e.value
+    import quad_mj.config as C
+
+    C._parse.cache_clear()
+    with_libyaml = load_config("robust")
+    monkeypatch.setattr(C, "_CParser", None)  # PyYAML without libyaml: the same config
+    C._parse.cache_clear()
+    assert load_config("robust") == with_libyaml
+    C._parse.cache_clear()
+
+
 # ---------------------------------------------------------------------------- hostile YAML
 def _bomb(levels: int) -> str:
     lines = ["a: &a [1, 2]"]
