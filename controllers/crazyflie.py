@@ -53,7 +53,6 @@ from quad_mj.cfgbase import check
 from quad_mj.controllers.base import CompiledController, Controller, register
 from quad_mj.controllers.ccall import call_cap, call_ctrl5, call_ctrl6, call_pd
 from quad_mj.errors import ConfigError
-from quad_mj.firmware.build import FirmwareError
 from quad_mj.jit import njit
 from quad_mj.types import (
     R_AX,
@@ -440,6 +439,8 @@ class CompiledFirmware(CompiledController):
             v.sbase[i] = o
             o += -(-n // 8) * 8
         if o > 8 * MEM_WORDS:
+            from quad_mj.firmware.build import FirmwareError  # (here: every run imports this module)
+
             raise FirmwareError(f"firmware: {self.name}: the firmware's structs take {o} bytes, more than the "
                                 f"workspace's {8 * MEM_WORDS}")
         for i, (s, f) in enumerate(LAY_KEYS):

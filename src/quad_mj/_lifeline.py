@@ -11,8 +11,6 @@ else the module does nothing.
 from __future__ import annotations
 
 import contextlib
-import ctypes
-import ctypes.util
 import os
 import select
 import signal
@@ -37,8 +35,10 @@ def pid_alive(pid: int) -> bool:
 
 def die_with_parent() -> bool:
     """Ask the kernel to SIGKILL this process when its parent (thread) exits; False where unsupported."""
-    try:
-        libc = ctypes.CDLL(ctypes.util.find_library("c") or "libc.so.6", use_errno=True)
+    import ctypes
+
+    try:  # libc's symbols from the process's own (ctypes.util.find_library runs ldconfig: 20-40 ms)
+        libc = ctypes.CDLL(None, use_errno=True)
         return libc.prctl(_PR_SET_PDEATHSIG, int(signal.SIGKILL), 0, 0, 0) == 0
     except (OSError, AttributeError):
         return False

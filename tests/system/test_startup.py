@@ -48,6 +48,34 @@ def test_help_and_argument_errors_import_no_numpy_mujoco_or_numba(argv: list[str
     assert mods == [], f"quad-mj {' '.join(argv)} imported {mods}"
 
 
+# modules a warm flight of the paper (no wind, no sensors, no CI report, one process) never uses: each
+# was 10-65 ms of every `quad-mj run` or one-worker sweep (numba: the whole compiler)
+UNUSED_WHEN_WARM = ("numba", "numpy.random", "concurrent.futures", "multiprocessing", "xml.etree.ElementTree",
+                    "matplotlib", "quad_mj.firmware.build")
+
+
+def _modules_of_a_warm(argv: list[str], tmp_path: Path) -> list[str]:
+    code = ("import sys, json\nfrom quad_mj.apps.cli import main\n"
+            f"rc = main({argv!r})\n"
+            f"print(json.dumps([rc, [m for m in {UNUSED_WHEN_WARM!r} if m in sys.modules]]))")
+    for _ in range(2):  # the first may compile (a fresh cache folder); the second is a warm one
+        out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=600, check=True,
+                             cwd=tmp_path)
+        shutil.rmtree(tmp_path / "out", ignore_errors=True)
+    rc, mods = json.loads(out.stdout.strip().splitlines()[-1])
+    assert rc == 0, out.stdout + out.stderr
+    return mods
+
+
+@pytest.mark.skipif(not JIT, reason="the light path is the compiled one")
+@pytest.mark.parametrize("argv", [["run", "--set", "sim.duration=0.5", "--out", "out", "--quiet"],
+                                  ["sweep", "SWEEP", "--out", "out", "--quiet", "--workers", "1"]])
+def test_a_warm_run_and_a_one_worker_sweep_import_nothing_they_do_not_use(argv: list[str], tmp_path: Path) -> None:
+    (tmp_path / "two.yaml").write_text("base: paper\nset: {sim.duration: 0.5}\ngrid: {disturbance.scale: [0.5, 1.0]}\n")
+    argv = [str(tmp_path / "two.yaml") if a == "SWEEP" else a for a in argv]
+    assert _modules_of_a_warm(argv, tmp_path) == []
+
+
 # ----------------------------------------------------------------------------------- what is compiled
 def _source(kernels: list, drag: bool, sensors: bool) -> str:
     name = stepgen.variant(kernels, drag, sensors)

@@ -10,7 +10,6 @@ from __future__ import annotations
 
 import contextlib
 import ctypes
-import ctypes.util
 import datetime as _dt
 import errno
 import hashlib
@@ -381,8 +380,8 @@ _renameat2: Any = None
 def _libc_renameat2() -> Any:
     global _renameat2
     if _renameat2 is None:
-        try:
-            libc = ctypes.CDLL(ctypes.util.find_library("c") or "libc.so.6", use_errno=True)
+        try:  # libc's symbols from the process's own (ctypes.util.find_library runs ldconfig: 20-40 ms)
+            libc = ctypes.CDLL(None, use_errno=True)
             fn = libc.renameat2
             fn.argtypes = [ctypes.c_int, ctypes.c_char_p, ctypes.c_int, ctypes.c_char_p, ctypes.c_uint]
             fn.restype = ctypes.c_int

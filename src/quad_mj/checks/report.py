@@ -11,8 +11,6 @@ from __future__ import annotations
 
 import datetime as _dt
 import os
-import socket
-import xml.etree.ElementTree as ET
 from collections.abc import Iterable
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -76,6 +74,9 @@ class Gate:
 
     def junit_xml(self) -> str:
         """The JUnit XML document (``testsuites`` > one ``testsuite`` per kind > ``testcase``)."""
+        import socket
+        import xml.etree.ElementTree as ET  # (here: 20 ms of every run that writes no JUnit file)
+
         stamp = _dt.datetime.now(_dt.timezone.utc).replace(microsecond=0).isoformat()
         root = ET.Element("testsuites", name="quad-mj", tests=str(len(self.cases)),
                           failures=str(len(self.failures)), errors="0",

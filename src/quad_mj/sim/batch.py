@@ -20,8 +20,7 @@ from __future__ import annotations
 
 import os
 from collections.abc import Callable, Iterator, Sequence
-from concurrent.futures import Executor, ProcessPoolExecutor, ThreadPoolExecutor, as_completed
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
@@ -31,6 +30,9 @@ from quad_mj.errors import ConfigError
 from quad_mj.sim.logbuf import rows_dict
 from quad_mj.sim.runner import Runner, group_key
 from quad_mj.vehicle.groups import LanesCoupledError
+
+if TYPE_CHECKING:
+    from concurrent.futures import Executor
 
 __all__ = ["BatchSimulation", "group_key", "run_batched"]
 
@@ -123,6 +125,8 @@ def run_batched(cfgs: Sequence[Config], group_size: int = 8, workers: int | None
         for job in jobs:
             yield from zip(job, _run_group([cfgs[i] for i in job], reduce))
         return
+    from concurrent.futures import ProcessPoolExecutor, ThreadPoolExecutor, as_completed  # (here: 20 ms of imports)
+
     own = pool is None
     ex = (ThreadPoolExecutor(max_workers=workers) if threads else ProcessPoolExecutor(max_workers=workers)) if own \
         else pool

@@ -88,13 +88,14 @@ class Effects:
         sc = cfg.sim
         self.dt = 1.0 / sc.physics_hz
         self.substeps = sc.substeps
-        wind_ss, sensor_ss = np.random.SeedSequence(sc.seed).spawn(2)
         self.drag_on = cfg.drag.enabled
         # with drag on the air is always a Wind (calm: zero rows, no draws), so a gust can join mid-run
-        self.wind = (Wind(cfg.wind, self.dt, np.random.default_rng(wind_ss))
-                     if cfg.wind.enabled or self.drag_on else None)
+        airy, sensing = cfg.wind.enabled or self.drag_on, cfg.sensors.enabled
+        # (numpy.random imported only for a run that draws: 20 ms of an effect-free run's start)
+        wind_ss, sensor_ss = np.random.SeedSequence(sc.seed).spawn(2) if airy or sensing else (None, None)
+        self.wind = Wind(cfg.wind, self.dt, np.random.default_rng(wind_ss)) if airy else None
         self.sensors = (Sensors(cfg.sensors, self.substeps * self.dt, np.random.default_rng(sensor_ss))
-                        if cfg.sensors.enabled else None)
+                        if sensing else None)
         P = drag_params(model, body, cfg.drag, source) if self.drag_on else np.zeros(0)
         ns = self.sensors.block_size if self.sensors is not None else 0
         self.block = np.zeros(EH + P.size + ns)
@@ -126,6 +127,8 @@ class Effects:
     def reset(self) -> None:
         """Back to t = 0: the same seed's first draws again (turbulence state, gyro turn-on bias)."""
         sc = self.cfg.sim
+        if self.wind is None and self.sensors is None:
+            return
         wind_ss, sensor_ss = np.random.SeedSequence(sc.seed).spawn(2)
         if self.wind is not None:
             self.wind.rng = np.random.default_rng(wind_ss)

@@ -22,16 +22,17 @@ remote cluster: per-run logs are then sent back and written by the parent).
 
 from __future__ import annotations
 
-import concurrent.futures as cf
 import functools
-import multiprocessing
 import os
 import signal
 from collections.abc import Callable, Iterable, Iterator, Sequence
-from concurrent.futures.process import BrokenProcessPool
-from typing import Any, Protocol, TypeVar
+from typing import TYPE_CHECKING, Any, Protocol, TypeVar
 
 from quad_mj.errors import QuadMjError
+
+if TYPE_CHECKING:  # (imported where a pool starts: 65 ms of a sweep that flies in this process)
+    import concurrent.futures as cf
+    import multiprocessing
 
 __all__ = ["MAX_WORKERS", "Executor", "LocalExecutor", "RayExecutor", "check_workers", "make_executor"]
 
@@ -122,13 +123,17 @@ class LocalExecutor:
         """Start the forkserver now (with ``workers > 1``), so that it imports quad-mj while this
         process does other work, such as importing quad-mj and reading a sweep; otherwise it
         starts, and imports, when the first call is submitted."""
+        if self.workers == 1:
+            return
         ctx = self._context()
-        if self.workers > 1 and ctx.get_start_method() == "forkserver":
+        if ctx.get_start_method() == "forkserver":
             from multiprocessing import forkserver
 
             forkserver.ensure_running()
 
     def _context(self) -> multiprocessing.context.BaseContext:
+        import multiprocessing
+
         methods = multiprocessing.get_all_start_methods()
         ctx = multiprocessing.get_context("forkserver" if "forkserver" in methods else "spawn")
         if ctx.get_start_method() == "forkserver":
@@ -140,6 +145,8 @@ class LocalExecutor:
         return ctx
 
     def _new_pool(self) -> cf.ProcessPoolExecutor:
+        import concurrent.futures as cf
+
         return cf.ProcessPoolExecutor(max_workers=self.workers, mp_context=self._context(), initializer=_init_worker,
                                       initargs=(os.getpid(),))
 
@@ -153,6 +160,9 @@ class LocalExecutor:
                     res = e
                 yield item, res
             return
+        import concurrent.futures as cf
+        from concurrent.futures.process import BrokenProcessPool
+
         it = iter(items)
         pending: dict[cf.Future[R], T] = {}
         try:
