@@ -52,11 +52,7 @@ def sources_hash() -> str:
 
     from quad_mj import jit
 
-    h = hashlib.sha256()
-    for rel, f in jit._source_files().items():
-        h.update(rel.encode())
-        h.update(f.read_bytes())
-    return h.hexdigest()[:16]
+    return str(jit.hash_sources(hashlib.sha256()).hexdigest()[:16])
 
 
 def manifest() -> dict | None:

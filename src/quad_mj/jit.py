@@ -37,6 +37,8 @@ from collections.abc import Callable
 from pathlib import Path
 from typing import Any, TypeVar
 
+from quad_mj._atomic import write_bytes
+
 F = TypeVar("F", bound=Callable[..., Any])
 
 JIT = os.environ.get("QUAD_MJ_NO_JIT", "") in ("", "0")
@@ -70,9 +72,9 @@ def _source_files() -> dict[str, Path]:
     return dict(sorted(files.items()))
 
 
-_NEVER_COMPILED = frozenset({"notices.py", "warmup.py", "serving.py", "api.py", "outcomes.py", "testing.py",
-                             "pytest_plugin.py", "sim/objcode.py", "analysis", "studies", "checks", "apps", "models",
-                             "configs"})
+_NEVER_COMPILED = frozenset({"_atomic.py", "notices.py", "warmup.py", "serving.py", "api.py", "outcomes.py",
+                             "testing.py", "pytest_plugin.py", "sim/objcode.py", "analysis", "studies", "checks",
+                             "apps", "models", "configs"})
 """quad-mj modules and subpackages numba never compiles (no kernel, and no kernel imports them):
 left out of the cache key, so that their wording, the metrics, the sweeps' bookkeeping, the Python
 API and the apps change no machine code (``apps``, ``models`` and ``configs`` are also folders of their own in a
@@ -88,15 +90,20 @@ def _numba_version() -> str:
         return "none"
 
 
+def hash_sources(h: Any) -> Any:
+    """``h`` (a hashlib object) updated with every file of :func:`_source_files`, path and bytes, in order."""
+    for rel, f in _source_files().items():
+        h.update(rel.encode())
+        h.update(f.read_bytes())
+    return h
+
+
 def cache_dir() -> str:
     """quad-mj's numba cache folder: ``<base>/numba-<hash>``, the hash of every quad-mj source file
     (by its path in the package, so a checkout and an installed wheel of the same code share it) and
     of numba's version (numba drops an index written by another version: two versions on one machine,
     as in CI's minimum-versions run, would otherwise recompile each other's kernels away)."""
-    h = hashlib.sha256(f"numba {_numba_version()}\n".encode())
-    for rel, f in _source_files().items():
-        h.update(rel.encode())
-        h.update(f.read_bytes())
+    h = hash_sources(hashlib.sha256(f"numba {_numba_version()}\n".encode()))
     default = Path(os.environ.get("XDG_CACHE_HOME", Path.home() / ".cache")) / "quad-mj"
     base = Path(os.environ.get("QUAD_MJ_CACHE_DIR", default))
     return str(base / f"numba-{h.hexdigest()[:16]}")
@@ -152,11 +159,7 @@ def _seed(folder: str) -> int:
             out = dst / name
             if out.exists():
                 continue
-            data = (PREBUILT / name).read_bytes()
-            dst.mkdir(parents=True, exist_ok=True)
-            tmp = out.with_name(f".{name}.{os.getpid()}.tmp")
-            tmp.write_bytes(data)
-            os.replace(tmp, out)
+            write_bytes(out, (PREBUILT / name).read_bytes(), durable=False)
             n += 1
         return n
     except (OSError, ValueError, AttributeError, TypeError):

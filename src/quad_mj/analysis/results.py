@@ -23,12 +23,13 @@ import shutil
 import socket
 import sys
 import zipfile
-from collections.abc import Callable, Mapping
+from collections.abc import Mapping
 from pathlib import Path
-from typing import IO, Any
+from typing import Any
 
 import numpy as np
 
+from quad_mj._atomic import write_with
 from quad_mj._lifeline import pid_alive
 from quad_mj.errors import QuadMjError
 from quad_mj.logspec import LOG
@@ -92,28 +93,9 @@ _JSON_KEYS = "__json_keys__"
 # --------------------------------------------------------------------------- atomic writes
 
 
-def _atomic_write(path: Path, write: Callable[[IO[bytes]], None]) -> None:
-    """Call ``write(f)`` on a temp file next to ``path``, fsync it, then os.replace it onto ``path``."""
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.parent / f".{path.name}.{os.getpid()}.{secrets.token_hex(4)}.tmp"
-    try:
-        with open(tmp, "xb") as f:
-            write(f)
-            f.flush()
-            os.fsync(f.fileno())
-        os.replace(tmp, path)
-    except BaseException as e:
-        with contextlib.suppress(OSError):
-            os.unlink(tmp)
-        if isinstance(e, OSError) and e.filename is None:  # a write or fsync failing (a full disk) names no file
-            raise OSError(e.errno, e.strerror or str(e), str(path)) from None
-        raise
-
-
 def write_bytes(path: Path, data: bytes) -> None:
-    """Write ``data`` to ``path`` atomically (temp file + os.replace); creates parent folders."""
-    _atomic_write(Path(path), lambda f: f.write(data))
+    """Write ``data`` to ``path`` atomically (temp file, fsync, os.replace); creates parent folders."""
+    write_with(path, lambda f: f.write(data))
 
 
 def write_text(path: Path, text: str) -> None:
@@ -250,7 +232,7 @@ def save_log(log: Mapping[str, Any], out_dir: Path, *, csv: bool = False) -> Non
     _check_shapes(log)
     arrays = _npz_arrays(log)
     # uncompressed: a run's float64 samples shrink by ~4 % compressed, for 15x the time (zlib)
-    _atomic_write(out_dir / LOG_FILE, lambda f: np.savez(f, **arrays))
+    write_with(out_dir / LOG_FILE, lambda f: np.savez(f, **arrays))
     if csv:
         save_csv(log, out_dir)
 

@@ -34,6 +34,8 @@ import sys
 from pathlib import Path
 from typing import Any
 
+from quad_mj._atomic import write_bytes
+
 __all__ = ["save", "load", "exists", "host", "host_matches", "undefined_symbols", "Loaded", "PORTABLE_CPU"]
 
 FORMAT = 1
@@ -143,11 +145,8 @@ def save(folder: str | Path, key: str, obj: bytes, symbol: str) -> bool:
     meta = {"format": FORMAT, "symbol": symbol, "sha256": hashlib.sha256(obj).hexdigest(), "undefined": undef,
             "host": host(), "python": _PYTHON}
     try:
-        folder.mkdir(parents=True, exist_ok=True)
         for path, data in ((o, obj), (j, json.dumps(meta, indent=1).encode())):
-            tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
-            tmp.write_bytes(data)
-            os.replace(tmp, path)  # the .json last: a reader that finds it finds the whole .o
+            write_bytes(path, data, durable=False)  # the .json last: a reader that finds it finds the whole .o
     except OSError:
         return False
     return True

@@ -35,6 +35,7 @@ from pathlib import Path
 from types import ModuleType
 from typing import Any
 
+from quad_mj._atomic import write_bytes
 from quad_mj.errors import ConfigError
 from quad_mj.jit import JIT, active_dir
 from quad_mj.sim import step as _step
@@ -209,10 +210,7 @@ def _load(name: str, src: str) -> ModuleType:
     except OSError:
         same = False
     if not same:  # (a read-only warm cache has every step it was warmed for already)
-        folder.mkdir(parents=True, exist_ok=True)
-        tmp = folder / f".{name}.{os.getpid()}.tmp"
-        tmp.write_text(src)
-        os.replace(tmp, path)  # atomic: another process may be importing it
+        write_bytes(path, src.encode(), durable=False)  # whole: another process may be importing it
     spec = importlib.util.spec_from_file_location(name, path)
     assert spec is not None and spec.loader is not None
     mod = importlib.util.module_from_spec(spec)

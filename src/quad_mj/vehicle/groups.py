@@ -87,11 +87,10 @@ def lane_coupling(m: mujoco.MjModel, root: int) -> str | None:
         return f"it has explicit contact pairs ({_name(m, mujoco.mjtObj.mjOBJ_PAIR, 0, 'pair')})"
     own = m.body_rootid[m.geom_bodyid] == root
     alive = (m.geom_contype != 0) | (m.geom_conaffinity != 0)
-    mine = np.flatnonzero(own)
     live = np.flatnonzero(alive)
     for g1 in np.flatnonzero(own & alive):  # (not np.intersect1d: its np.unique imports numpy.ma, 20 ms)
-        for g2 in live:
-            if g2 != g1 and (g2 not in mine or g2 > g1) and _can_touch(m, int(g1), int(g2)):
+        for g2 in live:  # (a pair of its own geoms once: g2 > g1)
+            if g2 != g1 and (not own[g2] or g2 > g1) and _can_touch(m, int(g1), int(g2)):
                 geom = mujoco.mjtObj.mjOBJ_GEOM
                 return f"its {_name(m, geom, int(g1), 'geom')} can touch {_name(m, geom, int(g2), 'geom')}"
     return None
