@@ -8,10 +8,8 @@ from collections.abc import Mapping
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
-if TYPE_CHECKING:
-    pass
-
-from quad_mj.studies.spec import RunSpec
+if TYPE_CHECKING:  # (a single run's files need no sweep spec: 10 ms of every `quad-mj run`)
+    from quad_mj.studies.spec import RunSpec
 
 # --------------------------------------------------------------------------- one run
 
