@@ -61,7 +61,10 @@ def _timed(cmd: list[str], env: dict[str, str], cwd: str) -> tuple[float, float]
 
 def _case(checkout: Path, case: str, tmp: Path) -> tuple[float, float]:
     bin_ = checkout / ".venv" / "bin"
-    env = {k: v for k, v in os.environ.items() if k != "QUAD_MJ_CACHE_DIR"}
+    # bytecode cached as on a user's machine: with PYTHONDONTWRITEBYTECODE (set on some CI images and on
+    # this project's machines) every process would compile each source whose .pyc is missing or stale
+    # (0.1-0.2 s of a warm run just after an edit, more in a checkout never run before)
+    env = {k: v for k, v in os.environ.items() if k not in ("QUAD_MJ_CACHE_DIR", "PYTHONDONTWRITEBYTECODE")}
     if case == "help":
         return _timed([str(bin_ / "quad-mj"), "--help"], env, str(tmp))
     if case == "viewer warm":
@@ -84,7 +87,7 @@ def main() -> int:
     trees = [("new", ROOT)] + ([("baseline", a.baseline.resolve())] if a.baseline else [])
     tmp = Path(tempfile.mkdtemp(prefix="bench_startup_"))
     try:
-        for _, tree in trees:  # warm each checkout's cache (and the OS's file cache) first
+        for _, tree in trees:  # warm each checkout's caches (compiled steps, bytecode, the OS's files) first
             _case(tree, "run warm", tmp)
             if a.viewer:
                 _case(tree, "viewer warm", tmp)
