@@ -11,13 +11,15 @@ from __future__ import annotations
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
-from quad_mj.checks.baseline import Tolerance, compare_rows, load_baseline, parse_tolerances
 from quad_mj.checks.evaluate import check_metrics, check_rows
 from quad_mj.checks.report import Gate
 from quad_mj.checks.spec import Check, parse_checks, unique
 from quad_mj.errors import ConfigError, QuadMjError
+
+if TYPE_CHECKING:  # (the baseline's module is imported when a command has a baseline or tolerances)
+    from quad_mj.checks.baseline import Tolerance
 
 __all__ = ["GateSpec", "Flight", "prepare", "judge"]
 
@@ -78,10 +80,15 @@ def prepare(*, cli_checks: Sequence[str] | None = None, spec_checks: Sequence[Ch
         raise ConfigError(f"--baseline-test: '{test}' is not one of: paired, mannwhitney")
     if test != "paired" and baseline is None:
         raise ConfigError("--baseline-test: only with --baseline")
-    tols = parse_tolerances(list(tolerances or []))
-    if tols and baseline is None:
-        raise ConfigError("--tol: only with --baseline")
-    rows = load_baseline(baseline) if baseline is not None else None
+    tols: dict[str, Tolerance] = {}
+    rows = None
+    if tolerances or baseline is not None:
+        from quad_mj.checks.baseline import load_baseline, parse_tolerances
+
+        tols = parse_tolerances(list(tolerances or []))
+        if tols and baseline is None:
+            raise ConfigError("--tol: only with --baseline")
+        rows = load_baseline(baseline) if baseline is not None else None
     return GateSpec(checks, baseline, rows, tols, test, _output(junit, "--junit"), _output(summary, "--summary"))
 
 
@@ -103,6 +110,8 @@ def judge(gs: GateSpec, command: str, flights: Sequence[Flight], *, rows: Sequen
         for f in flights:
             g.checks(check_metrics(gs.checks, f.metrics, "" if single else f.name))
     if gs.baseline_rows is not None:
+        from quad_mj.checks.baseline import compare_rows
+
         now = {("run" if single else f.name): dict(f.metrics) for f in flights}
         if rows is not None:
             now = {str(r.get("run_id")): dict(r) for r in rows}

@@ -14,9 +14,12 @@ import os
 from collections.abc import Iterable
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import TYPE_CHECKING
 
-from quad_mj.checks.baseline import BaselineReport
 from quad_mj.checks.evaluate import Outcome
+
+if TYPE_CHECKING:
+    from quad_mj.checks.baseline import BaselineReport
 
 __all__ = ["Case", "Gate", "SUMMARY_ENV"]
 
