@@ -14,7 +14,12 @@ checked out beside this one: ``git worktree add /tmp/main-base main`` and its
   first run on a new machine; about a minute per run on main);
 * ``viewer warm`` (``--viewer``): a process that starts the viewer's server and loop
   (apps.viewer.app.ViewerApp on a free port) and exits when the vehicle has moved (sim time
-  > 0): launch to a flying vehicle, without a browser.
+  > 0): launch to a flying vehicle, without a browser;
+* ``sweep 2x1s`` (``--sweep``): ``quad-mj sweep`` of two 1 s flights of the paper's scenario
+  (``disturbance.scale`` 0.5 and 1.0), default workers, cache warm;
+* ``deps floor`` (``--floor``): ``python -c "import numpy, mujoco, yaml, llvmlite.binding"`` with
+  ``MUJOCO_GL=disable`` (as the command line sets it): the imports no warm run can do without, the
+  floor under the other cases on this machine.
 """
 
 from __future__ import annotations
@@ -44,6 +49,10 @@ app.stop()
 """
 
 
+SWEEP = "base: paper\nset: {sim.duration: 1.0}\ngrid: {disturbance.scale: [0.5, 1.0]}\n"
+FLOOR = "import numpy, mujoco, yaml, llvmlite.binding"
+
+
 def _cpu() -> float:
     r = resource.getrusage(resource.RUSAGE_CHILDREN)
     return r.ru_utime + r.ru_stime
@@ -69,7 +78,13 @@ def _case(checkout: Path, case: str, tmp: Path) -> tuple[float, float]:
         return _timed([str(bin_ / "quad-mj"), "--help"], env, str(tmp))
     if case == "viewer warm":
         return _timed([str(bin_ / "python"), "-c", VIEWER], env, str(tmp))
+    if case == "deps floor":
+        return _timed([str(bin_ / "python"), "-c", FLOOR], {**env, "MUJOCO_GL": "disable"}, str(tmp))
     out = Path(tempfile.mkdtemp(dir=tmp)) / "run"
+    if case == "sweep 2x1s":
+        (tmp / "two.yaml").write_text(SWEEP)
+        return _timed([str(bin_ / "quad-mj"), "sweep", str(tmp / "two.yaml"), "--quiet", "--out", str(out)], env,
+                      str(tmp))
     if case == "run cold":
         env["QUAD_MJ_CACHE_DIR"] = tempfile.mkdtemp(dir=tmp)
     return _timed([str(bin_ / "quad-mj"), "run", "--quiet", "--out", str(out)], env, str(tmp))
@@ -81,14 +96,19 @@ def main() -> int:
     ap.add_argument("--cold", action="store_true", help="also the cold first run (fresh cache folder)")
     ap.add_argument("--cold-repeat", type=int, help="runs of the cold case (default: --repeat)")
     ap.add_argument("--viewer", action="store_true", help="also launch to a moving vehicle in the viewer")
+    ap.add_argument("--sweep", action="store_true", help="also a two-run sweep of 1 s flights")
+    ap.add_argument("--floor", action="store_true", help="also the imports of numpy, MuJoCo, PyYAML and llvmlite alone")
     ap.add_argument("--baseline", type=Path, help="another checkout with its own .venv, run in turns")
     a = ap.parse_args()
-    cases = ["help", "run warm"] + (["viewer warm"] if a.viewer else []) + (["run cold"] if a.cold else [])
+    cases = (["help", "run warm"] + (["sweep 2x1s"] if a.sweep else []) + (["viewer warm"] if a.viewer else [])
+             + (["deps floor"] if a.floor else []) + (["run cold"] if a.cold else []))
     trees = [("new", ROOT)] + ([("baseline", a.baseline.resolve())] if a.baseline else [])
     tmp = Path(tempfile.mkdtemp(prefix="bench_startup_"))
     try:
         for _, tree in trees:  # warm each checkout's caches (compiled steps, bytecode, the OS's files) first
             _case(tree, "run warm", tmp)
+            if a.sweep:
+                _case(tree, "sweep 2x1s", tmp)
             if a.viewer:
                 _case(tree, "viewer warm", tmp)
         res: dict[tuple[str, str], list[tuple[float, float]]] = {}
