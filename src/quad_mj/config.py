@@ -169,7 +169,9 @@ def _parse(text: str) -> Any:
     """:func:`yaml_load` without the copy, cached on the text (a sweep builds every run's config from
     the same files): by libyaml where PyYAML has it, else (and for every document libyaml or the
     checks refuse, so that the error is always the same) by PyYAML's pure-Python loader."""
-    if _CParser is not None:
+    # a text of MAX_YAML_VALUES characters or more may hold more values than that (aliases aside, which
+    # _check_expansion counts): _Loader reads it, stopping at the limit where libyaml would compose it all
+    if _CParser is not None and len(text) < MAX_YAML_VALUES:
         try:
             return yaml.load(text, Loader=_CLoader)  # noqa: S506 (SafeLoader's constructors)
         except (yaml.YAMLError, RecursionError):
