@@ -166,3 +166,27 @@ def test_a_streaming_runner_refuses_a_bad_stretch_and_an_undrained_advance() -> 
         sim.advance(100)
     with pytest.raises(QuadMjError, match="stream="):
         BatchSimulation([cfg]).drain()
+
+
+@pytest.mark.parametrize("chunk", [1, 7, 1000, 10_000])
+def test_feeding_the_runner_rows_gives_the_metrics_of_feeding_the_log_fields_bit_for_bit(chunk: int) -> None:
+    """feed_rows (the runner's rows transposed in one copy) and feed (a dict of the log's fields):
+    the same numbers to the last bit, a lane that diverges mid-run included, and the verdict of
+    judge_log of the whole log."""
+    from quad_mj.analysis.verdict import judge_log
+
+    cfgs = _cfgs()
+    sim = BatchSimulation(cfgs)
+    logs = sim.run()
+    for lane, log, cfg in zip(sim.lanes, logs, cfgs):
+        rows = lane.buf[: lane.n_logged]
+        a = MetricsReducer(mass_drop_time=1.3, ctrl_range=log["ctrl_range"], verdict=cfg.verdict)
+        b = MetricsReducer(mass_drop_time=1.3, ctrl_range=log["ctrl_range"], verdict=cfg.verdict)
+        for i in range(0, len(rows), chunk):
+            a.feed(rows_dict(rows[i : i + chunk], lane.cols))
+            b.feed_rows(rows[i : i + chunk], lane.cols)
+        got, want = b.result(log["status"]), a.result(log["status"])
+        assert repr(got) == repr(want)
+        v = judge_log(log, cfg.verdict)
+        assert (got["verdict"], got["lost_at"], got["verdict_text"]) == (v.level, v.since, v.text)
+    assert {lg["status"].split(" ")[0] for lg in logs} == {"completed", "diverged"}

@@ -270,3 +270,19 @@ def test_without_floor_lift_it_flies_from_the_floor_and_says_so(tmp_path):
     with pytest.warns(QuadMjWarning, match="the flight feels those contacts"):
         res = quad_mj.run(model=p, overrides={"sim.duration": 0.5, "sim.floor_lift": False})
     assert res.config.trajectory.offset == [0.0, 0.0, 0.0] and res.log["pos_ref"][0, 2] == 0.0
+
+
+def test_the_verdict_from_norms_and_flags_is_judge_log_of_the_log() -> None:
+    """judge (what a sweep's reducer keeps: times, error norms, saturation flags) gives judge_log's
+    verdict, and judge_norm of the error rows is the norm judge_log takes, bit for bit."""
+    from quad_mj.analysis.verdict import judge, judge_norm, saturated_samples
+
+    T = np.arange(0, 6.0, 0.001)
+    err = np.where((T > 2.0) & (T < 3.5), 0.8, 0.01) * np.sin(7 * T) ** 2
+    for log in (_log(T, err), _log(T, 0.01 + 0 * T, sat=(T > 1.0) & (T < 2.5))):
+        log["pos"][:, 1], log["pos"][:, 2] = 0.3 * np.cos(3 * T), 0.1 * np.sin(11 * T)  # (every component adds)
+        d = (log["pos"] - log["pos_ref"]).T.copy()
+        assert judge_norm(d).tobytes() == np.sqrt(np.sum((log["pos"] - log["pos_ref"]) ** 2, axis=1)).tobytes()
+        sat = saturated_samples(log["thrust"], np.asarray(log["ctrl_range"]))
+        for cfg in (None, VerdictCfg(hold=0.5, start_after=1.0)):
+            assert judge(log["t"], judge_norm(d), sat, log.get("status", ""), cfg) == judge_log(log, cfg)

@@ -11,13 +11,13 @@ metric is ever NaN or inf.
 from __future__ import annotations
 
 import math
-from collections.abc import Iterable, Mapping
+from collections.abc import Callable, Iterable, Mapping
 from typing import Any, Protocol
 
 import numpy as np
 
 from quad_mj.analysis.results import samples_2d
-from quad_mj.analysis.verdict import VerdictCfg, judge_log, saturated_samples
+from quad_mj.analysis.verdict import VerdictCfg, judge, judge_norm, saturated_samples
 
 
 class RunConfig(Protocol):
@@ -35,7 +35,6 @@ _ANGLES = ("roll", "pitch", "yaw")
 _ATT_BANDS = (("1deg", 1.0, "1 deg"), ("01deg", 0.1, "0.1 deg"))
 _WRENCH = ("Ut", "tau_x", "tau_y", "tau_z")
 _WRENCH_UNITS = ("N/s", "N m/s", "N m/s", "N m/s")
-_JUDGED = ("t", "pos", "pos_ref", "thrust")  # the log's fields the verdict reads (quad_mj.analysis.verdict.judge_log)
 
 #: name -> (unit, one-sentence definition) for every key returned by compute_metrics.
 METRIC_DOCS: dict[str, tuple[str, str]] = {
@@ -174,59 +173,69 @@ class _Windows:
         return (t >= lo) & (t < hi)
 
 
-def _field(log: Mapping[str, Any], key: str, n: int) -> np.ndarray | None:
-    """:func:`quad_mj.analysis.results.samples_2d`, without its conversions for an (n, k) float array
-    (a runner's rows)."""
+def _time_rows(log: Mapping[str, Any], key: str, n: int) -> np.ndarray | None:
+    """The field ``key`` of ``log`` as C-contiguous float rows (k, n), one per component (a copy):
+    every reduction below runs along a row, contiguous in time (the runner's rows interleave the
+    fields, so a column of them is a strided read of the whole buffer). None if missing or not n long."""
     a = log.get(key)
-    if isinstance(a, np.ndarray) and a.ndim == 2 and a.shape[0] == n and a.dtype == np.float64:
-        return a
-    return samples_2d(log, key, n)
+    if not (isinstance(a, np.ndarray) and a.ndim == 2 and a.shape[0] == n and a.dtype == np.float64):
+        a = samples_2d(log, key, n)
+        if a is None:
+            return None
+    return np.ascontiguousarray(a.T)
+
+
+def _sum_sq(rows: np.ndarray) -> np.ndarray:
+    """(k,) the sum of squares along each row of ``rows`` (k, m), pairwise as numpy sums a 1-D array
+    (the squares laid out row by row: a sum along a row of a column-major array is a plain loop)."""
+    return np.sum(np.square(rows, order="C"), axis=1)
 
 
 class _Recovery:
-    """Streaming settling times and peaks of ``|e|`` samples (n, k) over ``lo <= t < hi``, per
-    column and per band of ``bands``, fed in time order.
+    """Streaming settling times and peaks of ``|e|`` rows (k, n) over ``lo <= t < hi``, per
+    component and per band of ``bands``, fed in time order.
 
     A settling time (from ``lo``) is 0 if |e| never leaves the band, None if it is outside at
     the window's last sample (or the window is empty); the band crossing is interpolated
     between the last sample out of band and the one after it. Only those two samples are kept
-    (per column and band)."""
+    (per component and band)."""
 
     def __init__(self, lo: float, hi: float, bands: tuple[float, ...], k: int) -> None:
         self.lo, self.hi, self.bands, self.k = lo, hi, bands, k
         self.n = 0
         self.peak: Any = None  # (k,) max |e| so far
-        # per band, per column: the last sample out of band (|e|, t) and the one after it (None: not seen yet)
+        # per band, per component: the last sample out of band (|e|, t) and the one after it (None: not seen yet)
         self.before: list[list[Any]] = [[None] * k for _ in bands]
         self.after: list[list[Any]] = [[None] * k for _ in bands]
 
     def feed(self, win: _Windows, e_abs: np.ndarray) -> None:
-        """The samples of one chunk: ``win`` over its times, ``e_abs`` (n, k) their |e|."""
+        """The samples of one chunk: ``win`` over its times, ``e_abs`` (k, n) their |e|."""
         t = win.t
         if win.sorted and (t[-1] < self.lo or t[0] >= self.hi):  # (a chunk outside the window)
             return
         sel = win(self.lo, self.hi)
-        ta, ea = t[sel], e_abs[sel]
+        ta, ea = t[sel], e_abs[:, sel]
         m = len(ta)
         if not m:
             return
         self.n += m
-        top = ea.max(axis=0)
+        top = ea.max(axis=1)
         self.peak = top if self.peak is None else np.maximum(self.peak, top)  # (NaN stays NaN)
+        rows = range(self.k)
         for band, before, after in zip(self.bands, self.before, self.after):
             out = ~(ea < band)  # NaN counts as out of band
-            last = m - 1 - np.argmax(out[::-1], axis=0)  # per column, the last sample out of band
-            any_out = out[last, range(self.k)]
-            for j in range(self.k):
+            last = m - 1 - np.argmax(out[:, ::-1], axis=1)  # per component, the last sample out of band
+            any_out = out[rows, last]
+            for j in rows:
                 if any_out[j]:
                     i = int(last[j])
-                    before[j] = (ea[i, j], ta[i])
-                    after[j] = (ea[i + 1, j], ta[i + 1]) if i + 1 < m else None
+                    before[j] = (ea[j, i], ta[i])
+                    after[j] = (ea[j, i + 1], ta[i + 1]) if i + 1 < m else None
                 elif before[j] is not None and after[j] is None:
-                    after[j] = (ea[0, j], ta[0])
+                    after[j] = (ea[j, 0], ta[0])
 
     def result(self, band: int, j: int) -> tuple[float | None, float | None]:
-        """(settling time s from ``lo``, peak |e|) of column ``j`` for band number ``band``."""
+        """(settling time s from ``lo``, peak |e|) of component ``j`` for band number ``band``."""
         if not self.n:
             return None, None
         peak = _num(self.peak[j])
@@ -243,7 +252,8 @@ class _Recovery:
 
 
 class _Variation:
-    """Streaming total variation sum_k |u[k+1] - u[k]| of (n, k) blocks fed in time order."""
+    """Streaming total variation sum_k |u[k+1] - u[k]| of rows (c, n) fed in time order, summed in
+    sample-major order (u[1, 0] - u[0, 0], u[1, 1] - u[0, 1], ...: the sum of np.diff of an (n, c) log field)."""
 
     __slots__ = ("total", "last")
 
@@ -252,14 +262,14 @@ class _Variation:
         self.last: np.ndarray | None = None
 
     def feed(self, u: np.ndarray) -> None:
-        if not len(u):
+        if not u.shape[1]:
             return
         if self.last is not None:  # the step across the chunk boundary
-            self.total = self.total + np.abs(u[0] - self.last[0]).sum()
-        if len(u) >= 2:
-            d = np.subtract(u[1:], u[:-1])  # np.diff, as one (n-1, k) block: the same sum
-            self.total = self.total + np.abs(d, out=d).sum()
-        self.last = u[-1:].copy()
+            self.total = self.total + np.abs(u[:, 0] - self.last).sum()
+        if u.shape[1] >= 2:
+            d = np.abs(np.subtract(u[:, 1:], u[:, :-1]))
+            self.total = self.total + (d if d.shape[0] == 1 else np.ascontiguousarray(d.T)).sum()
+        self.last = u[:, -1].copy()
 
     def result(self, n: int, duration: float) -> float | None:
         """Divided by ``duration`` (s); None for fewer than 2 samples or no duration."""
@@ -273,10 +283,15 @@ class MetricsReducer:
 
     Feed the log's rows in time order, in chunks of any size (:meth:`feed`: a dict of arrays
     as in a log), then :meth:`result`. Only running sums, extremes, counts, the two samples
-    around a band crossing and the last ``steady_window`` seconds of the position error are
-    kept, so a sweep reduces each run as it flies without keeping its log. One chunk gives
-    exactly :func:`compute_metrics`'s numbers; more chunks change a sum's rounding only (the
-    sums of squares and variations are added chunk by chunk), in the last bits.
+    around a band crossing, the last ``steady_window`` seconds of the position error and, for
+    the verdict, each sample's time, error norm and saturation flag are kept, so a sweep
+    reduces each run as it flies without keeping its log. One chunk gives exactly
+    :func:`compute_metrics`'s numbers; more chunks change a sum's rounding only (the sums of
+    squares and variations are added chunk by chunk), in the last bits.
+
+    Each field is copied once per chunk into rows contiguous in time (:func:`_time_rows`); the sums
+    run along those rows in the order numpy sums a log's (n, k) columns, so the numbers are
+    those of the column-wise reductions bit for bit.
 
     A new metric: its entry in :data:`METRIC_DOCS`, its accumulator in :meth:`feed` and its
     value in :meth:`result`.
@@ -289,7 +304,8 @@ class MetricsReducer:
                  sat_tol: float = 1e-6, verdict: VerdictCfg | None = None) -> None:
         self.td = None if mass_drop_time is None else float(mass_drop_time)
         self.vcfg = verdict
-        self.judged: dict[str, list[np.ndarray]] = {k: [] for k in _JUDGED}  # what judge_log reads, kept
+        # what the verdict reads, per chunk: times, |pos - pos_ref| (judge_norm), saturated samples
+        self.judged: dict[str, list[np.ndarray]] = {"t": [], "e": [], "sat": []}
         self.ctrl_range = None if ctrl_range is None else np.asarray(ctrl_range, dtype=float).reshape(-1, 2)
         self.warmup, self.transient, self.band = warmup, transient_window, recovery_band
         self.steady, self.sat_tol = steady_window, sat_tol
@@ -297,42 +313,57 @@ class MetricsReducer:
         self.t_first: Any = None
         self.t_last: Any = None
         self.has: dict[str, bool] = {}
-        # position error: sums of squares over t >= warmup (x, y, z, |e|^2), max |e|, the tail
+        # position error: sums of squares over t >= warmup (x, y, z; |e|^2), max |e|, the tail
         self.n_w = 0
-        self.sq = [0.0, 0.0, 0.0]
+        self.sq = np.zeros(3)
         self.sq_pos: Any = 0.0
-        self.max_e: list[Any] = [None, None, None]
-        self.tail: list[tuple[np.ndarray, np.ndarray]] = []
+        self.max_e: Any = None  # (3,)
+        self.tail: list[tuple[np.ndarray, np.ndarray]] = []  # (times, error rows (3, m))
         self.z_rec = _Recovery(self.td, math.inf, (recovery_band,), 1) if self.td is not None else None
         # attitude error
-        self.att_sq = [0.0, 0.0, 0.0]
+        self.att_sq = np.zeros(3)
         self.n_start = 0
-        self.start_sq = [0.0, 0.0, 0.0]
-        self.start_peak: list[Any] = [None, None, None]
+        self.start_sq = np.zeros(3)
+        self.start_peak: Any = None
         self.settle: _Recovery | None = None  # per axis and band, from t[0] to the drop
         self.settle_drop: _Recovery | None = None  # per axis and band, from the drop
         self.n_drop = 0
-        self.drop_sq = [0.0, 0.0, 0.0]
+        self.drop_sq = np.zeros(3)
         # actuators
         self.var = {k: _Variation() for k in ("thrust", "thrust_applied", *(f"wrench{i}" for i in range(4)))}
         self.n_sat = 0
         self.sat_counted = False
 
-    def _present(self, chunk: Mapping[str, Any], n: int, *keys: str) -> list[np.ndarray] | None:
-        """The fields ``keys`` of ``chunk`` as (n, k) arrays, or None if one is missing (decided by the
-        first chunk: a field missing there is left out of every later one)."""
+    def _present(self, field: Callable[[str], np.ndarray | None], *keys: str) -> list[np.ndarray] | None:
+        """The fields ``keys`` as rows (k, n) (``field(key)``), or None if one is missing (decided by
+        the first chunk: a field missing there is left out of every later one)."""
         name = "+".join(keys)
-        arrs = [_field(chunk, k, n) for k in keys]
+        if self.has.get(name) is False:
+            return None
+        arrs = [field(k) for k in keys]
         ok = all(a is not None for a in arrs)
         ok = self.has.setdefault(name, ok) and ok
         return arrs if ok else None  # type: ignore[return-value]
 
     def feed(self, chunk: Mapping[str, Any]) -> None:
         """The next rows of the log: ``chunk['t']`` (n,) and the per-sample fields, n rows each."""
-        t = np.asarray(chunk.get("t", np.empty(0)), dtype=float).reshape(-1)
+        t = np.array(chunk.get("t", np.empty(0)), dtype=float).reshape(-1)  # (a copy: kept for the verdict)
         n = t.shape[0]
-        if n == 0:
+        if n:
+            self._feed(t, lambda key: _time_rows(chunk, key, n))
+
+    def feed_rows(self, rows: np.ndarray, cols: Mapping[str, slice]) -> None:
+        """The next rows of the log as a runner logs them: ``rows`` (n, n_cols) laid out by ``cols``
+        (:func:`quad_mj.sim.kernels.log_columns`; the same numbers as :meth:`feed` of
+        :func:`quad_mj.sim.logbuf.rows_dict`, with the rows transposed in one copy, not field by field)."""
+        if not len(rows):
             return
+        by_time = np.ascontiguousarray(rows.T)  # (n_cols, n)
+        self._feed(by_time[cols["t"]][0].copy(), lambda key: by_time[cols[key]] if key in cols else None)
+
+    def _feed(self, t: np.ndarray, field: Callable[[str], np.ndarray | None]) -> None:
+        """One chunk: its times ``t`` (n,) (kept) and ``field(key)``, a field's rows (k, n) or None."""
+        n = t.shape[0]
         first = self.n == 0
         if first:
             self.t_first = t[0]
@@ -343,37 +374,34 @@ class MetricsReducer:
                 self.settle_drop = _Recovery(self.td, math.inf, bands, 3)
         self.t_last = t[-1]
         self.n += n
-        for k, col in self.judged.items():
-            a = t if k == "t" else _field(chunk, k, n)
-            if a is not None:
-                col.append(np.array(a, copy=True))
+        self.judged["t"].append(t)
         win = _Windows(t)
         warm = win(self.warmup)
         n_w = len(t[warm])
         self.n_w += n_w
 
-        pe = self._present(chunk, n, "pos", "pos_ref")
+        pe = self._present(field, "pos", "pos_ref")
         if pe is not None:
-            e = pe[0] - pe[1]
-            ew = e[warm]
+            e = pe[0] - pe[1]  # (3, n)
+            self.judged["e"].append(judge_norm(e))
+            ew = e[:, warm]
             if ew.size:
-                for i in range(3):
-                    c = ew[:, i]
-                    self.sq[i] = self.sq[i] + np.sum(np.square(c))
-                    m = np.abs(c).max()
-                    self.max_e[i] = m if self.max_e[i] is None else np.maximum(self.max_e[i], m)
-                self.sq_pos = self.sq_pos + np.sum(np.sum(ew**2, axis=1))
+                sq = np.square(ew, order="C")  # (rows contiguous: a mask's selection is not)
+                self.sq = self.sq + np.sum(sq, axis=1)
+                m = np.abs(ew).max(axis=1)
+                self.max_e = m if self.max_e is None else np.maximum(self.max_e, m)
+                self.sq_pos = self.sq_pos + np.sum((sq[0] + sq[1]) + sq[2])  # (the order of np.sum(axis=1))
             keep = win(t[-1] - self.steady)  # the tail that can be part of the last steady_window
-            self.tail.append((t[keep].copy(), e[keep].copy()))
+            self.tail.append((t[keep], e[:, keep]))
             while len(self.tail) > 1 and self.tail[0][0][-1] < t[-1] - self.steady:
                 self.tail.pop(0)
             if self.z_rec is not None:
-                self.z_rec.feed(win, np.abs(e[:, 2:3]))
+                self.z_rec.feed(win, np.abs(e[2:3]))
 
-        pa = self._present(chunk, n, "att", "att_ref")
+        pa = self._present(field, "att", "att_ref")
         if pa is not None:
-            err = wrap_angle(pa[0] - pa[1])
-            ea = err[warm]
+            err = wrap_angle(pa[0] - pa[1])  # (3, n)
+            ea = err[:, warm]
             start = win(hi=self.t_first + self.transient)
             n_start = len(t[start])
             self.n_start += n_start
@@ -385,32 +413,31 @@ class MetricsReducer:
             self.settle.feed(win, abs_e)
             if self.settle_drop is not None:
                 self.settle_drop.feed(win, abs_e)
+            if ea.size:
+                self.att_sq = self.att_sq + _sum_sq(ea)
             if n_start:
-                top = abs_e[start].max(axis=0)
-            for i in range(3):
-                if ea.size:
-                    self.att_sq[i] = self.att_sq[i] + np.sum(np.square(ea[:, i]))
-                if n_start:
-                    self.start_sq[i] = self.start_sq[i] + np.sum(np.square(err[start, i]))
-                    sp = self.start_peak[i]
-                    self.start_peak[i] = top[i] if sp is None else np.maximum(sp, top[i])
-                if n_drop:
-                    self.drop_sq[i] = self.drop_sq[i] + np.sum(np.square(err[drop, i]))
+                self.start_sq = self.start_sq + _sum_sq(err[:, start])
+                top = abs_e[:, start].max(axis=1)
+                self.start_peak = top if self.start_peak is None else np.maximum(self.start_peak, top)
+            if n_drop:
+                self.drop_sq = self.drop_sq + _sum_sq(err[:, drop])
 
-        u = self._present(chunk, n, "thrust")
+        u = self._present(field, "thrust")
         if u is not None:
             self.var["thrust"].feed(u[0])
             rng = self.ctrl_range
-            if rng is not None and rng.shape[0] == u[0].shape[1]:
-                self.n_sat += np.count_nonzero(saturated_samples(u[0], rng, self.sat_tol))
+            if rng is not None and rng.shape[0] == u[0].shape[0]:
+                sat = saturated_samples(u[0].T, rng, self.sat_tol)
+                self.judged["sat"].append(sat)
+                self.n_sat += np.count_nonzero(sat)
                 self.sat_counted = True
-        ua = self._present(chunk, n, "thrust_applied")
+        ua = self._present(field, "thrust_applied")
         if ua is not None:
             self.var["thrust_applied"].feed(ua[0])
-        w = self._present(chunk, n, "wrench")
+        w = self._present(field, "wrench")
         if w is not None:
-            for i in range(min(4, w[0].shape[1])):
-                self.var[f"wrench{i}"].feed(w[0][:, i : i + 1])
+            for i in range(min(4, w[0].shape[0])):
+                self.var[f"wrench{i}"].feed(w[0][i : i + 1])
 
     def result(self, status: str = "") -> dict[str, Any]:
         """Every metric of :data:`METRIC_DOCS` for the rows fed so far; ``status``: the run's."""
@@ -427,13 +454,13 @@ class MetricsReducer:
         if n and self.has.get("pos+pos_ref"):
             for i, a in enumerate(_AXES):
                 out[f"rmse_{a}"] = rms(self.sq[i], self.n_w)
-                out[f"max_err_{a}"] = _num(self.max_e[i]) if self.n_w else None
+                out[f"max_err_{a}"] = _num(self.max_e[i]) if self.n_w and self.max_e is not None else None
             out["rmse_pos"] = rms(self.sq_pos, self.n_w)
             tt = np.concatenate([t for t, _ in self.tail])
-            te = np.concatenate([e for _, e in self.tail])
-            tail = te[_Windows(tt)(self.t_last - self.steady)]
+            te = np.concatenate([e for _, e in self.tail], axis=1)
+            tail = te[:, _Windows(tt)(self.t_last - self.steady)]
             for i, a in enumerate(_AXES):
-                out[f"steady_err_{a}"] = _num(np.abs(tail[:, i]).mean())
+                out[f"steady_err_{a}"] = _num(np.abs(tail[i]).mean())
             if self.z_rec is not None:
                 out["z_recovery_time"], out["z_peak_after_drop"] = self.z_rec.result(0, 0)
 
@@ -441,7 +468,7 @@ class MetricsReducer:
             for i, a in enumerate(_ANGLES):
                 out[f"att_rmse_{a}"] = rms(self.att_sq[i], self.n_w)
                 out[f"att_rms_start_{a}"] = rms(self.start_sq[i], self.n_start)
-                out[f"att_peak_start_{a}"] = _num(self.start_peak[i])
+                out[f"att_peak_start_{a}"] = _num(self.start_peak[i]) if self.start_peak is not None else None
                 for j, (b, _, _) in enumerate(_ATT_BANDS):
                     out[f"att_settle_{b}_{a}"] = self.settle.result(j, i)[0] if self.settle else None
                 if self.settle_drop is not None:
@@ -457,12 +484,11 @@ class MetricsReducer:
             out[f"chattering_index_wrench_{w}"] = self.var[f"wrench{i}"].result(n, duration)
         if n and self.sat_counted:
             out["saturation_fraction"] = _num(self.n_sat / n)
-        judged: dict[str, Any] = {k: np.concatenate(v) for k, v in self.judged.items() if v and len(v) == len(
-            self.judged["t"])}
-        judged["status"] = status
-        if self.ctrl_range is not None:
-            judged["ctrl_range"] = self.ctrl_range
-        v = judge_log(judged, self.vcfg, self.sat_tol)
+        j = self.judged
+        t = np.concatenate(j["t"]) if j["t"] else np.empty(0)
+        e = np.concatenate(j["e"]) if j["e"] and len(j["e"]) == len(j["t"]) else None
+        sat = np.concatenate(j["sat"]) if j["sat"] and len(j["sat"]) == len(j["t"]) else None
+        v = judge(t, e, sat, status, self.vcfg)
         out["verdict"], out["lost_at"], out["verdict_text"] = v.level, v.since, v.text
         return out
 

@@ -32,7 +32,7 @@ import numpy as np
 from quad_mj.analysis.results import samples_2d
 from quad_mj.cfgbase import check
 
-__all__ = ["VerdictCfg", "Verdict", "judge_log", "VERDICTS", "saturated_samples"]
+__all__ = ["VerdictCfg", "Verdict", "judge", "judge_log", "judge_norm", "VERDICTS", "saturated_samples"]
 
 VERDICTS = ("tracked", "lost", "diverged")
 """The verdicts, best first."""
@@ -144,25 +144,51 @@ def judge_log(log: Mapping[str, Any], cfg: VerdictCfg | None = None, sat_tol: fl
     ``pos_ref`` (N, 3) m world, ``thrust`` (N, nu), ``ctrl_range`` (nu, 2), ``status``) under the
     thresholds ``cfg`` (None: the defaults). A log still flying (status ``'running'`` or
     ``'incomplete'``) is judged so far."""
-    cfg = cfg or VerdictCfg()
     status = str(log.get("status", ""))
     t = np.asarray(log.get("t", np.empty(0)), dtype=float).reshape(-1)
     n = t.shape[0]
     if status.startswith(("diverged", "failed")):
-        return Verdict("diverged", _status_time(status), status)
+        return judge(t, None, None, status, cfg)
     pos, ref = samples_2d(log, "pos", n), samples_2d(log, "pos_ref", n)
-    judged = t >= cfg.start_after
-    if pos is None or ref is None or not judged.any():
-        return Verdict("tracked", None, "tracked: nothing to judge (no position samples after verdict.start_after)")
-    tj = t[judged]
-    e = np.sqrt(np.sum((pos[judged] - ref[judged]) ** 2, axis=1))
-    e = np.where(np.isfinite(e), e, np.inf)
+    e = None if pos is None or ref is None else np.sqrt(np.sum((pos - ref) ** 2, axis=1))
     u = samples_2d(log, "thrust", n)
     sat: np.ndarray | None = None
     if u is not None and "ctrl_range" in log:
         rng = np.asarray(log["ctrl_range"], dtype=float).reshape(-1, 2)
         if rng.shape[0] == u.shape[1]:
-            sat = saturated_samples(u[judged], rng, sat_tol)
+            sat = saturated_samples(u, rng, sat_tol)
+    return judge(t, e, sat, status, cfg)
+
+
+def judge_norm(d: np.ndarray) -> np.ndarray:
+    """(N,) Euclidean norms of position errors given as rows ``d`` (k, N) (m): the square root of
+    the squares summed in component order, ``(dx^2 + dy^2) + dz^2``, as ``np.sum(axis=1)`` sums an
+    (N, 3) array's rows (so :func:`judge_log`'s norms bit for bit)."""
+    s = np.square(d)
+    acc = s[0]
+    for r in s[1:]:
+        acc = acc + r
+    return np.sqrt(acc)
+
+
+def judge(t: np.ndarray, e: np.ndarray | None, sat: np.ndarray | None, status: str,
+          cfg: VerdictCfg | None = None) -> Verdict:
+    """The verdict from a flight's samples: times ``t`` (N,) s, position error norms ``e`` (N,) m
+    (:func:`judge_norm`; None: no position samples), saturated samples ``sat`` (N,) bool
+    (:func:`saturated_samples`; None: not known) and the run's ``status``, under ``cfg``
+    (None: the defaults). :func:`judge_log` of a log; a sweep's reducer keeps only these."""
+    cfg = cfg or VerdictCfg()
+    status = str(status)
+    if status.startswith(("diverged", "failed")):
+        return Verdict("diverged", _status_time(status), status)
+    judged = t >= cfg.start_after
+    if e is None or not judged.any():
+        return Verdict("tracked", None, "tracked: nothing to judge (no position samples after verdict.start_after)")
+    tj = t[judged]
+    e = e[judged]
+    e = np.where(np.isfinite(e), e, np.inf)
+    if sat is not None:
+        sat = sat[judged]
     k_err = _first_held(tj, e > cfg.max_error, cfg.hold)
     k_sat = _first_saturated(tj, sat, cfg.hold, cfg.max_saturation) if sat is not None else None
     hold = f"{cfg.hold:g} s"
