@@ -28,7 +28,7 @@ import numpy as np
 from quad_mj.config import Config
 from quad_mj.controllers.base import Controller
 from quad_mj.errors import ConfigError
-from quad_mj.sim.logbuf import rows_dict
+from quad_mj.sim.load import LoadedVehicle
 from quad_mj.sim.runner import Runner, group_key
 from quad_mj.vehicle.groups import LanesCoupledError
 
@@ -43,8 +43,8 @@ class BatchSimulation(Runner):
     """
 
     def __init__(self, cfgs: Sequence[Config], controllers: Sequence[Controller | None] | None = None, *,
-                 native: bool | None = None, stream: int | None = None) -> None:
-        super().__init__(cfgs, controllers, native=native, stream=stream)
+                 native: bool | None = None, stream: int | None = None, vehicle: LoadedVehicle | None = None) -> None:
+        super().__init__(cfgs, controllers, native=native, stream=stream, vehicle=vehicle)
 
     def run_metrics(self, progress: Callable[[float], None] | None = None) -> list[dict[str, Any]]:
         """Fly every vehicle to the end (a runner made with ``stream=N``), reducing each lane's rows
@@ -60,8 +60,7 @@ class BatchSimulation(Runner):
         while not self.done:
             self.advance(self.stream or self.n_steps)
             for lane, red, rows in zip(self.lanes, reducers, self.drain()):
-                if len(rows):
-                    red.feed(rows_dict(rows, lane.cols))
+                red.feed_rows(rows, lane.cols)
             if progress is not None:
                 progress(self.step_index / self.n_steps)
         for lane in self.lanes:
