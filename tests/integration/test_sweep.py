@@ -665,3 +665,26 @@ def test_a_small_sweep_flying_here_starts_no_worker_process(tmp_path: Path, extr
                        text=True, timeout=600)
     assert r.returncode == 0, r.stderr[-3000:]
     assert r.stdout.split()[-2:] == ["0", str(started)]
+
+
+def test_each_run_carries_the_config_the_expansion_checked_equal_to_its_data_loaded_again(
+        tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    """A run's Config travels with it (neither the parent's grouping nor a worker loads it again):
+    equal to load_config of its config dict, relative paths made absolute in both, and picklable."""
+    import pickle
+
+    from quad_mj.config import load_config
+
+    root = Path(__file__).resolve().parents[2]
+    monkeypatch.chdir(root)
+    spec = tmp_path / "rel.yaml"
+    spec.write_text("base: paper\nset: {model.path: models/paper_quad/scene.xml, sim.duration: 1.0}\n"
+                    "grid: {disturbance.scale: [0.5, 1.0]}\n", encoding="utf-8")
+    runs = sw.expand(sw.load_sweep(spec))
+    for r in runs:
+        assert r.cfg is not None and r.load() is r.cfg
+        assert Path(r.cfg.model.path).is_absolute() and r.cfg.model.path == r.config["model"]["path"]
+        assert load_config(data=r.config) == r.cfg
+        assert pickle.loads(pickle.dumps(r)).load() == r.cfg
+    bare = spec_mod.RunSpec(runs[0].run_id, 0, None, {}, [], runs[0].config)
+    assert bare.load() == runs[0].cfg  # a spec built by hand loads its dict

@@ -133,13 +133,12 @@ def _results(executor: Executor, todo: list[RunSpec], batch: int) -> Iterator[tu
     if batch <= 1:
         yield from executor.imap_unordered(run_one, todo)
         return
-    from quad_mj.config import load_config
     from quad_mj.sim.batch import group_key
 
     by_key: dict[Any, list[RunSpec]] = {}
     for r in todo:
         try:  # every controller flies batched (the runner's lanes), grouped by airframe and time base
-            key: Any = group_key(load_config(data=r.config))
+            key: Any = group_key(r.load())
         except Exception:  # noqa: BLE001 (run_one reports it)
             key = ("single", r.run_id)
         by_key.setdefault(key, []).append(r)

@@ -120,6 +120,8 @@ def expand(spec: SweepSpec) -> list[RunSpec]:
                         raise _blame(spec, e, overrides, c) from None
                     varied = {} if c is None else {"case": c}
                     varied.update((k, v) for k, v in overrides if k not in spec.set)
-                    runs.append(RunSpec(rid, len(runs), i, varied, overrides, absolute_paths(cfg.to_dict())))
+                    data = absolute_paths(cfg.to_dict())
+                    cfg.model.path, cfg.controller.module = data["model"]["path"], data["controller"]["module"]
+                    runs.append(RunSpec(rid, len(runs), i, varied, overrides, data, cfg=cfg))
     return runs
 

@@ -76,9 +76,7 @@ def run_one(spec: RunSpec) -> dict[str, Any]:
     t0 = time.perf_counter()
     made: list[Any] = []
     try:
-        from quad_mj.config import load_config
-
-        cfg = load_config(data=spec.config)
+        cfg = spec.load()
         sim, metrics, logs = _fly([spec], [cfg], made)
         lane = sim.lanes[0]  # lane.cfg: lifted off a floor (sim.floor_lift)
         return _row(spec, lane.cfg, lane.status, metrics[0], logs[0], time.perf_counter() - t0)
@@ -98,9 +96,7 @@ def run_group(specs: list[RunSpec]) -> list[dict[str, Any]]:
         return [run_one(specs[0])]
     t0 = time.perf_counter()
     try:
-        from quad_mj.config import load_config
-
-        cfgs = [load_config(data=s.config) for s in specs]
+        cfgs = [s.load() for s in specs]
         sim, metrics, logs = _fly(specs, cfgs)
     except Exception:  # noqa: BLE001 (each run then records its own error, if any)
         return [run_one(s) for s in specs]

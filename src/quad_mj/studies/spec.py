@@ -164,6 +164,18 @@ class RunSpec:
     """With ``log_dir``: also log.csv."""
     return_log: bool = False
     """Return the log in the row under ``_log`` (for the parent to write)."""
+    cfg: Any = dataclasses.field(default=None, compare=False, repr=False)
+    """The :class:`~quad_mj.config.Config` of ``config`` as the expansion loaded and checked it (its paths
+    made absolute too), sent along so that neither the parent nor a worker loads it again; None: load
+    ``config``."""
+
+    def load(self) -> Any:
+        """This run's Config: :attr:`cfg`, or ``config`` loaded."""
+        if self.cfg is not None:
+            return self.cfg
+        from quad_mj.config import load_config
+
+        return load_config(data=self.config)
 
 
 def _copy(d: Any) -> Any:
