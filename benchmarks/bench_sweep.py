@@ -9,10 +9,10 @@ it only this checkout runs):
   largest relative difference of a number).
 
 ``--profile`` runs the Monte Carlo once more under py-spy (``pip install py-spy``; every process of
-the command, 100 samples/s) and prints the share of its CPU samples (threads waiting in a poll or
-a lock left out) inside the compiled closed loop: MuJoCo's ``mj_step``, which calls the controllers,
-the plant's loads and the log rows natively, against the rest (imports, building the models, the
-metrics, the parent's bookkeeping).
+the command, 100 samples/s; with ``--old``, each side's) and prints the share of its CPU samples
+(threads waiting in a poll or a lock left out) inside the compiled closed loop: MuJoCo's
+``mj_step``, which calls the controllers, the plant's loads and the log rows natively, against the
+rest (imports, building the models, the metrics, the parent's bookkeeping).
 
     python benchmarks/bench_sweep.py [--old ../main/.venv/bin/python] [--rounds 3] [--mc] [--profile]
 """
@@ -94,16 +94,18 @@ def _loop_line() -> str:
     return f"Runner.advance (quad_mj/sim/runner.py:{n})"
 
 
-def profile(out: Path) -> None:
-    """The Monte Carlo under py-spy: the share of CPU samples in the compiled closed loop."""
+def profile(out: Path, python: str = sys.executable, name: str = "new") -> None:
+    """The Monte Carlo under py-spy (``python``'s checkout): the share of CPU samples in the compiled
+    closed loop. py-spy samples without stopping the processes (``--nonblocking``): stopped to be
+    sampled, the forkserver can miss its parent's exit and outlive the sweep, and py-spy waits for it."""
     spy = shutil.which("py-spy") or str(Path(sys.executable).parent / "py-spy")
     if not Path(spy).exists():
         raise SystemExit("--profile: py-spy not found (pip install py-spy)")
-    raw = out / "profile.txt"
-    subprocess.run([spy, "record", "--subprocesses", "--rate", "100", "--format", "raw", "-o", str(raw), "--",
-                    sys.executable, "-m", "quad_mj.apps.cli", "sweep", str(MC), "--out", str(out / "mc_prof"),
-                    "--batch", "8", "--quiet"], check=True, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
-                   cwd=ROOT)
+    raw = out / f"profile_{name}.txt"
+    subprocess.run([spy, "record", "--subprocesses", "--nonblocking", "--rate", "100", "--format", "raw", "-o",
+                    str(raw), "--", python, "-m", "quad_mj.apps.cli", "sweep", str(MC), "--out",
+                    str(out / f"mc_prof_{name}"), "--batch", "8", "--quiet"], check=True, stdout=subprocess.DEVNULL,
+                   stderr=subprocess.DEVNULL, cwd=ROOT)
     loop = _loop_line()
     parts: collections.Counter[str] = collections.Counter()
     for line in raw.read_text(encoding="utf-8", errors="replace").splitlines():
@@ -127,7 +129,7 @@ def profile(out: Path) -> None:
         else:
             parts["the rest (parent, config, expand, pool)"] += n
     total = sum(parts.values())
-    print(f"\nprofile of the Monte Carlo (py-spy, {total} CPU samples of every process):")
+    print(f"\nprofile of the Monte Carlo, {name} (py-spy, {total} CPU samples of every process):")
     for k, v in parts.most_common():
         print(f"  {100 * v / total:5.1f} %  {k}")
 
@@ -161,7 +163,8 @@ def main() -> None:
                 print(f"  results.csv round {r + 1}: {cells} cells, {differ} differ, largest relative difference "
                       f"{worst:.2g} (text cells all equal)")
         if args.profile:
-            profile(tmp)
+            for name, py in sides:
+                profile(tmp, py, name)
     finally:
         shutil.rmtree(tmp, ignore_errors=True)
 
