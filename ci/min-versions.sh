@@ -8,9 +8,15 @@ cd "$(dirname "$0")/.."
 PY=${PYTHON:-python3}
 unset PYTHONDONTWRITEBYTECODE  # (as scripts/test.sh: bytecode cached for the tests' processes)
 VENV=${MIN_VENV:-.venv-min}
+# elapsed time per phase, on stderr (where CI's minutes go)
+t_phase=$SECONDS
+phase() { echo "min-versions: $1: $((SECONDS - t_phase)) s" >&2; t_phase=$SECONDS; }
 "$PY" -m venv --clear "$VENV"
+phase "venv"
 "$VENV/bin/python" -m pip install -q --disable-pip-version-check -c ci/constraints-min.txt '.[ray]' pytest pandas pytest-xdist
+phase "pip install (the wheel built, the minimum versions)"
 "$VENV/bin/python" -m pip check
+phase "pip check"
 # every pinned package is installed at exactly its pin
 "$VENV/bin/python" - <<'PY'
 import re
@@ -31,8 +37,10 @@ for f in pathlib.Path(quad_mj.__file__).parent.rglob("*.py"):
     t = 10**9 + int(hashlib.sha256(f.read_bytes()).hexdigest()[:7], 16)  # s: 2001 to 2009, by content
     os.utime(f, (t, t))
 PY
+phase "pins checked, mtimes set"
 # from the root: quad_mj is imported from the installed wheel (the checkout keeps it under src/)
 # the unit and integration tiers' fast tests: the pieces and how they fly together, at the lowest
 # versions (the system tier, whole processes, installs and the browser, runs at the current ones)
-exec "$VENV/bin/python" -m pytest -q -p no:cacheprovider -n 2 --dist loadfile \
+"$VENV/bin/python" -m pytest -q -p no:cacheprovider -n 2 --dist loadfile \
   -m "(unit or integration) and not slow and not browser and not ray_cluster and not cold_cache" "$@"
+phase "pytest"

@@ -6,8 +6,12 @@
 set -euo pipefail
 cd "$(dirname "$0")/.."
 PY=${PYTHON:-python3}
+# elapsed time per phase, on stderr (where CI's minutes go)
+t_phase=$SECONDS
+phase() { echo "setup: $1: $((SECONDS - t_phase)) s" >&2; t_phase=$SECONDS; }
 if [ ! -x .venv/bin/python ]; then
   "$PY" -m venv .venv
+  phase "venv"
 fi
 extras="test${EXTRAS:+,$EXTRAS}"
 # pip runs when the venv was not set up from this pyproject.toml with these extras (a stamp in the venv:
@@ -15,7 +19,9 @@ extras="test${EXTRAS:+,$EXTRAS}"
 stamp="$(sha256sum pyproject.toml | cut -c1-16) $extras"
 if [ "$(cat .venv/.quad-mj-setup 2>/dev/null)" != "$stamp" ] || ! .venv/bin/python -c "import quad_mj" 2>/dev/null; then
   .venv/bin/python -m pip install -q --disable-pip-version-check --upgrade pip
+  phase "pip upgrade"
   .venv/bin/python -m pip install -q --disable-pip-version-check -e ".[$extras]"
+  phase "pip install -e .[$extras]"
   echo "$stamp" > .venv/.quad-mj-setup
 fi
 if [ "${WITH_BROWSER:-1}" = 1 ] && ! command -v chromium >/dev/null 2>&1; then
@@ -27,3 +33,4 @@ if [ "${WITH_BROWSER:-1}" = 1 ] && ! command -v chromium >/dev/null 2>&1; then
     echo "setup: chromium not found and not root: the browser tests will be skipped" >&2
   fi
 fi
+phase "chromium check"
