@@ -11,11 +11,22 @@ VENV=${MIN_VENV:-.venv-min}
 # elapsed time per phase, on stderr (where CI's minutes go)
 t_phase=$SECONDS
 phase() { echo "min-versions: $1: $((SECONDS - t_phase)) s" >&2; t_phase=$SECONDS; }
-"$PY" -m venv --clear "$VENV"
+# The venv is made without pip: this Python's pip (22.3 or newer: --python) installs into it and checks it (venv's
+# ensurepip took 15-42 s of a CI run here, for a pip nothing else uses); without a usable pip here, venv's own.
+# --no-compile: the processes that import a module write its bytecode once (pip byte-compiled every file of
+# every package, ray's and pandas' thousands: the install took 136 s with it and 68 s without, here).
+"$PY" -m venv --clear --without-pip "$VENV"
+pip=("$PY" -m pip --python "$VENV/bin/python")
+if ! "${pip[@]}" --version >/dev/null 2>&1; then
+  echo "min-versions: $PY's pip cannot install into $VENV: venv's own pip" >&2
+  "$PY" -m venv --clear "$VENV"
+  pip=("$VENV/bin/python" -m pip)
+fi
 phase "venv"
-"$VENV/bin/python" -m pip install -q --disable-pip-version-check -c ci/constraints-min.txt '.[ray]' pytest pandas pytest-xdist
+"${pip[@]}" install -q --disable-pip-version-check --no-compile -c ci/constraints-min.txt '.[ray]' pytest pandas \
+  pytest-xdist
 phase "pip install (the wheel built, the minimum versions)"
-"$VENV/bin/python" -m pip check
+"${pip[@]}" check
 phase "pip check"
 # every pinned package is installed at exactly its pin
 "$VENV/bin/python" - <<'PY'

@@ -9,18 +9,26 @@ PY=${PYTHON:-python3}
 # elapsed time per phase, on stderr (where CI's minutes go)
 t_phase=$SECONDS
 phase() { echo "setup: $1: $((SECONDS - t_phase)) s" >&2; t_phase=$SECONDS; }
+# The venv is made without pip and this Python's pip (22.3 or newer: --python) installs the current pip into it:
+# venv's own ensurepip byte-compiled an old pip that was then upgraded, two installs (19 + 9 s of a CI run here,
+# against 6 s). Without a usable pip here, venv's pip, upgraded.
 if [ ! -x .venv/bin/python ]; then
-  "$PY" -m venv .venv
-  phase "venv"
+  "$PY" -m venv --without-pip .venv
+  if ! "$PY" -m pip --python .venv/bin/python install -q --disable-pip-version-check --no-compile pip; then
+    echo "setup: $PY's pip cannot install into the venv: venv's own pip, upgraded" >&2
+    "$PY" -m venv --upgrade-deps .venv
+  fi
+  phase "venv and pip"
 fi
 extras="test${EXTRAS:+,$EXTRAS}"
 # pip runs when the venv was not set up from this pyproject.toml with these extras (a stamp in the venv:
 # pip's own check that everything is installed took 15-20 s of every ./scripts/test.sh --fast)
 stamp="$(sha256sum pyproject.toml | cut -c1-16) $extras"
 if [ "$(cat .venv/.quad-mj-setup 2>/dev/null)" != "$stamp" ] || ! .venv/bin/python -c "import quad_mj" 2>/dev/null; then
-  .venv/bin/python -m pip install -q --disable-pip-version-check --upgrade pip
-  phase "pip upgrade"
-  .venv/bin/python -m pip install -q --disable-pip-version-check -e ".[$extras]"
+  # --no-compile: pip byte-compiled every file of every package (ray's, pandas', playwright's thousands: half of the
+  # install's time, 136 s against 68 s for ci/min-versions.sh's here), where the processes that import a module
+  # write its bytecode once (PYTHONDONTWRITEBYTECODE is unset in scripts/test.sh)
+  .venv/bin/python -m pip install -q --disable-pip-version-check --no-compile -e ".[$extras]"
   phase "pip install -e .[$extras]"
   echo "$stamp" > .venv/.quad-mj-setup
 fi
