@@ -295,6 +295,24 @@ def wait_until(pred: Callable[[], bool], timeout: float = 30.0, dt: float = 0.02
     return pred()
 
 
+def cold_steps_cache(base: Path) -> Path:
+    """A cache base folder (``QUAD_MJ_CACHE_DIR``) at ``base`` holding this session's compiled kernels but no
+    compiled step and no native callback (its ``steps`` folder is left out): a process there
+    compiles only the step it needs, not the plant and controller kernels again, which test
+    nothing of the step's cache, lock or machine code (and were most of a minute of 2-core CPU per process)."""
+    import shutil
+
+    from quad_mj.jit import cache_dir
+
+    warm = Path(cache_dir())
+    target = base / warm.name
+    if warm.is_dir():
+        shutil.copytree(warm, target, ignore=lambda d, names: [n for n in names if Path(d) == warm and n == "steps"
+                                                                 or n.endswith(".lock")])
+    assert not (target / "steps").exists()
+    return base
+
+
 @pytest.fixture
 def make_app():  # noqa: ANN201  (Iterator[Callable[..., ViewerApp]])
     """make_app(cfg=None, **kw) -> a ViewerApp on 127.0.0.1 and a free port; stopped at teardown

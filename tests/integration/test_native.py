@@ -6,7 +6,6 @@ from __future__ import annotations
 
 import math
 import os
-import shutil
 import subprocess
 import sys
 import textwrap
@@ -16,10 +15,11 @@ from pathlib import Path
 import mujoco
 import numpy as np
 import pytest
+from conftest import cold_steps_cache
 
 from quad_mj.config import load_config
 from quad_mj.errors import DivergenceError
-from quad_mj.jit import JIT, cache_dir, njit
+from quad_mj.jit import JIT, njit
 from quad_mj.paths import resolve_model
 from quad_mj.sim import native
 from quad_mj.sim.batch import BatchSimulation
@@ -358,20 +358,6 @@ def test_rollout_calls_the_native_callback_every_step(cb: native.NativeCallback,
     assert any(np.array_equal(state[b, -1, qpos_adr : qpos_adr + model.nq], solo[0]) for b in range(nbatch))
 
 
-def _cold_steps_cache(tmp_path: Path) -> Path:
-    """A cache base folder (``QUAD_MJ_CACHE_DIR``) holding this session's compiled kernels but no
-    compiled step and no native callback (its ``steps`` folder is left out): a process there
-    compiles only the step it needs, not the plant and controller kernels again, which test
-    nothing of the step's cache or lock (and were most of a minute of 2-core CPU per process)."""
-    base = tmp_path / "cache"
-    warm = Path(cache_dir())
-    target = base / warm.name
-    if warm.is_dir():
-        shutil.copytree(warm, target, ignore=lambda d, names: [n for n in names if Path(d) == warm and n == "steps"
-                                                                 or n.endswith(".lock")])
-    assert not (target / "steps").exists()
-    return base
-
 
 @pytest.mark.slow
 @pytest.mark.cold_cache
@@ -389,7 +375,7 @@ def test_the_compiled_callback_is_cached_across_processes(tmp_path: Path) -> Non
         cb = native.NativeCallback(count)
         print(json.dumps({"from_cache": cb.from_cache, "seconds": cb.build_seconds}))
     """))
-    env = dict(os.environ, QUAD_MJ_CACHE_DIR=str(_cold_steps_cache(tmp_path)))
+    env = dict(os.environ, QUAD_MJ_CACHE_DIR=str(cold_steps_cache(tmp_path / "cache")))
     runs = [subprocess.run([sys.executable, str(script)], capture_output=True, text=True, env=env, check=True)
             for _ in range(2)]
     import json
@@ -427,7 +413,7 @@ def test_two_processes_needing_the_same_step_at_once_compile_it_once(tmp_path: P
         print("compiled" if sim.compile() else "loaded")
         sim.run()
     """))
-    env = dict(os.environ, QUAD_MJ_CACHE_DIR=str(_cold_steps_cache(tmp_path)))
+    env = dict(os.environ, QUAD_MJ_CACHE_DIR=str(cold_steps_cache(tmp_path / "cache")))
     go = tmp_path / "go"
     procs = [subprocess.Popen([sys.executable, str(script), str(go)], stdout=subprocess.PIPE,
                               stderr=subprocess.PIPE, text=True, env=env) for _ in range(2)]

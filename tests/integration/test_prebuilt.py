@@ -15,6 +15,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from conftest import cold_steps_cache
 
 from quad_mj import jit
 from quad_mj.sim import objcode
@@ -38,6 +39,8 @@ FLY = textwrap.dedent("""
 
 
 def _fly(tmp_path: Path, name: str, prebuilt: str) -> tuple[dict, str, dict[str, np.ndarray]]:
+    """The paper's first second in another process, with the cache base folder ``tmp_path / name`` (empty
+    unless the test filled it)."""
     out = tmp_path / f"{name}.npz"
     env = {**os.environ, "QUAD_MJ_CACHE_DIR": str(tmp_path / name), "QUAD_MJ_PREBUILT": prebuilt}
     r = subprocess.run([sys.executable, "-c", FLY, str(out)], capture_output=True, text=True, env=env, timeout=900)
@@ -71,8 +74,11 @@ def test_a_fresh_cache_folder_flies_the_paper_from_them_without_numba(tmp_path: 
 @pytest.mark.cold_cache
 @pytest.mark.slow
 def test_they_fly_the_numbers_of_a_local_compile(tmp_path: Path) -> None:
-    """Bit for bit, the paper's first second: the generic CPU's code and this host's."""
+    """Bit for bit, the paper's first second: the generic CPU's code and this host's. The local flight's
+    cache holds this session's compiled kernels but no step (conftest.cold_steps_cache): it compiles the
+    paper's step and native callback for this host, not the kernels again (they test nothing here)."""
     pre, _, a = _fly(tmp_path, "prebuilt", prebuilt="1")
+    cold_steps_cache(tmp_path / "local")
     local, _, b = _fly(tmp_path, "local", prebuilt="0")
     assert pre["numba"] is False and local["numba"] is True
     steps = tmp_path / "local" / MANIFEST["cache_folder"] / "steps"
