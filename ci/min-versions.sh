@@ -35,6 +35,11 @@ if [ "$stage" != test ]; then
     tar -x -C "$src"
   "${pip[@]}" install -q --disable-pip-version-check --no-compile -c ci/constraints-min.txt "$src[ray]" pytest pandas \
     pytest-xdist
+  # ...but ray's: the Ray tests start many processes that import it at once (head, nodes, workers), each compiling
+  # the bytecode none had written yet (in two clean-clone runs without it the two-node cluster test took 88-89 s,
+  # with pip's compiling 67-71 s). 9 s of CPU, on both cores.
+  ray_dir=$("$VENV/bin/python" -c "import importlib.util as u, os; s = u.find_spec('ray'); print(os.path.dirname(s.origin) if s else '')")
+  if [ -n "$ray_dir" ]; then "$VENV/bin/python" -m compileall -q -j 0 "$ray_dir" >/dev/null || true; fi
   phase "pip install (the wheel built, the minimum versions)"
   "${pip[@]}" check
   phase "pip check"

@@ -29,6 +29,11 @@ if [ "$(cat .venv/.quad-mj-setup 2>/dev/null)" != "$stamp" ] || ! .venv/bin/pyth
   # install's time, 136 s against 68 s for ci/min-versions.sh's here), where the processes that import a module
   # write its bytecode once (PYTHONDONTWRITEBYTECODE is unset in scripts/test.sh)
   .venv/bin/python -m pip install -q --disable-pip-version-check --no-compile -e ".[$extras]"
+  # ...but ray's: the Ray tests start many processes that import it at once (head, nodes, workers), each compiling
+  # the bytecode none had written yet (in two clean-clone runs without it the two-node cluster test took 88-89 s,
+  # with pip's compiling 67-71 s). 9 s of CPU, on both cores.
+  ray_dir=$(".venv/bin/python" -c "import importlib.util as u, os; s = u.find_spec('ray'); print(os.path.dirname(s.origin) if s else '')")
+  if [ -n "$ray_dir" ]; then ".venv/bin/python" -m compileall -q -j 0 "$ray_dir" >/dev/null || true; fi
   phase "pip install -e .[$extras]"
   echo "$stamp" > .venv/.quad-mj-setup
 fi
