@@ -33,8 +33,10 @@ if [ "$stage" != test ]; then
   trap 'rm -rf "$src"' EXIT
   tar -c --exclude=./.git --exclude='./.venv*' --exclude=./build --exclude='*.egg-info' --exclude=__pycache__ . |
     tar -x -C "$src"
+  # setuptools: ray 2.9's workers import pkg_resources (ray/_private/pydantic_compat.py) without declaring it; venv's
+  # ensurepip put setuptools 65.5.0 into the venv on this Python (newer ones warn on that import)
   "${pip[@]}" install -q --disable-pip-version-check --no-compile -c ci/constraints-min.txt "$src[ray]" pytest pandas \
-    pytest-xdist
+    pytest-xdist setuptools==65.5.0
   # ...but ray's: the Ray tests start many processes that import it at once (head, nodes, workers), each compiling
   # the bytecode none had written yet (in two clean-clone runs without it the two-node cluster test took 88-89 s,
   # with pip's compiling 67-71 s). 9 s of CPU, on both cores.
