@@ -478,17 +478,37 @@ def _interrupted(e: KeyboardInterrupt) -> int:
 def main(argv: list[str] | None = None) -> int:
     """The ``quad-mj`` command; returns the exit code (SIGTERM: 143, Ctrl-C: 130, one line each).
 
-    As the process's entry (``argv`` None: the console script, ``python -m``), ``view`` ends the
-    process with its code once its output is flushed, without the interpreter's shutdown: the
-    viewer leaves daemon threads (the web server's event loop, the sim loop) in C extensions, and
-    meeting the shutdown there crashed one signalled viewer in CI (SIGSEGV after its one line)."""
+    As the process's entry (``argv`` None: the console script, ``python -m``), every command ends
+    the process with its code once its work is done, without the interpreter's teardown
+    (:func:`_end_process`). ``view`` skips the exit handlers too: the viewer leaves daemon threads
+    (the web server's event loop, the sim loop) in C extensions, and meeting the shutdown there
+    crashed one signalled viewer in CI (SIGSEGV after its one line)."""
     args = _parser().parse_args(argv)
     code = _main(args, argv)
-    if argv is None and args.fn is cmd_view:
-        sys.stdout.flush()
-        sys.stderr.flush()
-        os._exit(code)
+    if argv is None:
+        _end_process(code, exit_handlers=args.fn is not cmd_view)
     return code
+
+
+def _end_process(code: int, exit_handlers: bool = True) -> None:
+    """End this process with ``code`` as the interpreter's shutdown would, but without its teardown:
+    wait for the threads that are not daemons, run the exit handlers (``atexit``: a pool's, Ray's, a
+    user's; unless ``exit_handlers`` is False), flush stdout and stderr, then ``os._exit``. The
+    teardown frees every module and library one by one (LLVM's among them): 0.17-0.25 s of every
+    command here, a sixth of a warm ``quad-mj run``, for memory the OS takes back at once."""
+    import threading
+
+    if exit_handlers:
+        for t in threading.enumerate():
+            if t is not threading.main_thread() and not t.daemon:
+                t.join()
+        import atexit
+
+        atexit._run_exitfuncs()  # (CPython's own call at shutdown; each handler's error is printed, as then)
+    for f in (sys.stdout, sys.stderr):
+        with contextlib.suppress(OSError, ValueError):  # (a closed pipe: nothing more to say)
+            f.flush()
+    os._exit(code)
 
 
 def _main(args: argparse.Namespace, argv: list[str] | None) -> int:

@@ -76,6 +76,39 @@ def test_a_warm_run_and_a_one_worker_sweep_import_nothing_they_do_not_use(argv: 
     assert _modules_of_a_warm(argv, tmp_path) == []
 
 
+_ATEXIT_CONTROLLER = """
+import atexit, os
+from quad_mj.controllers.base import register
+from quad_mj.controllers.pid import PID
+atexit.register(lambda: open(os.environ["QUAD_MJ_TEST_MARK"], "w").write("ran"))
+
+@register("pid_atexit")
+class PIDAtExit(PID):
+    pass
+"""
+
+
+def test_a_command_ends_its_process_without_the_teardown_but_runs_the_exit_handlers(tmp_path: Path) -> None:
+    """`quad-mj` ends its process with os._exit once the command is done (the interpreter's teardown
+    was a sixth of a warm run): a user's atexit handler still runs, every line of output arrives,
+    and the exit code is the command's."""
+    (tmp_path / "atexit_ctrl.py").write_text(_ATEXIT_CONTROLLER)
+    mark = tmp_path / "mark"
+    cmd = [sys.executable, "-m", "quad_mj.apps.cli", "run", "--quiet", "--out", str(tmp_path / "out"),
+           "--set", f"controller.module={tmp_path / 'atexit_ctrl.py'}", "--set", "controller.name=pid_atexit",
+           "--set", "sim.duration=0.2"]
+    env = {**os.environ, "QUAD_MJ_TEST_MARK": str(mark)}
+    r = subprocess.run(cmd, capture_output=True, text=True, timeout=600, env=env, cwd=tmp_path)
+    assert r.returncode == 0, r.stderr
+    assert mark.read_text() == "ran"
+    assert r.stdout.rstrip().splitlines()[-1].startswith(f"wrote {tmp_path / 'out'}/")
+    mark.unlink()
+    r = subprocess.run([*cmd[:6], str(tmp_path / "out2"), *cmd[7:], "--check", "rmse_z < 0 cm"], capture_output=True,
+                       text=True, timeout=600, env=env, cwd=tmp_path)
+    assert r.returncode == 1, r.stdout + r.stderr  # a failed check: the command's code, through os._exit
+    assert mark.read_text() == "ran"
+
+
 # ----------------------------------------------------------------------------------- what is compiled
 def _source(kernels: list, drag: bool, sensors: bool) -> str:
     name = stepgen.variant(kernels, drag, sensors)
