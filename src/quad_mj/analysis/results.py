@@ -29,7 +29,7 @@ from typing import Any
 
 import numpy as np
 
-from quad_mj._atomic import write_with
+from quad_mj._atomic import write_bytes, write_with
 from quad_mj._lifeline import pid_alive
 from quad_mj.errors import QuadMjError
 from quad_mj.logspec import LOG
@@ -91,11 +91,6 @@ _JSON_KEYS = "__json_keys__"
 
 
 # --------------------------------------------------------------------------- atomic writes
-
-
-def write_bytes(path: Path, data: bytes) -> None:
-    """Write ``data`` to ``path`` atomically (temp file, fsync, os.replace); creates parent folders."""
-    write_with(path, lambda f: f.write(data))
 
 
 def write_text(path: Path, text: str) -> None:
