@@ -64,11 +64,17 @@ def _source_files() -> dict[str, Path]:
     (``sim/step.py``, ``controllers/sliding.py``): the same keys from a checkout and from a wheel."""
     files: dict[str, Path] = {}
     for root, place in _roots():
-        for f in sorted(root.rglob("*.py")):
-            rel = "/".join((*place[1:], *f.relative_to(root).parts))
-            if rel in _NEVER_COMPILED or rel.split("/", 1)[0] in _NEVER_COMPILED:
-                continue
-            files.setdefault(rel, f)
+        for top, dirs, names in os.walk(root):  # (os.walk, not Path.rglob: 1 ms, not 6, of every process's start)
+            sub = os.path.relpath(top, root).replace(os.sep, "/")
+            prefix = "/".join((*place[1:], *([] if sub == "." else [sub])))
+            dirs[:] = [d for d in dirs if d != "__pycache__" and (prefix or d not in _NEVER_COMPILED)]
+            for name in names:
+                if not name.endswith(".py"):
+                    continue
+                rel = f"{prefix}/{name}" if prefix else name
+                if rel in _NEVER_COMPILED or rel.split("/", 1)[0] in _NEVER_COMPILED:
+                    continue
+                files.setdefault(rel, Path(top, name))
     return dict(sorted(files.items()))
 
 
@@ -82,6 +88,23 @@ checkout, not under ``src/quad_mj``). Keep any ``njit`` out of them (a test chec
 
 
 def _numba_version() -> str:
+    """numba's installed version (its distribution's ``Version:``), "none" without numba. Read from the
+    ``numba-*.dist-info`` folder beside the package when there is exactly one (``importlib.metadata``,
+    the fallback, costs 40-80 ms of every process's start: its import and a scan of ``sys.path``)."""
+    try:
+        spec = importlib.util.find_spec("numba")
+        if spec is not None and spec.submodule_search_locations:
+            site = Path(next(iter(spec.submodule_search_locations))).parent
+            found = list(site.glob("numba-*.dist-info"))
+            if len(found) == 1:
+                with open(found[0] / "METADATA", encoding="utf-8") as f:
+                    for line in f:
+                        if line.startswith("Version:"):
+                            return line.split(":", 1)[1].strip()
+                        if not line.strip():  # (the headers end at the first blank line)
+                            break
+    except (OSError, ValueError, ImportError):
+        pass
     try:
         from importlib.metadata import version
 
