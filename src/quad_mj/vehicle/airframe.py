@@ -17,6 +17,7 @@ from __future__ import annotations
 
 import copy
 import dataclasses
+import functools
 import math
 import os
 import re
@@ -153,10 +154,24 @@ class Airframe:
         """Largest collective thrust U_t the actuators can give with zero torque, N."""
         return float(self.alloc[0] @ np.where(self.alloc[0] > 0, self.hi, self.lo))
 
+    @functools.cached_property
+    def alloc_pinv(self) -> np.ndarray:
+        """(nu, 4) ``pinv(alloc)``, command units per N and N m (read-only; computed once: an Airframe
+        does not change)."""
+        pinv = np.linalg.pinv(self.alloc)
+        pinv.setflags(write=False)
+        return pinv
+
+    @functools.cached_property
+    def _hover(self) -> np.ndarray:
+        hover = self.alloc_pinv @ np.array([self.weight, 0.0, 0.0, 0.0])
+        hover.setflags(write=False)
+        return hover
+
     @property
     def hover_command(self) -> np.ndarray:
-        """(nu,) actuator commands that hover the vehicle (least-norm), N."""
-        return np.linalg.pinv(self.alloc) @ np.array([self.weight, 0.0, 0.0, 0.0])
+        """(nu,) actuator commands that hover the vehicle (least-norm), N (a new array each call)."""
+        return self._hover.copy()
 
     @property
     def thrust_to_weight(self) -> float:
@@ -171,10 +186,15 @@ class Airframe:
         return dataclasses.replace(self, mass=self.mass * mass_scale, inertia=self.inertia * inertia_scale)
 
     def authority(self) -> Authority:
-        """The actuators' authority about the hover command (see :class:`Authority`)."""
-        hover = self.hover_command
+        """The actuators' authority about the hover command (see :class:`Authority`; computed once per
+        Airframe, its arrays read-only: the cascade, the mixer and the flyability checks of every lane ask)."""
+        return self._authority
+
+    @functools.cached_property
+    def _authority(self) -> Authority:
+        hover = self._hover
         head_lo, head_hi = hover - self.lo, self.hi - hover
-        pinv = np.linalg.pinv(self.alloc)
+        pinv = self.alloc_pinv
         torque = np.zeros(3)
         for k in (1, 2, 3):
             col = pinv[:, k]
@@ -191,6 +211,8 @@ class Airframe:
         tilt = np.any(np.abs(self.alloc[1:3]) > 1e-12, axis=0)
         mid = 0.5 * (self.lo + self.hi)
         lift = float(self.alloc[0, thr & tilt] @ mid[thr & tilt]) / self.weight if np.any(thr & tilt) else 0.0
+        torque.setflags(write=False)
+        accel.setflags(write=False)
         return Authority(torque=torque, accel=accel, headroom_up=float(np.min(head_hi[thr])),
                          headroom_down=float(np.min(head_lo[thr])), thrust_to_weight=self.thrust_to_weight,
                          midrange_lift=lift)
@@ -348,10 +370,14 @@ def _is_descendant(model: mujoco.MjModel, b: int, root: int) -> bool:
     return root == 0
 
 
-def mass_properties(model: mujoco.MjModel, body: int) -> tuple[float, np.ndarray, np.ndarray, mujoco.MjData]:
+def mass_properties(model: mujoco.MjModel, body: int, scratch: mujoco.MjData | None = None
+                    ) -> tuple[float, np.ndarray, np.ndarray, mujoco.MjData]:
     """Mass (kg), inertia about the CoM (3, 3) kg m^2 and CoM offset (3,) m of the subtree of
-    free body ``body``, in its frame placed at the identity pose (also the scratch MjData)."""
-    data = mujoco.MjData(model)
+    free body ``body``, in its frame placed at the identity pose (also the scratch MjData).
+    ``scratch``: an MjData of ``model`` used for nothing else, overwritten here (a runner's, which
+    recomputes its lanes' mass properties at each mass drop: a new MjData of a many-lane model is
+    most of the cost); None makes one."""
+    data = mujoco.MjData(model) if scratch is None else scratch
     data.qpos[:] = model.qpos0
     qadr = int(model.jnt_qposadr[model.body_jntadr[body]])
     data.qpos[qadr : qadr + 7] = (0, 0, 0, 1, 0, 0, 0)

@@ -182,7 +182,7 @@ class Mixer:
 
     def __init__(self, airframe: Airframe, hold: str = "auto") -> None:
         self.A = airframe.alloc.copy()  # (4, nu)
-        self.P = np.ascontiguousarray(np.linalg.pinv(self.A))  # (nu, 4)
+        self.P = np.array(airframe.alloc_pinv, order="C")  # (nu, 4), pinv(A) (the airframe's, computed once)
         self.lo = airframe.lo.copy()
         self.hi = airframe.hi.copy()
         self.nu = airframe.nu
