@@ -89,7 +89,7 @@ class Lane:
         off = np.asarray(cfg.plant.com_offset, dtype=float)
         if np.any(off != 0):  # the plant's CoM moves, the controller keeps the MJCF's (apply_mismatch)
             apply_com_offset(m, body, off)
-            self._plant0 = mass_properties(m, body)[:3]
+            self._plant0 = mass_properties(m, body, runner.scratch_data())[:3]
         else:
             self._plant0 = (af.mass, af.inertia, af.com_offset)
         fx = Effects(cfg, m, body, str(runner.model_path))
@@ -130,7 +130,7 @@ class Lane:
 
     def update_plant(self) -> None:
         """The plant's true mass and inertia (the whole vehicle) into ``mass`` and the loads."""
-        mass, inertia, com, _ = mass_properties(self.runner.model, self.body)
+        mass, inertia, com, _ = mass_properties(self.runner.model, self.body, self.runner.scratch_data())
         self._set_plant(mass, inertia, com)
 
     def _set_plant(self, mass: float, inertia: np.ndarray, com: np.ndarray) -> None:

@@ -172,6 +172,14 @@ class Runner:
             scale_model(m, cfg0.model.thrust_scale, cfg0.model.inertia_scale)
             m.opt.timestep, m.opt.integrator = solo.opt.timestep, solo.opt.integrator
         self.data = mujoco.MjData(self.model)
+        self._scratch: mujoco.MjData | None = None
+
+    def scratch_data(self) -> mujoco.MjData:
+        """An MjData of :attr:`model` that flies nothing, made once: for computations at a pose of
+        their own (:func:`quad_mj.vehicle.airframe.mass_properties`), which overwrite it."""
+        if self._scratch is None:
+            self._scratch = mujoco.MjData(self.model)
+        return self._scratch
 
     def _time_base(self, cfg0: Config, stream: int | None, G: int) -> None:
         """Substeps per control tick, physics steps, log rows (refused when the machine cannot hold them)."""
