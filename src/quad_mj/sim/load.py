@@ -79,17 +79,32 @@ class LoadedVehicle:
         return vehicle_key(cfg) == self.key
 
 
+_VEHICLES: dict[tuple, LoadedVehicle] = {}
+_MAX_VEHICLES = 8
+
+
 def load_vehicle(cfg: Config) -> LoadedVehicle:
     """Resolve ``cfg.model.path``, compile it with the config's motors, time base, integrator and
-    scaling, and derive its airframe: the one load of a run.
+    scaling, and derive its airframe: the one load of a run. Loaded once per process for each
+    :func:`vehicle_key`, resolved file and modification time (as :func:`~quad_mj.vehicle.airframe.load_model`
+    caches; at most 8 kept): a sweep's worker flies many groups of one airframe, which is then
+    derived once; the :class:`LoadedVehicle` is shared, each runner flies a copy of its model.
 
     Raises:
       ConfigError: no such model. ModelError: an MJCF quad-mj cannot fly (named element).
     """
     path = resolve_model(cfg.model.path)
+    key = (*vehicle_key(cfg), str(path), path.stat().st_mtime_ns)
+    v = _VEHICLES.get(key)
+    if v is not None:
+        return v
     m = load_model(path, cfg.plant.motor_tau, cfg.plant.motor_dyntype)
     m.opt.timestep = 1.0 / cfg.sim.physics_hz
     if cfg.sim.integrator != "model":
         m.opt.integrator = INTEGRATORS[cfg.sim.integrator]
     scale_model(m, cfg.model.thrust_scale, cfg.model.inertia_scale)
-    return LoadedVehicle(path, m, airframe_from_model(m, str(path), cfg.model.body), vehicle_key(cfg))
+    v = LoadedVehicle(path, m, airframe_from_model(m, str(path), cfg.model.body), vehicle_key(cfg))
+    if len(_VEHICLES) >= _MAX_VEHICLES:
+        _VEHICLES.pop(next(iter(_VEHICLES)))
+    _VEHICLES[key] = v
+    return v

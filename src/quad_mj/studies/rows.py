@@ -23,29 +23,6 @@ def _one_line(text: str) -> str:
 STREAM_STEPS = 5000
 
 
-#: the vehicles this process has loaded, by :func:`quad_mj.sim.load.vehicle_key` and the MJCF file's
-#: modification time (as :func:`quad_mj.vehicle.airframe.load_model` caches): a worker flies many groups
-#: of one airframe, whose airframe is then derived once; each runner flies a copy of its model
-_VEHICLES: dict[tuple, Any] = {}
-_MAX_VEHICLES = 8
-
-
-def _vehicle(cfg: Any) -> Any:
-    """The :class:`~quad_mj.sim.load.LoadedVehicle` of ``cfg``, loaded once per process (at most
-    :data:`_MAX_VEHICLES` kept: a sweep over many airframes does not hold every model)."""
-    from quad_mj.paths import resolve_model
-    from quad_mj.sim.load import load_vehicle, vehicle_key
-
-    key = (*vehicle_key(cfg), resolve_model(cfg.model.path).stat().st_mtime_ns)
-    v = _VEHICLES.get(key)
-    if v is None:
-        v = load_vehicle(cfg)
-        if len(_VEHICLES) >= _MAX_VEHICLES:
-            _VEHICLES.pop(next(iter(_VEHICLES)))
-        _VEHICLES[key] = v
-    return v
-
-
 def _fly(specs: list[RunSpec], cfgs: list[Any], made: list[Any] | None = None
          ) -> tuple[Any, list[dict[str, Any]], list[dict[str, Any] | None]]:
     """Fly ``cfgs`` as one runner: (runner, metrics per run, log per run or None; ``made`` gets the
@@ -53,9 +30,10 @@ def _fly(specs: list[RunSpec], cfgs: list[Any], made: list[Any] | None = None
     reduced as the runner flies (:data:`STREAM_STEPS`)."""
     from quad_mj.analysis.metrics import compute_metrics
     from quad_mj.sim.batch import BatchSimulation
+    from quad_mj.sim.load import load_vehicle
 
     whole = any(s.log_dir or s.return_log for s in specs)
-    sim = BatchSimulation(cfgs, stream=None if whole else STREAM_STEPS, vehicle=_vehicle(cfgs[0]))
+    sim = BatchSimulation(cfgs, stream=None if whole else STREAM_STEPS, vehicle=load_vehicle(cfgs[0]))
     if made is not None:
         made.append(sim)
     if not whole:
