@@ -558,25 +558,36 @@ def revalidate(cfg: Config) -> None:
     walk(cfg, "")
 
 
+def _absolute_model(p: Any) -> Any:
+    """``model.path`` made absolute when it names an existing file by a path (not a bundled name)."""
+    if isinstance(p, str) and ("/" in p or p.endswith(".xml")) and Path(p).expanduser().exists():
+        return str(Path(p).expanduser().resolve())
+    return p
+
+
+def _absolute_module(m: Any) -> Any:
+    """``controller.module`` made absolute when it names an existing ``.py`` file (not a module name)."""
+    if isinstance(m, str) and m.endswith(".py") and Path(m).expanduser().is_file():
+        return str(Path(m).expanduser().resolve())
+    return m
+
+
 def absolute_paths(cfg: dict[str, Any]) -> dict[str, Any]:
     """A config dict's relative file paths (model.path, a controller.module .py) made absolute, in
     place, so that a worker, or a later run from another working directory, finds the same files."""
-    model = cfg.get("model", {})
-    p = model.get("path")
-    if isinstance(p, str) and ("/" in p or p.endswith(".xml")) and Path(p).expanduser().exists():
-        model["path"] = str(Path(p).expanduser().resolve())
-    ctrl = cfg.get("controller", {})
-    m = ctrl.get("module")
-    if isinstance(m, str) and m.endswith(".py") and Path(m).expanduser().is_file():
-        ctrl["module"] = str(Path(m).expanduser().resolve())
+    model, ctrl = cfg.get("model", {}), cfg.get("controller", {})
+    if "path" in model:
+        model["path"] = _absolute_model(model["path"])
+    if "module" in ctrl:
+        ctrl["module"] = _absolute_module(ctrl["module"])
     return cfg
 
 
-def dump_config(cfg: Config, absolute: bool = False) -> str:
-    """The resolved config as YAML text; ``absolute``: its file paths made absolute (the
-    ``config.yaml`` of a run folder, which must fly again from any working directory)."""
-    d = cfg.to_dict()
-    return yaml.dump(absolute_paths(d) if absolute else d, Dumper=_DUMPER, sort_keys=False)
+def absolute_config(cfg: Config) -> Config:
+    """:func:`absolute_paths` of a Config, in place (a sweep's runs carry their checked Config)."""
+    cfg.model.path = _absolute_model(cfg.model.path)
+    cfg.controller.module = _absolute_module(cfg.controller.module)
+    return cfg
 
 
 _DUMPER: Any = getattr(yaml, "CSafeDumper", yaml.SafeDumper)
@@ -584,3 +595,8 @@ _DUMPER: Any = getattr(yaml, "CSafeDumper", yaml.SafeDumper)
 tests/unit/test_config.py compares the two on every bundled config)."""
 
 
+def dump_config(cfg: Config, absolute: bool = False) -> str:
+    """The resolved config as YAML text; ``absolute``: its file paths made absolute (the
+    ``config.yaml`` of a run folder, which must fly again from any working directory)."""
+    d = cfg.to_dict()
+    return yaml.dump(absolute_paths(d) if absolute else d, Dumper=_DUMPER, sort_keys=False)

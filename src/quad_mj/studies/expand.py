@@ -88,7 +88,7 @@ def expand(spec: SweepSpec) -> list[RunSpec]:
       ConfigError: the first run whose config is invalid, naming the sweep file, the
         section and the key.
     """
-    from quad_mj.config import absolute_paths, load_config
+    from quad_mj.config import absolute_config, load_config
 
     check_size(spec)  # (also for a spec built or changed in Python): before any list is made
     base = _base_data(spec)
@@ -120,8 +120,7 @@ def expand(spec: SweepSpec) -> list[RunSpec]:
                         raise _blame(spec, e, overrides, c) from None
                     varied = {} if c is None else {"case": c}
                     varied.update((k, v) for k, v in overrides if k not in spec.set)
-                    data = absolute_paths(cfg.to_dict())
-                    cfg.model.path, cfg.controller.module = data["model"]["path"], data["controller"]["module"]
+                    data = absolute_config(cfg).to_dict()
                     runs.append(RunSpec(rid, len(runs), i, varied, overrides, data, cfg=cfg))
     return runs
 
