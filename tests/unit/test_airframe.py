@@ -275,3 +275,48 @@ def test_a_fifo_the_model_names_is_refused_not_read(tmp_path, where):
     assert out.stderr.strip().splitlines() == [
         f"quad-mj: error: {tmp_path / 'model.xml'}: {'included' if where == 'include' else 'asset'} file "
         f"{tmp_path / 'fifo.stl'} is a FIFO; MJCF files and the assets they name must be regular files"]
+
+
+# ---------------------------------------------------------------------------- derived once
+def test_the_authority_and_the_pseudo_inverse_are_computed_once_and_cannot_be_changed(paper_airframe):
+    """Every lane asks for them (the cascade's tilt limit, the mixer, the flyability checks): one
+    computation per Airframe, the same object each time, its arrays read-only."""
+    a, b = paper_airframe.authority(), paper_airframe.authority()
+    assert a is b
+    np.testing.assert_array_equal(paper_airframe.alloc_pinv, np.linalg.pinv(paper_airframe.alloc))
+    for arr in (a.torque, a.accel, paper_airframe.alloc_pinv):
+        with pytest.raises(ValueError, match="read-only"):
+            arr[0] = 0.0
+
+
+def test_hover_command_is_a_new_array_each_time(paper_airframe):
+    """A caller may change the commands it gets (d.ctrl[:] = hover; hover *= 2) without changing the airframe's."""
+    h = paper_airframe.hover_command
+    h *= 2.0
+    np.testing.assert_array_equal(paper_airframe.hover_command, np.linalg.pinv(paper_airframe.alloc)
+                                  @ np.array([paper_airframe.weight, 0.0, 0.0, 0.0]))
+
+
+def test_a_nominal_airframe_has_its_own_authority(paper_airframe):
+    """nominal() with a wrong mass and inertia makes a new Airframe: its authority is computed from its
+    own inertia, not the cached one of the true airframe."""
+    nom = paper_airframe.nominal(1.0, 2.0)
+    np.testing.assert_allclose(nom.authority().accel, paper_airframe.authority().accel / 2.0, rtol=1e-12)
+
+
+def test_mass_properties_on_a_used_scratch_mjdata_are_those_of_a_fresh_one(paper_xml):
+    """A runner's scratch MjData, left anywhere by an earlier call or a flight, gives the same bits."""
+    from quad_mj.vehicle.airframe import mass_properties
+
+    m = load_model(paper_xml)
+    scratch = mujoco.MjData(m)
+    scratch.qpos[:] = np.arange(m.nq) * 0.37
+    scratch.qvel[:] = 1.5
+    mujoco.mj_forward(m, scratch)
+    body = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_BODY, "quad")
+    fresh = mass_properties(m, body)
+    reused = mass_properties(m, body, scratch)
+    assert reused[3] is scratch
+    assert fresh[0] == reused[0]
+    np.testing.assert_array_equal(fresh[1], reused[1])
+    np.testing.assert_array_equal(fresh[2], reused[2])

@@ -143,3 +143,27 @@ def test_kernels_are_made_when_numba_is_first_needed() -> None:
     assert got["after_import"] is False and got["kind"] == "Deferred" and got["ready_before"] is False
     assert got["user"] == got["python"] and got["ready"] is True
     assert got["name"] == "sig" and got["doc"]
+
+
+def test_numbas_version_is_read_as_importlib_metadata_reads_it() -> None:
+    """The cache folder's name carries numba's version, read from its dist-info without importlib.metadata
+    (40-80 ms of a start): the same string, or every process would name another folder."""
+    from importlib.metadata import version
+
+    assert jit._numba_version() == version("numba")
+
+
+def test_the_cache_key_covers_every_source_but_the_modules_left_out(tmp_path: Path) -> None:
+    """The key lists every .py of the package and of controllers/ (by its place in the installed package),
+    never a __pycache__ file, never one of jit._NEVER_COMPILED: the files an rglob would find."""
+    files = jit._source_files()
+    expected: set[str] = set()
+    for root, place in jit._roots():
+        for f in root.rglob("*.py"):
+            rel = "/".join((*place[1:], *f.relative_to(root).parts))
+            if "__pycache__" not in rel and rel not in jit._NEVER_COMPILED \
+                    and rel.split("/", 1)[0] not in jit._NEVER_COMPILED:
+                expected.add(rel)
+    assert set(files) == expected and list(files) == sorted(files)
+    assert {"sim/step.py", "controllers/sliding.py", "vehicle/airframe.py", "jit.py"} <= set(files)
+    assert not any(k.startswith(("analysis/", "studies/", "apps/")) for k in files)
