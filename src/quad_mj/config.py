@@ -558,18 +558,14 @@ def revalidate(cfg: Config) -> None:
     walk(cfg, "")
 
 
-def _absolute_model(p: Any) -> Any:
-    """``model.path`` made absolute when it names an existing file by a path (not a bundled name)."""
-    if isinstance(p, str) and ("/" in p or p.endswith(".xml")) and Path(p).expanduser().exists():
-        return str(Path(p).expanduser().resolve())
-    return p
+def _absolute_model(p: Any) -> Any:  # (a path to an existing file, not a bundled model's name)
+    ok = isinstance(p, str) and ("/" in p or p.endswith(".xml")) and Path(p).expanduser().exists()
+    return str(Path(p).expanduser().resolve()) if ok else p
 
 
-def _absolute_module(m: Any) -> Any:
-    """``controller.module`` made absolute when it names an existing ``.py`` file (not a module name)."""
-    if isinstance(m, str) and m.endswith(".py") and Path(m).expanduser().is_file():
-        return str(Path(m).expanduser().resolve())
-    return m
+def _absolute_module(m: Any) -> Any:  # (an existing .py file, not a module's name)
+    ok = isinstance(m, str) and m.endswith(".py") and Path(m).expanduser().is_file()
+    return str(Path(m).expanduser().resolve()) if ok else m
 
 
 def absolute_paths(cfg: dict[str, Any]) -> dict[str, Any]:

@@ -156,22 +156,13 @@ class Airframe:
 
     @functools.cached_property
     def alloc_pinv(self) -> np.ndarray:
-        """(nu, 4) ``pinv(alloc)``, command units per N and N m (read-only; computed once: an Airframe
-        does not change)."""
-        pinv = np.linalg.pinv(self.alloc)
-        pinv.setflags(write=False)
-        return pinv
-
-    @functools.cached_property
-    def _hover(self) -> np.ndarray:
-        hover = self.alloc_pinv @ np.array([self.weight, 0.0, 0.0, 0.0])
-        hover.setflags(write=False)
-        return hover
+        """(nu, 4) ``pinv(alloc)``, command units per N and N m (read-only, computed once: an Airframe is frozen)."""
+        return _read_only(np.linalg.pinv(self.alloc))
 
     @property
     def hover_command(self) -> np.ndarray:
         """(nu,) actuator commands that hover the vehicle (least-norm), N (a new array each call)."""
-        return self._hover.copy()
+        return self.alloc_pinv @ np.array([self.weight, 0.0, 0.0, 0.0])
 
     @property
     def thrust_to_weight(self) -> float:
@@ -192,7 +183,7 @@ class Airframe:
 
     @functools.cached_property
     def _authority(self) -> Authority:
-        hover = self._hover
+        hover = self.hover_command
         head_lo, head_hi = hover - self.lo, self.hi - hover
         pinv = self.alloc_pinv
         torque = np.zeros(3)
@@ -211,11 +202,14 @@ class Airframe:
         tilt = np.any(np.abs(self.alloc[1:3]) > 1e-12, axis=0)
         mid = 0.5 * (self.lo + self.hi)
         lift = float(self.alloc[0, thr & tilt] @ mid[thr & tilt]) / self.weight if np.any(thr & tilt) else 0.0
-        torque.setflags(write=False)
-        accel.setflags(write=False)
-        return Authority(torque=torque, accel=accel, headroom_up=float(np.min(head_hi[thr])),
+        return Authority(torque=_read_only(torque), accel=_read_only(accel), headroom_up=float(np.min(head_hi[thr])),
                          headroom_down=float(np.min(head_lo[thr])), thrust_to_weight=self.thrust_to_weight,
                          midrange_lift=lift)
+
+
+def _read_only(a: np.ndarray) -> np.ndarray:
+    a.setflags(write=False)
+    return a
 
 
 _MODELS: dict[tuple[str, float, float, str], mujoco.MjModel] = {}
@@ -372,11 +366,9 @@ def _is_descendant(model: mujoco.MjModel, b: int, root: int) -> bool:
 
 def mass_properties(model: mujoco.MjModel, body: int, scratch: mujoco.MjData | None = None
                     ) -> tuple[float, np.ndarray, np.ndarray, mujoco.MjData]:
-    """Mass (kg), inertia about the CoM (3, 3) kg m^2 and CoM offset (3,) m of the subtree of
-    free body ``body``, in its frame placed at the identity pose (also the scratch MjData).
-    ``scratch``: an MjData of ``model`` used for nothing else, overwritten here (a runner's, which
-    recomputes its lanes' mass properties at each mass drop: a new MjData of a many-lane model is
-    most of the cost); None makes one."""
+    """Mass (kg), inertia about the CoM (3, 3) kg m^2 and CoM offset (3,) m of the subtree of free body
+    ``body``, in its frame placed at the identity pose (also the scratch MjData: ``scratch``, an MjData of
+    ``model`` used for nothing else and overwritten, e.g. a runner's at a mass drop; None makes one)."""
     data = mujoco.MjData(model) if scratch is None else scratch
     data.qpos[:] = model.qpos0
     qadr = int(model.jnt_qposadr[model.body_jntadr[body]])
