@@ -37,6 +37,11 @@ if importlib.util.find_spec("ray") is None:  # (not imported here: the nodes and
 pytestmark = pytest.mark.ray_cluster
 
 RAY = str(Path(sys.executable).with_name("ray"))
+# The head's GCS checks each node every 0.5 s and marks it dead after 4 failed checks in a row: the
+# killed node's lost runs come back as errors ~2 s after the kill instead of Ray's default 3 s x 5
+# (15 s of this test's time spent waiting). A check of a live but busy node still has Ray's default
+# 10 s to answer, so a loaded machine does not lose a live node.
+HEAD_ENV = {"RAY_health_check_period_ms": "500", "RAY_health_check_failure_threshold": "4"}
 NODE_LIFETIME_S = 420  # every node process is killed by `timeout` after this, whatever happens
 READY = "block forever"  # what `ray start --block` prints once its node is up
 LOOPBACK = ("--node-ip-address", "127.0.0.1")  # every node on loopback: no traffic to the machine's own address
@@ -85,16 +90,28 @@ class Cluster:
         return subprocess.run([*self.inside, RAY, *args], env=self.env, capture_output=True, text=True,
                               timeout=timeout)
 
-    def start_node(self, name: str, *args: str, must_start: bool = True) -> subprocess.Popen[bytes]:
-        """``ray start --block ARGS`` in its own process group; returns once the node is up (or,
-        with ``must_start=False``, once the command has exited, refusing to start)."""
+    def start_node(self, name: str, *args: str, must_start: bool = True,
+                   env: dict[str, str] | None = None) -> subprocess.Popen[bytes]:
+        """``ray start --block ARGS`` in its own process group (``env`` added to the cluster's); returns
+        once the node is up (or, with ``must_start=False``, once the command has exited, refusing to start)."""
+        return self.wait_node(self.launch_node(name, *args, env=env), name, must_start=must_start)
+
+    def launch_node(self, name: str, *args: str, env: dict[str, str] | None = None) -> subprocess.Popen[bytes]:
+        """``ray start --block ARGS`` in its own process group, not waiting for it (:meth:`wait_node`)."""
         log = self.root / f"{name}.log"
         cmd = [*self.inside, "timeout", "-k", "10", str(NODE_LIFETIME_S), RAY, "start", "--block",
                "--disable-usage-stats",
                "--object-store-memory", str(100 * 1024 * 1024), *args]
         with open(log, "wb") as f:
-            p = subprocess.Popen(cmd, env=self.env, stdout=f, stderr=subprocess.STDOUT, start_new_session=True)
+            p = subprocess.Popen(cmd, env={**self.env, **(env or {})}, stdout=f, stderr=subprocess.STDOUT,
+                                 start_new_session=True)
         self.nodes.append(p)
+        return p
+
+    def wait_node(self, p: subprocess.Popen[bytes], name: str, must_start: bool = True) -> subprocess.Popen[bytes]:
+        """Return once node ``name`` (started by :meth:`launch_node`) is up, or with ``must_start=False``
+        once its command has exited, refusing to start."""
+        log = self.root / f"{name}.log"
         t_end = time.monotonic() + 120
         while READY not in log.read_text(errors="replace"):
             if p.poll() is not None and not must_start:
@@ -181,14 +198,15 @@ def test_a_cluster_needs_its_token_and_survives_losing_a_worker_node(cluster: Cl
         assert c.ray("get-auth-token", "--generate").returncode == 0
         assert (Path(c.env["HOME"]) / ".ray" / "auth_token").is_file()
 
-    c.start_node("head", *head_args)
-    first = c.start_node("worker1", "--address", c.address, "--num-cpus", "1", *LOOPBACK)
+    c.start_node("head", *head_args, env=HEAD_ENV)
+    first = c.launch_node("worker1", "--address", c.address, "--num-cpus", "1", *LOOPBACK)
     spec = c.root / "sweep.yaml"
     spec.write_text(SWEEP)
     out = c.root / "out"
 
     if token_required:
-        _a_driver_without_the_token_gets_one_error_line(c, spec, out)
+        _a_driver_without_the_token_gets_one_error_line(c, spec, out)  # while the worker node starts
+    c.wait_node(first, "worker1")
     driver = _sweep(c, spec, out)
     try:
         t_end = time.monotonic() + 240
