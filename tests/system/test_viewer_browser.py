@@ -4,7 +4,9 @@ One viewer (the paper scenario) and one browser serve the whole module. The flig
 paused between tests and resumed inside each one, so MuJoCo's process-global control
 callback is never installed while the shared fixtures check for leaks. The last test
 takes docs/viewer.md's screenshot from a real flight at ~6 s of sim time (written to
-``docs/viewer.png`` with ``QUAD_MJ_UPDATE_DOCS=1``).
+``docs/viewer.png`` with ``QUAD_MJ_UPDATE_DOCS=1``). Only that run has viser's default environment
+map (image-based lighting): the other runs turn it off, since SwiftShader compiled its shaders for 20-25 s
+of the first page's first frame and no test looks at the lighting.
 """
 
 from __future__ import annotations
@@ -89,6 +91,11 @@ def page_time(page) -> float:
 @pytest.fixture(scope="module")
 def app() -> Iterator[ViewerApp]:
     a = ViewerApp(load_config(), host="127.0.0.1", port=0, paused=True)
+    if os.environ.get("QUAD_MJ_UPDATE_DOCS") != "1":
+        # no image-based lighting (viser's default environment map) but for docs/viewer.png: SwiftShader
+        # compiles its shaders on the CPU, 20-25 s of a fresh browser's first frame on a 2-core machine,
+        # and no test looks at the lighting (only at what is drawn, what moves, the wind arrow)
+        a.server.scene.configure_environment_map(None)
     a.start()
     yield a
     a.stop(timeout=60)
@@ -179,8 +186,12 @@ def test_clicking_drop_mass_changes_the_plant_mass(flying, page):
 
 
 def test_a_second_page_sees_the_same_flight(flying, browser, page):
-    flying.reset().result(T)  # a slow page load must not outlast the 20 s flight
+    # paused while the second page loads (the first page renders nothing then and the load has the CPU: a few
+    # seconds less on a 2-core machine), then flying from the start: the pages must agree on a flight that goes on
+    flying.pause().result(T)
     second = open_page(browser, flying)
+    flying.resume().result(T)
+    flying.reset().result(T)
     try:
         assert wait_until(lambda: len(flying.server.get_clients()) == 2)
         assert second.locator("canvas").first.is_visible()
