@@ -22,7 +22,6 @@ from __future__ import annotations
 import argparse
 import collections
 import csv
-import inspect
 import re
 import shutil
 import subprocess
@@ -85,13 +84,19 @@ def compare(a: Path, b: Path) -> tuple[int, int, float]:
     return cells, differ, worst
 
 
-def _loop_line() -> str:
-    """``Runner.advance (quad_mj/sim/runner.py:N)``: the frame of the mj_step call, as py-spy names it."""
-    from quad_mj.sim.runner import Runner
+_LOOP_LINE = """
+import inspect
+from quad_mj.sim.runner import Runner
+lines, first = inspect.getsourcelines(Runner.advance)
+print(next(first + i for i, ln in enumerate(lines) if "mj_step(m, d" in ln))
+"""
 
-    lines, first = inspect.getsourcelines(Runner.advance)
-    n = next(first + i for i, ln in enumerate(lines) if "mj_step(m, d" in ln)
-    return f"Runner.advance (quad_mj/sim/runner.py:{n})"
+
+def _loop_line(python: str = sys.executable) -> str:
+    """``Runner.advance (quad_mj/sim/runner.py:N)``: the frame of the mj_step call in ``python``'s
+    checkout (each side's own line number), as py-spy names it."""
+    n = subprocess.run([python, "-c", _LOOP_LINE], check=True, capture_output=True, text=True).stdout.split()[-1]
+    return f"Runner.advance (quad_mj/sim/runner.py:{int(n)})"
 
 
 def profile(out: Path, python: str = sys.executable, name: str = "new") -> None:
@@ -106,7 +111,7 @@ def profile(out: Path, python: str = sys.executable, name: str = "new") -> None:
                     str(raw), "--", python, "-m", "quad_mj.apps.cli", "sweep", str(MC), "--out",
                     str(out / f"mc_prof_{name}"), "--batch", "8", "--quiet"], check=True, stdout=subprocess.DEVNULL,
                    stderr=subprocess.DEVNULL, cwd=ROOT)
-    loop = _loop_line()
+    loop = _loop_line(python)
     parts: collections.Counter[str] = collections.Counter()
     for line in raw.read_text(encoding="utf-8", errors="replace").splitlines():
         m = re.search(r" (\d+)$", line)
