@@ -283,6 +283,7 @@ def test_the_verdict_from_norms_and_flags_is_judge_log_of_the_log() -> None:
         log["pos"][:, 1], log["pos"][:, 2] = 0.3 * np.cos(3 * T), 0.1 * np.sin(11 * T)  # (every component adds)
         d = (log["pos"] - log["pos_ref"]).T.copy()
         assert judge_norm(d).tobytes() == np.sqrt(np.sum((log["pos"] - log["pos_ref"]) ** 2, axis=1)).tobytes()
+        assert judge_norm((log["pos"] - log["pos_ref"]).T).tobytes() == judge_norm(d).tobytes()  # (a strided view)
         sat = saturated_samples(log["thrust"], np.asarray(log["ctrl_range"]))
         for cfg in (None, VerdictCfg(hold=0.5, start_after=1.0)):
             assert judge(log["t"], judge_norm(d), sat, log.get("status", ""), cfg) == judge_log(log, cfg)

@@ -150,7 +150,7 @@ def judge_log(log: Mapping[str, Any], cfg: VerdictCfg | None = None, sat_tol: fl
     if status.startswith(("diverged", "failed")):
         return judge(t, None, None, status, cfg)
     pos, ref = samples_2d(log, "pos", n), samples_2d(log, "pos_ref", n)
-    e = None if pos is None or ref is None else np.sqrt(np.sum((pos - ref) ** 2, axis=1))
+    e = None if pos is None or ref is None else judge_norm((pos - ref).T)
     u = samples_2d(log, "thrust", n)
     sat: np.ndarray | None = None
     if u is not None and "ctrl_range" in log:
@@ -163,7 +163,7 @@ def judge_log(log: Mapping[str, Any], cfg: VerdictCfg | None = None, sat_tol: fl
 def judge_norm(d: np.ndarray) -> np.ndarray:
     """(N,) Euclidean norms of position errors given as rows ``d`` (k, N) (m): the square root of
     the squares summed in component order, ``(dx^2 + dy^2) + dz^2``, as ``np.sum(axis=1)`` sums an
-    (N, 3) array's rows (so :func:`judge_log`'s norms bit for bit)."""
+    (N, 3) array's rows, bit for bit: the one norm of :func:`judge_log` and of the sweeps' reducer."""
     s = np.square(d)
     acc = s[0]
     for r in s[1:]:
