@@ -72,7 +72,7 @@ def _source_files() -> dict[str, Path]:
                 if not name.endswith(".py"):
                     continue
                 rel = f"{prefix}/{name}" if prefix else name
-                if rel in _NEVER_COMPILED or rel.split("/", 1)[0] in _NEVER_COMPILED:
+                if rel in _NEVER_COMPILED:  # (a folder of it is pruned above)
                     continue
                 files.setdefault(rel, Path(top, name))
     return dict(sorted(files.items()))

@@ -7,11 +7,16 @@ import os
 import shutil
 from pathlib import Path
 
+import mujoco
 import numpy as np
+import pytest
 
 from quad_mj.config import load_config
+from quad_mj.errors import ModelError
 from quad_mj.paths import resolve_model
 from quad_mj.sim.load import load_vehicle
+from quad_mj.vehicle.airframe import load_model
+from quad_mj.vehicle.groups import group_model
 
 
 def test_the_same_vehicle_is_loaded_once_and_another_config_loads_its_own() -> None:
@@ -41,3 +46,48 @@ def test_an_edited_model_file_is_loaded_again(tmp_path: Path) -> None:
     os.utime(path, ns=(st.st_atime_ns, st.st_mtime_ns + 10**9))
     w = load_vehicle(cfg)
     assert w is not v and not np.isclose(w.airframe.mass, v.airframe.mass)
+
+
+def _bump(path: Path, text: str) -> None:
+    """Write ``text`` to ``path`` with a later modification time (an edit the caches must see)."""
+    st = path.stat()
+    path.write_text(text)
+    os.utime(path, ns=(st.st_atime_ns, st.st_mtime_ns + 10**9))
+
+
+def test_compiled_models_are_kept_per_file_version_and_each_call_gets_its_own_copy(tmp_path: Path) -> None:
+    """load_model and group_model compile a file once per version (keyed on its mtime) and hand out
+    copies: a runner that changes its model (a mass drop) changes no later run's."""
+    src = resolve_model(load_config().model.path)
+    folder = tmp_path / "quad"
+    shutil.copytree(src.parent, folder)
+    path = folder / "quad.xml"
+    body = load_vehicle(load_config(overrides=[f"model.path={path}"])).airframe.body_name
+    one = load_model(path)
+    b = mujoco.mj_name2id(one, mujoco.mjtObj.mjOBJ_BODY, body)
+    mass = float(one.body_mass[b])
+    one.body_mass[b] = 99.0
+    group = group_model(path, body, 3)
+    group.body_mass[:] = 7.0
+    assert load_model(path).body_mass[b] == mass
+    again = group_model(path, body, 3)
+    assert again.nbody == group.nbody and again.body_mass[b] == mass
+    _bump(path, path.read_text().replace(f'mass="{mass:g}"', 'mass="0.6"'))
+    assert load_model(path).body_mass[b] == 0.6 and group_model(path, body, 3).body_mass[b] == 0.6
+
+
+def test_a_file_mujoco_refuses_is_not_remembered(tmp_path: Path) -> None:
+    """An error is not cached: the file mended (even within one mtime tick) loads."""
+    src = resolve_model(load_config().model.path)
+    folder = tmp_path / "quad"
+    shutil.copytree(src.parent, folder)
+    path = folder / "quad.xml"
+    good = path.read_text()
+    st = path.stat()
+    path.write_text(good.replace("<worldbody>", "<worldbody><bogus/>", 1))
+    os.utime(path, ns=(st.st_atime_ns, st.st_mtime_ns))
+    with pytest.raises(ModelError, match="quad.xml: MuJoCo cannot load it"):
+        load_model(path)
+    path.write_text(good)
+    os.utime(path, ns=(st.st_atime_ns, st.st_mtime_ns))
+    assert load_model(path).nbody > 1

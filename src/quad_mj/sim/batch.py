@@ -25,9 +25,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from quad_mj.config import Config
-from quad_mj.controllers.base import Controller
 from quad_mj.errors import ConfigError
-from quad_mj.sim.load import LoadedVehicle
 from quad_mj.sim.runner import Runner, group_key
 from quad_mj.vehicle.groups import LanesCoupledError
 
@@ -43,10 +41,6 @@ class BatchSimulation(Runner):
     Raises:
       ConfigError: the configs cannot share a model (different :func:`group_key`).
     """
-
-    def __init__(self, cfgs: Sequence[Config], controllers: Sequence[Controller | None] | None = None, *,
-                 native: bool | None = None, stream: int | None = None, vehicle: LoadedVehicle | None = None) -> None:
-        super().__init__(cfgs, controllers, native=native, stream=stream, vehicle=vehicle)
 
     def run_metrics(self, progress: Callable[[float], None] | None = None) -> list[dict[str, Any]]:
         """Fly every vehicle to the end (a runner made with ``stream=N``), reducing each lane's rows

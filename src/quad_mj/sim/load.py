@@ -6,8 +6,9 @@ from __future__ import annotations
 
 import copy
 import dataclasses
+import functools
 from pathlib import Path
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, NamedTuple
 
 import mujoco
 
@@ -55,10 +56,23 @@ def lifted(m: mujoco.MjModel, af: Airframe, cfg: Config) -> Config:
     return out
 
 
-def vehicle_key(cfg: Config) -> tuple:
+class VehicleKey(NamedTuple):
+    """The config values a vehicle is loaded with (:func:`vehicle_key`)."""
+
+    path: str
+    body: str
+    thrust_scale: float
+    inertia_scale: float
+    physics_hz: float
+    integrator: str
+    motor_tau: float
+    motor_dyntype: str
+
+
+def vehicle_key(cfg: Config) -> VehicleKey:
     """The config values a vehicle is loaded with: configs with equal keys fly the same model."""
-    return (cfg.model.path, cfg.model.body, cfg.model.thrust_scale, cfg.model.inertia_scale, cfg.sim.physics_hz,
-            cfg.sim.integrator, cfg.plant.motor_tau, cfg.plant.motor_dyntype)
+    return VehicleKey(cfg.model.path, cfg.model.body, cfg.model.thrust_scale, cfg.model.inertia_scale,
+                      cfg.sim.physics_hz, cfg.sim.integrator, cfg.plant.motor_tau, cfg.plant.motor_dyntype)
 
 
 @dataclasses.dataclass(frozen=True)
@@ -71,7 +85,7 @@ class LoadedVehicle:
     """The resolved MJCF file."""
     model: mujoco.MjModel
     airframe: Airframe
-    key: tuple
+    key: VehicleKey
     """:func:`vehicle_key` of the config it was loaded for."""
 
     def fits(self, cfg: Config) -> bool:
@@ -79,32 +93,26 @@ class LoadedVehicle:
         return vehicle_key(cfg) == self.key
 
 
-_VEHICLES: dict[tuple, LoadedVehicle] = {}
-_MAX_VEHICLES = 8
-
-
 def load_vehicle(cfg: Config) -> LoadedVehicle:
     """Resolve ``cfg.model.path``, compile it with the config's motors, time base, integrator and
     scaling, and derive its airframe: the one load of a run. Loaded once per process for each
-    :func:`vehicle_key`, resolved file and modification time (as :func:`~quad_mj.vehicle.airframe.load_model`
-    caches; at most 8 kept): a sweep's worker flies many groups of one airframe, which is then
-    derived once; the :class:`LoadedVehicle` is shared, each runner flies a copy of its model.
+    :func:`vehicle_key`, resolved file and modification time (at most 8 kept, the least recently used
+    dropped first): a sweep's worker flies many groups of one airframe, which is then derived once;
+    the :class:`LoadedVehicle` is shared, each runner flies a copy of its model.
 
     Raises:
       ConfigError: no such model. ModelError: an MJCF quad-mj cannot fly (named element).
     """
     path = resolve_model(cfg.model.path)
-    key = (*vehicle_key(cfg), str(path), path.stat().st_mtime_ns)
-    v = _VEHICLES.get(key)
-    if v is not None:
-        return v
-    m = load_model(path, cfg.plant.motor_tau, cfg.plant.motor_dyntype)
-    m.opt.timestep = 1.0 / cfg.sim.physics_hz
-    if cfg.sim.integrator != "model":
-        m.opt.integrator = INTEGRATORS[cfg.sim.integrator]
-    scale_model(m, cfg.model.thrust_scale, cfg.model.inertia_scale)
-    v = LoadedVehicle(path, m, airframe_from_model(m, str(path), cfg.model.body), vehicle_key(cfg))
-    if len(_VEHICLES) >= _MAX_VEHICLES:
-        _VEHICLES.pop(next(iter(_VEHICLES)))
-    _VEHICLES[key] = v
-    return v
+    return _loaded(vehicle_key(cfg), path, path.stat().st_mtime_ns)
+
+
+@functools.lru_cache(maxsize=8)
+def _loaded(key: VehicleKey, path: Path, mtime_ns: int) -> LoadedVehicle:
+    """:func:`load_vehicle` of the file ``path`` as modified at ``mtime_ns`` (part of the cache's key)."""
+    m = load_model(path, key.motor_tau, key.motor_dyntype)
+    m.opt.timestep = 1.0 / key.physics_hz
+    if key.integrator != "model":
+        m.opt.integrator = INTEGRATORS[key.integrator]
+    scale_model(m, key.thrust_scale, key.inertia_scale)
+    return LoadedVehicle(path, m, airframe_from_model(m, str(path), key.body), key)

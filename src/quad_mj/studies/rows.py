@@ -30,10 +30,9 @@ def _fly(specs: list[RunSpec], cfgs: list[Any], made: list[Any] | None = None
     reduced as the runner flies (:data:`STREAM_STEPS`)."""
     from quad_mj.analysis.metrics import compute_metrics
     from quad_mj.sim.batch import BatchSimulation
-    from quad_mj.sim.load import load_vehicle
 
     whole = any(s.log_dir or s.return_log for s in specs)
-    sim = BatchSimulation(cfgs, stream=None if whole else STREAM_STEPS, vehicle=load_vehicle(cfgs[0]))
+    sim = BatchSimulation(cfgs, stream=None if whole else STREAM_STEPS)
     if made is not None:
         made.append(sim)
     if not whole:

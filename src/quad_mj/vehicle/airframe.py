@@ -212,9 +212,6 @@ def _read_only(a: np.ndarray) -> np.ndarray:
     return a
 
 
-_MODELS: dict[tuple[str, float, float, str], mujoco.MjModel] = {}
-
-
 def set_motor_dynamics(spec: mujoco.MjSpec, tau: float, dyntype: str = "filterexact") -> None:
     """Give every actuator of ``spec`` MuJoCo's first-order dynamics with time constant
     ``tau`` s (``dynprm[0]``; ``dyntype`` 'filterexact' or 'filter'); tau <= 0 leaves it as is.
@@ -289,7 +286,7 @@ def check_named_files(path: Path) -> None:
 
 def load_model(path: str | Path, motor_tau: float = 0.0, motor_dyntype: str = "filterexact") -> mujoco.MjModel:
     """Compile an MJCF file (a fresh copy of a per-process cache keyed on path, mtime and the
-    motor settings). motor_tau > 0 (s): :func:`set_motor_dynamics` on the file's spec first.
+    motor settings; the 32 last used kept). motor_tau > 0 (s): :func:`set_motor_dynamics` on the file's spec first.
 
     Raises:
       ModelError: the file is missing, a file it names is not a regular readable file
@@ -299,31 +296,32 @@ def load_model(path: str | Path, motor_tau: float = 0.0, motor_dyntype: str = "f
     p = Path(path)
     if not p.is_file():
         raise ModelError(f"{p}: no such MJCF file")
-    key = (str(p.resolve()), p.stat().st_mtime, float(motor_tau), motor_dyntype)
-    cached = _MODELS.get(key)
-    if cached is None:
-        check_named_files(p)
-        warned: list[str] = []  # MuJoCo's parser warnings (a NaN in the XML) are not printed
-        prev = mujoco.get_mju_user_warning()
-        mujoco.set_mju_user_warning(warned.append)
-        try:
-            if motor_tau > 0:
-                spec = mujoco.MjSpec.from_file(str(p))
-                set_motor_dynamics(spec, motor_tau, motor_dyntype)
-                cached = spec.compile()
-            else:
-                cached = mujoco.MjModel.from_xml_path(str(p))
-        except Exception as e:  # MuJoCo raises ValueError with a multi-line message
-            msg = " ".join(str(e).split())
-            raise ModelError(f"{p}: MuJoCo cannot load it: {msg}") from None
-        finally:
-            mujoco.set_mju_user_warning(prev)
-        if warned:  # e.g. "XML contains a 'NaN'": refused like any other non-finite input
-            raise ModelError(f"{p}: MuJoCo warns: {' '.join(warned[0].split())}")
-        if len(_MODELS) > 32:
-            _MODELS.clear()
-        _MODELS[key] = cached
-    return copy.copy(cached)
+    return copy.copy(_compiled(str(p), str(p.resolve()), p.stat().st_mtime_ns, float(motor_tau), motor_dyntype))
+
+
+@functools.lru_cache(maxsize=32)
+def _compiled(shown: str, path: str, mtime_ns: int, motor_tau: float, motor_dyntype: str) -> mujoco.MjModel:
+    """:func:`load_model`'s model of ``path`` as modified at ``mtime_ns``; errors name ``shown``."""
+    p = Path(shown)
+    check_named_files(p)
+    warned: list[str] = []  # MuJoCo's parser warnings (a NaN in the XML) are not printed
+    prev = mujoco.get_mju_user_warning()
+    mujoco.set_mju_user_warning(warned.append)
+    try:
+        if motor_tau > 0:
+            spec = mujoco.MjSpec.from_file(path)
+            set_motor_dynamics(spec, motor_tau, motor_dyntype)
+            model = spec.compile()
+        else:
+            model = mujoco.MjModel.from_xml_path(path)
+    except Exception as e:  # MuJoCo raises ValueError with a multi-line message
+        msg = " ".join(str(e).split())
+        raise ModelError(f"{p}: MuJoCo cannot load it: {msg}") from None
+    finally:
+        mujoco.set_mju_user_warning(prev)
+    if warned:  # e.g. "XML contains a 'NaN'": refused like any other non-finite input
+        raise ModelError(f"{p}: MuJoCo warns: {' '.join(warned[0].split())}")
+    return model
 
 
 def _custom_numeric(model: mujoco.MjModel, name: str, default: float) -> float:

@@ -13,6 +13,7 @@ can happen; such airframes fly one vehicle per model.
 from __future__ import annotations
 
 import copy
+import functools
 from pathlib import Path
 
 import mujoco
@@ -170,31 +171,30 @@ def _exclude_lane_pairs(spec: mujoco.MjSpec, lanes: list[list[str]]) -> None:
                     spec.add_exclude(bodyname1=x, bodyname2=y)
 
 
-_GROUPS: dict[tuple, mujoco.MjModel] = {}
-
-
 def group_model(path: Path, body: str, n: int, motor_tau: float = 0.0,
                 motor_dyntype: str = "filterexact") -> mujoco.MjModel:
     """The MJCF at ``path`` with n copies of its vehicle ``body`` (see the module docstring);
-    compiled once per process, then copied. motor_tau (s), motor_dyntype: as :func:`load_model`."""
-    key = (str(path), path.stat().st_mtime, body, n, motor_tau, motor_dyntype)
-    if key not in _GROUPS:
-        if len(_GROUPS) > 8:
-            _GROUPS.clear()
-        spec = mujoco.MjSpec.from_file(str(path))
-        set_motor_dynamics(spec, motor_tau, motor_dyntype)  # as load_model does for one vehicle
-        _drop_textures(spec)
-        for k in list(spec.keys):  # keyframes do not survive a change of nq
-            spec.delete(k)
-        lanes = [_vehicle_bodies(spec.body(body))]
-        for i in range(1, n):
-            child = mujoco.MjSpec.from_file(str(path))
-            set_motor_dynamics(child, motor_tau, motor_dyntype)
-            _drop_textures(child)
-            _vehicle_bodies(child.body(body))  # names its unnamed bodies as in lane 0
-            spec.worldbody.add_frame().attach_body(child.body(body), lane_prefix(i), "")
-            lanes.append([lane_prefix(i) + b for b in lanes[0]])
-        _exclude_lane_pairs(spec, lanes)
-        strip_visual_geoms(spec)
-        _GROUPS[key] = spec.compile()
-    return copy.copy(_GROUPS[key])
+    compiled once per process (the 8 last used kept), then copied. motor_tau (s), motor_dyntype: as
+    :func:`load_model`."""
+    return copy.copy(_group(str(path), path.stat().st_mtime_ns, body, n, motor_tau, motor_dyntype))
+
+
+@functools.lru_cache(maxsize=8)
+def _group(path: str, mtime_ns: int, body: str, n: int, motor_tau: float, motor_dyntype: str) -> mujoco.MjModel:
+    """:func:`group_model`'s compiled model of the file as modified at ``mtime_ns`` (part of the cache's key)."""
+    spec = mujoco.MjSpec.from_file(path)
+    set_motor_dynamics(spec, motor_tau, motor_dyntype)  # as load_model does for one vehicle
+    _drop_textures(spec)
+    for k in list(spec.keys):  # keyframes do not survive a change of nq
+        spec.delete(k)
+    lanes = [_vehicle_bodies(spec.body(body))]
+    for i in range(1, n):
+        child = mujoco.MjSpec.from_file(path)
+        set_motor_dynamics(child, motor_tau, motor_dyntype)
+        _drop_textures(child)
+        _vehicle_bodies(child.body(body))  # names its unnamed bodies as in lane 0
+        spec.worldbody.add_frame().attach_body(child.body(body), lane_prefix(i), "")
+        lanes.append([lane_prefix(i) + b for b in lanes[0]])
+    _exclude_lane_pairs(spec, lanes)
+    strip_visual_geoms(spec)
+    return spec.compile()
