@@ -137,11 +137,11 @@ def profile(out: Path, python: str = sys.executable, name: str = "new") -> None:
     print(f"\nprofile of the Monte Carlo, {name} (py-spy, {total} CPU samples of every process):")
     for k, v in parts.most_common():
         print(f"  {100 * v / total:5.1f} %  {k}")
-    loop = parts["compiled closed loop (mj_step)"]
+    in_loop = parts["compiled closed loop (mj_step)"]
     free = total - parts["metrics"] - parts["building the runners"]
-    if loop and free:  # what the target (90 %) asks of the rest, with the loop as it is
-        rest, room = 100 * (total - loop) / total, 100 * loop / 9 / total
-        print(f"  the loop's share if the metrics and the runners' building cost nothing: {100 * loop / free:.1f} %; "
+    if in_loop and free:  # what the target (90 %) asks of the rest, with the loop as it is
+        best, rest, room = 100 * in_loop / free, 100 * (total - in_loop) / total, 100 * in_loop / 9 / total
+        print(f"  the loop's share if the metrics and the runners' building cost nothing: {best:.1f} %; "
               f"90 % leaves the rest {room:.1f} % of these samples (now {rest:.1f} %)")
 
 

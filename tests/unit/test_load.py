@@ -29,23 +29,12 @@ def test_the_same_vehicle_is_loaded_once_and_another_config_loads_its_own() -> N
     assert load_vehicle(load_config(overrides=["sim.physics_hz=2000"])).model.opt.timestep == 1 / 2000
 
 
-def test_an_edited_model_file_is_loaded_again(tmp_path: Path) -> None:
-    """Keyed on the file's modification time, as the MJCF cache below it: an edit between two runs of
-    one process (a notebook) flies the new file (the airframe file itself: scene.xml includes it)."""
+@pytest.fixture
+def quad_xml(tmp_path: Path) -> Path:
+    """The paper's airframe file in a copy of its folder (its includes beside it), free to edit."""
     src = resolve_model(load_config().model.path)
-    folder = tmp_path / "quad"
-    shutil.copytree(src.parent, folder)
-    path = folder / "quad.xml"
-    cfg = load_config(overrides=[f"model.path={path}"])
-    v = load_vehicle(cfg)
-    text = path.read_text()
-    heavier = text.replace('mass="0.468"', 'mass="0.6"')
-    assert heavier != text
-    path.write_text(heavier)
-    st = path.stat()
-    os.utime(path, ns=(st.st_atime_ns, st.st_mtime_ns + 10**9))
-    w = load_vehicle(cfg)
-    assert w is not v and not np.isclose(w.airframe.mass, v.airframe.mass)
+    shutil.copytree(src.parent, tmp_path / "quad")
+    return tmp_path / "quad" / "quad.xml"
 
 
 def _bump(path: Path, text: str) -> None:
@@ -55,13 +44,23 @@ def _bump(path: Path, text: str) -> None:
     os.utime(path, ns=(st.st_atime_ns, st.st_mtime_ns + 10**9))
 
 
-def test_compiled_models_are_kept_per_file_version_and_each_call_gets_its_own_copy(tmp_path: Path) -> None:
+def test_an_edited_model_file_is_loaded_again(quad_xml: Path) -> None:
+    """Keyed on the file's modification time, as the MJCF cache below it: an edit between two runs of
+    one process (a notebook) flies the new file (the airframe file itself: scene.xml includes it)."""
+    cfg = load_config(overrides=[f"model.path={quad_xml}"])
+    v = load_vehicle(cfg)
+    text = quad_xml.read_text()
+    heavier = text.replace('mass="0.468"', 'mass="0.6"')
+    assert heavier != text
+    _bump(quad_xml, heavier)
+    w = load_vehicle(cfg)
+    assert w is not v and not np.isclose(w.airframe.mass, v.airframe.mass)
+
+
+def test_compiled_models_are_kept_per_file_version_and_each_call_gets_its_own_copy(quad_xml: Path) -> None:
     """load_model and group_model compile a file once per version (keyed on its mtime) and hand out
     copies: a runner that changes its model (a mass drop) changes no later run's."""
-    src = resolve_model(load_config().model.path)
-    folder = tmp_path / "quad"
-    shutil.copytree(src.parent, folder)
-    path = folder / "quad.xml"
+    path = quad_xml
     body = load_vehicle(load_config(overrides=[f"model.path={path}"])).airframe.body_name
     one = load_model(path)
     b = mujoco.mj_name2id(one, mujoco.mjtObj.mjOBJ_BODY, body)
@@ -76,12 +75,9 @@ def test_compiled_models_are_kept_per_file_version_and_each_call_gets_its_own_co
     assert load_model(path).body_mass[b] == 0.6 and group_model(path, body, 3).body_mass[b] == 0.6
 
 
-def test_a_file_mujoco_refuses_is_not_remembered(tmp_path: Path) -> None:
+def test_a_file_mujoco_refuses_is_not_remembered(quad_xml: Path) -> None:
     """An error is not cached: the file mended (even within one mtime tick) loads."""
-    src = resolve_model(load_config().model.path)
-    folder = tmp_path / "quad"
-    shutil.copytree(src.parent, folder)
-    path = folder / "quad.xml"
+    path = quad_xml
     good = path.read_text()
     st = path.stat()
     path.write_text(good.replace("<worldbody>", "<worldbody><bogus/>", 1))
