@@ -174,3 +174,39 @@ def test_a_vehicle_that_starts_on_a_floor_is_warned_about(tmp_path, capsys):
     assert main(["inspect", str(scene)]) == 0
     out = capsys.readouterr().out
     assert "contacts   its geom 'bumper' can touch geom 'floor': batched runs fly one vehicle per model" in out
+
+
+# ---------------------------------------------------------------------------- airframes that name nothing
+def _unnamed_quad(tmp_path):
+    """(named, unnamed): the paper quad's file, and the same with its free body and three of its actuators
+    unnamed (MJCF allows it; many public models name neither), the fourth named ``actuator0``, the name
+    quad-mj gives the first."""
+    from quad_mj.paths import models_dir
+
+    src = (models_dir() / "paper_quad" / "quad.xml").read_text()
+    (tmp_path / "named.xml").write_text(src)
+    src = src.replace('<body name="quad" ', "<body ").replace('<freejoint name="root"/>', "<freejoint/>")
+    for i in (1, 2, 3):
+        src = src.replace(f'<general name="rotor{i}" ', "<general ")
+    (tmp_path / "unnamed.xml").write_text(src.replace('<general name="rotor4" ', '<general name="actuator0" '))
+    return tmp_path / "named.xml", tmp_path / "unnamed.xml"
+
+
+@pytest.mark.parametrize("more", [[], ["plant.motor_tau=0.02"]], ids=["ideal motors", "motor lag"])
+def test_an_airframe_that_names_neither_its_body_nor_its_actuators_flies_as_the_named_one(tmp_path, more):
+    """Bit for bit the named file's flight, alone and as lanes of one model (each lane finds its copies of the
+    body and actuators by name: the unnamed ones get the names quad-mj shows them by)."""
+    from quad_mj.sim.load import load_vehicle
+
+    named, unnamed = _unnamed_quad(tmp_path)
+    cfgs = {p: _bumper_cfgs(p, 2, *more) for p in (named, unnamed)}
+    af = load_vehicle(cfgs[unnamed][0]).airframe
+    assert af.body_name == "body1"
+    assert [r.name for r in af.rotors] == ["actuator0_", "actuator1", "actuator2", "actuator0"]
+    batch = BatchSimulation(cfgs[unnamed]).run()
+    for c, cu, lb in zip(cfgs[named], cfgs[unnamed], batch):
+        solo, as_named = Simulation(cu).run(), Simulation(c).run()
+        assert _same(solo, lb) and solo["status"] == "completed"
+        assert list(solo["actuator_names"]) == [r.name for r in af.rotors]
+        solo["actuator_names"] = as_named["actuator_names"]  # (the one difference)
+        assert _same(as_named, solo)

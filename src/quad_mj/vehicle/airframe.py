@@ -29,8 +29,8 @@ import numpy as np
 from quad_mj.errors import ModelError
 from quad_mj.paths import not_regular
 
-__all__ = ["Rotor", "Airframe", "Authority", "load_model", "scale_model", "airframe_from_model", "mass_properties",
-           "rank_diagnosis", "apply_com_offset", "apply_mismatch"]
+__all__ = ["Rotor", "Airframe", "Authority", "load_model", "name_unnamed", "scale_model", "airframe_from_model",
+           "mass_properties", "rank_diagnosis", "apply_com_offset", "apply_mismatch"]
 
 MAX_MOTOR_TAU = 10.0
 """s: the largest motor time constant accepted (MJCF dynprm[0], plant.motor_tau); real rotors have 5-100 ms."""
@@ -226,6 +226,35 @@ def set_motor_dynamics(spec: mujoco.MjSpec, tau: float, dyntype: str = "filterex
         a.dynprm[0] = tau
 
 
+def name_unnamed(spec: mujoco.MjSpec) -> None:
+    """Name the free-jointed bodies and the actuators ``spec`` leaves unnamed (MJCF allows both; many
+    public models name neither) ``body{id}`` and ``actuator{id}``, their compiled ids, as
+    :func:`airframe_from_model` shows them (a name already taken gets ``_`` appended).
+
+    A run finds each vehicle's body and actuators by name: in a group model its copies are the
+    file's names behind a lane prefix (:mod:`quad_mj.vehicle.groups`), and an unnamed element
+    has no name to put a prefix on."""
+    free = [j.parent for j in spec.joints if j.type == mujoco.mjtJoint.mjJNT_FREE]
+    for kind, elements in (("body", spec.bodies), ("actuator", spec.actuators)):  # (in compiled id order)
+        taken = {e.name for e in elements if e.name}
+        for i, e in enumerate(elements):
+            if e.name or (kind == "body" and not any(e == b for b in free)):
+                continue
+            name = f"{kind}{i}"
+            while name in taken:
+                name += "_"
+            e.name = name
+            taken.add(name)
+
+
+def _unnamed(model: mujoco.MjModel) -> bool:
+    """Does ``model`` have a free-jointed body or an actuator without a name (:func:`name_unnamed`)?"""
+    body, act = mujoco.mjtObj.mjOBJ_BODY, mujoco.mjtObj.mjOBJ_ACTUATOR
+    free = {int(model.jnt_bodyid[j]) for j in range(model.njnt) if model.jnt_type[j] == mujoco.mjtJoint.mjJNT_FREE}
+    return any(not mujoco.mj_id2name(model, body, b) for b in free) or any(
+        not mujoco.mj_id2name(model, act, a) for a in range(model.nu))
+
+
 # file=, and a cube or skybox texture's six faces (fileright= ... fileback=); the folders they are under
 _FILE_ATTR = re.compile(
     rb"""\b(file(?:right|left|up|down|front|back)?|meshdir|texturedir|assetdir)\s*=\s*(?:"([^"]*)"|'([^']*)')""")
@@ -308,12 +337,12 @@ def _compiled(shown: str, path: str, mtime_ns: int, motor_tau: float, motor_dynt
     prev = mujoco.get_mju_user_warning()
     mujoco.set_mju_user_warning(warned.append)
     try:
-        if motor_tau > 0:
+        model = None if motor_tau > 0 else mujoco.MjModel.from_xml_path(path)
+        if model is None or _unnamed(model):  # (the same model, but for its names: name_unnamed)
             spec = mujoco.MjSpec.from_file(path)
+            name_unnamed(spec)
             set_motor_dynamics(spec, motor_tau, motor_dyntype)
             model = spec.compile()
-        else:
-            model = mujoco.MjModel.from_xml_path(path)
     except Exception as e:  # MuJoCo raises ValueError with a multi-line message
         msg = " ".join(str(e).split())
         raise ModelError(f"{p}: MuJoCo cannot load it: {msg}") from None

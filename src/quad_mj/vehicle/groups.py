@@ -20,7 +20,7 @@ import mujoco
 import numpy as np
 
 from quad_mj.errors import ConfigError, ModelError
-from quad_mj.vehicle.airframe import set_motor_dynamics
+from quad_mj.vehicle.airframe import name_unnamed, set_motor_dynamics
 from quad_mj.vehicle.physics_only import strip_visual_geoms
 
 __all__ = ["LanesCoupledError", "floor_lift", "group_model", "lane_coupling", "lane_prefix", "start_contacts"]
@@ -183,13 +183,15 @@ def group_model(path: Path, body: str, n: int, motor_tau: float = 0.0,
 def _group(path: str, mtime_ns: int, body: str, n: int, motor_tau: float, motor_dyntype: str) -> mujoco.MjModel:
     """:func:`group_model`'s compiled model of the file as modified at ``mtime_ns`` (part of the cache's key)."""
     spec = mujoco.MjSpec.from_file(path)
-    set_motor_dynamics(spec, motor_tau, motor_dyntype)  # as load_model does for one vehicle
+    name_unnamed(spec)  # as load_model does for one vehicle
+    set_motor_dynamics(spec, motor_tau, motor_dyntype)
     _drop_textures(spec)
     for k in list(spec.keys):  # keyframes do not survive a change of nq
         spec.delete(k)
     lanes = [_vehicle_bodies(spec.body(body))]
     for i in range(1, n):
         child = mujoco.MjSpec.from_file(path)
+        name_unnamed(child)
         set_motor_dynamics(child, motor_tau, motor_dyntype)
         _drop_textures(child)
         _vehicle_bodies(child.body(body))  # names its unnamed bodies as in lane 0
