@@ -165,11 +165,11 @@ def _drag_line(model: Any, af: Any) -> str:
 
     from quad_mj.plant.drag import fluid_elements
     from quad_mj.sim.effects import uses_native_fluid
+    from quad_mj.vehicle.airframe import custom_numeric
 
-    try:
-        kr = f"rotor k_r {float(model.numeric('quad_mj/rotor_drag').data[0]):g} s/m (quad_mj/rotor_drag)"
-    except KeyError:
-        kr = "rotor k_r: none in the MJCF (drag.rotor needs drag.rotor_coef)"
+    k_r = custom_numeric(model, "quad_mj/rotor_drag", af.source)  # (ModelError: not one finite number)
+    kr = (f"rotor k_r {k_r:g} s/m (quad_mj/rotor_drag)" if k_r is not None
+          else "rotor k_r: none in the MJCF (drag.rotor needs drag.rotor_coef)")
     els = fluid_elements(model, af.body_id)
     geoms = [mujoco.mj_id2name(model, mujoco.mjtObj.mjOBJ_GEOM, k) or f"geom{k}" for kind, k in els if kind == 0]
     boxes = [mujoco.mj_id2name(model, mujoco.mjtObj.mjOBJ_BODY, k) or f"body{k}" for kind, k in els if kind == 1]
@@ -212,6 +212,7 @@ def cmd_inspect(args: argparse.Namespace) -> int:
         raise ConfigError(f"--motor-tau: must be a time constant in [0, {MAX_MOTOR_TAU:g}] s (0 = off), got {tau}")
     model = load_model(path, tau, args.motor_dyntype)
     af = airframe_from_model(model, str(path), args.body)
+    drag = _drag_line(model, af)  # (before printing: a refused number prints nothing but its error)
 
     def fmt(a: np.ndarray) -> str:
         a = np.array(a, dtype=float)
@@ -239,7 +240,7 @@ def cmd_inspect(args: argparse.Namespace) -> int:
         print(f"motor tau  {fmt(af.motor_tau)} s per actuator, first-order lag (dyntype {', '.join(dyn)}; 0: none)")
     else:
         print("motor tau  0 s: ideal actuators (the force is the command at once; plant.motor_tau adds a lag)")
-    print(_drag_line(model, af))
+    print(drag)
     print(_contacts_line(model, af))
     print(f"\nallocation (wrench = A @ u; rows U_t N, tau_x, tau_y, tau_z N m)\n{fmt(af.alloc)}")
 

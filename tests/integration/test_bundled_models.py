@@ -384,3 +384,25 @@ def test_forcerange_narrows_the_command_limits(write_mjcf):
     p = write_mjcf(quad_mjcf(actuator_attr='forcerange="3 4"'), "disjoint.xml")
     with pytest.raises(ModelError, match=re.escape(f"{p}: actuator 'rotor0': ctrlrange and forcerange do not overlap")):
         airframe_from_model(load_model(p), str(p))
+
+
+def test_a_lagged_rotors_actrange_narrows_the_command_limits(write_mjcf):
+    """With a motor lag the force is gain * act, and MuJoCo keeps act in actrange: held at ctrl 2.5 the rotor
+    gives 2 N, so the mixer must see 2 (it saw 2.5 and believed in thrust that never came)."""
+    import mujoco
+
+    lag = 'dyntype="filterexact" dynprm="0.03" actlimited="true"'
+    p = write_mjcf(quad_mjcf(actuator_attr=f'{lag} actrange="0 2"'), "actrange.xml")
+    m = load_model(p)
+    d = mujoco.MjData(m)
+    m.opt.gravity[:] = 0.0
+    d.ctrl[:] = 2.5
+    for _ in range(2000):  # 2 s: 67 time constants
+        mujoco.mj_step(m, d)
+    np.testing.assert_allclose(d.actuator_force, [2.0] * 4, rtol=1e-12)
+    af = airframe_from_model(load_model(p), str(p))
+    np.testing.assert_array_equal(af.hi, [2.0] * 4)
+    np.testing.assert_array_equal(af.lo, [0.0] * 4)
+    p = write_mjcf(quad_mjcf(actuator_attr=f'{lag} actrange="3 4"'), "disjoint_act.xml")
+    with pytest.raises(ModelError, match=re.escape(f"{p}: actuator 'rotor0': ctrlrange and actrange do not overlap")):
+        airframe_from_model(load_model(p), str(p))

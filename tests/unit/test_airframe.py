@@ -81,6 +81,19 @@ def test_rotor_inertia_and_speed_from_custom_numerics(paper_airframe, write_mjcf
     assert (af.rotor_inertia, af.rotor_speed) == (0.0, 0.0)
 
 
+@pytest.mark.parametrize(("numeric", "data", "why"), [
+    ("rotor_inertia", "-0.0028", "must be a finite number >= 0, got -0.0028"),
+    ("rotor_speed", "1 2 3", "must be one number, got 3"),
+])
+def test_a_gyroscopic_numeric_that_is_not_one_physical_number_is_refused_by_name(write_mjcf, numeric, data, why):
+    """A negative rotor inertia flew (the flight lost at t = 0 with every rotor at a limit) and a
+    vector's first number was taken without a word: the file and the numeric are named instead."""
+    p = write_mjcf(quad_mjcf().replace(
+        "<worldbody>", f'<custom><numeric name="quad_mj/{numeric}" data="{data}"/></custom>\n  <worldbody>'))
+    with pytest.raises(ModelError, match="^" + re.escape(f"{p}: custom numeric 'quad_mj/{numeric}': {why}") + "$"):
+        airframe_from_model(load_model(p), str(p))
+
+
 def test_bundled_scene_gives_the_same_airframe(paper_airframe):
     """The simulation loads scene.xml (quad + floor); the floor must not change the vehicle."""
     p = resolve_model("paper_quad")
@@ -170,6 +183,14 @@ def test_actuator_on_a_joint_is_rejected(write_mjcf):
 def test_missing_ctrlrange(write_mjcf):
     p = write_mjcf(quad_mjcf(ctrlrange=None), "noctrl.xml")
     with pytest.raises(ModelError, match=re.escape(str(p)) + r": actuator 'rotor0': has no ctrlrange"):
+        _load(p)
+
+
+def test_an_inverted_ctrlrange_is_named_as_such(write_mjcf):
+    """MuJoCo leaves a control whose range is empty unlimited; the error says so (it said 'has no ctrlrange')."""
+    p = write_mjcf(quad_mjcf(ctrlrange="2.5 0"), "inverted.xml")
+    with pytest.raises(ModelError, match=re.escape(f"{p}: actuator 'rotor0': ctrlrange [2.5, 0] is empty (its first "
+                                                   "number must be the smaller)")):
         _load(p)
 
 

@@ -315,13 +315,29 @@ def test_inspect_prints_the_drag_coefficients(name, pieces, capsys):
         assert p in line
 
 
-@pytest.mark.parametrize("k", ["-5", "1e300"])
-def test_a_rotor_drag_coefficient_out_of_range_is_a_model_error(tmp_path, k):
-    """The MJCF's coefficient gets the range drag.rotor_coef has ([0, 10] s/m)."""
+def test_inspect_of_a_rotor_drag_numeric_that_is_not_one_number_prints_its_error_alone(tmp_path, capsys):
+    """Exit 2 and the one line naming the file and the numeric, before any of the report (it took the first
+    of the numbers)."""
+    from conftest import quad_mjcf
+
+    from quad_mj.apps.cli import main
+
+    p = tmp_path / "q.xml"
+    p.write_text(quad_mjcf().replace("<worldbody>", '<custom><numeric name="quad_mj/rotor_drag" data="0.05 0.06"/>'
+                                     "</custom><worldbody>", 1))
+    assert main(["inspect", str(p)]) == 2
+    out, err = capsys.readouterr()
+    assert out == "" and err == f"quad-mj: error: {p}: custom numeric 'quad_mj/rotor_drag': must be one number, got 2\n"
+
+
+@pytest.mark.parametrize(("k", "why"), [("-5", r"must be in \[0, 10\] s/m"), ("1e300", r"must be in \[0, 10\] s/m"),
+                                      ("0.05 0.06", "must be one number, got 2")])
+def test_a_rotor_drag_coefficient_out_of_range_is_a_model_error(tmp_path, k, why):
+    """The MJCF's coefficient gets the range drag.rotor_coef has ([0, 10] s/m), and is one number."""
     from conftest import quad_mjcf
 
     p = tmp_path / "q.xml"
     p.write_text(quad_mjcf().replace("<worldbody>", f'<custom><numeric name="quad_mj/rotor_drag" data="{k}"/></custom>'
                                      "<worldbody>", 1))
-    with pytest.raises(ModelError, match=r"q\.xml: custom numeric 'quad_mj/rotor_drag': must be in \[0, 10\] s/m"):
+    with pytest.raises(ModelError, match=r"q\.xml: custom numeric 'quad_mj/rotor_drag': " + why):
         drag_params(load_model(p), 1, DragCfg(rotor=True), str(p))

@@ -70,6 +70,7 @@ import numpy as np
 from quad_mj.cfgbase import check
 from quad_mj.errors import ModelError
 from quad_mj.jit import njit
+from quad_mj.vehicle.airframe import custom_numeric
 
 __all__ = ["DragCfg", "drag_params", "drag_size", "drag_loads", "ellipsoid_fluid", "geom_semiaxes",
            "fluid_elements", "inertia_box_fluid", "H", "EL", "RT", "AIR_DENSITY", "AIR_VISCOSITY"]
@@ -188,11 +189,11 @@ def drag_params(model: mujoco.MjModel, body: int, cfg: DragCfg, source: str = "<
         if cfg.rotor_coef is not None:
             k_r = cfg.rotor_coef
         else:
-            try:
-                k_r = float(model.numeric("quad_mj/rotor_drag").data[0])
-            except KeyError:
+            coef = custom_numeric(model, "quad_mj/rotor_drag", source)
+            if coef is None:
                 raise ModelError(f"{source}: drag.rotor: the model has no custom numeric 'quad_mj/rotor_drag' "
-                                 "(set drag.rotor_coef, s/m)") from None
+                                 "(set drag.rotor_coef, s/m)")
+            k_r = coef
             if not 0 <= k_r <= 10.0:  # the range drag.rotor_coef has
                 raise ModelError(f"{source}: custom numeric 'quad_mj/rotor_drag': must be in [0, 10] s/m, got {k_r:g}")
         vehicle = set(_welded_subtree(model, body))

@@ -30,7 +30,7 @@ from quad_mj.errors import ModelError
 from quad_mj.paths import not_regular
 
 __all__ = ["Rotor", "Airframe", "Authority", "load_model", "name_unnamed", "scale_model", "airframe_from_model",
-           "mass_properties", "rank_diagnosis", "apply_com_offset", "apply_mismatch"]
+           "custom_numeric", "mass_properties", "rank_diagnosis", "apply_com_offset", "apply_mismatch"]
 
 MAX_MOTOR_TAU = 10.0
 """s: the largest motor time constant accepted (MJCF dynprm[0], plant.motor_tau); real rotors have 5-100 ms."""
@@ -79,7 +79,7 @@ class Rotor:
     yaw_per_newton: reaction torque about body z per unit command, m.
     spin: +1 counter-clockwise seen from above, -1 clockwise, 0 for a moment actuator.
     lo, hi: command limits (``ctrlrange``, narrowed by ``forcerange`` / gain when the
-      actuator is force-limited), N for a rotor.
+      actuator is force-limited and by ``actrange`` when a lagged one's activation is), N for a rotor.
     tau: motor time constant, s (MuJoCo's ``dynprm[0]`` of a ``filter`` / ``filterexact``
       actuator; 0 for an ideal actuator). act_adr: its activation's index in MjData.act (-1: none).
     """
@@ -353,11 +353,25 @@ def _compiled(shown: str, path: str, mtime_ns: int, motor_tau: float, motor_dynt
     return model
 
 
-def _custom_numeric(model: mujoco.MjModel, name: str, default: float) -> float:
+def custom_numeric(model: mujoco.MjModel, name: str, source: str, default: float | None = None,
+                   low: float = -math.inf) -> float | None:
+    """The MJCF custom numeric ``name`` (``<custom><numeric name=... data=.../>``) as one finite
+    float >= ``low``; ``default`` if the model has none.
+
+    Raises:
+      ModelError: it holds more or fewer than one number, or one that is not finite or is below ``low``
+        (named with ``source``, the file)."""
     try:
-        return float(model.numeric(name).data[0])
+        data = model.numeric(name).data
     except KeyError:
         return default
+    where = f"{source}: custom numeric '{name}'"
+    if data.size != 1:
+        raise ModelError(f"{where}: must be one number, got {data.size}")
+    v = float(data[0])
+    if not (math.isfinite(v) and v >= low):
+        raise ModelError(f"{where}: must be a finite number{f' >= {low:g}' if low > -math.inf else ''}, got {v:g}")
+    return v
 
 
 def _find_free_body(model: mujoco.MjModel, src: str, body: str | None) -> tuple[int, int]:
@@ -564,6 +578,10 @@ def airframe_from_model(model: mujoco.MjModel, source: str = "<model>", body: st
         if model.actuator_gaintype[a] != mujoco.mjtGain.mjGAIN_FIXED:
             raise ModelError(f"{where}: gain type must be fixed")
         if not model.actuator_ctrllimited[a]:
+            c_lo, c_hi = (float(v) for v in model.actuator_ctrlrange[a])
+            if c_lo != 0.0 or c_hi != 0.0:  # (MuJoCo leaves a control unlimited when its range is empty)
+                raise ModelError(f"{where}: ctrlrange [{c_lo:g}, {c_hi:g}] is empty (its first number must be the "
+                                 "smaller): MuJoCo then leaves the command unlimited; thrust limits are required")
             raise ModelError(f"{where}: has no ctrlrange; thrust limits are required")
         sid = int(model.actuator_trnid[a, 0])
         if model.actuator_trnid[a, 1] >= 0:  # refsite: gear acts in the refsite's frame (end-effector control)
@@ -591,6 +609,11 @@ def airframe_from_model(model: mujoco.MjModel, source: str = "<model>", body: st
             lo, hi = max(lo, f_lo), min(hi, f_hi)
             if lo > hi:
                 raise ModelError(f"{where}: ctrlrange and forcerange do not overlap")
+        if dyn != "none" and model.actuator_actlimited[a]:  # force = gain act, act (the lagged command) in actrange
+            a_lo, a_hi = (float(v) for v in model.actuator_actrange[a])
+            lo, hi = max(lo, a_lo), min(hi, a_hi)
+            if lo > hi:
+                raise ModelError(f"{where}: ctrlrange and actrange do not overlap")
         fz = float(force[2])
         axis = force / np.linalg.norm(force) if np.linalg.norm(force) > 0 else np.zeros(3)
         ypn = float(moment[2])
@@ -614,8 +637,8 @@ def airframe_from_model(model: mujoco.MjModel, source: str = "<model>", body: st
         source=source, body_name=bname, body_id=bid, qpos_adr=qadr, qvel_adr=int(model.jnt_dofadr[jid]),
         mass=mass, inertia=inertia, com_offset=com_offset, gravity=g, rotors=tuple(rotors), alloc=alloc,
         lo=lo, hi=hi, style=style,
-        rotor_inertia=_custom_numeric(model, "quad_mj/rotor_inertia", 0.0),
-        rotor_speed=_custom_numeric(model, "quad_mj/rotor_speed", 0.0),
+        rotor_inertia=custom_numeric(model, "quad_mj/rotor_inertia", source, 0.0, low=0.0),  # (kg m^2)
+        rotor_speed=custom_numeric(model, "quad_mj/rotor_speed", source, 0.0),  # (rad/s, signed)
     )
     hover = af.hover_command
     if af.max_thrust <= af.weight or np.any(hover < lo - 1e-9) or np.any(hover > hi + 1e-9):
