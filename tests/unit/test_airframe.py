@@ -186,11 +186,16 @@ def test_missing_ctrlrange(write_mjcf):
         _load(p)
 
 
-def test_an_inverted_ctrlrange_is_named_as_such(write_mjcf):
-    """MuJoCo leaves a control whose range is empty unlimited; the error says so (it said 'has no ctrlrange')."""
+def test_a_ctrlrange_mujoco_does_not_apply_is_named_as_such(write_mjcf):
+    """MuJoCo leaves a control unlimited when its range is empty or switched off; the error says which (it
+    said 'has no ctrlrange' of a file that has one)."""
     p = write_mjcf(quad_mjcf(ctrlrange="2.5 0"), "inverted.xml")
     with pytest.raises(ModelError, match=re.escape(f"{p}: actuator 'rotor0': ctrlrange [2.5, 0] is empty (its first "
                                                    "number must be the smaller)")):
+        _load(p)
+    p = write_mjcf(quad_mjcf(actuator_attr='ctrllimited="false"'), "off.xml")
+    with pytest.raises(ModelError, match=re.escape(f"{p}: actuator 'rotor0': its ctrlrange [0, 2.5] is not applied "
+                                                   '(ctrllimited="false", or <compiler autolimits="false">')):
         _load(p)
 
 

@@ -579,6 +579,10 @@ def airframe_from_model(model: mujoco.MjModel, source: str = "<model>", body: st
             raise ModelError(f"{where}: gain type must be fixed")
         if not model.actuator_ctrllimited[a]:
             c_lo, c_hi = (float(v) for v in model.actuator_ctrlrange[a])
+            if c_lo < c_hi:
+                raise ModelError(f"{where}: its ctrlrange [{c_lo:g}, {c_hi:g}] is not applied (ctrllimited=\"false\", "
+                                 "or <compiler autolimits=\"false\"> without ctrllimited=\"true\"); thrust limits "
+                                 "are required")
             if c_lo != 0.0 or c_hi != 0.0:  # (MuJoCo leaves a control unlimited when its range is empty)
                 raise ModelError(f"{where}: ctrlrange [{c_lo:g}, {c_hi:g}] is empty (its first number must be the "
                                  "smaller): MuJoCo then leaves the command unlimited; thrust limits are required")
