@@ -260,6 +260,30 @@ def test_tracks_the_paper_helix(name):
     met = compute_metrics(log, mass_drop_time=cfg.events.mass_drop.time)
     for axis in "xyz":
         assert met[f"rmse_{axis}"] < 0.10, (name, axis, met[f"rmse_{axis}"])
+    # the verdict docs/airframes.md gives each: all track but the X2, whose start saturates its rotors
+    if name == "x2":
+        assert (met["verdict"], met["lost_at"]) == ("lost", 0.0) and "actuators at a limit" in met["verdict_text"]
+    else:
+        assert met["verdict"] == "tracked", (name, met["verdict_text"])
+
+
+@pytest.mark.parametrize(("change", "verdict"), [
+    ([], "lost"),
+    (["controller.limits.hold_collective=never"], "tracked"),
+    (["controller.limits.max_tilt_deg=20"], "tracked"),
+], ids=["as bundled", "collective not held", "20 deg tilt"])
+def test_the_x2_start_saturates_its_rotors_unless_one_cascade_rule_is_changed(change, verdict):
+    """docs/airframes.md: GFTSM-RBF's pitch step at the helix's start asks more than the X2's authority, and
+    with the collective held some rotor sits at 0 N in nearly every sample until t = 1.75 s (lost by the
+    saturation rule, though |e| stays under 10 cm); either rule changed alone tracks (4 s flights)."""
+    cfg = load_config(None, ["model.path=x2", "sim.duration=4", *change])
+    log = Simulation(cfg).run()
+    met = compute_metrics(log, cfg)
+    assert met["verdict"] == verdict, met["verdict_text"]
+    assert np.linalg.norm(log["pos"] - log["pos_ref"], axis=1).max() < 0.10  # (7.5-9.3 cm: tracked, in every case)
+    u, rng = log["thrust"][:1750], log["ctrl_range"]
+    at_zero = np.mean((u <= rng[:, 0] + 1e-6).any(axis=1))
+    assert (at_zero > 0.97) == (verdict == "lost"), at_zero
 
 
 @pytest.mark.parametrize("controller", ["pid", "se3"])
