@@ -129,7 +129,8 @@ def cmd_models(args: argparse.Namespace) -> int:
     import os
 
     from quad_mj.paths import bundled_models
-    from quad_mj.vehicle.airframe import airframe_from_model, load_model
+    from quad_mj.vehicle.airframe import airframe_from_model
+    from quad_mj.vehicle.mjcf import load_model
 
     rows = [("name", "style", "act", "mass kg", "T/W", "hover per thrust actuator", "file")]
     for name, path in bundled_models().items():
@@ -165,7 +166,7 @@ def _drag_line(model: Any, af: Any) -> str:
 
     from quad_mj.plant.drag import fluid_elements
     from quad_mj.sim.effects import uses_native_fluid
-    from quad_mj.vehicle.airframe import custom_numeric
+    from quad_mj.vehicle.mjcf import custom_numeric
 
     k_r = custom_numeric(model, "quad_mj/rotor_drag", af.source)  # (ModelError: not one finite number)
     kr = (f"rotor k_r {k_r:g} s/m (quad_mj/rotor_drag)" if k_r is not None
@@ -204,7 +205,8 @@ def cmd_inspect(args: argparse.Namespace) -> int:
 
     from quad_mj.errors import ConfigError
     from quad_mj.paths import resolve_model
-    from quad_mj.vehicle.airframe import MAX_MOTOR_TAU, airframe_from_model, load_model
+    from quad_mj.vehicle.airframe import MAX_MOTOR_TAU, airframe_from_model
+    from quad_mj.vehicle.mjcf import load_model
 
     path = resolve_model(args.model, "MODEL")
     tau = args.motor_tau

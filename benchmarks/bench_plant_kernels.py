@@ -21,7 +21,8 @@ from quad_mj.jit import njit
 from quad_mj.paths import resolve_model
 from quad_mj.plant.drag import DragCfg, drag_loads, drag_params
 from quad_mj.plant.sensors import Sensors, SensorsCfg, sense_lane
-from quad_mj.vehicle.airframe import airframe_from_model, load_model
+from quad_mj.vehicle.airframe import airframe_from_model
+from quad_mj.vehicle.mjcf import load_model
 
 
 @njit

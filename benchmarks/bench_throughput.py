@@ -38,7 +38,8 @@ from mujoco import rollout
 from quad_mj.config import Config, load_config
 from quad_mj.sim.batch import BatchSimulation, run_batched
 from quad_mj.sim.simulation import Simulation
-from quad_mj.vehicle.airframe import scale_model, set_motor_dynamics
+from quad_mj.vehicle.airframe import scale_model
+from quad_mj.vehicle.mjcf import set_motor_dynamics
 
 
 def configs(n: int, duration: float, log_every: int = 1) -> list[Config]:

@@ -18,7 +18,8 @@ import numpy as np
 
 from quad_mj.paths import resolve_model
 from quad_mj.plant.drag import AIR_DENSITY, AIR_VISCOSITY, DragCfg, drag_loads, drag_params
-from quad_mj.vehicle.airframe import airframe_from_model, load_model
+from quad_mj.vehicle.airframe import airframe_from_model
+from quad_mj.vehicle.mjcf import load_model
 
 NAMES = ("paper_quad", "x2", "cf2", "x250", "hex_x")
 

@@ -25,7 +25,8 @@ import pytest
 import quad_mj.jit  # noqa: F401  (seeds this session's cache folder with the prebuilt closed loops: below)
 from quad_mj.controllers.base import Controller
 from quad_mj.paths import models_dir
-from quad_mj.vehicle.airframe import Airframe, airframe_from_model, load_model
+from quad_mj.vehicle.airframe import Airframe, airframe_from_model
+from quad_mj.vehicle.mjcf import load_model
 
 # The prebuilt closed loops (quad_mj.jit.PREBUILT) were seeded into this session's cache folder when
 # quad_mj.jit was imported above; the processes the tests start with a cache

@@ -25,9 +25,10 @@ from quad_mj.controllers.cascade import authority_tilt_limit, surface_decel
 from quad_mj.errors import ConfigError, ModelError
 from quad_mj.paths import bundled_models, models_dir
 from quad_mj.sim.simulation import Simulation
-from quad_mj.vehicle.airframe import airframe_from_model, load_model
+from quad_mj.vehicle.airframe import airframe_from_model
 from quad_mj.vehicle.flyability import judge
 from quad_mj.vehicle.mixer import HOLD_LIFT, Mixer, holds_collective
+from quad_mj.vehicle.mjcf import load_model
 
 MODELS = bundled_models()
 

@@ -23,8 +23,9 @@ from quad_mj.config import load_config
 from quad_mj.errors import ModelError
 from quad_mj.paths import bundled_models
 from quad_mj.sim.simulation import Simulation
-from quad_mj.vehicle.airframe import Airframe, airframe_from_model, load_model
+from quad_mj.vehicle.airframe import Airframe, airframe_from_model
 from quad_mj.vehicle.mixer import Mixer
+from quad_mj.vehicle.mjcf import load_model
 
 MODELS = bundled_models()
 NAMES = sorted(MODELS)

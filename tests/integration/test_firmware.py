@@ -42,7 +42,8 @@ def needs_build(fn):
 
 def _airframe(name: str):
     from quad_mj.paths import resolve_model
-    from quad_mj.vehicle.airframe import airframe_from_model, load_model
+    from quad_mj.vehicle.airframe import airframe_from_model
+    from quad_mj.vehicle.mjcf import load_model
 
     p = resolve_model(name)
     return airframe_from_model(load_model(p), str(p))

@@ -18,7 +18,8 @@ from quad_mj.errors import ConfigError, ModelError
 from quad_mj.paths import resolve_model
 from quad_mj.sim.batch import BatchSimulation
 from quad_mj.sim.simulation import Simulation
-from quad_mj.vehicle.airframe import airframe_from_model, load_model
+from quad_mj.vehicle.airframe import airframe_from_model
+from quad_mj.vehicle.mjcf import load_model
 
 TAU = 0.02  # s
 PAPER = resolve_model("paper_quad")

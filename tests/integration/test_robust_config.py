@@ -14,7 +14,8 @@ from quad_mj.apps.cli import main
 from quad_mj.config import load_config
 from quad_mj.errors import ConfigError
 from quad_mj.studies.sweeps import expand, parse_sweep
-from quad_mj.vehicle.airframe import airframe_from_model, apply_com_offset, apply_mismatch, load_model
+from quad_mj.vehicle.airframe import airframe_from_model, apply_com_offset, apply_mismatch
+from quad_mj.vehicle.mjcf import load_model
 
 
 def test_every_new_section_is_off_by_default():

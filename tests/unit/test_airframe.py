@@ -15,7 +15,8 @@ from conftest import PAPER_ARM, PAPER_INERTIA, PAPER_MASS, PAPER_YAW_PER_N, G, q
 
 from quad_mj.errors import ModelError
 from quad_mj.paths import resolve_model
-from quad_mj.vehicle.airframe import airframe_from_model, load_model
+from quad_mj.vehicle.airframe import airframe_from_model
+from quad_mj.vehicle.mjcf import load_model
 
 
 # ---------------------------------------------------------------------------- the paper's model

@@ -23,7 +23,8 @@ from quad_mj.plant.drag import (
     fluid_elements,
     geom_semiaxes,
 )
-from quad_mj.vehicle.airframe import airframe_from_model, load_model
+from quad_mj.vehicle.airframe import airframe_from_model
+from quad_mj.vehicle.mjcf import load_model
 
 BUNDLED = ("paper_quad", "x2", "cf2", "x250", "hex_x")
 

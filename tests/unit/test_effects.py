@@ -23,7 +23,8 @@ from quad_mj.sim.effects import (
     effects_unsense,
     uses_native_fluid,
 )
-from quad_mj.vehicle.airframe import airframe_from_model, load_model
+from quad_mj.vehicle.airframe import airframe_from_model
+from quad_mj.vehicle.mjcf import load_model
 
 
 def _setup(overrides: list[str], model: str = "paper_quad"):

@@ -19,7 +19,8 @@ from quad_mj.controllers.gftsm_rbf import GFTSMRBF, ROBUST_OPTIONS, GFTSMRBFRobu
 from quad_mj.controllers.lag import ActuatorsCfg, crossover, lag_plan, scaled_gains
 from quad_mj.controllers.rbf import RBFCfg, RBFNetwork
 from quad_mj.paths import resolve_model
-from quad_mj.vehicle.airframe import airframe_from_model, load_model
+from quad_mj.vehicle.airframe import airframe_from_model
+from quad_mj.vehicle.mjcf import load_model
 
 FIXTURE = Path(__file__).resolve().parents[1] / "fixtures" / "x12_30ms.xml"
 

@@ -15,8 +15,8 @@ from quad_mj.config import load_config
 from quad_mj.errors import ModelError
 from quad_mj.paths import resolve_model
 from quad_mj.sim.load import load_vehicle
-from quad_mj.vehicle.airframe import load_model
 from quad_mj.vehicle.groups import group_model
+from quad_mj.vehicle.mjcf import load_model
 
 
 def test_the_same_vehicle_is_loaded_once_and_another_config_loads_its_own() -> None:

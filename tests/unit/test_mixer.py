@@ -7,8 +7,9 @@ import numpy as np
 import pytest
 
 from quad_mj.paths import bundled_models
-from quad_mj.vehicle.airframe import airframe_from_model, load_model
+from quad_mj.vehicle.airframe import airframe_from_model
 from quad_mj.vehicle.mixer import Mixer
+from quad_mj.vehicle.mjcf import load_model
 
 
 @pytest.fixture

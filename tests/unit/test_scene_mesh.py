@@ -64,7 +64,8 @@ def test_a_mesh_without_data_is_skipped():
 @pytest.mark.parametrize("name", ["x2", "paper_quad"])
 def test_bundled_airframes_are_drawable(name):
     from quad_mj.paths import bundled_models
-    from quad_mj.vehicle.airframe import airframe_from_model, load_model
+    from quad_mj.vehicle.airframe import airframe_from_model
+    from quad_mj.vehicle.mjcf import load_model
 
     p = bundled_models()[name]
     m = load_model(p)

@@ -230,7 +230,8 @@ def test_wrench_equals_rotorpys_se3control(model, gains):
     examples/rotorpy_se3.py) give the same thrust and torques, when the reference yaw rate is 0
     (RotorPy's w_des = (0, 0, psi_d') is then Lee's R^T R_d Omega_d too)."""
     from quad_mj.paths import resolve_model
-    from quad_mj.vehicle.airframe import airframe_from_model, load_model
+    from quad_mj.vehicle.airframe import airframe_from_model
+    from quad_mj.vehicle.mjcf import load_model
 
     path = resolve_model(model)
     af = airframe_from_model(load_model(path), str(path))

@@ -70,7 +70,7 @@ import numpy as np
 from quad_mj.cfgbase import check
 from quad_mj.errors import ModelError
 from quad_mj.jit import njit
-from quad_mj.vehicle.airframe import custom_numeric
+from quad_mj.vehicle.mjcf import custom_numeric
 
 __all__ = ["DragCfg", "drag_params", "drag_size", "drag_loads", "ellipsoid_fluid", "geom_semiaxes",
            "fluid_elements", "inertia_box_fluid", "H", "EL", "RT", "AIR_DENSITY", "AIR_VISCOSITY"]

@@ -13,8 +13,9 @@ from typing import TYPE_CHECKING, NamedTuple
 import mujoco
 
 from quad_mj.paths import resolve_model
-from quad_mj.vehicle.airframe import Airframe, airframe_from_model, load_model, scale_model
+from quad_mj.vehicle.airframe import Airframe, airframe_from_model, scale_model
 from quad_mj.vehicle.groups import floor_lift
+from quad_mj.vehicle.mjcf import load_model
 
 if TYPE_CHECKING:
     from quad_mj.config import Config

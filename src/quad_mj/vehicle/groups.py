@@ -20,7 +20,7 @@ import mujoco
 import numpy as np
 
 from quad_mj.errors import ConfigError, ModelError
-from quad_mj.vehicle.airframe import name_unnamed, set_motor_dynamics
+from quad_mj.vehicle.mjcf import name_unnamed, set_motor_dynamics
 from quad_mj.vehicle.physics_only import strip_visual_geoms
 
 __all__ = ["LanesCoupledError", "floor_lift", "group_model", "lane_coupling", "lane_prefix", "start_contacts"]
