@@ -118,7 +118,9 @@ def cmd_csv(args: argparse.Namespace) -> int:
     dirs = [Path(d) for d in args.dirs]
     for d in dirs:
         if not (d / LOG_FILE).is_file():
-            raise QuadMjError(f"{d}: not a run folder (no {LOG_FILE})" if d.is_dir() else f"{d}: no such folder")
+            why = (f"not a run folder (no {LOG_FILE})" if d.is_dir()
+                   else f"a file, not a run folder (give the folder: {d.parent})" if d.exists() else "no such folder")
+            raise QuadMjError(f"{d}: {why}")
     logs = [load_log(d / LOG_FILE) for d in dirs]  # every log read before the first file is written
     for d, log in zip(dirs, logs):
         print(f"wrote {save_csv(log, d)}")

@@ -299,7 +299,9 @@ def test_csv_where_there_is_no_log_is_one_line_exit_2_and_nothing_written(tmp_pa
     assert not out.exists()
     quad_mj.run(overrides={"sim.duration": 0.2}, out=tmp_path / "ok")
     (tmp_path / "empty").mkdir()
-    for bad, why in ((tmp_path / "empty", "not a run folder (no log.npz)"), (tmp_path / "nope", "no such folder")):
+    log = tmp_path / "ok" / "log.npz"  # (the file given for its folder)
+    for bad, why in ((tmp_path / "empty", "not a run folder (no log.npz)"), (tmp_path / "nope", "no such folder"),
+                     (log, f"a file, not a run folder (give the folder: {log.parent})")):
         assert main(["csv", str(tmp_path / "ok"), str(bad)]) == 2
         assert capsys.readouterr().err == f"quad-mj: error: {bad}: {why}\n"
     assert not (tmp_path / "ok" / "log.csv").exists()  # the good folder first: still nothing written
