@@ -298,18 +298,24 @@ def wait_until(pred: Callable[[], bool], timeout: float = 30.0, dt: float = 0.02
 
 def cold_steps_cache(base: Path) -> Path:
     """A cache base folder (``QUAD_MJ_CACHE_DIR``) at ``base`` holding this session's compiled kernels but no
-    compiled step and no native callback (its ``steps`` folder is left out): a process there
-    compiles only the step it needs, not the plant and controller kernels again, which test
-    nothing of the step's cache, lock or machine code (and were most of a minute of 2-core CPU per process)."""
+    compiled step and no native callback (its ``steps`` folder is left out, and numba's own cache of the
+    native callback's cfunc, ``quad_mj-sim/native_build.*``, which a step compiled for this host in the
+    same cache folder leaves there): a process there compiles only the step it needs, not the plant and
+    controller kernels again, which test nothing of the step's cache, lock or machine code (and were
+    most of a minute of 2-core CPU per process)."""
     import shutil
 
     from quad_mj.jit import cache_dir
 
     warm = Path(cache_dir())
     target = base / warm.name
+
+    def ignore(d: str, names: list[str]) -> list[str]:
+        return [n for n in names if (Path(d) == warm and n == "steps") or n.endswith(".lock")
+                or (Path(d).name == "quad_mj-sim" and n.startswith("native_build."))]
+
     if warm.is_dir():
-        shutil.copytree(warm, target, ignore=lambda d, names: [n for n in names if Path(d) == warm and n == "steps"
-                                                                 or n.endswith(".lock")])
+        shutil.copytree(warm, target, ignore=ignore)
     assert not (target / "steps").exists()
     return base
 
