@@ -505,7 +505,7 @@ def load_config(path: str | Path | None = None, overrides: list[str] | list[tupl
     """
     if data is None:
         p = resolve_config("paper") if path is None else resolve_config(str(path))
-        data = read_yaml(p)
+        data = _beside(read_yaml(p), p.parent)
         src = str(p)
     else:
         src = "<dict>"
@@ -556,6 +556,19 @@ def revalidate(cfg: Config) -> None:
                 raise ConfigError(f"{path or 'config'}: a value of the wrong type ({e})") from None
 
     walk(cfg, "")
+
+
+def _beside(data: dict[str, Any], folder: Path) -> dict[str, Any]:
+    """A config file's relative ``model.path`` and ``controller.module`` (a .py) taken from the file's
+    own ``folder`` when they are there (as a sweep's ``base:`` is), in place; else left as given, for
+    the working directory (and the errors that name them)."""
+    for section, key, is_path in (("model", "path", lambda v: "/" in v or v.endswith(".xml")),
+                                  ("controller", "module", lambda v: v.endswith(".py"))):
+        sec = data.get(section)
+        v = sec.get(key) if isinstance(sec, dict) else None
+        if isinstance(v, str) and is_path(v) and not Path(v).expanduser().is_absolute() and (folder / v).exists():
+            sec[key] = str((folder / v).resolve())
+    return data
 
 
 def _absolute_model(p: Any) -> Any:  # (a path to an existing file, not a bundled model's name)

@@ -159,6 +159,26 @@ def test_empty_mapping_gives_the_defaults(tmp_path):
     assert load_config(p) == Config()
 
 
+def test_a_config_files_relative_model_path_is_taken_from_its_folder(tmp_path, monkeypatch):
+    """As a sweep's base: is; a path not there is left for the working directory (as before)."""
+    from quad_mj.paths import models_dir
+
+    (tmp_path / "models").mkdir()
+    (tmp_path / "models" / "q.xml").write_text((models_dir() / "paper_quad" / "quad.xml").read_text())
+    (tmp_path / "cfg").mkdir()
+    p = tmp_path / "cfg" / "mine.yaml"
+    p.write_text("model:\n  path: ../models/q.xml\n")
+    elsewhere = tmp_path / "elsewhere"
+    elsewhere.mkdir()
+    monkeypatch.chdir(elsewhere)
+    assert load_config(p).model.path == str(tmp_path / "models" / "q.xml")
+    (elsewhere / "here.xml").write_text("<mujoco/>")
+    p.write_text("model:\n  path: here.xml\n")  # not beside the file: the working directory's
+    assert load_config(p).model.path == "here.xml"
+    p.write_text("model:\n  path: paper_quad\n")  # a bundled name stays a name
+    assert load_config(p).model.path == "paper_quad"
+
+
 def test_bundled_config_by_name():
     assert load_config("paper") == load_config()
     assert load_config("paper.yaml") == load_config()

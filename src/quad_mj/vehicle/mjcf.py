@@ -40,7 +40,7 @@ def set_motor_dynamics(spec: mujoco.MjSpec, tau: float, dyntype: str = "filterex
 def name_unnamed(spec: mujoco.MjSpec) -> None:
     """Name the free-jointed bodies and the actuators ``spec`` leaves unnamed (MJCF allows both; many
     public models name neither) ``body{id}`` and ``actuator{id}``, their compiled ids, as
-    :func:`airframe_from_model` shows them (a name already taken gets ``_`` appended).
+    :func:`quad_mj.vehicle.airframe.airframe_from_model` shows them (a name already taken gets ``_`` appended).
 
     A run finds each vehicle's body and actuators by name: in a group model its copies are the
     file's names behind a lane prefix (:mod:`quad_mj.vehicle.groups`), and an unnamed element
