@@ -29,7 +29,7 @@ from quad_mj.controllers.lag import ActuatorsCfg
 from quad_mj.controllers.rbf import RBFCfg
 from quad_mj.controllers.sliding import ChannelGains
 from quad_mj.errors import ConfigError
-from quad_mj.paths import not_regular, resolve_config
+from quad_mj.paths import absolute_paths, not_regular, paths_beside, resolve_config
 from quad_mj.plant.disturbances import DisturbanceCfg
 from quad_mj.plant.drag import DragCfg
 from quad_mj.plant.events import EventsCfg
@@ -505,7 +505,7 @@ def load_config(path: str | Path | None = None, overrides: list[str] | list[tupl
     """
     if data is None:
         p = resolve_config("paper") if path is None else resolve_config(str(path))
-        data = _beside(read_yaml(p), p.parent)
+        data = paths_beside(read_yaml(p), p.parent)
         src = str(p)
     else:
         src = "<dict>"
@@ -556,47 +556,6 @@ def revalidate(cfg: Config) -> None:
                 raise ConfigError(f"{path or 'config'}: a value of the wrong type ({e})") from None
 
     walk(cfg, "")
-
-
-def _beside(data: dict[str, Any], folder: Path) -> dict[str, Any]:
-    """A config file's relative ``model.path`` and ``controller.module`` (a .py) taken from the file's
-    own ``folder`` when they are there (as a sweep's ``base:`` is), in place; else left as given, for
-    the working directory (and the errors that name them)."""
-    for section, key, is_path in (("model", "path", lambda v: "/" in v or v.endswith(".xml")),
-                                  ("controller", "module", lambda v: v.endswith(".py"))):
-        sec = data.get(section)
-        v = sec.get(key) if isinstance(sec, dict) else None
-        if isinstance(v, str) and is_path(v) and not Path(v).expanduser().is_absolute() and (folder / v).exists():
-            sec[key] = str((folder / v).resolve())
-    return data
-
-
-def _absolute_model(p: Any) -> Any:  # (a path to an existing file, not a bundled model's name)
-    ok = isinstance(p, str) and ("/" in p or p.endswith(".xml")) and Path(p).expanduser().exists()
-    return str(Path(p).expanduser().resolve()) if ok else p
-
-
-def _absolute_module(m: Any) -> Any:  # (an existing .py file, not a module's name)
-    ok = isinstance(m, str) and m.endswith(".py") and Path(m).expanduser().is_file()
-    return str(Path(m).expanduser().resolve()) if ok else m
-
-
-def absolute_paths(cfg: dict[str, Any]) -> dict[str, Any]:
-    """A config dict's relative file paths (model.path, a controller.module .py) made absolute, in
-    place, so that a worker, or a later run from another working directory, finds the same files."""
-    model, ctrl = cfg.get("model", {}), cfg.get("controller", {})
-    if "path" in model:
-        model["path"] = _absolute_model(model["path"])
-    if "module" in ctrl:
-        ctrl["module"] = _absolute_module(ctrl["module"])
-    return cfg
-
-
-def absolute_config(cfg: Config) -> Config:
-    """:func:`absolute_paths` of a Config, in place (a sweep's runs carry their checked Config)."""
-    cfg.model.path = _absolute_model(cfg.model.path)
-    cfg.controller.module = _absolute_module(cfg.controller.module)
-    return cfg
 
 
 _DUMPER: Any = getattr(yaml, "CSafeDumper", yaml.SafeDumper)

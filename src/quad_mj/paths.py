@@ -1,4 +1,5 @@
-"""Where the bundled models and configs are, from a checkout or an installed wheel.
+"""Where the bundled models and configs are, from a checkout or an installed wheel, and how a
+config's own file paths (``model.path``, ``controller.module``) are resolved.
 
 The top-level ``models/`` and ``configs/`` folders install as the data packages
 ``quad_mj.models`` and ``quad_mj.configs`` (see ``pyproject.toml``), so the same
@@ -10,6 +11,7 @@ from __future__ import annotations
 import importlib.resources
 import stat
 from pathlib import Path
+from typing import Any
 
 from quad_mj.errors import ConfigError
 
@@ -92,3 +94,45 @@ def resolve_config(name_or_path: str) -> Path:
 def bundled_configs() -> list[str]:
     """Names of the bundled configs (without ``.yaml``)."""
     return sorted(p.stem for p in configs_dir().glob("*.yaml"))
+
+
+def paths_beside(data: dict[str, Any], folder: Path) -> dict[str, Any]:
+    """A config file's relative ``model.path`` and ``controller.module`` (a .py) taken from the file's
+    own ``folder`` when they are there (as a sweep's ``base:`` is), in place; else left as given, for
+    the working directory (and the errors that name them)."""
+    for section, key, is_path in (("model", "path", lambda v: "/" in v or v.endswith(".xml")),
+                                  ("controller", "module", lambda v: v.endswith(".py"))):
+        sec = data.get(section)
+        v = sec.get(key) if isinstance(sec, dict) else None
+        if isinstance(v, str) and is_path(v) and not Path(v).expanduser().is_absolute() and (folder / v).exists():
+            sec[key] = str((folder / v).resolve())
+    return data
+
+
+def _absolute_model(p: Any) -> Any:  # (a path to an existing file, not a bundled model's name)
+    ok = isinstance(p, str) and ("/" in p or p.endswith(".xml")) and Path(p).expanduser().exists()
+    return str(Path(p).expanduser().resolve()) if ok else p
+
+
+def _absolute_module(m: Any) -> Any:  # (an existing .py file, not a module's name)
+    ok = isinstance(m, str) and m.endswith(".py") and Path(m).expanduser().is_file()
+    return str(Path(m).expanduser().resolve()) if ok else m
+
+
+def absolute_paths(cfg: dict[str, Any]) -> dict[str, Any]:
+    """A config dict's relative file paths (model.path, a controller.module .py) made absolute, in
+    place, so that a worker, or a later run from another working directory, finds the same files."""
+    model, ctrl = cfg.get("model", {}), cfg.get("controller", {})
+    if "path" in model:
+        model["path"] = _absolute_model(model["path"])
+    if "module" in ctrl:
+        ctrl["module"] = _absolute_module(ctrl["module"])
+    return cfg
+
+
+def absolute_config(cfg: Any) -> Any:
+    """:func:`absolute_paths` of a :class:`quad_mj.config.Config`, in place (a sweep's runs carry their
+    checked Config)."""
+    cfg.model.path = _absolute_model(cfg.model.path)
+    cfg.controller.module = _absolute_module(cfg.controller.module)
+    return cfg

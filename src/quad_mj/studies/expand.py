@@ -88,7 +88,8 @@ def expand(spec: SweepSpec) -> list[RunSpec]:
       ConfigError: the first run whose config is invalid, naming the sweep file, the
         section and the key.
     """
-    from quad_mj.config import absolute_config, load_config
+    from quad_mj.config import load_config
+    from quad_mj.paths import absolute_config
 
     check_size(spec)  # (also for a spec built or changed in Python): before any list is made
     base = _base_data(spec)
