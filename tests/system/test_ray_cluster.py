@@ -45,9 +45,9 @@ HEAD_ENV = {"RAY_health_check_period_ms": "500", "RAY_health_check_failure_thres
 NODE_LIFETIME_S = 420  # every node process is killed by `timeout` after this, whatever happens
 READY = "block forever"  # what `ray start --block` prints once its node is up
 LOOPBACK = ("--node-ip-address", "127.0.0.1")  # every node on loopback: no traffic to the machine's own address
-N_RUNS = 12  # the node is killed after 2 rows; a run is about a second on a 1-CPU node
+N_RUNS = 12  # the node is killed after 2 rows; a run is a few tenths of a second on a 1-CPU node
 SWEEP = f"""\
-set: {{sim.duration: 20.0}}
+set: {{sim.duration: 5.0}}
 random:
   samples: {N_RUNS}
   seed: 5
@@ -129,20 +129,16 @@ class Cluster:
             p.wait(timeout=20)
 
     def stop(self) -> None:
-        """SIGTERM to every node at once, 3 s for them to end, then SIGKILL to what is left of each
-        group. (A worker node's ``ray start --block`` did not end on SIGTERM: its ``timeout -k 10``
-        killed it 10 s later, the teardown's 11 s when the nodes were stopped one by one.)"""
+        """SIGKILL to every node's whole process group at once. The cluster is thrown away with its
+        temp folder, so there is nothing for a graceful stop to save: a SIGTERM and a 3 s grace cost the
+        test 3.2 s, and a worker node's ``ray start --block`` did not end on SIGTERM anyway (its
+        ``timeout -k 10`` killed it 10 s later). Nothing is left in /dev/shm either way."""
         for p in reversed(self.nodes):
             with contextlib.suppress(ProcessLookupError):
-                os.killpg(p.pid, signal.SIGTERM)
-        end = time.monotonic() + 3.0
-        for p in reversed(self.nodes):
-            with contextlib.suppress(subprocess.TimeoutExpired):
-                p.wait(timeout=max(0.0, end - time.monotonic()))
-            if p.poll() is None:
-                self.kill(p, signal.SIGKILL)
-            with contextlib.suppress(ProcessLookupError):  # stragglers of the group
                 os.killpg(p.pid, signal.SIGKILL)
+        for p in self.nodes:
+            with contextlib.suppress(subprocess.TimeoutExpired):
+                p.wait(timeout=20)
         subprocess.run(["umount", str(self.netns)], capture_output=True, timeout=30)
 
 
