@@ -327,3 +327,48 @@ def test_another_trajectory_is_flown_with_the_verdict_as_a_warning(write_mjcf, t
     assert rc == 0 and (out / "log.npz").is_file()
     assert len(err) == 1 and err[0].startswith(f"quad-mj: warning: {p}: unable to fly the default scenario ("), err
     assert "flying trajectory 'hover' anyway" in err[0]
+
+
+# ------------------------------------------------------------------ a vehicle held by an equality constraint
+def _held_quad(tmp_path, equality: str, extra_body: str = ""):
+    """The paper quad with ``extra_body`` in its world and ``equality`` (the body of an <equality>)."""
+    text = (models_dir() / "paper_quad" / "quad.xml").read_text()
+    text = text.replace("  </worldbody>", f"{extra_body}\n  </worldbody>\n  <equality>{equality}</equality>", 1)
+    p = tmp_path / "held.xml"
+    p.write_text(text)
+    return p
+
+
+POST = '<body name="post" pos="0 0 -1"><geom type="box" size=".05 .05 .5" contype="0" conaffinity="0"/></body>'
+PAYLOAD = ('<body name="payload" pos="0 0 -0.5"><freejoint/><geom type="sphere" size=".03" mass="0.05" '
+           'contype="0" conaffinity="0"/></body>')
+
+
+@pytest.mark.parametrize(("equality", "extra", "held"), [
+    ('<weld name="stand" body1="quad"/>', "", "equality 'stand' (weld) holds the vehicle to the world"),
+    ('<connect body1="post" body2="quad" anchor="0 0 0.5"/>', POST,
+     "equality 'equality0' (connect) holds the vehicle to body 'post' (fixed to the world)"),
+    ('<connect name="sling" body1="quad" body2="payload" anchor="0 0 0"/>', PAYLOAD, None),  # a slung load: free
+    ('<weld name="off" body1="quad" active="false"/>', "", None),  # inactive at the start
+])
+def test_an_equality_that_holds_the_vehicle_to_the_world_makes_it_unable(tmp_path, equality, extra, held):
+    p = _held_quad(tmp_path, equality, extra)
+    v = judge(airframe_from_model(load_model(p), str(p), "quad"))
+    if held is None:
+        assert all("equality" not in c.label for c in v.checks) and v.level == "can fly"
+    else:
+        assert v.level == "unable" and f"{held}: a free-flying vehicle" in v.summary()
+
+
+def test_inspect_and_run_name_the_weld_and_force_flies_it_held(tmp_path, capsys):
+    p = _held_quad(tmp_path, '<weld name="stand" body1="quad"/>')
+    assert main(["inspect", str(p)]) == 1
+    assert "equality 'stand' (weld) holds the vehicle to the world" in capsys.readouterr().out
+    out = tmp_path / "out"
+    assert main(["run", "--model", str(p), "--out", str(out), "--quiet"]) == 2
+    err = capsys.readouterr().err.strip()
+    assert err.startswith(f"quad-mj: error: {p}: unable to fly the default scenario (equality 'stand' (weld)")
+    assert "\n" not in err and not out.exists()
+    rc = main(["run", "--model", str(p), "--out", str(out), "--quiet", "--force", "--set", "sim.duration=3"])
+    status = [ln for ln in capsys.readouterr().out.splitlines() if ln.startswith("status: ")]
+    assert rc == 1 and status[0].startswith("status: lost at t = "), status  # held on its stand: off the helix

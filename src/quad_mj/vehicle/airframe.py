@@ -107,6 +107,8 @@ class Airframe:
     alloc: (4, nu) ``wrench = alloc @ ctrl``. lo, hi: (nu,) command limits.
     style: ``"rotors"`` or ``"wrench"``. rotor_inertia (kg m^2) and rotor_speed
     (rad/s) feed the plant's gyroscopic torque (MJCF custom numerics, 0 if absent).
+    anchors: the model's active equality constraints that hold the vehicle to the world, one
+    line each (:func:`anchors`; empty for a free-flying vehicle).
     """
 
     source: str
@@ -125,6 +127,7 @@ class Airframe:
     style: str
     rotor_inertia: float
     rotor_speed: float
+    anchors: tuple[str, ...] = ()
 
     @property
     def nu(self) -> int:
@@ -237,6 +240,44 @@ def _is_descendant(model: mujoco.MjModel, b: int, root: int) -> bool:
             return True
         b = int(model.body_parentid[b])
     return root == 0
+
+
+def _moves_freely(model: mujoco.MjModel, b: int) -> bool:
+    """Is body ``b`` (or a body it hangs from) on a free joint? (False: fixed to the world, or moved
+    only by joints that are.)"""
+    while b > 0:
+        j0, nj = int(model.body_jntadr[b]), int(model.body_jntnum[b])
+        if any(model.jnt_type[j] == mujoco.mjtJoint.mjJNT_FREE for j in range(j0, j0 + nj)):
+            return True
+        b = int(model.body_parentid[b])
+    return False
+
+
+def anchors(model: mujoco.MjModel, root: int) -> tuple[str, ...]:
+    """The active (``eq_active0``) weld and connect constraints of ``model`` between the vehicle (the
+    subtree of body ``root``) and the world or a body that does not move freely: one line each, e.g.
+    ``equality 'tether' (weld) holds the vehicle to the world``. A constraint inside the vehicle, or
+    to a free body (a slung payload), does not anchor it."""
+    kinds = {int(mujoco.mjtEq.mjEQ_CONNECT): "connect", int(mujoco.mjtEq.mjEQ_WELD): "weld"}
+    vehicle = set(_subtree(model, root))
+    out = []
+    for e in range(model.neq):
+        kind = kinds.get(int(model.eq_type[e]))
+        if kind is None or not model.eq_active0[e]:
+            continue
+        ids = (int(model.eq_obj1id[e]), int(model.eq_obj2id[e]))
+        on_site = int(model.eq_objtype[e]) == int(mujoco.mjtObj.mjOBJ_SITE)
+        b1, b2 = (int(model.site_bodyid[i]) if on_site else i for i in ids)
+        if (b1 in vehicle) == (b2 in vehicle):
+            continue
+        other = b2 if b1 in vehicle else b1
+        if _moves_freely(model, other):
+            continue
+        name = mujoco.mj_id2name(model, mujoco.mjtObj.mjOBJ_EQUALITY, e) or f"equality{e}"
+        to = "the world" if other == 0 else \
+            f"body '{mujoco.mj_id2name(model, mujoco.mjtObj.mjOBJ_BODY, other) or f'body{other}'}' (fixed to the world)"
+        out.append(f"equality '{name}' ({kind}) holds the vehicle to {to}")
+    return tuple(out)
 
 
 def mass_properties(model: mujoco.MjModel, body: int, scratch: mujoco.MjData | None = None
@@ -477,6 +518,7 @@ def airframe_from_model(model: mujoco.MjModel, source: str = "<model>", body: st
         lo=lo, hi=hi, style=style,
         rotor_inertia=custom_numeric(model, "quad_mj/rotor_inertia", source, 0.0, low=0.0),  # (kg m^2)
         rotor_speed=custom_numeric(model, "quad_mj/rotor_speed", source, 0.0),  # (rad/s, signed)
+        anchors=anchors(model, bid),
     )
     hover = af.hover_command
     if af.max_thrust <= af.weight or np.any(hover < lo - 1e-9) or np.any(hover > hi + 1e-9):

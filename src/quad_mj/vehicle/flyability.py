@@ -68,11 +68,14 @@ def _level_below(value: float, ok: float, fail: float) -> str:
 
 
 def judge(af: Airframe) -> Verdict:
-    """The checks of an airframe against the default scenario (``configs/paper.yaml``)."""
+    """The checks of an airframe against the default scenario (``configs/paper.yaml``): authority,
+    motor lag, and (a fail) each equality constraint that holds it to the world."""
     au = af.authority()
     tw, rp, yaw = au.thrust_to_weight, au.roll_pitch, float(au.accel[2])
     tau = float(af.motor_tau.max(initial=0.0))
-    return Verdict((
+    held = tuple(Check(a, "fail", "a free-flying vehicle (active=\"false\" or remove it; --force flies it held)")
+                 for a in af.anchors)
+    return Verdict((*held,
         Check(f"thrust-to-weight {tw:.2f}", _level(tw, TW_OK, TW_FAIL),
               f"needs >= {TW_OK} ({TW_FAIL} holds 35 deg of tilt at 90 % thrust)"),
         Check(f"roll/pitch authority {rp:.3g} rad/s^2", _level(rp, RP_OK, RP_FAIL),
