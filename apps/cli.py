@@ -31,7 +31,8 @@ def _load_cfg(args: argparse.Namespace) -> Any:
     from quad_mj.api import make_config
 
     return make_config(args.config, model=getattr(args, "model", None),
-                       controller=getattr(args, "controller", None) or None, overrides=list(args.set or []))
+                       controller=getattr(args, "controller", None) or None, overrides=list(args.set or []),
+                       origin="--set")
 
 
 def _flight(name: str, res: Any, allow_lost: bool) -> Any:
@@ -75,9 +76,10 @@ def _config_checks(cfg: Any) -> list[Any]:
 def cmd_compare(args: argparse.Namespace) -> int:
     from quad_mj.analysis.metrics import format_summary
     from quad_mj.analysis.results import RunFolder
-    from quad_mj.api import compare
+    from quad_mj.api import _controller_names, compare
 
     base = _load_cfg(args)
+    names = _controller_names(args.controllers, "--controllers")  # (the API's errors say 'controllers')
     if args.force:
         base.model.force = True
     gs = gate_spec(args, _config_checks(base))
@@ -93,7 +95,7 @@ def cmd_compare(args: argparse.Namespace) -> int:
         bars[name](frac)
 
     try:
-        comp = compare(base, controllers=args.controllers, out=folder, command=cmd, progress=progress, csv=args.csv)
+        comp = compare(base, controllers=names, out=folder, command=cmd, progress=progress, csv=args.csv)
     except BaseException:
         folder.abort()
         raise

@@ -51,14 +51,14 @@ def _is_int(x: Any) -> bool:
     return isinstance(x, numbers.Integral) and not isinstance(x, bool)
 
 
-def _pairs(overrides: Overrides) -> list[tuple[str, Any]]:
+def _pairs(overrides: Overrides, origin: str) -> list[tuple[str, Any]]:
     from quad_mj.config import parse_overrides
     from quad_mj.errors import ConfigError
 
     if overrides is None:
         return []
     if isinstance(overrides, str):
-        return parse_overrides([overrides])
+        return parse_overrides([overrides], origin)
     if isinstance(overrides, Mapping):
         return [(str(k), v) for k, v in overrides.items()]
     if isinstance(overrides, (bytes, bytearray)) or not isinstance(overrides, Iterable):
@@ -66,11 +66,11 @@ def _pairs(overrides: Overrides) -> list[tuple[str, Any]]:
                           f"'dotted.key=value' string, got {overrides!r}")
     items = list(overrides)
     if all(isinstance(it, str) for it in items):
-        return parse_overrides(items)
+        return parse_overrides(items, origin)
     out = []
     for it in items:
         if isinstance(it, str):
-            out.extend(parse_overrides([it]))
+            out.extend(parse_overrides([it], origin))
         elif isinstance(it, (tuple, list)) and len(it) == 2 and isinstance(it[0], str):
             out.append((it[0], it[1]))
         else:
@@ -79,12 +79,13 @@ def _pairs(overrides: Overrides) -> list[tuple[str, Any]]:
 
 
 def make_config(config: ConfigLike = None, *, model: str | os.PathLike[str] | None = None,
-                controller: str | None = None, overrides: Overrides = None) -> Config:
+                controller: str | None = None, overrides: Overrides = None, origin: str = "overrides") -> Config:
     """The resolved :class:`~quad_mj.config.Config` of a run, as ``quad-mj run`` builds it.
 
     config: bundled name, YAML path, dict of sections or Config (None: the paper's scenario).
     model: airframe, bundled name or MJCF path (``model.path``). controller: ``controller.name``.
-    overrides: dotted keys applied after the file, then ``controller`` and ``model``.
+    overrides: dotted keys applied after the file, then ``controller`` and ``model``. origin: what an
+    error calls them (the CLI passes ``--set``, its option).
 
     Raises:
       ConfigError: unknown key, bad value or unreadable file (one line naming the key/file); an
@@ -96,7 +97,7 @@ def make_config(config: ConfigLike = None, *, model: str | os.PathLike[str] | No
     if not (config is None or isinstance(config, (Config, Mapping))):
         config = _path(config, "config", "a bundled config name or a YAML path (str or os.PathLike), a dict of "
                        "sections or a Config", ConfigError)
-    pairs = _pairs(overrides)
+    pairs = _pairs(overrides, origin)
     if controller is not None:
         if not isinstance(controller, str):
             raise ConfigError(f"controller: expected a controller name (a str), got {controller!r}")
@@ -105,10 +106,10 @@ def make_config(config: ConfigLike = None, *, model: str | os.PathLike[str] | No
         path = _path(model, "model", "a bundled airframe name or an MJCF path (str or os.PathLike)", ConfigError)
         pairs.append(("model.path", path))
     if isinstance(config, Config):
-        return load_config(data=config.to_dict(), overrides=pairs)
+        return load_config(data=config.to_dict(), overrides=pairs, origin=origin)
     if isinstance(config, Mapping):
-        return load_config(data=dict(config), overrides=pairs)
-    return load_config(config, pairs)
+        return load_config(data=dict(config), overrides=pairs, origin=origin)
+    return load_config(config, pairs, origin=origin)
 
 
 # --------------------------------------------------------------------------- one run
@@ -297,8 +298,9 @@ def compare(config: ConfigLike = None, *, controllers: Iterable[str] | str = ("g
     return comp
 
 
-def _controller_names(controllers: Iterable[str] | str) -> list[str]:
-    """The names of ``--controllers a,b,...`` (or a list), each registered (after ``controller.module`` loaded).
+def _controller_names(controllers: Iterable[str] | str, name: str = "controllers") -> list[str]:
+    """The names of ``controllers`` ("a,b,..." or a list), each registered (after ``controller.module`` loaded);
+    errors name ``name`` (the argument; the CLI passes ``--controllers``).
 
     Raises:
       ConfigError: an empty or repeated name, or one no controller is registered as.
@@ -309,17 +311,17 @@ def _controller_names(controllers: Iterable[str] | str) -> list[str]:
     given = [controllers] if isinstance(controllers, str) else (
         list(controllers) if isinstance(controllers, Iterable) else None)
     if given is None or not all(isinstance(n, str) for n in given):
-        raise ConfigError(f"--controllers: expected names (a list of str or one comma-separated str), "
+        raise ConfigError(f"{name}: expected names (a list of str or one comma-separated str), "
                           f"got {controllers!r}")
     arg = ",".join(given)
     names = [n.strip() for n in arg.split(",")]
     if not all(names):
-        raise ConfigError(f"--controllers: empty name in '{arg}' (expected names separated by commas: gftsm_rbf,pid)")
+        raise ConfigError(f"{name}: empty name in '{arg}' (expected names separated by commas: gftsm_rbf,pid)")
     dup = sorted({n for n in names if names.count(n) > 1})
     if dup:
-        raise ConfigError(f"--controllers: '{dup[0]}' is listed twice")
+        raise ConfigError(f"{name}: '{dup[0]}' is listed twice")
     for n in names:
-        get_controller(n, "--controllers")
+        get_controller(n, name)
     return names
 
 
@@ -363,16 +365,16 @@ def sweep(spec: str | os.PathLike[str] | Mapping[str, Any] | SweepSpec, out: str
 
     check_csv(save_logs, csv)
     if address is not None and isinstance(executor, str) and executor != "ray":
-        raise QuadMjError("--address: only with --executor ray")
+        raise QuadMjError("address: only with executor='ray'")
     _callable(progress, "progress")
     if not (isinstance(executor, str) or callable(getattr(executor, "imap_unordered", None))):
         raise QuadMjError(f"executor: expected 'local', 'ray' or an executor object (quad_mj.studies.executors), "
                           f"got {executor!r}")
-    check_workers(workers)
+    check_workers(workers, "workers")
     if not _is_int(batch):
-        raise ConfigError(f"--batch: must be an integer >= 1, got {batch!r}")
+        raise ConfigError(f"batch: must be an integer >= 1, got {batch!r}")
     if batch < 1:
-        raise ConfigError(f"--batch: must be >= 1, got {batch}")
+        raise ConfigError(f"batch: must be >= 1, got {batch}")
     batch = int(batch)
     s = _sweep_spec(spec)
     out = None if out is None else _path(out, "out", "a folder path (str or os.PathLike)")

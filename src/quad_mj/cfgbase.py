@@ -216,16 +216,17 @@ def field_paths(cls: type, prefix: str = "") -> list[str]:
     return out
 
 
-def set_dotted(data: dict[str, Any], dotted: str, value: Any) -> None:
+def set_dotted(data: dict[str, Any], dotted: str, value: Any, origin: str = "--set") -> None:
     """Set ``data['a']['b']['c'] = value`` for ``dotted == 'a.b.c'``, creating levels.
 
     A segment may index a list of sections: ``wind.gusts[0].amplitude`` sets the first gust's
     amplitude; index ``len(list)`` appends a new entry (built from the defaults), so
-    ``wind.gusts[0].amplitude=5`` alone gives one gust.
+    ``wind.gusts[0].amplitude=5`` alone gives one gust. ``origin``: what an error calls the
+    override (the CLI's ``--set``; the Python API's ``overrides``).
     """
     keys = dotted.split(".")
     if not all(keys):
-        raise ConfigError(f"--set {dotted}: empty key segment")
+        raise ConfigError(f"{origin} {dotted}: empty key segment")
     node: Any = data
     for n, k in enumerate(keys):
         last = n == len(keys) - 1
@@ -238,7 +239,7 @@ def set_dotted(data: dict[str, Any], dotted: str, value: Any) -> None:
             if nxt is None:
                 nxt = node[k] = {}
             if not isinstance(nxt, dict):
-                raise ConfigError(f"--set {dotted}: '{k}' is a value, not a section")
+                raise ConfigError(f"{origin} {dotted}: '{k}' is a value, not a section")
             node = nxt
             continue
         name, digits = m.group(1), m.group(2)
@@ -246,14 +247,14 @@ def set_dotted(data: dict[str, Any], dotted: str, value: Any) -> None:
         if lst is None:
             lst = node[name] = []
         if not isinstance(lst, list):
-            raise ConfigError(f"--set {dotted}: '{name}' is not a list")
+            raise ConfigError(f"{origin} {dotted}: '{name}' is not a list")
         if len(digits) > 18:  # int() refuses more than 4300 digits; any such index is past the end
             short = ".".join(keys[:n] + [f"{name}[<{len(digits)} digits>]"] + keys[n + 1:])
-            raise ConfigError(f"--set {short}: '{name}' has {len(lst)} entries; index of {len(digits)} digits is "
+            raise ConfigError(f"{origin} {short}: '{name}' has {len(lst)} entries; index of {len(digits)} digits is "
                               f"past the end (index {len(lst)} adds one)")
         i = int(digits)
         if i > len(lst):
-            raise ConfigError(f"--set {dotted}: '{name}' has {len(lst)} entries; index {i} is past the end "
+            raise ConfigError(f"{origin} {dotted}: '{name}' has {len(lst)} entries; index {i} is past the end "
                               f"(index {len(lst)} adds one)")
         if last:
             if i == len(lst):
@@ -264,7 +265,7 @@ def set_dotted(data: dict[str, Any], dotted: str, value: Any) -> None:
         if i == len(lst):
             lst.append({})
         if not isinstance(lst[i], dict):
-            raise ConfigError(f"--set {dotted}: '{name}[{i}]' is a value, not a section")
+            raise ConfigError(f"{origin} {dotted}: '{name}[{i}]' is a value, not a section")
         node = lst[i]
 
 

@@ -428,16 +428,17 @@ class Config:
                   f"{md.time:g} s is not inside the run (sim.duration = {self.sim.duration:g} s)")
 
 
-def parse_overrides(items: list[str]) -> list[tuple[str, Any]]:
+def parse_overrides(items: list[str], origin: str = "--set") -> list[tuple[str, Any]]:
     """``["a.b=1", ...]`` -> ``[("a.b", 1), ...]``; values parsed as YAML scalars.
 
     Raises:
-      ConfigError: an item without ``=``.
+      ConfigError: an item without ``=`` (the message starts with ``origin``: what the caller
+        calls an override).
     """
     out = []
     for it in items:
         if "=" not in it:
-            raise ConfigError(f"--set {it}: expected dotted.key=value")
+            raise ConfigError(f"{origin} {it}: expected dotted.key=value")
         k, v = it.split("=", 1)
         try:
             val = yaml_load(v) if v.strip() else ""
@@ -496,12 +497,13 @@ def read_yaml(path: Path) -> dict[str, Any]:
 
 
 def load_config(path: str | Path | None = None, overrides: list[str] | list[tuple[str, Any]] | None = None,
-                data: dict[str, Any] | None = None) -> Config:
+                data: dict[str, Any] | None = None, origin: str = "--set") -> Config:
     """Load a config: ``path`` (None: the bundled paper.yaml), then ``overrides``.
 
     Raises:
       ConfigError: see the module docstring; messages that come from the file are
-        prefixed with its name.
+        prefixed with its name, those of an override with ``origin`` (the CLI's ``--set``;
+        the Python API passes ``overrides``, its argument's name).
     """
     if data is None:
         p = resolve_config("paper") if path is None else resolve_config(str(path))
@@ -509,7 +511,7 @@ def load_config(path: str | Path | None = None, overrides: list[str] | list[tupl
         src = str(p)
     else:
         src = "<dict>"
-    pairs = parse_overrides(overrides) if overrides and isinstance(overrides[0], str) else (overrides or [])
+    pairs = parse_overrides(overrides, origin) if overrides and isinstance(overrides[0], str) else (overrides or [])
     # A mass drop asked for by an override (`--set events.mass_drop.*`, or a sweep varying it)
     # must happen inside the run; a drop left after the end by shortening sim.duration (or in a
     # file: a resolved config.yaml of such a run) is not refused, it simply does not happen.
@@ -523,14 +525,14 @@ def load_config(path: str | Path | None = None, overrides: list[str] | list[tupl
         return cfg
     data = plain_copy(data, "config")
     for k, v in pairs:  # type: ignore[misc]
-        set_dotted(data, k, v)
+        set_dotted(data, k, v, origin)
     try:
         cfg = from_dict(Config, data, "")
         if any(k == "events" or k.startswith("events.mass_drop") for k, _ in pairs):  # type: ignore[misc]
             cfg.check_events()
         return cfg
     except ConfigError as e:  # the file was fine: an override is to blame
-        raise ConfigError(f"--set: {e}") from None
+        raise ConfigError(f"{origin}: {e}") from None
 
 
 def revalidate(cfg: Config) -> None:

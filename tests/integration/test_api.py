@@ -120,18 +120,21 @@ def test_a_config_changed_after_validation_is_validated_again_by_simulation():
 
 @pytest.mark.parametrize("kwargs, cli, message", [
     ({"overrides": {"controller.rbf.sigmaa": 1}}, ["--set", "controller.rbf.sigmaa=1"],
-     "--set: controller.rbf.sigmaa: unknown key (did you mean 'controller.rbf.sigma'?)"),
+     "overrides: controller.rbf.sigmaa: unknown key (did you mean 'controller.rbf.sigma'?)"),
+    ({"overrides": ["sim.duration"]}, ["--set", "sim.duration"], "overrides sim.duration: expected dotted.key=value"),
     ({"controller": "nope"}, ["--controller", "nope"], "controller.name"),
     ({"model": "no_such.xml"}, ["--model", "no_such.xml"], "no_such.xml"),
     ({"config": "no_such.yaml"}, ["no_such.yaml"], "no_such.yaml"),
 ])
 def test_errors_are_the_cli_errors_as_exceptions(tmp_path, capsys, kwargs, cli, message):
+    """The same one line, each naming what its caller wrote: an override is ``overrides`` in Python,
+    ``--set`` on the command line."""
     with pytest.raises(quad_mj.QuadMjError) as ei:
         quad_mj.run(**kwargs, out=tmp_path / "api")
     assert isinstance(ei.value, ValueError)  # ConfigError and ModelError both are
-    assert message in str(ei.value) and "\n" not in str(ei.value)
+    assert message in str(ei.value) and "\n" not in str(ei.value) and "--set" not in str(ei.value)
     assert main(["run", "--quiet", "--out", str(tmp_path / "cli"), *cli]) == 2
-    assert capsys.readouterr().err == f"quad-mj: error: {ei.value}\n"
+    assert capsys.readouterr().err == f"quad-mj: error: {re.sub('^overrides', '--set', str(ei.value))}\n"
     assert not (tmp_path / "api").exists() and not (tmp_path / "cli").exists()
 
 
@@ -218,7 +221,7 @@ def test_sweep_returns_the_rows_of_results_csv(tmp_path):
 def test_sweep_errors_are_the_cli_errors(tmp_path):
     with pytest.raises(quad_mj.ConfigError, match="unknown top-level key 'gird'"):
         quad_mj.sweep({"gird": {}}, out=tmp_path / "x")
-    with pytest.raises(quad_mj.QuadMjError, match="--address: only with --executor ray"):
+    with pytest.raises(quad_mj.QuadMjError, match="address: only with executor='ray'"):
         quad_mj.sweep({"set": {}}, out=tmp_path / "x", address="auto")
     assert not (tmp_path / "x").exists()
 
@@ -237,11 +240,11 @@ _BAD_ARGUMENTS = [
     ("run", {"out": "a\0b"}, "out: 'a\\x00b' contains a NUL character"),
     ("run", {"progress": 5}, "progress: expected a callable or None, got 5"),
     ("compare", {"progress": 5}, "progress: expected a callable or None, got 5"),
-    ("compare", {"controllers": 5}, "--controllers: expected names (a list of str or one comma-separated str), got 5"),
+    ("compare", {"controllers": 5}, "controllers: expected names (a list of str or one comma-separated str), got 5"),
     ("sweep", {"spec": 5}, "spec: expected a sweep file (str or os.PathLike), its content as a dict, or a SweepSpec, "
                            "got 5"),
-    ("sweep", {"workers": "2"}, "--workers: must be an integer in 1..4096, got '2'"),
-    ("sweep", {"batch": "2"}, "--batch: must be an integer >= 1, got '2'"),
+    ("sweep", {"workers": "2"}, "workers: must be an integer in 1..4096, got '2'"),
+    ("sweep", {"batch": "2"}, "batch: must be an integer >= 1, got '2'"),
     ("sweep", {"out": 5}, "out: expected a folder path (str or os.PathLike), got 5"),
     ("sweep", {"progress": 5}, "progress: expected a callable or None, got 5"),
     ("sweep", {"executor": 5},
@@ -269,6 +272,7 @@ def test_arguments_of_the_wrong_type_are_one_line_errors_before_anything_flies(t
     with pytest.raises(quad_mj.QuadMjError) as ei:
         getattr(quad_mj, call)(**kwargs)
     assert str(ei.value) == message
+    assert not re.search(r"(^|\W)--[a-z]", message)  # it names the argument, never a CLI flag
     assert list(tmp_path.iterdir()) == []  # nothing written
 
 

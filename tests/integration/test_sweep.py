@@ -557,12 +557,14 @@ def test_workers_out_of_range_are_refused_by_every_entry_point(tmp_path: Path, w
     import quad_mj
     from quad_mj.studies.executors import make_executor
 
-    msg = f"--workers: must be an integer in 1..4096, got {workers}"
-    for make in (lambda: LocalExecutor(workers), lambda: make_executor("local", workers=workers),
-                 lambda: quad_mj.sweep({"set": {"sim.duration": 0.1}}, out=tmp_path / "o", workers=workers)):
+    msg = f"must be an integer in 1..4096, got {workers}"
+    for make, name in ((lambda: LocalExecutor(workers), "--workers"),
+                       (lambda: make_executor("local", workers=workers), "--workers"),
+                       (lambda: quad_mj.sweep({"set": {"sim.duration": 0.1}}, out=tmp_path / "o", workers=workers),
+                        "workers")):  # (the API names its argument)
         with pytest.raises(QuadMjError) as ei:
             make()
-        assert str(ei.value) == msg
+        assert str(ei.value) == f"{name}: {msg}"
     assert not (tmp_path / "o").exists()
     assert LocalExecutor(4096).workers == 4096  # (no process is started before the first call)
 

@@ -43,16 +43,17 @@ R = TypeVar("R")
 MAX_WORKERS = 4096
 
 
-def check_workers(workers: int | None) -> int | None:
+def check_workers(workers: int | None, name: str = "--workers") -> int | None:
     """``workers`` (None: the default) if it is an integer in 1..:data:`MAX_WORKERS`.
 
     Raises:
-      QuadMjError: one line naming ``--workers`` and the value.
+      QuadMjError: one line naming ``name`` (the CLI's ``--workers``; the API's argument ``workers``)
+        and the value.
     """
     if workers is None:
         return None
     if isinstance(workers, bool) or not isinstance(workers, int) or not 1 <= workers <= MAX_WORKERS:
-        raise QuadMjError(f"--workers: must be an integer in 1..{MAX_WORKERS}, got {workers!r}")
+        raise QuadMjError(f"{name}: must be an integer in 1..{MAX_WORKERS}, got {workers!r}")
     return workers
 
 
