@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import importlib.resources
 import stat
+from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
@@ -96,43 +97,53 @@ def bundled_configs() -> list[str]:
     return sorted(p.stem for p in configs_dir().glob("*.yaml"))
 
 
+#: a config's keys that may name a file: (section, key) -> (does a value name a file rather than a
+#: bundled model's or a module's name, is that file there); a model may be a folder holding scene.xml
+_FILE_KEYS: dict[tuple[str, str], tuple[Callable[[str], bool], Callable[[Path], bool]]] = {
+    ("model", "path"): (lambda v: "/" in v or v.endswith(".xml"), Path.exists),
+    ("controller", "module"): (lambda v: v.endswith(".py"), Path.is_file),
+}
+
+
+def _as_file(section: str, key: str, value: Any, folder: Path | None = None) -> Any:
+    """``value`` of ``section.key`` as an absolute path when it names a file that is there (a relative
+    one looked up in ``folder``, or with None in the working directory); else ``value`` as given."""
+    names_file, there = _FILE_KEYS[(section, key)]
+    if not (isinstance(value, str) and names_file(value)):
+        return value
+    p = Path(value).expanduser()
+    if folder is not None:
+        if p.is_absolute():
+            return value
+        p = folder / p
+    return str(p.resolve()) if there(p) else value
+
+
 def paths_beside(data: dict[str, Any], folder: Path) -> dict[str, Any]:
     """A config file's relative ``model.path`` and ``controller.module`` (a .py) taken from the file's
     own ``folder`` when they are there (as a sweep's ``base:`` is), in place; else left as given, for
     the working directory (and the errors that name them)."""
-    for section, key, is_path in (("model", "path", lambda v: "/" in v or v.endswith(".xml")),
-                                  ("controller", "module", lambda v: v.endswith(".py"))):
+    for section, key in _FILE_KEYS:
         sec = data.get(section)
-        v = sec.get(key) if isinstance(sec, dict) else None
-        if isinstance(v, str) and is_path(v) and not Path(v).expanduser().is_absolute() and (folder / v).exists():
-            sec[key] = str((folder / v).resolve())
+        if isinstance(sec, dict) and key in sec:
+            sec[key] = _as_file(section, key, sec[key], folder)
     return data
-
-
-def _absolute_model(p: Any) -> Any:  # (a path to an existing file, not a bundled model's name)
-    ok = isinstance(p, str) and ("/" in p or p.endswith(".xml")) and Path(p).expanduser().exists()
-    return str(Path(p).expanduser().resolve()) if ok else p
-
-
-def _absolute_module(m: Any) -> Any:  # (an existing .py file, not a module's name)
-    ok = isinstance(m, str) and m.endswith(".py") and Path(m).expanduser().is_file()
-    return str(Path(m).expanduser().resolve()) if ok else m
 
 
 def absolute_paths(cfg: dict[str, Any]) -> dict[str, Any]:
     """A config dict's relative file paths (model.path, a controller.module .py) made absolute, in
     place, so that a worker, or a later run from another working directory, finds the same files."""
-    model, ctrl = cfg.get("model", {}), cfg.get("controller", {})
-    if "path" in model:
-        model["path"] = _absolute_model(model["path"])
-    if "module" in ctrl:
-        ctrl["module"] = _absolute_module(ctrl["module"])
+    for section, key in _FILE_KEYS:
+        sec = cfg.get(section, {})
+        if key in sec:
+            sec[key] = _as_file(section, key, sec[key])
     return cfg
 
 
 def absolute_config(cfg: Any) -> Any:
     """:func:`absolute_paths` of a :class:`quad_mj.config.Config`, in place (a sweep's runs carry their
     checked Config)."""
-    cfg.model.path = _absolute_model(cfg.model.path)
-    cfg.controller.module = _absolute_module(cfg.controller.module)
+    for section, key in _FILE_KEYS:
+        sec = getattr(cfg, section)
+        setattr(sec, key, _as_file(section, key, getattr(sec, key)))
     return cfg
