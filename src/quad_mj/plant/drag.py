@@ -91,6 +91,10 @@ geom_fluid (12, ellipsoids)]; then n_rot rotors of RT [actuator index from the l
 thrust per unit actuator_force, hub (3) from the body origin, thrust axis (3), body frame]."""
 
 
+MAX_ROTOR_COEF = 10.0
+"""The largest rotor drag coefficient k_r accepted, s/m (``drag.rotor_coef`` or the model's numeric)."""
+
+
 @dataclasses.dataclass
 class DragCfg:
     """Aerodynamic drag of the vehicle in the (moving) air (off by default)."""
@@ -110,8 +114,8 @@ class DragCfg:
         check(0 < self.density <= 2000.0, f"{path}.density", f"must be in (0, 2000] kg/m^3, got {self.density}")
         check(0 <= self.viscosity <= 1.0, f"{path}.viscosity", f"must be in [0, 1] Pa s, got {self.viscosity}")
         if self.rotor_coef is not None:
-            check(0 <= self.rotor_coef <= 10.0, f"{path}.rotor_coef",
-                  f"must be in [0, 10] s/m (or null: the airframe's), got {self.rotor_coef}")
+            check(0 <= self.rotor_coef <= MAX_ROTOR_COEF, f"{path}.rotor_coef",
+                  f"must be in [0, {MAX_ROTOR_COEF:g}] s/m (or null: the airframe's), got {self.rotor_coef}")
 
     @property
     def enabled(self) -> bool:
@@ -189,13 +193,11 @@ def drag_params(model: mujoco.MjModel, body: int, cfg: DragCfg, source: str = "<
         if cfg.rotor_coef is not None:
             k_r = cfg.rotor_coef
         else:
-            coef = custom_numeric(model, "quad_mj/rotor_drag", source)
+            coef = custom_numeric(model, "quad_mj/rotor_drag", source, low=0.0, high=MAX_ROTOR_COEF, unit="s/m")
             if coef is None:
                 raise ModelError(f"{source}: drag.rotor: the model has no custom numeric 'quad_mj/rotor_drag' "
                                  "(set drag.rotor_coef, s/m)")
             k_r = coef
-            if not 0 <= k_r <= 10.0:  # the range drag.rotor_coef has
-                raise ModelError(f"{source}: custom numeric 'quad_mj/rotor_drag': must be in [0, 10] s/m, got {k_r:g}")
         vehicle = set(_welded_subtree(model, body))
         acts = [a for a in range(model.nu) if int(model.site_bodyid[model.actuator_trnid[a, 0]]) in vehicle]
         for a in acts:  # (a model of several vehicles: this one's actuators, indexed from its first)

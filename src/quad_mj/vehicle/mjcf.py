@@ -165,13 +165,13 @@ def _compiled(shown: str, path: str, mtime_ns: int, motor_tau: float, motor_dynt
 
 
 def custom_numeric(model: mujoco.MjModel, name: str, source: str, default: float | None = None,
-                   low: float = -math.inf) -> float | None:
+                   low: float = -math.inf, high: float = math.inf, unit: str = "") -> float | None:
     """The MJCF custom numeric ``name`` (``<custom><numeric name=... data=.../>``) as one finite
-    float >= ``low``; ``default`` if the model has none.
+    float in [``low``, ``high``] (``unit``: its unit, for the error); ``default`` if the model has none.
 
     Raises:
-      ModelError: it holds more or fewer than one number, or one that is not finite or is below ``low``
-        (named with ``source``, the file)."""
+      ModelError: it holds more or fewer than one number, or one that is not finite or is outside the
+        range (named with ``source``, the file)."""
     try:
         data = model.numeric(name).data
     except KeyError:
@@ -180,6 +180,9 @@ def custom_numeric(model: mujoco.MjModel, name: str, source: str, default: float
     if data.size != 1:
         raise ModelError(f"{where}: must be one number, got {data.size}")
     v = float(data[0])
-    if not (math.isfinite(v) and v >= low):
-        raise ModelError(f"{where}: must be a finite number{f' >= {low:g}' if low > -math.inf else ''}, got {v:g}")
+    if not (math.isfinite(v) and low <= v <= high):
+        unit = f" {unit}" if unit else ""
+        want = (f"in [{low:g}, {high:g}]{unit}" if high < math.inf else
+                f"a finite number{f' >= {low:g}' if low > -math.inf else ''}{unit}")
+        raise ModelError(f"{where}: must be {want}, got {v:g}")
     return v
