@@ -183,6 +183,18 @@ def paper_xml() -> Path:
     return models_dir() / "paper_quad" / "quad.xml"
 
 
+def paper_quad_variant(path: Path, *edits: tuple[str, str], count: int = 1) -> Path:
+    """The paper quad's airframe file with each ``(old, new)`` of ``edits`` replaced (``count`` times;
+    -1: everywhere), written to ``path``. Each ``old`` must be in the file: a test written against the
+    bundled file fails here, naming the text, when that file changes, instead of testing an unedited copy."""
+    text = (models_dir() / "paper_quad" / "quad.xml").read_text()
+    for old, new in edits:
+        assert old in text, f"paper quad: {old!r} is not in models/paper_quad/quad.xml"
+        text = text.replace(old, new, count)
+    path.write_text(text)
+    return path
+
+
 @pytest.fixture(scope="session")
 def paper_airframe(paper_xml: Path) -> Airframe:
     return airframe_from_model(load_model(paper_xml), str(paper_xml))

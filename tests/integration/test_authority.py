@@ -17,6 +17,7 @@ import re
 
 import numpy as np
 import pytest
+from conftest import paper_quad_variant
 
 from quad_mj.analysis.metrics import compute_metrics
 from quad_mj.apps.cli import main
@@ -332,11 +333,8 @@ def test_another_trajectory_is_flown_with_the_verdict_as_a_warning(write_mjcf, t
 # ------------------------------------------------------------------ a vehicle held by an equality constraint
 def _held_quad(tmp_path, equality: str, extra_body: str = ""):
     """The paper quad with ``extra_body`` in its world and ``equality`` (the body of an <equality>)."""
-    text = (models_dir() / "paper_quad" / "quad.xml").read_text()
-    text = text.replace("  </worldbody>", f"{extra_body}\n  </worldbody>\n  <equality>{equality}</equality>", 1)
-    p = tmp_path / "held.xml"
-    p.write_text(text)
-    return p
+    return paper_quad_variant(tmp_path / "held.xml",
+                              ("  </worldbody>", f"{extra_body}\n  </worldbody>\n  <equality>{equality}</equality>"))
 
 
 POST = '<body name="post" pos="0 0 -1"><geom type="box" size=".05 .05 .5" contype="0" conaffinity="0"/></body>'

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from conftest import paper_quad_variant
 
 from quad_mj.config import load_config
 from quad_mj.errors import ConfigError
@@ -101,11 +102,8 @@ def test_lanes_with_the_same_trajectory_read_one_block_of_reference_rows():
 def _bumper_quad(tmp_path, floor: bool):
     """The paper quad with a massless colliding sphere (as Menagerie's airframes have collision
     geoms); with ``floor``, in a scene whose floor collides and touches it at the helix's start."""
-    from quad_mj.paths import models_dir
-
-    src = (models_dir() / "paper_quad" / "quad.xml").read_text()
     bumper = '<geom name="bumper" type="sphere" size="0.05" mass="0" contype="1" conaffinity="1"/>'
-    (tmp_path / "quad.xml").write_text(src.replace('<site name="rotor1"', bumper + '<site name="rotor1"', 1))
+    paper_quad_variant(tmp_path / "quad.xml", ('<site name="rotor1"', bumper + '<site name="rotor1"'))
     if not floor:
         return tmp_path / "quad.xml"
     (tmp_path / "scene.xml").write_text('<mujoco><include file="quad.xml"/><worldbody>'
@@ -181,15 +179,10 @@ def _unnamed_quad(tmp_path):
     """(named, unnamed): the paper quad's file, and the same with its free body and three of its actuators
     unnamed (MJCF allows it; many public models name neither), the fourth named ``actuator0``, the name
     quad-mj gives the first."""
-    from quad_mj.paths import models_dir
-
-    src = (models_dir() / "paper_quad" / "quad.xml").read_text()
-    (tmp_path / "named.xml").write_text(src)
-    src = src.replace('<body name="quad" ', "<body ").replace('<freejoint name="root"/>', "<freejoint/>")
-    for i in (1, 2, 3):
-        src = src.replace(f'<general name="rotor{i}" ', "<general ")
-    (tmp_path / "unnamed.xml").write_text(src.replace('<general name="rotor4" ', '<general name="actuator0" '))
-    return tmp_path / "named.xml", tmp_path / "unnamed.xml"
+    unnamed = [('<body name="quad" ', "<body "), ('<freejoint name="root"/>', "<freejoint/>"),
+               *((f'<general name="rotor{i}" ', "<general ") for i in (1, 2, 3)),
+               ('<general name="rotor4" ', '<general name="actuator0" ')]
+    return paper_quad_variant(tmp_path / "named.xml"), paper_quad_variant(tmp_path / "unnamed.xml", *unnamed)
 
 
 @pytest.mark.parametrize("more", [[], ["plant.motor_tau=0.02"]], ids=["ideal motors", "motor lag"])
