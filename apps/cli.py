@@ -319,9 +319,13 @@ def cmd_view(args: argparse.Namespace) -> int:
 
     loopback = check_address(args.host, args.port)
     cfg = _load_cfg(args)
+    if args.force:
+        cfg.model.force = True
+    from quad_mj.api import check_flyable
     from quad_mj.sim.simulation import Simulation
 
-    Simulation(cfg)  # the airframe and the controller load (ModelError, ConfigError) before any server
+    vehicle = check_flyable(cfg)  # as run says it: an unable airframe refused (unless --force), start contacts
+    Simulation(cfg, vehicle=vehicle)  # the airframe and the controller load (ModelError, ConfigError) before any server
     if not loopback:
         print(exposure_warning(args.host, args.port), file=sys.stderr, flush=True)
     from quad_mj.apps.viewer import serve
@@ -415,6 +419,8 @@ def _parser() -> argparse.ArgumentParser:
     v.add_argument("--controller", help="controller name")
     v.add_argument("--host", default="127.0.0.1", help="bind address (0.0.0.0 to view from another machine)")
     v.add_argument("--port", type=_int_or_text, default=8080)  # not an int: check_address says so in one line
+    v.add_argument("--force", action="store_true",
+                   help="fly even an airframe inspect judges unable to fly the scenario (same as model.force)")
     v.set_defaults(fn=cmd_view)
 
     w = sub.add_parser("warmup", help="compile ahead what runs will use (first runs then load machine code)",

@@ -370,3 +370,25 @@ def test_inspect_and_run_name_the_weld_and_force_flies_it_held(tmp_path, capsys)
     rc = main(["run", "--model", str(p), "--out", str(out), "--quiet", "--force", "--set", "sim.duration=3"])
     status = [ln for ln in capsys.readouterr().out.splitlines() if ln.startswith("status: ")]
     assert rc == 1 and status[0].startswith("status: lost at t = "), status  # held on its stand: off the helix
+
+
+def test_the_viewer_says_what_run_says_before_it_serves(tmp_path, monkeypatch, capsys):
+    """`quad-mj view` of an airframe judged unable: the same one-line refusal as run, no server
+    (--force serves it), and the start-contact warning of run."""
+    started = []
+    monkeypatch.setattr("quad_mj.apps.viewer.serve", lambda cfg, **kw: started.append(cfg))
+    p = _held_quad(tmp_path, '<weld name="stand" body1="quad"/>')
+    assert main(["view", "--model", str(p), "--port", "0"]) == 2
+    out, err = capsys.readouterr()
+    assert out == "" and started == [] and "\n" not in err.strip()
+    assert err.startswith(f"quad-mj: error: {p}: unable to fly the default scenario (equality 'stand' (weld)")
+    assert main(["view", "--model", str(p), "--port", "0", "--force"]) == 0 and len(started) == 1
+    assert started[0].model.force is True
+    capsys.readouterr()
+    floor = '<geom name="floor" type="plane" size="0 0 0.05" pos="0 0 -0.01"/>'
+    bumper = '<geom name="bumper" type="sphere" size="0.05" mass="0"/>'
+    on_floor = paper_quad_variant(tmp_path / "floor.xml", ("<worldbody>", f"<worldbody>{floor}"),
+                                  ('<site name="rotor1"', bumper + '<site name="rotor1"'))
+    assert main(["view", "--model", str(on_floor), "--port", "0"]) == 0 and len(started) == 2
+    err = capsys.readouterr().err.strip()
+    assert err.startswith(f"quad-mj: warning: {on_floor}: at t = 0 the vehicle would touch: geom 'floor'"), err
