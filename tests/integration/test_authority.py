@@ -332,9 +332,13 @@ def test_another_trajectory_is_flown_with_the_verdict_as_a_warning(write_mjcf, t
 
 # ------------------------------------------------------------------ a vehicle held by an equality constraint
 def _held_quad(tmp_path, equality: str, extra_body: str = ""):
-    """The paper quad with ``extra_body`` in its world and ``equality`` (the body of an <equality>)."""
-    return paper_quad_variant(tmp_path / "held.xml",
-                              ("  </worldbody>", f"{extra_body}\n  </worldbody>\n  <equality>{equality}</equality>"))
+    """The paper quad with ``extra_body`` in its world and ``equality`` (the body of an <equality>); a
+    free extra body's pose is added to the file's keyframe (every MuJoCo since 3.3 refuses a keyframe
+    of the wrong size; 4.x pads it)."""
+    edits = [("  </worldbody>", f"{extra_body}\n  </worldbody>\n  <equality>{equality}</equality>")]
+    if "<freejoint/>" in extra_body:
+        edits.append(('qpos="0 0 1 1 0 0 0"', 'qpos="0 0 1 1 0 0 0 0 0 0.5 1 0 0 0"'))
+    return paper_quad_variant(tmp_path / "held.xml", *edits)
 
 
 POST = '<body name="post" pos="0 0 -1"><geom type="box" size=".05 .05 .5" contype="0" conaffinity="0"/></body>'
