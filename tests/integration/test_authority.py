@@ -332,12 +332,12 @@ def test_another_trajectory_is_flown_with_the_verdict_as_a_warning(write_mjcf, t
 
 # ------------------------------------------------------------------ a vehicle held by an equality constraint
 def _held_quad(tmp_path, equality: str, extra_body: str = ""):
-    """The paper quad with ``extra_body`` in its world and ``equality`` (the body of an <equality>); a
-    free extra body's pose is added to the file's keyframe (every MuJoCo since 3.3 refuses a keyframe
-    of the wrong size; 4.x pads it)."""
+    """The paper quad with ``extra_body`` in its world and ``equality`` (the body of an <equality>); with
+    an extra joint the file's keyframe is dropped (its qpos would be too short: MuJoCo 3.3 refuses it,
+    4.x pads it)."""
     edits = [("  </worldbody>", f"{extra_body}\n  </worldbody>\n  <equality>{equality}</equality>")]
-    if "<freejoint/>" in extra_body:
-        edits.append(('qpos="0 0 1 1 0 0 0"', 'qpos="0 0 1 1 0 0 0 0 0 0.5 1 0 0 0"'))
+    if "joint" in extra_body:
+        edits.append(('<key name="hover" qpos="0 0 1 1 0 0 0" ctrl="1.14777 1.14777 1.14777 1.14777"/>', ""))
     return paper_quad_variant(tmp_path / "held.xml", *edits)
 
 
@@ -350,6 +350,12 @@ PAYLOAD = ('<body name="payload" pos="0 0 -0.5"><freejoint/><geom type="sphere" 
     ('<weld name="stand" body1="quad"/>', "", "equality 'stand' (weld) holds the vehicle to the world"),
     ('<connect body1="post" body2="quad" anchor="0 0 0.5"/>', POST,
      "equality 'equality0' (connect) holds the vehicle to body 'post' (fixed to the world)"),
+    ('<weld body1="quad" body2="arm"/>', '<body name="arm" pos="0 0 -1"><joint type="hinge"/><geom size=".01"/></body>',
+     "equality 'equality0' (weld) holds the vehicle to body 'arm' (on joints to the world)"),
+    ('<weld body1="target" body2="quad"/>', '<body name="target" mocap="true"/>',
+     "equality 'equality0' (weld) holds the vehicle to mocap body 'target' (moved by the user, not by the physics)"),
+    ('<connect site1="rotor1" site2="hook" />', '<site name="hook" pos="0.2 0 1"/>',  # site to site: the world's
+     "equality 'equality0' (connect) holds the vehicle to the world"),
     ('<connect name="sling" body1="quad" body2="payload" anchor="0 0 0"/>', PAYLOAD, None),  # a slung load: free
     ('<weld name="off" body1="quad" active="false"/>', "", None),  # inactive at the start
 ])

@@ -274,8 +274,11 @@ def anchors(model: mujoco.MjModel, root: int) -> tuple[str, ...]:
         if _moves_freely(model, other):
             continue
         name = mujoco.mj_id2name(model, mujoco.mjtObj.mjOBJ_EQUALITY, e) or f"equality{e}"
-        to = "the world" if other == 0 else \
-            f"body '{mujoco.mj_id2name(model, mujoco.mjtObj.mjOBJ_BODY, other) or f'body{other}'}' (fixed to the world)"
+        body = mujoco.mj_id2name(model, mujoco.mjtObj.mjOBJ_BODY, other) or f"body{other}"
+        to = ("the world" if other == 0 else
+              f"mocap body '{body}' (moved by the user, not by the physics)" if model.body_mocapid[other] >= 0 else
+              f"body '{body}' (fixed to the world)" if model.body_weldid[other] == 0 else
+              f"body '{body}' (on joints to the world)")
         out.append(f"equality '{name}' ({kind}) holds the vehicle to {to}")
     return tuple(out)
 
