@@ -28,11 +28,21 @@ CSV_HELP = ("also write log.csv (one row per sample, for spreadsheets and pandas
 
 
 def _load_cfg(args: argparse.Namespace) -> Any:
+    """The config of ``run``, ``compare`` and ``view``: the file, ``--set``, ``--controller``, ``--model``,
+    and ``--force`` (model.force)."""
     from quad_mj.api import make_config
 
-    return make_config(args.config, model=getattr(args, "model", None),
-                       controller=getattr(args, "controller", None) or None, overrides=list(args.set or []),
-                       origin="--set")
+    cfg = make_config(args.config, model=getattr(args, "model", None),
+                      controller=getattr(args, "controller", None) or None, overrides=list(args.set or []),
+                      origin="--set")
+    if args.force:
+        cfg.model.force = True
+    return cfg
+
+
+def _add_force(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--force", action="store_true",
+                   help="fly even an airframe inspect judges unable to fly the scenario (same as model.force)")
 
 
 def _flight(name: str, res: Any, allow_lost: bool) -> Any:
@@ -47,8 +57,6 @@ def cmd_run(args: argparse.Namespace) -> int:
     from quad_mj.api import run
 
     cfg = _load_cfg(args)
-    if args.force:
-        cfg.model.force = True
     gs = gate_spec(args, _config_checks(cfg))
     folder = RunFolder(args.out, cfg.controller.name, overwrite=args.overwrite)  # claimed (or refused) before flying
     bar = Progress(cfg.controller.name, None if not args.quiet else False)
@@ -80,8 +88,6 @@ def cmd_compare(args: argparse.Namespace) -> int:
 
     base = _load_cfg(args)
     names = _controller_names(args.controllers, "--controllers")  # (the API's errors say 'controllers')
-    if args.force:
-        base.model.force = True
     gs = gate_spec(args, _config_checks(base))
     folder = RunFolder(args.out, "compare")  # claimed (or refused) before flying
     cmd = command_line(args)
@@ -319,8 +325,6 @@ def cmd_view(args: argparse.Namespace) -> int:
 
     loopback = check_address(args.host, args.port)
     cfg = _load_cfg(args)
-    if args.force:
-        cfg.model.force = True
     from quad_mj.api import check_flyable
     from quad_mj.sim.simulation import Simulation
 
@@ -375,8 +379,7 @@ def _parser() -> argparse.ArgumentParser:
     r.add_argument("--overwrite", action="store_true",
                    help="replace the run folder at --out (only one quad-mj wrote), once the new results are written")
     r.add_argument("--quiet", action="store_true", help="no progress bar")
-    r.add_argument("--force", action="store_true",
-                   help="fly even an airframe inspect judges unable to fly the scenario (same as model.force)")
+    _add_force(r)
     r.add_argument("--allow-lost", action="store_true", help=ALLOW_LOST_HELP)
     add_gate_args(r)
     r.set_defaults(fn=cmd_run)
@@ -388,8 +391,7 @@ def _parser() -> argparse.ArgumentParser:
     c.add_argument("--out", help="output folder (default: runs/<timestamp>-compare)")
     c.add_argument("--csv", action="store_true", help=CSV_HELP)
     c.add_argument("--quiet", action="store_true")
-    c.add_argument("--force", action="store_true",
-                   help="fly even an airframe inspect judges unable to fly the scenario (same as model.force)")
+    _add_force(c)
     c.add_argument("--allow-lost", action="store_true", help=ALLOW_LOST_HELP)
     add_gate_args(c)
     c.set_defaults(fn=cmd_compare, controller=None)
@@ -419,8 +421,7 @@ def _parser() -> argparse.ArgumentParser:
     v.add_argument("--controller", help="controller name")
     v.add_argument("--host", default="127.0.0.1", help="bind address (0.0.0.0 to view from another machine)")
     v.add_argument("--port", type=_int_or_text, default=8080)  # not an int: check_address says so in one line
-    v.add_argument("--force", action="store_true",
-                   help="fly even an airframe inspect judges unable to fly the scenario (same as model.force)")
+    _add_force(v)
     v.set_defaults(fn=cmd_view)
 
     w = sub.add_parser("warmup", help="compile ahead what runs will use (first runs then load machine code)",
