@@ -93,7 +93,9 @@ def test_a_missing_tool_is_refused_naming_the_fix(monkeypatch, tool, fix):
     real = shutil.which
     monkeypatch.setenv("CC", "no-such-cc")
     gone = {tool, "cc"} if tool == "no-such-cc" else {tool}
-    monkeypatch.setattr(fb.shutil, "which", lambda name, *a, **k: None if name in gone else real(name, *a, **k))
+    # every other tool is there (the check reaches the one missing, also on a machine without swig)
+    monkeypatch.setattr(fb.shutil, "which",
+                        lambda name, *a, **k: None if name in gone else real(name, *a, **k) or f"/usr/bin/{name}")
     if tool != "no-such-cc":
         monkeypatch.delenv("CC")
     with pytest.raises(fb.FirmwareError, match=fix):
