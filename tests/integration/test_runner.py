@@ -16,7 +16,7 @@ import quad_mj
 from quad_mj.analysis.results import log_docs_table
 from quad_mj.config import load_config
 from quad_mj.controllers.base import get_controller, runs_compiled
-from quad_mj.errors import ConfigError
+from quad_mj.errors import ConfigError, QuadMjError
 from quad_mj.logspec import L_MASS_AFTER_WRENCH, L_THRUST, L_WRENCH_NU, LOG, log_columns
 from quad_mj.sim import kernels as plant
 from quad_mj.sim.batch import BatchSimulation
@@ -148,6 +148,31 @@ def test_reset_is_the_one_reset_of_every_lane():
     assert all(lane.status == "running" and lane.n_logged == 0 for lane in b.lanes)
     again = b.run()
     assert all(_same(x, y) for x, y in zip(first, again))
+
+
+def test_a_finished_runners_arena_serves_the_next_one_and_it_flies_the_same_numbers():
+    """A sweep worker's next group reuses the last group's arena (quad_mj.sim.arena): freed by reference
+    counting alone (no lane holds its runner), cleared, and the flight is the same to the bit."""
+    import gc
+
+    cfgs = [load_config(None, [f"controller.name={n}", *SHORT]) for n in ("gftsm_rbf", "pid")]
+    gc.disable()
+    try:
+        b = BatchSimulation(cfgs, stream=500)
+        first = b.run_metrics()
+        where = b.arena.__array_interface__["data"][0]
+        del b
+        again = BatchSimulation(cfgs, stream=500)
+        assert again.arena.__array_interface__["data"][0] == where
+        assert again.run_metrics() == first
+    finally:
+        gc.enable()
+
+
+def test_a_lane_kept_after_its_runner_says_so():
+    lane = Simulation(load_config(None, SHORT)).lanes[0]
+    with pytest.raises(QuadMjError, match=r"lane 0: its runner is gone"):
+        lane.drop_mass()
 
 
 def test_lanes_sharing_a_runner_need_one_airframe_and_time_base():

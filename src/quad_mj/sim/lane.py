@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
+import weakref
 from pathlib import Path
 from typing import Any, Protocol
 
@@ -56,7 +57,8 @@ class Lane:
     """One vehicle of a runner (see the module docstring). Built by the runner only."""
 
     def __init__(self, runner: LaneHost, index: int, cfg: Config, controller: Controller, body: int) -> None:
-        self.runner = runner
+        self._runner = weakref.ref(runner)  # (not the runner itself: no cycle keeps a finished runner's
+        # arena alive until the garbage collector runs, so the next runner reuses it: quad_mj.sim.arena)
         self.index = index
         self.cfg = cfg
         af = self.airframe = runner.airframe
@@ -98,6 +100,18 @@ class Lane:
         md = cfg.events.mass_drop
         sc = cfg.sim
         self.drop_step = int(round(md.time * sc.physics_hz)) if md.enabled and md.fraction > 0 else -1
+
+    @property
+    def runner(self) -> LaneHost:
+        """The runner this lane belongs to.
+
+        Raises:
+          QuadMjError: the runner is gone (a lane lives as long as the runner that built it).
+        """
+        r = self._runner()
+        if r is None:
+            raise QuadMjError(f"lane {self.index}: its runner is gone (keep the runner while its lanes are used)")
+        return r
 
     def _bind(self, W: np.ndarray, so: int, lo: int, n_log: int, ncols: int) -> None:
         """Take the arena blocks: the PLANT workspace at W[so:], the log rows at W[lo:]."""

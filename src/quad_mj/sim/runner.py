@@ -45,6 +45,7 @@ from quad_mj.config import Config, revalidate
 from quad_mj.controllers.base import Controller, make_controller, resolve_controller
 from quad_mj.errors import ConfigError, QuadMjError
 from quad_mj.jit import JIT, active_dir
+from quad_mj.sim import arena as arenas
 from quad_mj.sim import kernels as plant
 from quad_mj.sim.callback import _SHARED, control_callback
 from quad_mj.sim.effects import disable_native_fluid, uses_native_fluid
@@ -223,7 +224,7 @@ class Runner:
         sizes = [lane.controller.ws.size if lane.compiled else plant.OUT.size for lane in self.lanes]
         esz = [lane.effects.block.size if lane.effects is not None else 0 for lane in self.lanes]
         total = sum(S + c + self.n_log * ncols + e for c, e in zip(sizes, esz))
-        self.arena = W = np.zeros(total)
+        self.arena = W = arenas.zeros(total)  # (an earlier runner's, cleared, when it is free)
         self.lanes_table = T = np.zeros((G, LANE.size), dtype=np.int64)
         self._step_mod = step_module(*step_needs(self.lanes))
         o = 0
