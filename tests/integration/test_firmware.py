@@ -80,6 +80,16 @@ def test_a_folder_that_is_not_a_firmware_tree_is_refused_by_the_env_variable(tmp
     assert f"${fb.ENV_SOURCE}" in line and "not a Crazyflie firmware tree" in line and "no Makefile" in line
 
 
+def test_a_python_without_setuptools_is_refused_naming_the_fix(monkeypatch):
+    real = fb.importlib.util.find_spec
+    monkeypatch.setattr(fb.shutil, "which", lambda name, *a, **k: f"/usr/bin/{name}")
+    monkeypatch.setattr(fb.importlib.util, "find_spec",
+                        lambda name, *a: None if name == "setuptools" else real(name, *a))
+    with pytest.raises(fb.FirmwareError, match=r"setup.py needs setuptools, which .* cannot import: install it "
+                                               r"\(pip install setuptools"):
+        fb.check_tools()
+
+
 def test_no_tree_anywhere_names_both_ways_to_give_one(monkeypatch):
     monkeypatch.delenv(fb.ENV_SOURCE, raising=False)
     monkeypatch.setattr(fb, "VENDORED", [Path("/nonexistent/shared/vendor/crazyflie-firmware")])

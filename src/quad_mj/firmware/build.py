@@ -23,6 +23,7 @@ from __future__ import annotations
 
 import dataclasses
 import hashlib
+import importlib.util
 import os
 import shutil
 import subprocess
@@ -94,7 +95,7 @@ def check_tree(p: Path, where: str) -> Path:
 
 
 def check_tools() -> None:
-    """Refuse, naming the fix, when swig, make, a C compiler or the Python headers are missing."""
+    """Refuse, naming the fix, when swig, make, a C compiler, setuptools or the Python headers are missing."""
     if shutil.which("swig") is None:
         raise FirmwareError("firmware: swig not found on PATH: install it (apt-get install swig, brew install swig "
                             "or conda install swig)")
@@ -104,6 +105,10 @@ def check_tools() -> None:
     if shutil.which(cc.split()[0]) is None and shutil.which("cc") is None:
         raise FirmwareError(f"firmware: no C compiler ('{cc.split()[0]}' not found on PATH): install one "
                             "(apt-get install build-essential, or set CC)")
+    if importlib.util.find_spec("setuptools") is None:  # (the firmware's bindings/setup.py imports it)
+        raise FirmwareError(f"firmware: the bindings' setup.py needs setuptools, which {sys.executable} cannot "
+                            "import: install it (pip install setuptools; a venv of Python 3.12+ or one made "
+                            "--without-pip has none)")
     inc = Path(sysconfig.get_paths()["include"]) / "Python.h"
     if not inc.is_file():
         raise FirmwareError(f"firmware: the Python headers are missing ({inc}): install them "
