@@ -8,13 +8,16 @@ it only this checkout runs):
   two results.csv are then compared (every column but wall_time_s: the cells that differ and the
   largest relative difference of a number).
 
+``--expand N`` times the expansion of an N-run sweep (N random draws of the paper's scenario): what
+a sweep's parent does before its first flight, building and checking every run's config.
+
 ``--profile`` runs the Monte Carlo once more under py-spy (``pip install py-spy``; every process of
 the command, 100 samples/s; with ``--old``, each side's) and prints the share of its CPU samples
 (threads waiting in a poll or a lock left out) inside the compiled closed loop: MuJoCo's
 ``mj_step``, which calls the controllers, the plant's loads and the log rows natively, against the
 rest (imports, building the models, the metrics, the parent's bookkeeping).
 
-    python benchmarks/bench_sweep.py [--old ../main/.venv/bin/python] [--rounds 3] [--mc] [--profile]
+    python benchmarks/bench_sweep.py [--old ../main/.venv/bin/python] [--rounds 3] [--mc] [--expand N] [--profile]
 """
 
 from __future__ import annotations
@@ -38,6 +41,23 @@ set:
 repeat_over:
   controller.name: [gftsm_rbf, gftsm]
 """
+DRAWS = """base: paper
+set:
+  sim.duration: 1.0
+random:
+  samples: {n}
+  seed: 1
+  params:
+    disturbance.scale: {{uniform: [0.5, 2.0]}}
+"""
+_EXPAND = """
+import sys, time
+from quad_mj.studies.sweeps import expand, load_sweep
+spec = load_sweep(sys.argv[1])
+t0 = time.perf_counter()
+runs = expand(spec)
+print(time.perf_counter() - t0, len(runs))
+"""
 IDLE = ("wait_pidfd", "select (selectors", "Condition.wait", "_recv_bytes", "poll (", "wait (threading",
         "_wait_for_tstate_lock", "accept (socket")
 
@@ -48,6 +68,12 @@ def sweep(python: str, spec: Path, out: Path, *extra: str) -> float:
     subprocess.run([python, "-m", "quad_mj.apps.cli", "sweep", str(spec), "--out", str(out), "--quiet", *extra],
                    check=True, stdout=subprocess.DEVNULL, cwd=ROOT)
     return time.perf_counter() - t0
+
+
+def expansion(python: str, spec: Path) -> float:
+    """Seconds ``python``'s checkout takes to expand ``spec`` (in one process, imports left out)."""
+    out = subprocess.run([python, "-c", _EXPAND, str(spec)], check=True, capture_output=True, text=True, cwd=ROOT)
+    return float(out.stdout.split()[0])
 
 
 def compare(a: Path, b: Path) -> tuple[int, int, float]:
@@ -150,13 +176,17 @@ def main() -> None:
     ap.add_argument("--old", metavar="PYTHON", help="the Python of another checkout's venv, run side by side")
     ap.add_argument("--rounds", type=int, default=3)
     ap.add_argument("--mc", action="store_true", help="also the 200-run Monte Carlo (--batch 8)")
+    ap.add_argument("--expand", type=int, metavar="N", help="also the expansion of an N-run sweep")
     ap.add_argument("--profile", action="store_true", help="profile the Monte Carlo with py-spy")
     args = ap.parse_args()
     tmp = Path(tempfile.mkdtemp(prefix="bench_sweep_"))
     two = tmp / "two.yaml"
     two.write_text(TWO, encoding="utf-8")
+    draws = tmp / "draws.yaml"
+    draws.write_text(DRAWS.format(n=args.expand or 1), encoding="utf-8")
     sides = [("old", args.old), ("new", sys.executable)] if args.old else [("new", sys.executable)]
-    times: dict[str, dict[str, list[float]]] = {"two-run sweep, 1 s flights": {}, "Monte Carlo, 200 runs": {}}
+    times: dict[str, dict[str, list[float]]] = {"two-run sweep, 1 s flights": {}, "Monte Carlo, 200 runs": {},
+                                                f"expanding {args.expand or 0:,} runs": {}}
     try:
         for r in range(args.rounds):
             for name, py in sides:
@@ -164,10 +194,16 @@ def main() -> None:
                 if args.mc:
                     t = sweep(py, MC, tmp / f"mc_{name}_{r}", "--batch", "8")
                     times["Monte Carlo, 200 runs"].setdefault(name, []).append(t)
+                if args.expand:
+                    times[f"expanding {args.expand:,} runs"].setdefault(name, []).append(expansion(py, draws))
         print("wall s per round" + (" (old, new)" if args.old else ""))
         for what, by in times.items():
             for name, ts in by.items():
                 print(f"  {what:28s} {name}: " + ", ".join(f"{t:.2f}" for t in ts))
+            if "old" in by and "new" in by:
+                ratios = sorted(n / o for o, n in zip(by["old"], by["new"]))
+                print(f"  {what:28s} new / old: " + ", ".join(f"{x:.2f}" for x in ratios)
+                      + f" (median {ratios[len(ratios) // 2]:.2f})")
         if args.mc and args.old:
             for r in range(args.rounds):
                 cells, differ, worst = compare(tmp / f"mc_old_{r}" / "results.csv", tmp / f"mc_new_{r}" / "results.csv")

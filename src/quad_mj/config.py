@@ -523,15 +523,26 @@ def load_config(path: str | Path | None = None, overrides: list[str] | list[tupl
         raise
     if not pairs:
         return cfg
+    return with_overrides(data, pairs, origin)  # type: ignore[arg-type]
+
+
+def with_overrides(data: dict[str, Any], pairs: list[tuple[str, Any]], origin: str = "--set") -> Config:
+    """The Config of config data ``data`` that :func:`load_config` has accepted alone, with the
+    override ``pairs`` (key, value) applied: :func:`load_config`'s second half, for a caller that
+    builds many configs from one checked base (a sweep's runs: half the time of each).
+
+    Raises:
+      ConfigError: an override is refused, prefixed with ``origin``.
+    """
     data = plain_copy(data, "config")
-    for k, v in pairs:  # type: ignore[misc]
+    for k, v in pairs:
         set_dotted(data, k, v, origin)
     try:
         cfg = from_dict(Config, data, "")
-        if any(k == "events" or k.startswith("events.mass_drop") for k, _ in pairs):  # type: ignore[misc]
+        if any(k == "events" or k.startswith("events.mass_drop") for k, _ in pairs):
             cfg.check_events()
         return cfg
-    except ConfigError as e:  # the file was fine: an override is to blame
+    except ConfigError as e:  # the base was fine: an override is to blame
         raise ConfigError(f"{origin}: {e}") from None
 
 

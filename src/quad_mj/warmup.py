@@ -136,8 +136,6 @@ def sweep_notice(runs: Sequence[Any]) -> str | None:
     """The first-run line of a sweep whose workers will compile (None when every step its runs need
     is cached): the runs' distinct (controller, effects) combinations, each checked in the cache
     folder's index without compiling. ``runs``: :class:`quad_mj.studies.sweeps.RunSpec` s."""
-    import json
-
     from quad_mj.config import load_config
     from quad_mj.jit import JIT
 
@@ -145,11 +143,10 @@ def sweep_notice(runs: Sequence[Any]) -> str | None:
         return None
     seen: dict[str, Any] = {}
     for r in runs:
-        c = r.config
-        key = json.dumps([c.get("controller", {}).get("name"), c.get("controller", {}).get("module"),
-                          c.get("drag"), c.get("sensors"), c.get("wind")], sort_keys=True, default=str)
+        c = r.load()  # (its Config, read: each run's config as data would take 0.45 ms a run)
+        key = repr((c.controller.name, c.controller.module, c.drag, c.sensors, c.wind))
         if key not in seen:
-            seen[key] = load_config(data=c)
+            seen[key] = load_config(data=r.config)  # (a copy: the run's own Config flies in a worker)
     todo, secs = [], 0.0
     for cfg in seen.values():
         try:

@@ -2,13 +2,12 @@
 
 from __future__ import annotations
 
-from types import SimpleNamespace
-
 from quad_mj.studies.executors import SMALL_SWEEP_STEPS, local_workers, make_executor
+from quad_mj.studies.spec import RunSpec
 
 
-def _runs(n: int, duration: float, hz: float = 1000.0) -> list[SimpleNamespace]:
-    return [SimpleNamespace(config={"sim": {"duration": duration, "physics_hz": hz}}) for _ in range(n)]
+def _runs(n: int, duration: float, hz: float = 1000.0) -> list[RunSpec]:
+    return [RunSpec(f"r{i}", i, None, {}, [], {"sim": {"duration": duration, "physics_hz": hz}}) for i in range(n)]
 
 
 def test_a_small_sweep_without_workers_flies_in_this_process() -> None:

@@ -335,10 +335,7 @@ def local_workers(runs: Sequence[Any] | None, workers: int | None) -> int | None
     process) for a sweep under :data:`SMALL_SWEEP_STEPS` physics steps, else None (one per CPU)."""
     if workers is not None or runs is None:
         return workers
-    steps = 0.0
-    for r in runs:
-        sim = r.config.get("sim", {})
-        steps += float(sim.get("duration", 0.0)) * float(sim.get("physics_hz", 0.0))
+    steps = sum(r.physics_steps() for r in runs)
     return 1 if steps < SMALL_SWEEP_STEPS else None
 
 

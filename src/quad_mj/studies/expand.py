@@ -88,7 +88,7 @@ def expand(spec: SweepSpec) -> list[RunSpec]:
       ConfigError: the first run whose config is invalid, naming the sweep file, the
         section and the key.
     """
-    from quad_mj.config import load_config
+    from quad_mj.config import load_config, with_overrides
     from quad_mj.paths import absolute_config
 
     check_size(spec)  # (also for a spec built or changed in Python): before any list is made
@@ -115,13 +115,12 @@ def expand(spec: SweepSpec) -> list[RunSpec]:
                     if rid in seen:
                         continue
                     seen.add(rid)
-                    try:
-                        cfg = load_config(data=base, overrides=overrides)
+                    try:  # (the first run checks the base alone too: every later run shares it)
+                        cfg = with_overrides(base, overrides) if runs else load_config(data=base, overrides=overrides)
                     except ConfigError as e:
                         raise _blame(spec, e, overrides, c) from None
                     varied = {} if c is None else {"case": c}
                     varied.update((k, v) for k, v in overrides if k not in spec.set)
-                    data = absolute_config(cfg).to_dict()
-                    runs.append(RunSpec(rid, len(runs), i, varied, overrides, data, cfg=cfg))
+                    runs.append(RunSpec(rid, len(runs), i, varied, overrides, None, cfg=absolute_config(cfg)))
     return runs
 

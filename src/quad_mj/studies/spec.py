@@ -12,7 +12,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from quad_mj.cfgbase import closest, plain_copy
-from quad_mj.errors import ConfigError
+from quad_mj.errors import ConfigError, QuadMjError
 
 if TYPE_CHECKING:
     pass
@@ -156,8 +156,9 @@ class RunSpec:
     """Varied key -> value of this run."""
     overrides: list[tuple[str, Any]]
     """Every override applied to the base config, in order."""
-    config: dict[str, Any]
-    """The resolved config (``Config.to_dict()``)."""
+    config_data: dict[str, Any] | None
+    """The resolved config (``Config.to_dict()``), or None: made from :attr:`cfg` when first read
+    (:attr:`config`; a sweep's expansion leaves it to the runs that need it: a fifth of its time)."""
     log_dir: str | None = None
     """Write log.npz, metrics.json, config.yaml here (in the worker)."""
     log_csv: bool = False
@@ -168,6 +169,22 @@ class RunSpec:
     """The :class:`~quad_mj.config.Config` of ``config`` as the expansion loaded and checked it (its paths
     made absolute too), sent along so that neither the parent nor a worker loads it again; None: load
     ``config``."""
+
+    @property
+    def config(self) -> dict[str, Any]:
+        """The resolved config as plain data (``Config.to_dict()`` of :attr:`cfg`, made once)."""
+        if self.config_data is None:
+            if self.cfg is None:
+                raise QuadMjError(f"run {self.run_id}: neither its config's data nor its Config")
+            self.config_data = self.cfg.to_dict()
+        return self.config_data
+
+    def physics_steps(self) -> float:
+        """Physics steps this run flies (sim.duration x sim.physics_hz), read without making :attr:`config`."""
+        if self.cfg is not None:
+            return float(self.cfg.sim.duration) * float(self.cfg.sim.physics_hz)
+        sim = self.config.get("sim", {})
+        return float(sim.get("duration", 0.0)) * float(sim.get("physics_hz", 0.0))
 
     def load(self) -> Any:
         """This run's Config: :attr:`cfg`, or ``config`` loaded."""
