@@ -101,6 +101,11 @@ def _plots(folder: Path) -> list[Path]:
     return paths
 
 
+EXPAND_NOTICE_RUNS = 2000
+"""Runs from which ``quad-mj sweep`` says, before it expands the sweep, that it builds their configs
+(1.3 s or more on this project's machines)."""
+
+
 def cmd_sweep(args: argparse.Namespace) -> int:
     """``quad-mj sweep``."""
     from quad_mj.studies.execute import check_csv
@@ -122,6 +127,9 @@ def cmd_sweep(args: argparse.Namespace) -> int:
     from quad_mj.apps.common import gate_spec
 
     gs = gate_spec(args, _sweep_checks(spec), aggregates=True)
+    if spec.n_combinations >= EXPAND_NOTICE_RUNS and not args.quiet:  # (0.6 ms a run here: 60 s for 100,000)
+        print(f"quad-mj: building and checking the configs of {spec.n_combinations:,} runs first",
+              file=sys.stderr, flush=True)
     p = plan(spec, args.out, resume=args.resume, force=args.force)
     if args.plot:
         try:

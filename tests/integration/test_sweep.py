@@ -690,3 +690,65 @@ def test_each_run_carries_the_config_the_expansion_checked_equal_to_its_data_loa
         assert pickle.loads(pickle.dumps(r)).load() == r.cfg
     bare = spec_mod.RunSpec(runs[0].run_id, 0, None, {}, [], runs[0].config)
     assert bare.load() == runs[0].cfg  # a spec built by hand loads its dict
+
+
+def test_every_run_is_its_base_with_its_overrides_and_carries_no_copy_of_it_as_data() -> None:
+    """The expansion builds each run's Config from the checked base once (config.with_overrides): the
+    Config load_config builds from the base and the run's overrides; its data is made when first read."""
+    import pickle
+
+    from quad_mj.config import load_config
+    from quad_mj.paths import absolute_config
+    from quad_mj.studies.expand import _base_data
+
+    spec = sw.load_sweep(Path(__file__).resolve().parents[2] / "configs" / "sweeps" / "monte_carlo.yaml")
+    runs = sw.expand(spec)
+    base = _base_data(spec)
+    assert len(runs) == 200
+    for r in runs:
+        assert r.config_data is None  # (nothing read it yet: the workers fly r.cfg)
+        assert r.cfg == absolute_config(load_config(data=base, overrides=r.overrides))
+    sent = pickle.loads(pickle.dumps(runs[1]))
+    assert sent.config_data is None and sent.config == runs[1].cfg.to_dict() == runs[1].config
+
+
+def test_an_override_a_later_run_gets_wrong_names_the_file_and_its_section(tmp_path: Path) -> None:
+    path = write_sweep(tmp_path, {"set": FAST, "grid": {"disturbance.scale": [1.0, 2.0, -1.0]}})
+    with pytest.raises(ConfigError, match=r"sweep\.yaml: grid: disturbance\.scale") as e:
+        sw.expand(sw.load_sweep(path))
+    assert len(str(e.value).splitlines()) == 1
+
+
+def test_a_full_out_folder_is_refused_before_the_sweep_expands(tmp_path: Path,
+                                                               monkeypatch: pytest.MonkeyPatch) -> None:
+    """A 100,000-run sweep takes a minute to expand: a folder it cannot write into is refused first."""
+    from quad_mj.studies import folder
+
+    out = tmp_path / "out"
+    out.mkdir()
+    (out / "notes.txt").write_text("mine\n")
+
+    def expand(spec):  # noqa: ANN001, ANN202
+        raise AssertionError("expanded before the folder was checked")
+
+    monkeypatch.setattr(folder, "expand", expand)
+    with pytest.raises(QuadMjError, match=r"folder exists and is not empty \(use --resume"):
+        sw.plan(sw.load_sweep(write_sweep(tmp_path, {"set": FAST, "grid": {"disturbance.scale": [1.0]}})), out)
+    assert sorted(p.name for p in out.iterdir()) == ["notes.txt"]
+
+
+@pytest.mark.parametrize("samples, quiet, said", [(2000, False, True), (2000, True, False), (1999, False, False)])
+def test_a_large_sweep_says_it_builds_its_configs_before_it_does(tmp_path: Path, capsys: pytest.CaptureFixture[str],
+                                                                 samples: int, quiet: bool, said: bool) -> None:
+    from quad_mj.apps.cli import main
+
+    path = write_sweep(tmp_path, {"set": FAST, "random": {"samples": samples, "seed": 1,
+                                                          "params": {"disturbance.scale": {"uniform": [0.5, 2.0]}}}})
+    out = tmp_path / "out"
+    out.mkdir()
+    (out / "notes.txt").write_text("mine\n")  # (refused before the expansion: the test builds no config)
+    assert main(["sweep", str(path), "--out", str(out), *(["--quiet"] if quiet else [])]) == 2
+    err = capsys.readouterr().err.splitlines()
+    note = f"quad-mj: building and checking the configs of {samples:,} runs first"
+    assert err[:1] == ([note] if said else [err[0]]) and len(err) == (2 if said else 1)
+    assert "folder exists and is not empty" in err[-1]

@@ -97,11 +97,13 @@ def plan(spec: SweepSpec, out: str | Path, *, resume: bool = False, force: bool 
     from quad_mj.analysis.results import check_folder_place
 
     out = Path(out)
-    runs = expand(spec)
     if out.exists() and not out.is_dir():
         raise QuadMjError(f"--out {out}: exists and is not a folder")
+    if not resume and out.is_dir() and any(out.iterdir()):  # (before a long expansion; again under the lock)
+        raise QuadMjError(f"--out {out}: folder exists and is not empty (use --resume to continue a sweep)")
     if not out.exists():
         check_folder_place(out, f"--out {out}")
+    runs = expand(spec)
     lock = _DirLock(out)
     lock.acquire()
     try:
