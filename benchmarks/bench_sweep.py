@@ -15,9 +15,12 @@ a sweep's parent does before its first flight, building and checking every run's
 the command, 100 samples/s; with ``--old``, each side's) and prints the share of its CPU samples
 (threads waiting in a poll or a lock left out) inside the compiled closed loop: MuJoCo's
 ``mj_step``, which calls the controllers, the plant's loads and the log rows natively, against the
-rest (imports, building the models, the metrics, the parent's bookkeeping).
+rest (imports, building the models, the metrics, the parent's bookkeeping). ``--profile-rounds K``
+profiles K times per side, in turns, and prints each share's every round and median: one profile's
+split moves by a few points with the machine's speed.
 
-    python benchmarks/bench_sweep.py [--old ../main/.venv/bin/python] [--rounds 3] [--mc] [--expand N] [--profile]
+    python benchmarks/bench_sweep.py [--old ../main/.venv/bin/python] [--rounds 3] [--mc] [--expand N]
+                                     [--profile [--profile-rounds K]]
 """
 
 from __future__ import annotations
@@ -125,7 +128,7 @@ def _loop_line(python: str = sys.executable) -> str:
     return f"Runner.advance (quad_mj/sim/runner.py:{int(n)})"
 
 
-def profile(out: Path, python: str = sys.executable, name: str = "new") -> None:
+def profile(out: Path, python: str = sys.executable, name: str = "new") -> dict[str, float]:
     """The Monte Carlo under py-spy (``python``'s checkout): the share of CPU samples in the compiled
     closed loop. py-spy samples without stopping the processes (``--nonblocking``): stopped to be
     sampled, the forkserver can miss its parent's exit and outlive the sweep, and py-spy waits for it."""
@@ -133,9 +136,11 @@ def profile(out: Path, python: str = sys.executable, name: str = "new") -> None:
     if not Path(spy).exists():
         raise SystemExit("--profile: py-spy not found (pip install py-spy)")
     raw = out / f"profile_{name}.txt"
+    folder = out / f"mc_prof_{name}"
+    shutil.rmtree(folder, ignore_errors=True)  # (a round before wrote it)
     subprocess.run([spy, "record", "--subprocesses", "--nonblocking", "--rate", "100", "--format", "raw", "-o",
                     str(raw), "--", python, "-m", "quad_mj.apps.cli", "sweep", str(MC), "--out",
-                    str(out / f"mc_prof_{name}"), "--batch", "8", "--quiet"], check=True, stdout=subprocess.DEVNULL,
+                    str(folder), "--batch", "8", "--quiet"], check=True, stdout=subprocess.DEVNULL,
                    stderr=subprocess.DEVNULL, cwd=ROOT)
     loop = _loop_line(python)
     parts: collections.Counter[str] = collections.Counter()
@@ -169,6 +174,21 @@ def profile(out: Path, python: str = sys.executable, name: str = "new") -> None:
         best, rest, room = 100 * in_loop / free, 100 * (total - in_loop) / total, 100 * in_loop / 9 / total
         print(f"  the loop's share if the metrics and the runners' building cost nothing: {best:.1f} %; "
               f"90 % leaves the rest {room:.1f} % of these samples (now {rest:.1f} %)")
+    shares = {k: 100 * v / total for k, v in parts.items()} if total else {}
+    if in_loop and free:
+        shares["(the loop, with the metrics and the building at zero)"] = 100 * in_loop / free
+    return shares
+
+
+def profile_summary(rounds: dict[str, list[dict[str, float]]]) -> None:
+    """Each category's share over the profile rounds, per side: every round's, and the median (the
+    machine's speed moves one profile's split by a few points)."""
+    print(f"\nthe profiles' shares over {max(len(v) for v in rounds.values())} rounds, % (each round's; median):")
+    for name, runs in rounds.items():
+        for k in sorted({k for r in runs for k in r}, key=lambda k: -runs[0].get(k, 0.0)):
+            vals = [r.get(k, 0.0) for r in runs]
+            med = sorted(vals)[len(vals) // 2]
+            print(f"  {name} {k:60s} " + ", ".join(f"{v:4.1f}" for v in vals) + f"; {med:.1f}")
 
 
 def main() -> None:
@@ -178,6 +198,8 @@ def main() -> None:
     ap.add_argument("--mc", action="store_true", help="also the 200-run Monte Carlo (--batch 8)")
     ap.add_argument("--expand", type=int, metavar="N", help="also the expansion of an N-run sweep")
     ap.add_argument("--profile", action="store_true", help="profile the Monte Carlo with py-spy")
+    ap.add_argument("--profile-rounds", type=int, default=1, metavar="K",
+                    help="with --profile: K profiles per side, in turns, and each share's median")
     args = ap.parse_args()
     tmp = Path(tempfile.mkdtemp(prefix="bench_sweep_"))
     two = tmp / "two.yaml"
@@ -210,8 +232,12 @@ def main() -> None:
                 print(f"  results.csv round {r + 1}: {cells} cells, {differ} differ, largest relative difference "
                       f"{worst:.2g} (text cells all equal)")
         if args.profile:
-            for name, py in sides:
-                profile(tmp, py, name)
+            shares: dict[str, list[dict[str, float]]] = {}
+            for _ in range(max(1, args.profile_rounds)):
+                for name, py in sides:
+                    shares.setdefault(name, []).append(profile(tmp, py, name))
+            if args.profile_rounds > 1:
+                profile_summary(shares)
     finally:
         shutil.rmtree(tmp, ignore_errors=True)
 
