@@ -127,7 +127,7 @@ def cmd_sweep(args: argparse.Namespace) -> int:
     from quad_mj.apps.common import gate_spec
 
     gs = gate_spec(args, _sweep_checks(spec), aggregates=True)
-    if spec.n_combinations >= EXPAND_NOTICE_RUNS and not args.quiet:  # (0.6 ms a run here: 60 s for 100,000)
+    if spec.n_combinations >= EXPAND_NOTICE_RUNS and not args.quiet:  # (0.7-0.8 ms a run here: 100,000 take a minute)
         print(f"quad-mj: building and checking the configs of {spec.n_combinations:,} runs first",
               file=sys.stderr, flush=True)
     p = plan(spec, args.out, resume=args.resume, force=args.force)
