@@ -99,8 +99,8 @@ def plan(spec: SweepSpec, out: str | Path, *, resume: bool = False, force: bool 
     out = Path(out)
     if out.exists() and not out.is_dir():
         raise QuadMjError(f"--out {out}: exists and is not a folder")
-    if not resume and out.is_dir() and any(out.iterdir()):  # (before a long expansion; again under the lock)
-        raise QuadMjError(f"--out {out}: folder exists and is not empty (use --resume to continue a sweep)")
+    if not resume:  # (before a long expansion; again under the lock)
+        _refuse_full(out)
     if not out.exists():
         check_folder_place(out, f"--out {out}")
     runs = expand(spec)
@@ -113,6 +113,12 @@ def plan(spec: SweepSpec, out: str | Path, *, resume: bool = False, force: bool 
         raise
 
 
+def _refuse_full(out: Path) -> None:
+    """Refuse an ``--out`` folder that holds anything (a sweep without ``--resume``)."""
+    if out.is_dir() and any(out.iterdir()):
+        raise QuadMjError(f"--out {out}: folder exists and is not empty (use --resume to continue a sweep)")
+
+
 def _plan(spec: SweepSpec, runs: list[RunSpec], out: Path, resume: bool, lock: _DirLock,
           force: bool = False) -> Plan:
     cols = columns(spec)
@@ -120,8 +126,7 @@ def _plan(spec: SweepSpec, runs: list[RunSpec], out: Path, resume: bool, lock: _
     rewrite = False
     results = out / RESULTS_FILE
     if not resume:
-        if out.exists() and any(out.iterdir()):
-            raise QuadMjError(f"--out {out}: folder exists and is not empty (use --resume to continue a sweep)")
+        _refuse_full(out)
     elif out.exists() and any(out.iterdir()):
         for f in (results, out / SPEC_FILE):  # rewritten by execute: a folder there would fail half-way
             if f.exists() and not f.is_file():
