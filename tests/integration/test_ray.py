@@ -57,7 +57,7 @@ def ray_executor() -> Iterator[RayExecutor]:
 
 def test_ray_executor_matches_the_local_executor(tmp_path: Path, ray_executor: RayExecutor) -> None:
     spec = sw.parse_sweep(SPEC)
-    sw.run_sweep(spec, tmp_path / "local", executor=LocalExecutor(1))
+    sw.run_sweep(spec, tmp_path / "local", executor=LocalExecutor(1), save_logs=True)  # (both from whole logs)
     ex = ray_executor
     assert ex.shared_filesystem and ex.workers == 2
     res = sw.execute(sw.plan(spec, tmp_path / "ray"), ex, save_logs=True)

@@ -239,10 +239,10 @@ def test_time_windows_as_slices_give_the_same_metrics_as_masks(monkeypatch: pyte
     log = make_log(e_pos=e, att=att, att_ref=att_ref, thrust=thrust, ctrl_range=(3.5, 5.98))
     fast = compute_metrics(log, mass_drop_time=7.0)
 
-    def masks_only(self: qm._Windows, t: np.ndarray) -> None:
+    def masks_only(self: qm.Windows, t: np.ndarray) -> None:
         self.t, self.sorted = t, False
 
-    monkeypatch.setattr(qm._Windows, "__init__", masks_only)
+    monkeypatch.setattr(qm.Windows, "__init__", masks_only)
     general = compute_metrics(log, mass_drop_time=7.0)
     assert repr(fast) == repr(general)
     assert fast["z_recovery_time"] is not None and fast["att_settle_1deg_roll"] is not None

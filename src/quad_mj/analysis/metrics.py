@@ -16,7 +16,7 @@ from typing import Any, Protocol
 
 import numpy as np
 
-from quad_mj.analysis.results import samples_2d
+from quad_mj.analysis.running import Recovery, Variation, Windows, finite, sum_sq, time_rows
 from quad_mj.analysis.verdict import VerdictCfg, judge, judge_norm, saturated_samples
 
 
@@ -146,150 +146,20 @@ def wrap_angle(a: np.ndarray) -> np.ndarray:
     return np.subtract(np.pi, x, out=x)
 
 
-def _num(x: Any) -> float | None:
-    """A finite Python float, or None."""
-    if x is None:
-        return None
-    v = float(x)
-    return v if math.isfinite(v) else None
-
-
-def _rms(e: np.ndarray) -> float | None:
-    return _num(np.sqrt(np.mean(np.square(e)))) if e.size else None
-
-
-class _Windows:
-    """Index sets ``lo <= t < hi`` of a log's time column: slices when t is non-decreasing
-    (a log always is), boolean masks otherwise. Either selects the same samples in order."""
-
-    def __init__(self, t: np.ndarray) -> None:
-        self.t = t
-        self.sorted = bool(np.all(t[1:] >= t[:-1]))
-
-    def __call__(self, lo: float = -math.inf, hi: float = math.inf) -> slice | np.ndarray:
-        t = self.t
-        if self.sorted:
-            return slice(int(np.searchsorted(t, lo, "left")), int(np.searchsorted(t, hi, "left")))
-        return (t >= lo) & (t < hi)
-
-
-def _time_rows(log: Mapping[str, Any], key: str, n: int) -> np.ndarray | None:
-    """The field ``key`` of ``log`` as C-contiguous float rows (k, n), one per component (a copy):
-    every reduction below runs along a row, contiguous in time (the runner's rows interleave the
-    fields, so a column of them is a strided read of the whole buffer). None if missing or not n long."""
-    a = log.get(key)
-    if not (isinstance(a, np.ndarray) and a.ndim == 2 and a.shape[0] == n and a.dtype == np.float64):
-        a = samples_2d(log, key, n)
-        if a is None:
-            return None
-    return np.ascontiguousarray(a.T)
-
-
-def _sum_sq(rows: np.ndarray) -> np.ndarray:
-    """(k,) the sum of squares along each row of ``rows`` (k, m), pairwise as numpy sums a 1-D array
-    (the squares laid out row by row: a sum along a row of a column-major array is a plain loop)."""
-    return np.sum(np.square(rows, order="C"), axis=1)
-
-
-class _Recovery:
-    """Streaming settling times and peaks of ``|e|`` rows (k, n) over ``lo <= t < hi``, per
-    component and per band of ``bands``, fed in time order.
-
-    A settling time (from ``lo``) is 0 if |e| never leaves the band, None if it is outside at
-    the window's last sample (or the window is empty); the band crossing is interpolated
-    between the last sample out of band and the one after it. Only those two samples are kept
-    (per component and band)."""
-
-    def __init__(self, lo: float, hi: float, bands: tuple[float, ...], k: int) -> None:
-        self.lo, self.hi, self.bands, self.k = lo, hi, bands, k
-        self.n = 0
-        self.peak: Any = None  # (k,) max |e| so far
-        # per band, per component: the last sample out of band (|e|, t) and the one after it (None: not seen yet)
-        self.before: list[list[Any]] = [[None] * k for _ in bands]
-        self.after: list[list[Any]] = [[None] * k for _ in bands]
-
-    def feed(self, win: _Windows, e_abs: np.ndarray) -> None:
-        """The samples of one chunk: ``win`` over its times, ``e_abs`` (k, n) their |e|."""
-        t = win.t
-        if win.sorted and (t[-1] < self.lo or t[0] >= self.hi):  # (a chunk outside the window)
-            return
-        sel = win(self.lo, self.hi)
-        ta, ea = t[sel], e_abs[:, sel]
-        m = len(ta)
-        if not m:
-            return
-        self.n += m
-        top = ea.max(axis=1)
-        self.peak = top if self.peak is None else np.maximum(self.peak, top)  # (NaN stays NaN)
-        rows = range(self.k)
-        for band, before, after in zip(self.bands, self.before, self.after):
-            out = ~(ea < band)  # NaN counts as out of band
-            last = m - 1 - np.argmax(out[:, ::-1], axis=1)  # per component, the last sample out of band
-            any_out = out[rows, last]
-            for j in rows:
-                if any_out[j]:
-                    i = int(last[j])
-                    before[j] = (ea[j, i], ta[i])
-                    after[j] = (ea[j, i + 1], ta[i + 1]) if i + 1 < m else None
-                elif before[j] is not None and after[j] is None:
-                    after[j] = (ea[j, 0], ta[0])
-
-    def result(self, band: int, j: int) -> tuple[float | None, float | None]:
-        """(settling time s from ``lo``, peak |e|) of component ``j`` for band number ``band``."""
-        if not self.n:
-            return None, None
-        peak = _num(self.peak[j])
-        if self.before[band][j] is None:
-            return 0.0, peak
-        if self.after[band][j] is None:
-            return None, peak
-        # linear interpolation of the band crossing between the sample out (e0) and the next (e1)
-        (e0, t0), (e1, t1) = self.before[band][j], self.after[band][j]
-        b = self.bands[band]
-        frac = (e0 - b) / (e0 - e1) if math.isfinite(e0) and e0 > e1 else 1.0
-        t_in = t0 + min(max(frac, 0.0), 1.0) * (t1 - t0)
-        return _num(max(t_in - self.lo, 0.0)), peak
-
-
-class _Variation:
-    """Streaming total variation sum_k |u[k+1] - u[k]| of rows (c, n) fed in time order, summed in
-    sample-major order (u[1, 0] - u[0, 0], u[1, 1] - u[0, 1], ...: the sum of np.diff of an (n, c) log field)."""
-
-    __slots__ = ("total", "last")
-
-    def __init__(self) -> None:
-        self.total: Any = 0.0
-        self.last: np.ndarray | None = None
-
-    def feed(self, u: np.ndarray) -> None:
-        if not u.shape[1]:
-            return
-        if self.last is not None:  # the step across the chunk boundary
-            self.total = self.total + np.abs(u[:, 0] - self.last).sum()
-        if u.shape[1] >= 2:
-            d = np.abs(np.subtract(u[:, 1:], u[:, :-1]))
-            self.total = self.total + (d if d.shape[0] == 1 else np.ascontiguousarray(d.T)).sum()
-        self.last = u[:, -1].copy()
-
-    def result(self, n: int, duration: float) -> float | None:
-        """Divided by ``duration`` (s); None for fewer than 2 samples or no duration."""
-        if self.last is None or n < 2 or duration <= 0.0:
-            return None
-        return _num(self.total / duration)
-
-
 class MetricsReducer:
     """:func:`compute_metrics`, streamed: the one place that defines how a log reduces to metrics.
 
     Feed the log's rows in time order, in chunks of any size (:meth:`feed`: a dict of arrays
     as in a log), then :meth:`result`. Only running sums, extremes, counts, the two samples
     around a band crossing, the last ``steady_window`` seconds of the position error and, for
-    the verdict, each sample's time, error norm and saturation flag are kept, so a sweep
-    reduces each run as it flies without keeping its log. One chunk gives exactly
+    the verdict, each sample's time, error norm and saturation flag are kept. A sweep's runner
+    does the same sample by sample inside its compiled step (:mod:`quad_mj.sim.reduce`) and hands
+    what it accumulated to :meth:`from_sums`, so :meth:`result` is the one place that turns
+    either into metrics. One chunk gives exactly
     :func:`compute_metrics`'s numbers; more chunks change a sum's rounding only (the sums of
     squares and variations are added chunk by chunk), in the last bits.
 
-    Each field is copied once per chunk into rows contiguous in time (:func:`_time_rows`); the sums
+    Each field is copied once per chunk into rows contiguous in time (:func:`time_rows`); the sums
     run along those rows in the order numpy sums a log's (n, k) columns, so the numbers are
     those of the column-wise reductions bit for bit.
 
@@ -319,20 +189,51 @@ class MetricsReducer:
         self.sq_pos: Any = 0.0
         self.max_e: Any = None  # (3,)
         self.tail: list[tuple[np.ndarray, np.ndarray]] = []  # (times, error rows (3, m))
-        self.z_rec = _Recovery(self.td, math.inf, (recovery_band,), 1) if self.td is not None else None
+        self.z_rec = Recovery(self.td, math.inf, (recovery_band,), 1) if self.td is not None else None
         # attitude error
         self.att_sq = np.zeros(3)
         self.n_start = 0
         self.start_sq = np.zeros(3)
         self.start_peak: Any = None
-        self.settle: _Recovery | None = None  # per axis and band, from t[0] to the drop
-        self.settle_drop: _Recovery | None = None  # per axis and band, from the drop
+        self.settle: Recovery | None = None  # per axis and band, from t[0] to the drop
+        self.settle_drop: Recovery | None = None  # per axis and band, from the drop
         self.n_drop = 0
         self.drop_sq = np.zeros(3)
         # actuators
-        self.var = {k: _Variation() for k in ("thrust", "thrust_applied", *(f"wrench{i}" for i in range(4)))}
+        self.var = {k: Variation() for k in ("thrust", "thrust_applied", *(f"wrench{i}" for i in range(4)))}
         self.n_sat = 0
         self.sat_counted = False
+
+    @classmethod
+    def from_sums(cls, sums: Mapping[str, Any], **kwargs: Any) -> MetricsReducer:
+        """A reducer holding what a compiled reduction accumulated over a whole run
+        (:func:`quad_mj.sim.reduce.block_sums`: its keys), ready for :meth:`result`; ``kwargs``: as
+        the constructor's (the same windows and thresholds as the reduction's)."""
+        r = cls(**kwargs)
+        s = sums
+        n = r.n = int(s["n"])
+        if not n:
+            return r
+        r.t_first, r.t_last, r.n_w = s["t_first"], s["t_last"], int(s["n_w"])
+        r.has = dict.fromkeys(("pos+pos_ref", "att+att_ref", "thrust", "thrust_applied", "wrench"), True)
+        r.sq, r.sq_pos, r.max_e = s["sq"], s["sq_pos"], s["max_e"]
+        t, e = s["t"], s["e"]
+        r.tail = [(t, e)]
+        r.judged = {"t": [t], "e": [judge_norm(e)], "sat": [s["sat"]] if r.ctrl_range is not None else []}
+        r.att_sq, r.n_start, r.start_sq, r.start_peak = s["att_sq"], int(s["n_start"]), s["start_sq"], s["start_peak"]
+        r.n_drop, r.drop_sq = int(s["n_drop"]), s["drop_sq"]
+        bands = tuple(math.radians(deg) for _, deg, _ in _ATT_BANDS)
+        r.settle = Recovery(float(r.t_first), r.td if r.td is not None else math.inf, bands, 3)
+        r.settle.load(*s["settle"])
+        if r.td is not None:
+            r.settle_drop = Recovery(r.td, math.inf, bands, 3)
+            r.settle_drop.load(*s["settle_drop"])
+            assert r.z_rec is not None
+            r.z_rec.load(*s["z_rec"])
+        for k, total in s["var"].items():
+            r.var[k].total, r.var[k].last = total, np.zeros(1)
+        r.n_sat, r.sat_counted = int(s["n_sat"]), r.ctrl_range is not None
+        return r
 
     def _present(self, field: Callable[[str], np.ndarray | None], *keys: str) -> list[np.ndarray] | None:
         """The fields ``keys`` as rows (k, n) (``field(key)``), or None if one is missing (decided by
@@ -350,7 +251,7 @@ class MetricsReducer:
         t = np.array(chunk.get("t", np.empty(0)), dtype=float).reshape(-1)  # (a copy: kept for the verdict)
         n = t.shape[0]
         if n:
-            self._feed(t, lambda key: _time_rows(chunk, key, n))
+            self._feed(t, lambda key: time_rows(chunk, key, n))
 
     def feed_rows(self, rows: np.ndarray, cols: Mapping[str, slice]) -> None:
         """The next rows of the log as a runner logs them: ``rows`` (n, n_cols) laid out by ``cols``
@@ -369,13 +270,13 @@ class MetricsReducer:
             self.t_first = t[0]
             hi = self.td if self.td is not None else math.inf
             bands = tuple(math.radians(deg) for _, deg, _ in _ATT_BANDS)
-            self.settle = _Recovery(float(t[0]), hi, bands, 3)
+            self.settle = Recovery(float(t[0]), hi, bands, 3)
             if self.td is not None:
-                self.settle_drop = _Recovery(self.td, math.inf, bands, 3)
+                self.settle_drop = Recovery(self.td, math.inf, bands, 3)
         self.t_last = t[-1]
         self.n += n
         self.judged["t"].append(t)
-        win = _Windows(t)
+        win = Windows(t)
         warm = win(self.warmup)
         n_w = len(t[warm])
         self.n_w += n_w
@@ -414,13 +315,13 @@ class MetricsReducer:
             if self.settle_drop is not None:
                 self.settle_drop.feed(win, abs_e)
             if ea.size:
-                self.att_sq = self.att_sq + _sum_sq(ea)
+                self.att_sq = self.att_sq + sum_sq(ea)
             if n_start:
-                self.start_sq = self.start_sq + _sum_sq(err[:, start])
+                self.start_sq = self.start_sq + sum_sq(err[:, start])
                 top = abs_e[:, start].max(axis=1)
                 self.start_peak = top if self.start_peak is None else np.maximum(self.start_peak, top)
             if n_drop:
-                self.drop_sq = self.drop_sq + _sum_sq(err[:, drop])
+                self.drop_sq = self.drop_sq + sum_sq(err[:, drop])
 
         u = self._present(field, "thrust")
         if u is not None:
@@ -445,22 +346,22 @@ class MetricsReducer:
         out: dict[str, Any] = dict.fromkeys(METRIC_DOCS)
         out["samples"] = n
         out["diverged"] = str(status).startswith("diverged")
-        out["duration"] = _num(self.t_last - self.t_first) if n >= 2 else 0.0
+        out["duration"] = finite(self.t_last - self.t_first) if n >= 2 else 0.0
         duration = out["duration"] or 0.0
 
         def rms(s: Any, count: int) -> float | None:
-            return _num(np.sqrt(s / count)) if count else None
+            return finite(np.sqrt(s / count)) if count else None
 
         if n and self.has.get("pos+pos_ref"):
             for i, a in enumerate(_AXES):
                 out[f"rmse_{a}"] = rms(self.sq[i], self.n_w)
-                out[f"max_err_{a}"] = _num(self.max_e[i]) if self.n_w and self.max_e is not None else None
+                out[f"max_err_{a}"] = finite(self.max_e[i]) if self.n_w and self.max_e is not None else None
             out["rmse_pos"] = rms(self.sq_pos, self.n_w)
             tt = np.concatenate([t for t, _ in self.tail])
             te = np.concatenate([e for _, e in self.tail], axis=1)
-            tail = te[:, _Windows(tt)(self.t_last - self.steady)]
+            tail = te[:, Windows(tt)(self.t_last - self.steady)]
             for i, a in enumerate(_AXES):
-                out[f"steady_err_{a}"] = _num(np.abs(tail[i]).mean())
+                out[f"steady_err_{a}"] = finite(np.abs(tail[i]).mean())
             if self.z_rec is not None:
                 out["z_recovery_time"], out["z_peak_after_drop"] = self.z_rec.result(0, 0)
 
@@ -468,7 +369,7 @@ class MetricsReducer:
             for i, a in enumerate(_ANGLES):
                 out[f"att_rmse_{a}"] = rms(self.att_sq[i], self.n_w)
                 out[f"att_rms_start_{a}"] = rms(self.start_sq[i], self.n_start)
-                out[f"att_peak_start_{a}"] = _num(self.start_peak[i]) if self.start_peak is not None else None
+                out[f"att_peak_start_{a}"] = finite(self.start_peak[i]) if self.start_peak is not None else None
                 for j, (b, _, _) in enumerate(_ATT_BANDS):
                     out[f"att_settle_{b}_{a}"] = self.settle.result(j, i)[0] if self.settle else None
                 if self.settle_drop is not None:
@@ -483,7 +384,7 @@ class MetricsReducer:
         for i, w in enumerate(_WRENCH):
             out[f"chattering_index_wrench_{w}"] = self.var[f"wrench{i}"].result(n, duration)
         if n and self.sat_counted:
-            out["saturation_fraction"] = _num(self.n_sat / n)
+            out["saturation_fraction"] = finite(self.n_sat / n)
         j = self.judged
         t = np.concatenate(j["t"]) if j["t"] else np.empty(0)
         e = np.concatenate(j["e"]) if j["e"] and len(j["e"]) == len(j["t"]) else None

@@ -25,7 +25,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from quad_mj.config import Config
-from quad_mj.errors import ConfigError
+from quad_mj.errors import ConfigError, QuadMjError
 from quad_mj.sim.runner import Runner, group_key
 from quad_mj.vehicle.groups import LanesCoupledError
 
@@ -43,26 +43,31 @@ class BatchSimulation(Runner):
     """
 
     def run_metrics(self, progress: Callable[[float], None] | None = None) -> list[dict[str, Any]]:
-        """Fly every vehicle to the end (a runner made with ``stream=N``), reducing each lane's rows
-        to its metrics after every stretch of N steps (:class:`quad_mj.analysis.metrics.MetricsReducer`):
-        no whole-run log is kept. Returns each lane's metrics, in order (their statuses are the
-        lanes' ``status``); the same numbers as ``compute_metrics`` of the logs but for a sum's last bits."""
+        """Fly every vehicle to the end (a runner made with ``stream=N``), each lane's log rows folded
+        into its metrics by the compiled step as they are written (:mod:`quad_mj.sim.reduce`): no
+        whole-run log is kept, no Python runs per stretch. Returns each lane's metrics, in order
+        (their statuses are the lanes' ``status``); the numbers of
+        :class:`quad_mj.analysis.metrics.MetricsReducer` fed the rows, but for a sum's last bits."""
         from quad_mj.analysis.metrics import MetricsReducer
+        from quad_mj.sim.reduce import block_sums
 
-        reducers = [MetricsReducer(mass_drop_time=lane.cfg.events.mass_drop.drop_time,
-                                   ctrl_range=np.stack([lane.airframe.lo, lane.airframe.hi], axis=1),
-                                   verdict=lane.cfg.verdict)
-                    for lane in self.lanes]
+        if self.stream is None:
+            raise QuadMjError("runner: run_metrics() is for a runner made with stream=...")
         while not self.done:
-            self.advance(self.stream or self.n_steps)
-            for lane, red, rows in zip(self.lanes, reducers, self.drain()):
-                red.feed_rows(rows, lane.cols)
+            self.advance(self.stream)
+            self.drain()
             if progress is not None:
                 progress(self.step_index / self.n_steps)
+        out = []
         for lane in self.lanes:
             if lane.status == "running":
                 lane.status = "completed"
-        return [red.result(lane.status) for lane, red in zip(self.lanes, reducers)]
+            red = MetricsReducer.from_sums(block_sums(self.arena, lane.metrics_at, lane.airframe.nu),
+                                           mass_drop_time=lane.cfg.events.mass_drop.drop_time,
+                                           ctrl_range=np.stack([lane.airframe.lo, lane.airframe.hi], axis=1),
+                                           verdict=lane.cfg.verdict)
+            out.append(red.result(lane.status))
+        return out
 
     def run(self, progress: Callable[[float], None] | None = None, chunk: int = 2000,
             copy: bool = True) -> list[dict[str, Any]]:

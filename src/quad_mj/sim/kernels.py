@@ -123,6 +123,7 @@ LANE = Workspace("lane", [
     Field("effects", doc="the effects block's offset in the arena (quad_mj.sim.effects), -1: no effect on"),
     Field("wind", doc="the chunk's air-velocity rows' offset in X (3 per physics step)"),
     Field("noise", doc="the chunk's sensor normals' offset in X (15 per control tick)"),
+    Field("metrics", doc="the metrics block's offset in the arena (quad_mj.sim.reduce), -1: none"),
 ], dtype=np.int64)
 """One row of the runner's int64 lane table."""
 LN = LANE.index()

@@ -85,6 +85,8 @@ class Lane:
         """A streaming runner's lane: the time of the last row drained, s (None: none yet)."""
         self.drained = False
         """A streaming runner's lane: its last rows were drained (it stopped)."""
+        self.metrics_at = -1
+        """A streaming runner's lane: its metrics block's offset in the arena (:mod:`quad_mj.sim.reduce`)."""
         m = runner.model
         self._mass0 = float(m.body_mass[body])
         self._inertia0 = m.body_inertia[body].copy()

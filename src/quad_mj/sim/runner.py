@@ -47,6 +47,7 @@ from quad_mj.errors import ConfigError, QuadMjError
 from quad_mj.jit import JIT, active_dir
 from quad_mj.sim import arena as arenas
 from quad_mj.sim import kernels as plant
+from quad_mj.sim import reduce
 from quad_mj.sim.callback import _SHARED, control_callback
 from quad_mj.sim.effects import disable_native_fluid, uses_native_fluid
 from quad_mj.sim.kernels import (
@@ -188,12 +189,14 @@ class Runner:
         self.substeps = sc.substeps
         self.dt_control = self.substeps / sc.physics_hz
         self.n_steps = int(round(sc.duration * sc.physics_hz))
-        self.n_log = (self.n_steps // self.substeps) // sc.log_every + 1
+        self.n_log = self.n_samples = (self.n_steps // self.substeps) // sc.log_every + 1
         if stream is not None:  # the most rows one advance(stream) can log: ceil(ceil(stream / sub) / every)
             ticks = -(-stream // self.substeps)
             self.n_log = min(self.n_log, -(-ticks // sc.log_every))
         self.ncols = plant.row_width(self.airframe.nu)
         check_memory(self.n_log, self.ncols, G)
+        if stream is not None:  # the metrics blocks' per-sample arrays (quad_mj.sim.reduce)
+            check_memory(self.n_samples, 5, G)
 
     def _check_plant(self, solo: mujoco.MjModel, cfgs: list[Config]) -> None:
         """Refuse a CoM offset the vehicle cannot hover with, before touching the model; hand the
@@ -217,13 +220,15 @@ class Runner:
         self.lanes = [Lane(self, v, cfg, c, self._body(v)) for v, (cfg, c) in enumerate(zip(cfgs, ctrls))]
 
     def _build_arena(self) -> None:
-        """The arena, per lane [PLANT | controller workspace | log rows | effects], and the lanes
-        table the compiled step reads (offsets, actuators, kinds)."""
+        """The arena, per lane [PLANT | controller workspace | log rows | effects | metrics (a
+        streaming runner's: :mod:`quad_mj.sim.reduce`)], and the lanes table the compiled step reads
+        (offsets, actuators, kinds)."""
         m, af, ncols, G = self.model, self.airframe, self.ncols, len(self.lanes)
         S = plant.plant_layout(af.nu).size
         sizes = [lane.controller.ws.size if lane.compiled else plant.OUT.size for lane in self.lanes]
         esz = [lane.effects.block.size if lane.effects is not None else 0 for lane in self.lanes]
-        total = sum(S + c + self.n_log * ncols + e for c, e in zip(sizes, esz))
+        msz = reduce.metrics_size(af.nu, self.n_samples) if self.stream is not None else 0
+        total = sum(S + c + self.n_log * ncols + e + msz for c, e in zip(sizes, esz))
         self.arena = W = arenas.zeros(total)  # (an earlier runner's, cleared, when it is free)
         self.lanes_table = T = np.zeros((G, LANE.size), dtype=np.int64)
         self._step_mod = step_module(*step_needs(self.lanes))
@@ -231,11 +236,13 @@ class Runner:
         for v, (lane, C) in enumerate(zip(self.lanes, sizes)):
             so, co, lo = o, o + S, o + S + C
             eo = lo + self.n_log * ncols
-            o = eo + esz[v]
+            mo = eo + esz[v]
+            o = mo + msz
             lane._bind(W, so, lo, self.n_log, ncols)
             if lane.effects is not None:
                 lane.effects.bind(W, eo)
             T[v, LN.effects] = eo if lane.effects is not None else -1
+            T[v, LN.metrics] = lane.metrics_at = mo if msz else -1
             c = lane.controller
             if lane.compiled:
                 c.bind(W[co : co + C])  # type: ignore[attr-defined]
@@ -305,6 +312,9 @@ class Runner:
             lane.mj_warnings = 0
             lane.t_last = None
             lane.drained = False
+            if lane.metrics_at >= 0:
+                reduce.init_metrics(self.arena, lane.metrics_at, lane.airframe.nu, self.n_samples,
+                                    lane.cfg.events.mass_drop.drop_time, lane.airframe.lo, lane.airframe.hi)
         T[:, LN.code] = 0
         T[:, LN.div_row] = 0
         self.step_index = 0

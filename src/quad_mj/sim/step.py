@@ -42,6 +42,7 @@ from quad_mj.sim.kernels import (
     read_state,
     step_time,
 )
+from quad_mj.sim.reduce import metrics_row
 from quad_mj.vehicle.mixer import mix_kernel
 
 from quad_mj.sim.effects import effects_loads  # DRAG  # isort: skip
@@ -84,7 +85,8 @@ def lane_sense(tick: bool, t: float, v: int, qpos: np.ndarray, qvel: np.ndarray,
 def lane_act(v: int, li: int, ri: int, ctrl: np.ndarray, afrc: np.ndarray, lanes: np.ndarray, W: np.ndarray,
              X: np.ndarray) -> int:
     """The second half of lane v's control tick, after its controller: check the wrench, mix it
-    into ctrl, log row li (< 0: none) with the chunk's reference row ri. OK or a divergence code."""
+    into ctrl, log row li (< 0: none) with the chunk's reference row ri and fold it into the lane's
+    metrics (a sweep's runner: :mod:`quad_mj.sim.reduce`). OK or a divergence code."""
     out, so, ca, nu = lanes[v, LN.out], lanes[v, LN.plant], lanes[v, LN.act_adr], lanes[v, LN.nu]
     if lanes[v, LN.effects] >= 0:  # the log and the checks see the true state again
         effects_unsense(W, so + PL.state, W, lanes[v, LN.effects])
@@ -93,8 +95,10 @@ def lane_act(v: int, li: int, ri: int, ctrl: np.ndarray, afrc: np.ndarray, lanes
         return NONFINITE_OUTPUT
     W[so + PL.clipped] = 1.0 if mix_kernel(W, so + PL.mixer, nu, ut, tx, ty, tz, ctrl, ca) else 0.0
     if li >= 0:
-        log_row(W, lanes[v, LN.log] + li * lanes[v, LN.ncol], so, X, lanes[v, LN.ref] + ri * REF_W, out, ctrl, afrc,
-                ca, nu)
+        lo = lanes[v, LN.log] + li * lanes[v, LN.ncol]
+        log_row(W, lo, so, X, lanes[v, LN.ref] + ri * REF_W, out, ctrl, afrc, ca, nu)
+        if lanes[v, LN.metrics] >= 0:
+            metrics_row(W, lanes[v, LN.metrics], lo, nu)
     return OK
 
 

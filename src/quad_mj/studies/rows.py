@@ -18,8 +18,8 @@ def _one_line(text: str) -> str:
     return " ".join(str(text).split())
 
 
-#: physics steps a sweep's runner flies between two reductions of its rows (its log buffer holds
-#: the rows of that many steps, not the run's: :meth:`quad_mj.sim.batch.BatchSimulation.run_metrics`)
+#: physics steps a sweep's runner flies per stretch (its log buffer holds the rows of that many steps,
+#: not the run's; the step folds each row into the metrics: :meth:`quad_mj.sim.batch.BatchSimulation.run_metrics`)
 STREAM_STEPS = 5000
 
 
@@ -27,7 +27,7 @@ def _fly(specs: list[RunSpec], cfgs: list[Any], made: list[Any] | None = None
          ) -> tuple[Any, list[dict[str, Any]], list[dict[str, Any] | None]]:
     """Fly ``cfgs`` as one runner: (runner, metrics per run, log per run or None; ``made`` gets the
     runner once built). A run that writes or returns its log keeps it whole; otherwise its rows are
-    reduced as the runner flies (:data:`STREAM_STEPS`)."""
+    reduced in the compiled step as the runner flies (:data:`STREAM_STEPS`)."""
     from quad_mj.analysis.metrics import compute_metrics
     from quad_mj.sim.batch import BatchSimulation
 

@@ -67,9 +67,9 @@ log.csv, metrics.json, config.yaml) per run.
 Every run goes through the same pure function :func:`run_one`, whichever executor
 (:mod:`quad_mj.studies.executors`) runs it, so results do not depend on the executor. A run's rows are
 reduced to its metrics in the worker as it flies (a streaming runner of :data:`STREAM_STEPS`-step
-stretches and :class:`~quad_mj.analysis.metrics.MetricsReducer`): no whole-run log is kept unless
-``save_logs`` asks for one. The metrics are those of ``compute_metrics`` of the whole log but for
-the last bits of a sum (the sums are added stretch by stretch).
+stretches whose compiled step folds each log row into the lane's metrics, :mod:`quad_mj.sim.reduce`):
+no whole-run log is kept unless ``save_logs`` asks for one. The metrics are those of
+``compute_metrics`` of the whole log but for the last bits of a sum (compensated sums, sample by sample).
 """
 
 
