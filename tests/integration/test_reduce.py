@@ -136,3 +136,45 @@ def test_only_a_streaming_runner_carries_metrics_blocks() -> None:
     assert (streaming.lanes_table[:, LN.metrics] >= 0).all()
     with pytest.raises(Exception, match="stream="):
         plain.run_metrics()
+
+
+def test_rows_a_mujoco_warning_left_unfolded_are_folded_after_the_stretch(tmp_path, monkeypatch) -> None:
+    """A MuJoCo warning ends a lone lane from its handler, after which the step holds and folds no
+    more: the rows of that stretch are folded by the runner after it (reduce.fold_rest), and the
+    metrics are still the reducer's."""
+    from conftest import HoldController
+
+    monkeypatch.chdir(tmp_path)  # (MuJoCo would write MUJOCO_LOG.TXT)
+
+    class Poison(HoldController):
+        data = None
+
+        def update(self, t, state, ref) -> None:  # noqa: ANN001
+            super().update(t, state, ref)
+            if t >= 0.75:
+                self.data.qvel[0] = math.nan  # MuJoCo warns at the next step
+
+    cfg = load_config(overrides=["sim.duration=1", "trajectory.kind=hover", "disturbance.enabled=false",
+                                 "events.mass_drop.enabled=false"])
+    probe = BatchSimulation([cfg])
+    ctrl = Poison(probe.airframe, cfg.controller, probe.dt_control)
+    sim = BatchSimulation([cfg], stream=600, controllers=[ctrl])
+    ctrl.data = sim.data
+    reds = MetricsReducer(ctrl_range=np.stack([sim.airframe.lo, sim.airframe.hi], axis=1), verdict=cfg.verdict)
+    drain = sim.drain
+    sim.drain = lambda: [reds.feed_rows(r, sim.lanes[0].cols) or r for r in drain()]  # type: ignore[method-assign]
+    from quad_mj.sim import reduce
+
+    left: list[int] = []  # rows the step left unfolded, per stretch
+    fold_rest = reduce.fold_rest
+
+    def spy(lanes: np.ndarray, W: np.ndarray, clock: np.ndarray) -> None:
+        kept = lanes[0, LN.div_row] if lanes[0, LN.code] else clock[reduce.CK.n_logged]
+        left.append(int(kept - lanes[0, LN.folded]) if lanes[0, LN.folded] >= 0 else 0)
+        fold_rest(lanes, W, clock)
+
+    monkeypatch.setattr(reduce, "fold_rest", spy)
+    got = sim.run_metrics()[0]
+    assert "MuJoCo: Nan, Inf or huge value" in sim.lanes[0].status
+    assert left[0] == 0 and left[-1] == got["samples"] - 600 > 100  # (the step folded the first stretch)
+    _assert_same(reds.result(sim.lanes[0].status), got)

@@ -124,6 +124,7 @@ LANE = Workspace("lane", [
     Field("wind", doc="the chunk's air-velocity rows' offset in X (3 per physics step)"),
     Field("noise", doc="the chunk's sensor normals' offset in X (15 per control tick)"),
     Field("metrics", doc="the metrics block's offset in the arena (quad_mj.sim.reduce), -1: none"),
+    Field("folded", doc="log rows of the buffer folded into the metrics (-1: stopped, all folded)"),
 ], dtype=np.int64)
 """One row of the runner's int64 lane table."""
 LN = LANE.index()
@@ -147,6 +148,7 @@ CLOCK = Workspace("clock", [
     Field("code", doc="0, or the code that stopped every lane (control held)"),
     Field("div_step", doc="the physics step at which the last lane stopped"),
     Field("chunk0", doc="the first physics step of the chunk (row 0 of its inputs)"),
+    Field("fold_at", doc="a streaming runner: the stretch's last physics step (metrics folded), else -1"),
 ], dtype=np.int64)
 """The runner's int64 clock."""
 CK = CLOCK.index()
@@ -340,6 +342,7 @@ def new_clock(substeps: int, log_every: int, n_log: int, calls_per_step: int) ->
     else 1), so that stretches without events can run as one ``mj_step(m, d, nstep)``."""
     c = np.zeros(CLOCK.size, dtype=np.int64)
     c[CK.substeps], c[CK.log_every], c[CK.n_log], c[CK.calls_per_step] = substeps, log_every, n_log, calls_per_step
+    c[CK.fold_at] = -1
     return c
 
 

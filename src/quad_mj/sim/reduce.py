@@ -1,19 +1,20 @@
-"""A lane's metrics reduced in the compiled step, one log row at a time: a sweep keeps no log.
+"""A lane's metrics reduced in the compiled step: a sweep keeps no log and reduces in no Python.
 
-A sweep's runner (``stream=N``) gives each lane a :data:`METRICS` block in its arena. Each time
-the step writes a log row (:func:`quad_mj.sim.kernels.log_row`), :func:`metrics_row` folds it
-into the block: the counts, sums of squares, extremes, band crossings and total variations of
-:class:`quad_mj.analysis.metrics.MetricsReducer`, plus, per sample, the time, the position error
-and the saturation flag (what the verdict and the steady-state error read: 5 float64 a sample).
-:func:`block_sums` reads the block back, and ``MetricsReducer.from_sums`` turns it into the
-metrics of :data:`quad_mj.analysis.metrics.METRIC_DOCS`. So the reduction runs inside
-``mj_step`` with the controllers, with no Python per stretch.
+A sweep's runner (``stream=N``) gives each lane a :data:`METRICS` block in its arena. When its log
+buffer is full, at the stretch's last physics step and when every lane has stopped
+(:func:`fold_due`), the compiled step folds the rows written since (:func:`fold_lanes`,
+:func:`metrics_rows`) into the block: the counts, sums of squares, extremes, band crossings and
+total variations of :class:`quad_mj.analysis.metrics.MetricsReducer`, plus, per sample, the time,
+the position error and the saturation flag (what the verdict and the steady-state error read: 5
+float64 a sample). :func:`block_sums` reads the block back, and ``MetricsReducer.from_sums`` turns
+it into the metrics of :data:`quad_mj.analysis.metrics.METRIC_DOCS`. So the reduction runs inside
+``mj_step``, in one loop over a stretch's rows with its sums in registers.
 
 The same definitions as the reducer's, sample by sample: windows by ``lo <= t < hi``, a NaN
 counts as out of band and makes a peak NaN, angle errors wrapped as
 :func:`quad_mj.analysis.metrics.wrap_angle` wraps them (bit for bit). Every value but a sum is
-the reducer's bit for bit; the sums (of squares, of total variation) are compensated
-(Neumaier's), so they differ from numpy's pairwise sums in the last bits only
+the reducer's bit for bit; the sums (of squares, of total variation: all of non-negative terms)
+are compensated (Kahan's), so they differ from numpy's pairwise sums in the last bits only
 (``tests/integration/test_reduce.py`` bounds the difference).
 """
 
@@ -25,9 +26,11 @@ import numpy as np
 
 from quad_mj.jit import njit
 from quad_mj.logspec import L_ATT, L_ATT_REF, L_POS, L_POS_REF, L_T, L_THRUST, L_WRENCH_NU
+from quad_mj.sim.kernels import CK, LN
 from quad_mj.workspace import Field, Workspace
 
-__all__ = ["METRICS", "MT", "metrics_size", "init_metrics", "metrics_row", "block_sums", "SETTLE_BANDS"]
+__all__ = ["METRICS", "MT", "metrics_size", "init_metrics", "metrics_rows", "fold_lanes", "fold_due", "block_sums",
+           "SETTLE_BANDS"]
 
 SETTLE_BANDS = (math.radians(1.0), math.radians(0.1))
 """rad: the attitude settling bands (the reducer's ``_ATT_BANDS``: 1 deg and 0.1 deg)."""
@@ -66,8 +69,8 @@ METRICS = Workspace("metrics", [
     Field("var", (6, 2), "N, N m", "total variation of thrust, thrust_applied, Ut, tau_x, tau_y, tau_z"),
     Field("n_sat", (1,), "-", "saturated samples"),
     Field("last_w", (4,), "N, N m", "the last sample's wrench"),
-    Field("lo", ("nu",), "command units", "actuator lower limits"),
-    Field("hi", ("nu",), "command units", "actuator upper limits"),
+    Field("lo", ("nu",), "command units", "actuator lower limits + sat_tol (a command at or below: saturated)"),
+    Field("hi", ("nu",), "command units", "actuator upper limits - sat_tol (a command at or above: saturated)"),
     Field("last_u", ("nu",), "N", "the last sample's thrust commands"),
     Field("last_ua", ("nu",), "N", "the last sample's applied thrusts"),
     Field("t", ("cap",), "s", "every sample's time"),
@@ -93,27 +96,29 @@ def init_metrics(W: np.ndarray, mo: int, nu: int, cap: int, td: float | None, lo
     v = METRICS.layout(nu=nu, cap=cap).views(W, mo)
     v.cap[0], v.td[0] = cap, math.nan if td is None else td
     v.warmup[0], v.transient[0], v.band[0], v.sat_tol[0] = warmup, transient, band, sat_tol
-    v.lo[:], v.hi[:] = lo, hi
+    v.lo[:] = np.asarray(lo, dtype=float) + sat_tol  # (the sums saturated_samples compares with)
+    v.hi[:] = np.asarray(hi, dtype=float) - sat_tol
 
 
 @njit(inline=True)
-def _add(W: np.ndarray, o: int, x: float) -> None:
-    """Neumaier's compensated sum: W[o] += x, the rounding error kept in W[o + 1]."""
-    s = W[o]
-    t = s + x
-    if abs(s) >= abs(x):
-        W[o + 1] += (s - t) + x
-    else:
-        W[o + 1] += (x - t) + s
-    W[o] = t
+def _nsum(s: float, c: float, x: float) -> tuple[float, float]:
+    """Kahan's compensated sum of non-negative terms: (s + x, the compensation c, the excess the sums
+    so far hold over the terms' exact sum; the best estimate of the sum is s - c)."""
+    y = x - c
+    t = s + y
+    return t, (t - s) - y
+
+
+@njit(inline=True)
+def _max(p: float, x: float, first: bool) -> float:
+    """max(p, x), a NaN sticking (numpy's max and maximum); ``first``: x."""
+    return x if first or (not math.isnan(p) and (math.isnan(x) or x > p)) else p
 
 
 @njit(inline=True)
 def _peak(W: np.ndarray, o: int, x: float, first: bool) -> None:
-    """W[o] = max(W[o], x), a NaN sticking (numpy's max and maximum); ``first``: W[o] = x."""
-    p = W[o]
-    if first or (not math.isnan(p) and (math.isnan(x) or x > p)):
-        W[o] = x
+    """W[o] = :func:`_max` (W[o], x, first)."""
+    W[o] = _max(W[o], x, first)
 
 
 @njit(inline=True)
@@ -158,17 +163,28 @@ def _wrap(a: float) -> float:
 
 
 @njit(inline=True)
-def metrics_row(W: np.ndarray, mo: int, lo: int, nu: int) -> None:
-    """Fold the log row at ``W[lo:]`` (:data:`quad_mj.logspec.LOG`, nu actuators) into the lane's
-    metrics block at ``W[mo:]``."""
-    t = W[lo + L_T]
-    n = W[mo + MT.n]
-    first = n == 0.0
-    if first:
-        W[mo + MT.t_first] = t
-    W[mo + MT.t_last] = t
-    W[mo + MT.n] = n + 1.0
-    k = int(n)
+def _axis(a: float, warm: bool, start: bool, in_drop: bool, first: bool, s: float, c: float, ss: float, sc: float,
+          pk: float, ds: float, dc: float) -> tuple[float, float, float, float, float, float, float]:
+    """One attitude axis's error ``a`` into its sums of squares over t >= warmup (s, c), the start window
+    (ss, sc; its peak pk, ``first``: its first sample) and the drop window (ds, dc)."""
+    a2 = a * a
+    if warm:
+        s, c = _nsum(s, c, a2)
+    if start:
+        ss, sc = _nsum(ss, sc, a2)
+        pk = _max(pk, abs(a), first)
+    if in_drop:
+        ds, dc = _nsum(ds, dc, a2)
+    return s, c, ss, sc, pk, ds, dc
+
+
+@njit
+def metrics_rows(W: np.ndarray, mo: int, lo0: int, ncol: int, k0: int, k1: int, nu: int) -> None:
+    """Fold the log rows k0..k1-1 of a lane's buffer (row k at ``W[lo0 + k * ncol]``,
+    :data:`quad_mj.logspec.LOG` with nu actuators), in order, into its metrics block at ``W[mo:]``.
+    The running sums, counts and extremes are held in registers over the rows and stored once."""
+    if k1 <= k0:
+        return
     cap = int(W[mo + MT.cap])
     h = mo + _HEAD
     o_lo, o_hi, o_u, o_ua = h, h + nu, h + 2 * nu, h + 3 * nu
@@ -177,74 +193,155 @@ def metrics_row(W: np.ndarray, mo: int, lo: int, nu: int) -> None:
     o_s = o_e + 3 * cap
     td = W[mo + MT.td]
     drop = not math.isnan(td)
-    warm = t >= W[mo + MT.warmup]
-    tr = W[mo + MT.transient]
-    # the position error: sums over t >= warmup, every sample (the verdict, the steady state), z from the drop
-    e0 = W[lo + L_POS] - W[lo + L_POS_REF]
-    e1 = W[lo + L_POS + 1] - W[lo + L_POS_REF + 1]
-    e2 = W[lo + L_POS + 2] - W[lo + L_POS_REF + 2]
-    if k < cap:
-        W[o_t + k] = t
-        W[o_e + k], W[o_e + cap + k], W[o_e + 2 * cap + k] = e0, e1, e2
-    if warm:
-        wfirst = W[mo + MT.n_w] == 0.0
-        W[mo + MT.n_w] += 1.0
-        s0, s1, s2 = e0 * e0, e1 * e1, e2 * e2
-        _add(W, mo + MT.sq, s0)
-        _add(W, mo + MT.sq + 2, s1)
-        _add(W, mo + MT.sq + 4, s2)
-        _add(W, mo + MT.sq_pos, (s0 + s1) + s2)
-        _peak(W, mo + MT.max_e, abs(e0), wfirst)
-        _peak(W, mo + MT.max_e + 1, abs(e1), wfirst)
-        _peak(W, mo + MT.max_e + 2, abs(e2), wfirst)
-    if drop and t >= td:
-        _recover(W, mo + MT.z_rec, 1, 0, abs(e2), t, W[mo + MT.band], 0.0, 1)
-    # the attitude error
-    start = t < W[mo + MT.t_first] + tr
-    sfirst = False
-    in_drop = drop and t >= td and t < td + tr
-    if start:
-        sfirst = W[mo + MT.n_start] == 0.0
-        W[mo + MT.n_start] += 1.0
-    if in_drop:
-        W[mo + MT.n_drop] += 1.0
-    for i in range(3):
-        a = _wrap(W[lo + L_ATT + i] - W[lo + L_ATT_REF + i])
-        a2 = a * a
-        x = abs(a)
+    warmup, tr, band = W[mo + MT.warmup], W[mo + MT.transient], W[mo + MT.band]
+    n = int(W[mo + MT.n])
+    t_first, t_last = W[mo + MT.t_first], W[mo + MT.t_last]
+    n_w, n_start, n_drop, n_sat = W[mo + MT.n_w], W[mo + MT.n_start], W[mo + MT.n_drop], W[mo + MT.n_sat]
+    q = mo + MT.sq
+    x0, xc0, x1, xc1, x2, xc2 = W[q], W[q + 1], W[q + 2], W[q + 3], W[q + 4], W[q + 5]
+    xp, xcp = W[mo + MT.sq_pos], W[mo + MT.sq_pos + 1]
+    m0, m1, m2 = W[mo + MT.max_e], W[mo + MT.max_e + 1], W[mo + MT.max_e + 2]
+    q = mo + MT.att_sq
+    r0, rc0, r1, rc1, r2, rc2 = W[q], W[q + 1], W[q + 2], W[q + 3], W[q + 4], W[q + 5]
+    q = mo + MT.start_sq
+    s0, sc0, s1, sc1, s2, sc2 = W[q], W[q + 1], W[q + 2], W[q + 3], W[q + 4], W[q + 5]
+    p0, p1, p2 = W[mo + MT.start_peak], W[mo + MT.start_peak + 1], W[mo + MT.start_peak + 2]
+    q = mo + MT.drop_sq
+    d0, dc0, d1, dc1, d2, dc2 = W[q], W[q + 1], W[q + 2], W[q + 3], W[q + 4], W[q + 5]
+    q = mo + MT.var
+    vu, vcu, va, vca = W[q], W[q + 1], W[q + 2], W[q + 3]
+    w0, wc0, w1, wc1 = W[q + 4], W[q + 5], W[q + 6], W[q + 7]
+    w2, wc2, w3, wc3 = W[q + 8], W[q + 9], W[q + 10], W[q + 11]
+    band0, band1 = SETTLE_BANDS[0], SETTLE_BANDS[1]
+    for k in range(k0, k1):
+        lo = lo0 + k * ncol
+        t = W[lo + L_T]
+        first = n == 0
+        if first:
+            t_first = t
+        t_last = t
+        # the position error: sums over t >= warmup, every sample (the verdict, the steady state), z from the drop
+        e0 = W[lo + L_POS] - W[lo + L_POS_REF]
+        e1 = W[lo + L_POS + 1] - W[lo + L_POS_REF + 1]
+        e2 = W[lo + L_POS + 2] - W[lo + L_POS_REF + 2]
+        if n < cap:
+            W[o_t + n] = t
+            W[o_e + n], W[o_e + cap + n], W[o_e + 2 * cap + n] = e0, e1, e2
+        warm = t >= warmup
         if warm:
-            _add(W, mo + MT.att_sq + 2 * i, a2)
+            wfirst = n_w == 0.0
+            n_w += 1.0
+            f0, f1, f2 = e0 * e0, e1 * e1, e2 * e2
+            x0, xc0 = _nsum(x0, xc0, f0)
+            x1, xc1 = _nsum(x1, xc1, f1)
+            x2, xc2 = _nsum(x2, xc2, f2)
+            xp, xcp = _nsum(xp, xcp, (f0 + f1) + f2)
+            m0, m1, m2 = _max(m0, abs(e0), wfirst), _max(m1, abs(e1), wfirst), _max(m2, abs(e2), wfirst)
+        if drop and t >= td:
+            _recover(W, mo + MT.z_rec, 1, 0, abs(e2), t, band, 0.0, 1)
+        # the attitude error
+        start = t < t_first + tr
+        sfirst = n_start == 0.0
         if start:
-            _add(W, mo + MT.start_sq + 2 * i, a2)
-            _peak(W, mo + MT.start_peak + i, x, sfirst)
+            n_start += 1.0
+        in_drop = drop and t >= td and t < td + tr
         if in_drop:
-            _add(W, mo + MT.drop_sq + 2 * i, a2)
-        if not drop or t < td:
-            _recover(W, mo + MT.settle, 3, i, x, t, SETTLE_BANDS[0], SETTLE_BANDS[1], 2)
-        else:
-            _recover(W, mo + MT.settle_drop, 3, i, x, t, SETTLE_BANDS[0], SETTLE_BANDS[1], 2)
-    # the actuators: total variations (from the second sample), saturation
-    tol = W[mo + MT.sat_tol]
-    sat = False
-    for j in range(nu):
-        u = W[lo + L_THRUST + j]
-        ua = W[lo + L_THRUST + nu + j]
+            n_drop += 1.0
+        a0 = _wrap(W[lo + L_ATT] - W[lo + L_ATT_REF])
+        a1 = _wrap(W[lo + L_ATT + 1] - W[lo + L_ATT_REF + 1])
+        a2 = _wrap(W[lo + L_ATT + 2] - W[lo + L_ATT_REF + 2])
+        r0, rc0, s0, sc0, p0, d0, dc0 = _axis(a0, warm, start, in_drop, sfirst, r0, rc0, s0, sc0, p0, d0, dc0)
+        r1, rc1, s1, sc1, p1, d1, dc1 = _axis(a1, warm, start, in_drop, sfirst, r1, rc1, s1, sc1, p1, d1, dc1)
+        r2, rc2, s2, sc2, p2, d2, dc2 = _axis(a2, warm, start, in_drop, sfirst, r2, rc2, s2, sc2, p2, d2, dc2)
+        rec = mo + MT.settle if not drop or t < td else mo + MT.settle_drop
+        _recover(W, rec, 3, 0, abs(a0), t, band0, band1, 2)
+        _recover(W, rec, 3, 1, abs(a1), t, band0, band1, 2)
+        _recover(W, rec, 3, 2, abs(a2), t, band0, band1, 2)
+        # the actuators: total variations (from the second sample; the previous row, or the last one
+        # stored for a stretch's first), saturation
+        pu = lo - ncol + L_THRUST if k > k0 else o_u
+        pa = lo - ncol + L_THRUST + nu if k > k0 else o_ua
+        sat = False
+        du, dua = 0.0, 0.0  # this sample's variation, summed over the actuators, then added compensated
+        for j in range(nu):
+            u = W[lo + L_THRUST + j]
+            du += abs(u - W[pu + j])
+            dua += abs(W[lo + L_THRUST + nu + j] - W[pa + j])
+            sat = sat | (u <= W[o_lo + j]) | (u >= W[o_hi + j])
         if not first:
-            _add(W, mo + MT.var, abs(u - W[o_u + j]))
-            _add(W, mo + MT.var + 2, abs(ua - W[o_ua + j]))
-        W[o_u + j], W[o_ua + j] = u, ua
-        if u <= W[o_lo + j] + tol or u >= W[o_hi + j] - tol:
-            sat = True
+            vu, vcu = _nsum(vu, vcu, du)
+            va, vca = _nsum(va, vca, dua)
+        lw = lo + L_THRUST + L_WRENCH_NU * nu
+        if not first:
+            pw = lw - ncol if k > k0 else mo + MT.last_w
+            w0, wc0 = _nsum(w0, wc0, abs(W[lw] - W[pw]))
+            w1, wc1 = _nsum(w1, wc1, abs(W[lw + 1] - W[pw + 1]))
+            w2, wc2 = _nsum(w2, wc2, abs(W[lw + 2] - W[pw + 2]))
+            w3, wc3 = _nsum(w3, wc3, abs(W[lw + 3] - W[pw + 3]))
+        if sat:
+            n_sat += 1.0
+        if n < cap:
+            W[o_s + n] = 1.0 if sat else 0.0
+        n += 1
+    # the last row's actuators, for the next stretch's first variation
+    lo = lo0 + (k1 - 1) * ncol
+    for j in range(nu):
+        W[o_u + j], W[o_ua + j] = W[lo + L_THRUST + j], W[lo + L_THRUST + nu + j]
     lw = lo + L_THRUST + L_WRENCH_NU * nu
     for i in range(4):
-        w = W[lw + i]
-        if not first:
-            _add(W, mo + MT.var + 4 + 2 * i, abs(w - W[mo + MT.last_w + i]))
-        W[mo + MT.last_w + i] = w
-    if sat:
-        W[mo + MT.n_sat] += 1.0
-    if k < cap:
-        W[o_s + k] = 1.0 if sat else 0.0
+        W[mo + MT.last_w + i] = W[lw + i]
+    W[mo + MT.n], W[mo + MT.t_first], W[mo + MT.t_last] = n, t_first, t_last
+    W[mo + MT.n_w], W[mo + MT.n_start], W[mo + MT.n_drop], W[mo + MT.n_sat] = n_w, n_start, n_drop, n_sat
+    q = mo + MT.sq
+    W[q], W[q + 1], W[q + 2], W[q + 3], W[q + 4], W[q + 5] = x0, xc0, x1, xc1, x2, xc2
+    W[mo + MT.sq_pos], W[mo + MT.sq_pos + 1] = xp, xcp
+    W[mo + MT.max_e], W[mo + MT.max_e + 1], W[mo + MT.max_e + 2] = m0, m1, m2
+    q = mo + MT.att_sq
+    W[q], W[q + 1], W[q + 2], W[q + 3], W[q + 4], W[q + 5] = r0, rc0, r1, rc1, r2, rc2
+    q = mo + MT.start_sq
+    W[q], W[q + 1], W[q + 2], W[q + 3], W[q + 4], W[q + 5] = s0, sc0, s1, sc1, s2, sc2
+    W[mo + MT.start_peak], W[mo + MT.start_peak + 1], W[mo + MT.start_peak + 2] = p0, p1, p2
+    q = mo + MT.drop_sq
+    W[q], W[q + 1], W[q + 2], W[q + 3], W[q + 4], W[q + 5] = d0, dc0, d1, dc1, d2, dc2
+    q = mo + MT.var
+    W[q], W[q + 1], W[q + 2], W[q + 3] = vu, vcu, va, vca
+    W[q + 4], W[q + 5], W[q + 6], W[q + 7] = w0, wc0, w1, wc1
+    W[q + 8], W[q + 9], W[q + 10], W[q + 11] = w2, wc2, w3, wc3
+
+
+@njit(inline=True)
+def fold_lanes(lanes: np.ndarray, W: np.ndarray, clock: np.ndarray) -> None:
+    """Fold every lane's log rows not folded yet (``LN.folded`` of the buffer's rows are; -1: the lane
+    stopped and all its rows are folded) into its metrics block: the rows it keeps, the clock's
+    ``n_logged`` while it flies, its ``div_row`` once it stopped."""
+    for v in range(lanes.shape[0]):
+        mo, done = lanes[v, LN.metrics], lanes[v, LN.folded]
+        if mo < 0 or done < 0:
+            continue
+        stopped = lanes[v, LN.code] != 0
+        kept = lanes[v, LN.div_row] if stopped else clock[CK.n_logged]
+        if kept > done:
+            metrics_rows(W, mo, lanes[v, LN.log], lanes[v, LN.ncol], done, kept, lanes[v, LN.nu])
+        lanes[v, LN.folded] = -1 if stopped else kept
+
+
+@njit(inline=True)
+def fold_due(clock: np.ndarray) -> bool:
+    """Fold now (a streaming runner: ``CK.fold_at`` >= 0)? The log buffer is full, every lane has
+    stopped, or this is the stretch's last physics step."""
+    f = clock[CK.fold_at]
+    return f >= 0 and (clock[CK.n_logged] >= clock[CK.n_log] or clock[CK.code] != 0 or clock[CK.step] - 1 == f)
+
+
+def fold_rest(lanes: np.ndarray, W: np.ndarray, clock: np.ndarray) -> None:
+    """:func:`fold_lanes` from Python, after a stretch: the rows the step did not fold (a MuJoCo warning
+    ends a run from its handler, after which the step holds). Nothing to do otherwise (no call compiles)."""
+    for v in range(lanes.shape[0]):
+        done = lanes[v, LN.folded]
+        if lanes[v, LN.metrics] >= 0 and done >= 0:
+            kept = lanes[v, LN.div_row] if lanes[v, LN.code] != 0 else clock[CK.n_logged]
+            if kept > done or lanes[v, LN.code] != 0:  # (the table's row, as a table of one lane)
+                getattr(fold_lanes, "py_func", fold_lanes)(lanes[v : v + 1], W, clock)
 
 
 _Pairs = list[list[tuple | None]]
@@ -266,8 +363,8 @@ def block_sums(W: np.ndarray, mo: int, nu: int) -> dict:
     n = int(v.n[0])
     m = min(n, cap)
 
-    def total(a: np.ndarray) -> np.ndarray:  # a compensated sum's value
-        return a[..., 0] + a[..., 1]
+    def total(a: np.ndarray) -> np.ndarray:  # a compensated sum's value (:func:`_nsum`)
+        return a[..., 0] - a[..., 1]
 
     return {
         "n": n, "t_first": float(v.t_first[0]), "t_last": float(v.t_last[0]), "n_w": int(v.n_w[0]),

@@ -105,7 +105,6 @@ def step_needs(lanes: Sequence[Lane]) -> tuple[list[Any], bool, bool]:
     return kernels, any(e.drag_on for e in fx), any(e.sensing for e in fx)
 
 
-
 class Runner:
     """1..G lanes stepped together by MuJoCo (see the module docstring).
 
@@ -195,8 +194,7 @@ class Runner:
             self.n_log = min(self.n_log, -(-ticks // sc.log_every))
         self.ncols = plant.row_width(self.airframe.nu)
         check_memory(self.n_log, self.ncols, G)
-        if stream is not None:  # the metrics blocks' per-sample arrays (quad_mj.sim.reduce)
-            check_memory(self.n_samples, 5, G)
+        check_memory(self.n_samples, 5 if stream is not None else 0, G)  # (the metrics blocks' per-sample arrays)
 
     def _check_plant(self, solo: mujoco.MjModel, cfgs: list[Config]) -> None:
         """Refuse a CoM offset the vehicle cannot hover with, before touching the model; hand the
@@ -317,6 +315,7 @@ class Runner:
                                     lane.cfg.events.mass_drop.drop_time, lane.airframe.lo, lane.airframe.hi)
         T[:, LN.code] = 0
         T[:, LN.div_row] = 0
+        T[:, LN.folded] = 0
         self.step_index = 0
         plant.reset_clock(self.clock)
         # (the logs are not cleared: rows past n_logged are never read, and are written before they are)
@@ -344,6 +343,7 @@ class Runner:
             lane.drained = lane.code != 0  # a lane that diverged logs no more rows
             out.append(rows)
         self.clock[plant.CK.n_logged] = 0
+        np.minimum(self.lanes_table[:, LN.folded], 0, out=self.lanes_table[:, LN.folded])  # (-1: done; else 0)
         return out
 
     @property
@@ -534,6 +534,7 @@ class Runner:
         if self.before_stretch is not None:
             self.before_stretch(self)
         clock = self.clock
+        clock[plant.CK.fold_at] = end - 1 if self.stream is not None else -1  # (the metrics folded then)
         reg = None
         if not self.install_callback:
             installed: Any = contextlib.nullcontext()
@@ -577,6 +578,8 @@ class Runner:
         if clock[plant.CK.code] != 0:  # no lane flies any more: the run ends at that step
             k = int(clock[plant.CK.div_step]) + 1
         self.step_index = k
+        if self.stream is not None:  # rows the step could not fold (a MuJoCo warning stopped it): here
+            reduce.fold_rest(self.lanes_table, self.arena, clock)
         for lane in self.lanes:
             lane.sync()
             if lane.status != "running":
@@ -591,8 +594,6 @@ class Runner:
 
 
 def native_callback(step: Any) -> Any:
-    """:func:`quad_mj.sim.native.native_callback`, imported on first use (the native module loads
-    numba's C-callback machinery)."""
+    """:func:`quad_mj.sim.native.native_callback`, imported on first use (it loads numba's C-callback machinery)."""
     from quad_mj.sim.native import native_callback as build
-
     return build(step)

@@ -42,7 +42,7 @@ from quad_mj.sim.kernels import (
     read_state,
     step_time,
 )
-from quad_mj.sim.reduce import metrics_row
+from quad_mj.sim.reduce import fold_due, fold_lanes
 from quad_mj.vehicle.mixer import mix_kernel
 
 from quad_mj.sim.effects import effects_loads  # DRAG  # isort: skip
@@ -85,8 +85,7 @@ def lane_sense(tick: bool, t: float, v: int, qpos: np.ndarray, qvel: np.ndarray,
 def lane_act(v: int, li: int, ri: int, ctrl: np.ndarray, afrc: np.ndarray, lanes: np.ndarray, W: np.ndarray,
              X: np.ndarray) -> int:
     """The second half of lane v's control tick, after its controller: check the wrench, mix it
-    into ctrl, log row li (< 0: none) with the chunk's reference row ri and fold it into the lane's
-    metrics (a sweep's runner: :mod:`quad_mj.sim.reduce`). OK or a divergence code."""
+    into ctrl, log row li (< 0: none) with the chunk's reference row ri. OK or a divergence code."""
     out, so, ca, nu = lanes[v, LN.out], lanes[v, LN.plant], lanes[v, LN.act_adr], lanes[v, LN.nu]
     if lanes[v, LN.effects] >= 0:  # the log and the checks see the true state again
         effects_unsense(W, so + PL.state, W, lanes[v, LN.effects])
@@ -95,10 +94,8 @@ def lane_act(v: int, li: int, ri: int, ctrl: np.ndarray, afrc: np.ndarray, lanes
         return NONFINITE_OUTPUT
     W[so + PL.clipped] = 1.0 if mix_kernel(W, so + PL.mixer, nu, ut, tx, ty, tz, ctrl, ca) else 0.0
     if li >= 0:
-        lo = lanes[v, LN.log] + li * lanes[v, LN.ncol]
-        log_row(W, lo, so, X, lanes[v, LN.ref] + ri * REF_W, out, ctrl, afrc, ca, nu)
-        if lanes[v, LN.metrics] >= 0:
-            metrics_row(W, lanes[v, LN.metrics], lo, nu)
+        log_row(W, lanes[v, LN.log] + li * lanes[v, LN.ncol], so, X, lanes[v, LN.ref] + ri * REF_W, out, ctrl, afrc,
+                ca, nu)
     return OK
 
 
@@ -106,8 +103,9 @@ def lane_act(v: int, li: int, ri: int, ctrl: np.ndarray, afrc: np.ndarray, lanes
 def step_begin(qpos: np.ndarray, qvel: np.ndarray, xmat: np.ndarray, xfrc: np.ndarray, ctrl: np.ndarray,
                afrc: np.ndarray, lanes: np.ndarray, W: np.ndarray, X: np.ndarray, clock: np.ndarray, dt: float) -> int:
     """Claim the call (:func:`quad_mj.sim.kernels.claim_tick`), then for every flying lane: loads; on
-    a control tick the state and, for compiled controllers (kind >= 0), the controller's tick.
-    Returns the claim (NOT_PENDING, NO_TICK or the tick's log row)."""
+    a control tick the state and, for compiled controllers (kind >= 0), the controller's tick; a
+    streaming runner's last step of a stretch without a tick folds the metrics. Returns the claim
+    (NOT_PENDING, NO_TICK or the tick's log row)."""
     t = step_time(clock, dt)
     li = claim_tick(clock)
     if li == NOT_PENDING:
@@ -123,6 +121,8 @@ def step_begin(qpos: np.ndarray, qvel: np.ndarray, xmat: np.ndarray, xfrc: np.nd
         elif tick and lanes[v, LN.kind] >= 0:
             controller_tick(lanes[v, LN.kind], W, lanes[v, LN.plant] + PL.state, X, lanes[v, LN.ref] + ri * REF_W, W,
                             lanes[v, LN.ctrl])
+    if not tick and fold_due(clock):  # (a tick's rows are folded by step_end)
+        fold_lanes(lanes, W, clock)
     return li
 
 
@@ -130,7 +130,8 @@ def step_begin(qpos: np.ndarray, qvel: np.ndarray, xmat: np.ndarray, xfrc: np.nd
 def step_end(li: int, qpos: np.ndarray, qvel: np.ndarray, ctrl: np.ndarray, afrc: np.ndarray, lanes: np.ndarray,
              W: np.ndarray, X: np.ndarray, clock: np.ndarray, dt: float) -> None:
     """After a control tick's controllers: every flying lane's output check, mix and log row li;
-    then the clock (:func:`quad_mj.sim.kernels.end_tick`)."""
+    then the clock (:func:`quad_mj.sim.kernels.end_tick`) and, when due, the metrics folded
+    (:func:`quad_mj.sim.reduce.fold_due`)."""
     if li == NOT_PENDING or li == NO_TICK:
         return
     t = (clock[CK.step] - 1) * dt
@@ -148,6 +149,8 @@ def step_end(li: int, qpos: np.ndarray, qvel: np.ndarray, ctrl: np.ndarray, afrc
         else:
             alive += 1
     end_tick(clock, li, alive, last)
+    if fold_due(clock):  # a sweep's runner: the rows into each lane's metrics (quad_mj.sim.reduce)
+        fold_lanes(lanes, W, clock)
 
 
 @njit
