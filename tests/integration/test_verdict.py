@@ -83,6 +83,42 @@ def test_saturation_below_the_bound_in_every_window_is_tracked():
     assert v.level == "lost" and 2.0 < v.since <= 3.0
 
 
+def _every_window(t: np.ndarray, sat: np.ndarray, hold: float, bound: float) -> tuple[int, float] | None:
+    """The definition of the first saturated window, every window searched (what _first_saturated does
+    over the windows that hold a saturated sample only)."""
+    t_end = t[-1] + (t[-1] - t[-2] if len(t) > 1 else 0.0)
+    c = np.concatenate([[0], np.cumsum(sat, dtype=np.int64)])
+    j = np.searchsorted(t, t + hold - 1e-9, "left")
+    for k in range(len(t)):
+        if t[k] + hold <= t_end + 1e-9:
+            frac = (c[j[k]] - c[k]) / max(j[k] - k, 1)
+            if frac > bound:
+                return k, float(frac)
+    return None
+
+
+def test_the_first_saturated_window_is_the_one_a_scan_of_every_window_finds():
+    """Random logs (regular and irregular times, repeated times, sparse to dense saturation, holds
+    from below a sample to beyond the log): the same window and share as a scan of every window."""
+    from quad_mj.analysis.verdict import _first_saturated
+
+    rng = np.random.default_rng(7)
+    for case in range(400):
+        n = int(rng.integers(2, 400))
+        dt = rng.uniform(0.0005, 0.02, n) if case % 2 else np.full(n, 0.001)
+        if case % 7 == 0:
+            dt[rng.random(n) < 0.2] = 0.0  # repeated times
+        t = np.cumsum(dt) - dt[0]
+        density = rng.choice([0.002, 0.05, 0.5, 0.95])
+        sat = rng.random(n) < density
+        if case % 5 == 0:  # a saturated stretch
+            a = int(rng.integers(0, n))
+            sat[a : a + int(rng.integers(1, n))] = True
+        hold = float(rng.choice([1e-10, 0.0005, 0.01, 0.1, 0.5, 5.0]))
+        bound = float(rng.choice([0.1, 0.5, 0.9, 0.99]))
+        assert _first_saturated(t, sat, hold, bound) == _every_window(t, sat, hold, bound), (case, n, hold, bound)
+
+
 def test_both_causes_at_once_are_both_named():
     v = judge_log(_log(T, np.full_like(T, 2.0), sat=np.ones_like(T, dtype=bool)))
     assert "|e| > 0.5 m for 1 s and actuators at a limit 100 %" in v.text

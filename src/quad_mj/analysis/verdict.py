@@ -122,9 +122,16 @@ def _first_saturated(t: np.ndarray, sat: np.ndarray, hold: float, bound: float) 
         return int(np.argmax(sat)), 1.0
     c = np.concatenate([[0], np.cumsum(sat, dtype=np.int64)])
     t_end = _ends(t)[-1]
-    k = np.arange(n)
-    j = np.searchsorted(t, t + hold - 1e-9, "left")
-    whole = t + hold <= t_end + 1e-9
+    u = t + hold - 1e-9  # window k is samples [k, j_k), j_k = searchsorted(t, u[k])
+    # only a window holding a saturated sample can exceed the bound (> 0): sample s is in windows
+    # k <= s with u[k] > t[s], an interval of k; the windows searched are the union of those intervals
+    s = np.flatnonzero(sat)
+    first = np.searchsorted(u, t[s], "right")
+    s, first = s[first <= s], first[first <= s]  # (a window shorter than a sample holds none)
+    edges = np.bincount(first, minlength=n + 1) - np.bincount(s + 1, minlength=n + 1)
+    k = np.flatnonzero(np.cumsum(edges[:n]) > 0)
+    j = np.searchsorted(t, u[k], "left")
+    whole = t[k] + hold <= t_end + 1e-9
     k, j = k[whole], j[whole]
     frac = (c[j] - c[k]) / np.maximum(j - k, 1)
     hit = np.flatnonzero(frac > bound)
