@@ -648,17 +648,19 @@ def test_a_small_sweep_flying_here_announces_a_first_compile_once(tmp_path: Path
 
 
 _SMALL = """
-import sys
+import os, sys
 from multiprocessing import forkserver
 from quad_mj.apps.cli import main
 code = main(["sweep", sys.argv[1], "--out", sys.argv[2], "--quiet"] + sys.argv[3:])
-print(code, forkserver._forkserver._forkserver_pid is not None)
+children = os.times().children_user + os.times().children_system > 0  # (forked workers, ended and reaped)
+print(code, forkserver._forkserver._forkserver_pid is not None or children)
 """
 
 
 @pytest.mark.parametrize(("extra", "started"), [([], False), (["--workers", "2"], True)])
 def test_a_small_sweep_flying_here_starts_no_worker_process(tmp_path: Path, extra: list[str], started: bool) -> None:
-    """Without --workers a small sweep flies in this process: no forkserver (0.8 s of a two-run sweep)."""
+    """Without --workers a small sweep flies in this process: no worker process (a forkserver: 0.8 s of
+    a two-run sweep)."""
     import subprocess
 
     spec = tmp_path / "two.yaml"

@@ -240,14 +240,27 @@ def _alive(pid: int) -> bool:
     return stat.rsplit(")", 1)[1].split()[0] != "Z"
 
 
+#: the sweep command run from a process with another thread: its workers then come from a forkserver
+_THREADED = """
+import sys, threading, time
+threading.Thread(target=time.sleep, args=(3600,), daemon=True).start()
+from quad_mj.apps.cli import main
+sys.exit(main(sys.argv[1:]))
+"""
+
+
 @pytest.mark.slow
 @pytest.mark.skipif(not sys.platform.startswith("linux"), reason="reads /proc")
-@pytest.mark.parametrize("sig", [signal.SIGKILL, signal.SIGTERM], ids=["SIGKILL", "SIGTERM"])
-def test_a_killed_sweep_leaves_no_process(tmp_path, sig):
-    """Kill the sweep's main process while its two workers fly: the workers, the forkserver and
-    the resource tracker all end, and a caller's communicate() returns (nothing holds the pipes)."""
+@pytest.mark.parametrize(("sig", "start"), [(signal.SIGKILL, "fork"), (signal.SIGTERM, "fork"),
+                                            (signal.SIGKILL, "forkserver")],
+                         ids=["SIGKILL", "SIGTERM", "SIGKILL-forkserver"])
+def test_a_killed_sweep_leaves_no_process(tmp_path, sig, start):
+    """Kill the sweep's main process while its two workers fly: the workers (forked from it, or from
+    a forkserver when the process runs another thread), the forkserver and the resource tracker all
+    end, and a caller's communicate() returns (nothing holds the pipes)."""
     _sweep_file(tmp_path / "s.yaml", duration=20.0, scales=tuple(0.5 + 0.05 * i for i in range(40)))
-    p = subprocess.Popen([QUAD_MJ, "sweep", "s.yaml", "--out", "o", "--workers", "2", "--quiet"], cwd=tmp_path,
+    cmd = [QUAD_MJ] if start == "fork" else [sys.executable, "-c", _THREADED]
+    p = subprocess.Popen([*cmd, "sweep", "s.yaml", "--out", "o", "--workers", "2", "--quiet"], cwd=tmp_path,
                          stdout=subprocess.PIPE, stderr=subprocess.PIPE)
     results = tmp_path / "o" / "results.csv"
     t0 = time.monotonic()
@@ -256,7 +269,8 @@ def test_a_killed_sweep_leaves_no_process(tmp_path, sig):
             break
         time.sleep(0.1)
     helpers = _descendants(p.pid)
-    assert p.poll() is None and len(helpers) >= 3, helpers  # >= 2 workers, the forkserver (and the tracker)
+    least = 2 if start == "fork" else 3  # 2 workers (and the forkserver, and the tracker)
+    assert p.poll() is None and len(helpers) >= least, helpers
     os.kill(p.pid, sig)
     try:
         _, err = p.communicate(timeout=60)

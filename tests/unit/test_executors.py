@@ -26,3 +26,26 @@ def test_a_large_sweep_without_workers_takes_every_cpu_and_workers_given_are_kep
     # the boundary: 12 paper flights (240,000 steps) fly here, 13 (260,000) in a pool
     assert local_workers(_runs(12, 20.0), None) == 1
     assert local_workers(_runs(13, 20.0), None) is None
+
+
+def test_workers_are_forked_only_from_a_process_that_runs_no_other_thread(monkeypatch) -> None:  # noqa: ANN001
+    """A process with no other thread forks its workers (they start with what it imported: no process
+    imports quad-mj again); another thread (a notebook's, a viewer's) could be mid-way through holding a
+    lock a child would inherit, so the workers then come from a forkserver."""
+    import threading
+
+    from quad_mj._lifeline import ENV
+    from quad_mj.studies.executors import LocalExecutor
+
+    monkeypatch.setenv(ENV, "0")  # (a forkserver context names this process there: undone after the test)
+    ex = LocalExecutor(workers=2)
+    alone = threading.active_count() == 1  # (pytest may run a thread of its own)
+    assert ex._context().get_start_method() == ("fork" if alone else "forkserver")
+    stop = threading.Event()
+    t = threading.Thread(target=stop.wait, daemon=True)
+    t.start()
+    try:
+        assert ex._context().get_start_method() == "forkserver"
+    finally:
+        stop.set()
+        t.join()

@@ -6,8 +6,10 @@ exception instead when the call itself failed (a worker process died, a result c
 not be sent back). At most ``2 * workers`` calls are in flight at a time (chunked
 submission), so a sweep of any size holds only a window of futures.
 
-* :class:`LocalExecutor` uses :class:`concurrent.futures.ProcessPoolExecutor` (forkserver
-  start method where available, so no worker inherits the parent's threads). With
+* :class:`LocalExecutor` uses :class:`concurrent.futures.ProcessPoolExecutor`: its workers are
+  forked from a process that runs no other thread (they start with what it imported and loaded:
+  no process imports quad-mj again), else started by a forkserver where available (so no worker
+  inherits the parent's threads). With
   ``workers=1`` it calls the function in this process, one item after the other. The
   workers and the forkserver die with the process that started them, also when it is
   SIGKILLed (:mod:`quad_mj._lifeline`); the resource tracker then sees its pipe close and
@@ -22,6 +24,7 @@ remote cluster: per-run logs are then sent back and written by the parent).
 
 from __future__ import annotations
 
+import contextlib
 import functools
 import os
 import signal
@@ -87,6 +90,17 @@ def _cpu_count() -> int:
     return max(1, os.cpu_count() or 1)
 
 
+_WORKER_MODULES = ("quad_mj.studies.sweeps", "quad_mj.sim.simulation")
+"""What a worker runs calls with: imported by the forkserver, or by this process before it forks."""
+
+
+def _import_worker_modules() -> None:
+    import importlib
+
+    for name in _WORKER_MODULES:
+        importlib.import_module(name)
+
+
 def _init_worker(parent: int) -> None:
     """Worker initializer: Ctrl-C interrupts the parent only, which then shuts the pool down;
     the worker ends when the sweep's process ``parent`` ends (however it ends: a SIGKILL
@@ -121,34 +135,51 @@ class LocalExecutor:
         self.close()
 
     def prestart(self) -> None:
-        """Start the forkserver now (with ``workers > 1``), so that it imports quad-mj while this
-        process does other work, such as importing quad-mj and reading a sweep; otherwise it
-        starts, and imports, when the first call is submitted."""
+        """Get the workers' start ready now (with ``workers > 1``), while this process does other work
+        (reading a sweep, building its configs): a process with no other thread will fork its workers
+        (:meth:`_context`), so it imports what they run now; otherwise the forkserver starts now and
+        imports quad-mj beside this process. Without it, both happen when the first call is submitted."""
         if self.workers == 1:
             return
         ctx = self._context()
-        if ctx.get_start_method() == "forkserver":
+        if ctx.get_start_method() == "fork":
+            _import_worker_modules()
+        elif ctx.get_start_method() == "forkserver":
             from multiprocessing import forkserver
 
             forkserver.ensure_running()
 
     def _context(self) -> multiprocessing.context.BaseContext:
+        """``fork`` when this process runs no other thread (nothing a child could inherit mid-way: the
+        workers then start with quad-mj, the configs and the loaded airframes this process holds, and
+        no process imports them again), else ``forkserver`` where there is one (its workers inherit
+        no thread), else ``spawn``."""
         import multiprocessing
+        import threading
 
         methods = multiprocessing.get_all_start_methods()
+        if "fork" in methods and threading.active_count() == 1:
+            return multiprocessing.get_context("fork")
         ctx = multiprocessing.get_context("forkserver" if "forkserver" in methods else "spawn")
         if ctx.get_start_method() == "forkserver":
             from quad_mj import _lifeline
 
             # the forkserver dies with this process (it is started on first use, from this one)
             os.environ[_lifeline.ENV] = str(os.getpid())
-            ctx.set_forkserver_preload(["quad_mj._lifeline", "quad_mj.studies.sweeps", "quad_mj.sim.simulation"])
+            ctx.set_forkserver_preload(["quad_mj._lifeline", *_WORKER_MODULES])
         return ctx
 
     def _new_pool(self) -> cf.ProcessPoolExecutor:
         import concurrent.futures as cf
+        import sys
 
-        return cf.ProcessPoolExecutor(max_workers=self.workers, mp_context=self._context(), initializer=_init_worker,
+        ctx = self._context()
+        if ctx.get_start_method() == "fork":
+            _import_worker_modules()
+            for f in (sys.stdout, sys.stderr):  # (a forked child would write out a copy of what is buffered)
+                with contextlib.suppress(OSError, ValueError, AttributeError):
+                    f.flush()
+        return cf.ProcessPoolExecutor(max_workers=self.workers, mp_context=ctx, initializer=_init_worker,
                                       initargs=(os.getpid(),))
 
     def imap_unordered(self, fn: Callable[[T], R], items: Iterable[T]) -> Iterator[tuple[T, R | BaseException]]:
