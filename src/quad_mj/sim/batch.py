@@ -44,7 +44,7 @@ class BatchSimulation(Runner):
 
     def run_metrics(self, progress: Callable[[float], None] | None = None) -> list[dict[str, Any]]:
         """Fly every vehicle to the end (a runner made with ``stream=N``), each lane's log rows folded
-        into its metrics by the compiled step as they are written (:mod:`quad_mj.sim.reduce`): no
+        into its metrics by the compiled step at every stretch's end (:mod:`quad_mj.sim.reduce`): no
         whole-run log is kept, no Python runs per stretch. Returns each lane's metrics, in order
         (their statuses are the lanes' ``status``); the numbers of
         :class:`quad_mj.analysis.metrics.MetricsReducer` fed the rows, but for a sum's last bits."""
