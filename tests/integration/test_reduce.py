@@ -82,6 +82,16 @@ def test_the_compiled_reduction_gives_the_reducers_metrics(pair: tuple[list[str]
         assert sim.lanes[0].status.startswith("diverged") and got[0]["diverged"]
 
 
+@pytest.mark.parametrize("model", ["hex_x", "cf2"])
+def test_other_airframes_are_reduced_as_the_reducer_does(model: str) -> None:
+    """Six rotors (the per-actuator fields' sizes) and a wrench-style airframe: the same numbers."""
+    sim, want, got = _reference_and_native([_cfg(f"model.path={model}"), _cfg(f"model.path={model}",
+                                                                             "controller.name=pid")])
+    assert sim.airframe.nu == (6 if model == "hex_x" else 4)
+    for w, g in zip(want, got):
+        _assert_same(w, g)
+
+
 def test_a_python_controller_lane_is_reduced_by_the_steps_second_half() -> None:
     """A lane whose controller runs in Python (the step's two compiled halves around it) is reduced
     the same way, beside a compiled lane."""
