@@ -83,7 +83,7 @@ def main() -> None:
                 W[: rows.size] = rows.ravel()  # (as the step wrote them into the lane's buffer)
                 reduce.metrics_rows(W, mo, 0, ncol, 0, len(rows), nu)
             if with_result:
-                red = MetricsReducer.from_sums(reduce.block_sums(W, mo, nu), **kwargs(lane))
+                red = MetricsReducer.from_sums(reduce.block_sums(W, mo, nu), lane.cfg.verdict)
                 out.append(red.result(lane.status))
         return out
 

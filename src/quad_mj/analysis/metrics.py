@@ -204,13 +204,22 @@ class MetricsReducer:
         self.n_sat = 0
         self.sat_counted = False
 
+    def _settling(self, t_first: float) -> None:
+        """The attitude's band crossings, per axis and band: from ``t_first`` to the drop (or the end),
+        and from the drop."""
+        bands = tuple(math.radians(deg) for _, deg, _ in _ATT_BANDS)
+        self.settle = Recovery(t_first, self.td if self.td is not None else math.inf, bands, 3)
+        if self.td is not None:
+            self.settle_drop = Recovery(self.td, math.inf, bands, 3)
+
     @classmethod
-    def from_sums(cls, sums: Mapping[str, Any], **kwargs: Any) -> MetricsReducer:
+    def from_sums(cls, sums: Mapping[str, Any], verdict: VerdictCfg | None = None) -> MetricsReducer:
         """A reducer holding what a compiled reduction accumulated over a whole run
-        (:func:`quad_mj.sim.reduce.block_sums`: its keys), ready for :meth:`result`; ``kwargs``: as
-        the constructor's (the same windows and thresholds as the reduction's)."""
-        r = cls(**kwargs)
+        (:func:`quad_mj.sim.reduce.block_sums`: its keys, the reduction's windows and thresholds
+        among them), ready for :meth:`result` under the verdict thresholds ``verdict``."""
         s = sums
+        r = cls(mass_drop_time=s["td"], warmup=s["warmup"], transient_window=s["transient"],
+                recovery_band=s["band"], sat_tol=s["sat_tol"], verdict=verdict)
         n = r.n = int(s["n"])
         if not n:
             return r
@@ -219,20 +228,19 @@ class MetricsReducer:
         r.sq, r.sq_pos, r.max_e = s["sq"], s["sq_pos"], s["max_e"]
         t, e = s["t"], s["e"]
         r.tail = [(t, e)]
-        r.judged = {"t": [t], "e": [judge_norm(e)], "sat": [s["sat"]] if r.ctrl_range is not None else []}
+        r.judged = {"t": [t], "e": [judge_norm(e)], "sat": [s["sat"]]}  # (the block knows the limits)
         r.att_sq, r.n_start, r.start_sq, r.start_peak = s["att_sq"], int(s["n_start"]), s["start_sq"], s["start_peak"]
         r.n_drop, r.drop_sq = int(s["n_drop"]), s["drop_sq"]
-        bands = tuple(math.radians(deg) for _, deg, _ in _ATT_BANDS)
-        r.settle = Recovery(float(r.t_first), r.td if r.td is not None else math.inf, bands, 3)
+        r._settling(float(r.t_first))
+        assert r.settle is not None
         r.settle.load(*s["settle"])
         if r.td is not None:
-            r.settle_drop = Recovery(r.td, math.inf, bands, 3)
+            assert r.settle_drop is not None and r.z_rec is not None
             r.settle_drop.load(*s["settle_drop"])
-            assert r.z_rec is not None
             r.z_rec.load(*s["z_rec"])
         for k, total in s["var"].items():
             r.var[k].total, r.var[k].last = total, np.zeros(1)
-        r.n_sat, r.sat_counted = int(s["n_sat"]), r.ctrl_range is not None
+        r.n_sat, r.sat_counted = int(s["n_sat"]), True
         return r
 
     def _present(self, field: Callable[[str], np.ndarray | None], *keys: str) -> list[np.ndarray] | None:
@@ -268,11 +276,7 @@ class MetricsReducer:
         first = self.n == 0
         if first:
             self.t_first = t[0]
-            hi = self.td if self.td is not None else math.inf
-            bands = tuple(math.radians(deg) for _, deg, _ in _ATT_BANDS)
-            self.settle = Recovery(float(t[0]), hi, bands, 3)
-            if self.td is not None:
-                self.settle_drop = Recovery(self.td, math.inf, bands, 3)
+            self._settling(float(t[0]))
         self.t_last = t[-1]
         self.n += n
         self.judged["t"].append(t)

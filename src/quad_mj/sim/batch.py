@@ -22,8 +22,6 @@ import os
 from collections.abc import Callable, Iterator, Sequence
 from typing import TYPE_CHECKING, Any
 
-import numpy as np
-
 from quad_mj.config import Config
 from quad_mj.errors import ConfigError, QuadMjError
 from quad_mj.sim.runner import Runner, group_key
@@ -62,10 +60,7 @@ class BatchSimulation(Runner):
         for lane in self.lanes:
             if lane.status == "running":
                 lane.status = "completed"
-            red = MetricsReducer.from_sums(block_sums(self.arena, lane.metrics_at, lane.airframe.nu),
-                                           mass_drop_time=lane.cfg.events.mass_drop.drop_time,
-                                           ctrl_range=np.stack([lane.airframe.lo, lane.airframe.hi], axis=1),
-                                           verdict=lane.cfg.verdict)
+            red = MetricsReducer.from_sums(block_sums(self.arena, lane.metrics_at, lane.airframe.nu), lane.cfg.verdict)
             out.append(red.result(lane.status))
         return out
 

@@ -334,14 +334,10 @@ def fold_due(clock: np.ndarray) -> bool:
 
 
 def fold_rest(lanes: np.ndarray, W: np.ndarray, clock: np.ndarray) -> None:
-    """:func:`fold_lanes` from Python, after a stretch: the rows the step did not fold (a MuJoCo warning
-    ends a run from its handler, after which the step holds). Nothing to do otherwise (no call compiles)."""
-    for v in range(lanes.shape[0]):
-        done = lanes[v, LN.folded]
-        if lanes[v, LN.metrics] >= 0 and done >= 0:
-            kept = lanes[v, LN.div_row] if lanes[v, LN.code] != 0 else clock[CK.n_logged]
-            if kept > done or lanes[v, LN.code] != 0:  # (the table's row, as a table of one lane)
-                getattr(fold_lanes, "py_func", fold_lanes)(lanes[v : v + 1], W, clock)
+    """:func:`fold_lanes` run as Python, after a stretch: the rows the step did not fold (a MuJoCo warning
+    ends a run from its handler, after which the step holds). It calls the compiled :func:`metrics_rows`
+    only for a lane with rows left, so otherwise nothing compiles."""
+    getattr(fold_lanes, "py_func", fold_lanes)(lanes, W, clock)
 
 
 _Pairs = list[list[tuple | None]]
@@ -366,7 +362,10 @@ def block_sums(W: np.ndarray, mo: int, nu: int) -> dict:
     def total(a: np.ndarray) -> np.ndarray:  # a compensated sum's value (:func:`_nsum`)
         return a[..., 0] - a[..., 1]
 
+    td = float(v.td[0])
     return {
+        "td": None if math.isnan(td) else td, "warmup": float(v.warmup[0]), "transient": float(v.transient[0]),
+        "band": float(v.band[0]), "sat_tol": float(v.sat_tol[0]),
         "n": n, "t_first": float(v.t_first[0]), "t_last": float(v.t_last[0]), "n_w": int(v.n_w[0]),
         "sq": total(v.sq), "sq_pos": total(v.sq_pos), "max_e": v.max_e.copy() if v.n_w[0] else None,
         "att_sq": total(v.att_sq), "n_start": int(v.n_start[0]), "start_sq": total(v.start_sq),
