@@ -104,7 +104,7 @@ def _import_worker_modules() -> None:
 def _init_worker(parent: int) -> None:
     """Worker initializer: Ctrl-C interrupts the parent only, which then shuts the pool down;
     the worker ends when the sweep's process ``parent`` ends (however it ends: a SIGKILL
-    leaves no worker behind) or when its own parent, the forkserver, does."""
+    leaves no worker behind) or when its own parent (that process, or the forkserver) does."""
     from quad_mj import _lifeline
 
     signal.signal(signal.SIGINT, signal.SIG_IGN)
