@@ -303,6 +303,53 @@ def test_two_local_workers_give_the_same_rows_as_one(tmp_path: Path) -> None:
     assert strip_time(one) == strip_time(two)
 
 
+def test_a_forking_sweep_loads_its_first_group_here_once_and_flies_the_same_rows(
+        tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    """Workers forked from the sweep's process start with what it loaded: the sweep builds its first
+    group's runner here (the model of its lanes, its step's machine code) before the pool forks, and
+    flies the same rows as one worker flying here (which loads nothing ahead)."""
+    from quad_mj.studies import rows
+
+    loaded: list[list[str]] = []
+    monkeypatch.setattr(execute_mod, "preload", lambda specs: (loaded.append([s.run_id for s in specs]),
+                                                               rows.preload(specs)))
+    spec = sw.parse_sweep({"set": FAST, "grid": {"disturbance.scale": [0.5, 2.0]},
+                           "repeat_over": {"controller.name": ["gftsm_rbf", "gftsm"]}})
+    with LocalExecutor(2) as ex:
+        forks = ex.forks_workers()
+        sw.execute(sw.plan(spec, tmp_path / "two"), ex, batch=3)
+        assert not ex.forks_workers()  # (its pool runs now)
+    runs = sw.read_results(tmp_path / "two")
+    if forks:  # one group of three, once
+        assert len(loaded) == 1 and len(loaded[0]) == 3 and set(loaded[0]) <= {r["run_id"] for r in runs}
+    else:  # (a thread of pytest's: a forkserver's workers, which inherit nothing)
+        assert loaded == []
+    sw.execute(sw.plan(spec, tmp_path / "one"), LocalExecutor(1), batch=3)
+    assert len(loaded) == (1 if forks else 0)  # (no pool, nothing forks: nothing loaded ahead)
+    assert strip_time(sw.read_results(tmp_path / "one")) == strip_time(runs)
+
+
+def test_preload_builds_the_runner_and_loads_its_step_but_flies_and_compiles_nothing(
+        monkeypatch: pytest.MonkeyPatch) -> None:
+    from quad_mj.sim.runner import Runner
+    from quad_mj.studies.rows import preload
+
+    specs = sw.expand(sw.parse_sweep({"set": FAST, "repeat_over": {"controller.name": ["gftsm_rbf", "gftsm"]}}))
+    loaded: list[Runner] = []
+    real = Runner.compile
+    monkeypatch.setattr(Runner, "compile", lambda self: (loaded.append(self), real(self))[1])
+    monkeypatch.setattr(Runner, "advance", lambda self, n: pytest.fail("preload flew"))
+    preload(specs)
+    assert len(loaded) == 1 and len(loaded[0].lanes) == 2 and loaded[0].stream is not None
+    assert loaded[0]._compiled and not loaded[0].needs_compile
+    monkeypatch.setattr(Runner, "needs_compile", property(lambda self: True))  # a step not cached yet
+    preload(specs)
+    assert len(loaded) == 1  # left to the workers (the compile notice says so)
+    bad = sw.RunSpec("bad", 0, None, {}, [], {"sim": {"physics_hz": -1.0}})
+    assert preload([bad]) is None  # (its run reports the error)
+    assert len(loaded) == 1
+
+
 def test_local_executor_yields_exceptions_and_results() -> None:
     with LocalExecutor(2, window=2) as ex:
         got = dict(ex.imap_unordered(_invert, [1, 2, 0, 4, 5]))

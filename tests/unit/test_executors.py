@@ -49,3 +49,22 @@ def test_workers_are_forked_only_from_a_process_that_runs_no_other_thread(monkey
     finally:
         stop.set()
         t.join()
+
+
+def test_forks_workers_says_whether_a_pool_started_now_would_fork_from_this_process() -> None:
+    """A caller loads ahead what the workers inherit only when they will be forked from it."""
+    import threading
+
+    from quad_mj.studies.executors import LocalExecutor
+
+    assert not LocalExecutor(workers=1).forks_workers()  # (no pool: the calls run here)
+    ex = LocalExecutor(workers=2)
+    assert ex.forks_workers() == (threading.active_count() == 1)
+    stop = threading.Event()
+    t = threading.Thread(target=stop.wait, daemon=True)
+    t.start()
+    try:
+        assert not ex.forks_workers()
+    finally:
+        stop.set()
+        t.join()

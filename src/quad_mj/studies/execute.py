@@ -18,7 +18,7 @@ if TYPE_CHECKING:
 
 from quad_mj.analysis.table import RESULTS_FILE, _cell, _csv_text
 from quad_mj.studies.folder import Plan, _DirLock, _write_spec, plan
-from quad_mj.studies.rows import _one_line, run_group, run_one, write_run_files
+from quad_mj.studies.rows import _one_line, preload, run_group, run_one, write_run_files
 from quad_mj.studies.spec import RUNS_DIR, RunSpec, SweepSpec, load_sweep
 
 
@@ -130,7 +130,11 @@ def _execute(p: Plan, executor: Executor, save_logs: bool, progress: Callable[[i
 def _results(executor: Executor, todo: list[RunSpec], batch: int) -> Iterator[tuple[RunSpec, Any]]:
     """(spec, row or exception) for every run, as they finish: one task per run, or per
     group of up to ``batch`` runs that can share a batched model."""
+    forks = getattr(executor, "forks_workers", None)
+    forks = forks is not None and forks()  # (checked before a pool starts: its first task preloads)
     if batch <= 1:
+        if forks and todo:
+            preload(todo[:1])
         yield from executor.imap_unordered(run_one, todo)
         return
     from quad_mj.sim.batch import group_key
@@ -143,6 +147,8 @@ def _results(executor: Executor, todo: list[RunSpec], batch: int) -> Iterator[tu
             key = ("single", r.run_id)
         by_key.setdefault(key, []).append(r)
     groups = [g[i : i + batch] for g in by_key.values() for i in range(0, len(g), batch)]
+    if forks and groups:
+        preload(groups[0])
     for group, res in executor.imap_unordered(run_group, groups):
         if isinstance(res, BaseException):
             for spec in group:

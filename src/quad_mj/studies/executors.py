@@ -149,6 +149,13 @@ class LocalExecutor:
 
             forkserver.ensure_running()
 
+    def forks_workers(self) -> bool:
+        """Would the pool, started now, fork its workers from this process (:meth:`_context`), so that
+        they inherit what it has loaded? (A caller can then load once, here, what every worker needs
+        first: :func:`quad_mj.studies.rows.preload`.) False with ``workers=1`` (no pool) or a pool
+        already running."""
+        return self.workers > 1 and self._pool is None and self._context().get_start_method() == "fork"
+
     def _context(self) -> multiprocessing.context.BaseContext:
         """``fork`` when this process runs no other thread (nothing a child could inherit mid-way: the
         workers then start with quad-mj, the configs and the loaded airframes this process holds, and

@@ -29,16 +29,37 @@ def _fly(specs: list[RunSpec], cfgs: list[Any], made: list[Any] | None = None
     runner once built). A run that writes or returns its log keeps it whole; otherwise its rows are
     reduced in the compiled step as the runner flies (:data:`STREAM_STEPS`)."""
     from quad_mj.analysis.metrics import compute_metrics
-    from quad_mj.sim.batch import BatchSimulation
 
-    whole = any(s.log_dir or s.return_log for s in specs)
-    sim = BatchSimulation(cfgs, stream=None if whole else STREAM_STEPS)
+    sim = _runner(specs, cfgs)
     if made is not None:
         made.append(sim)
-    if not whole:
+    if sim.stream is not None:
         return sim, sim.run_metrics(), [None] * len(cfgs)
     logs: list[dict[str, Any] | None] = list(sim.run(copy=False))  # views of the runner's arena
     return sim, [compute_metrics(lg, lane.cfg) for lg, lane in zip(logs, sim.lanes)], logs  # type: ignore[arg-type]
+
+
+def _runner(specs: list[RunSpec], cfgs: list[Any]) -> Any:
+    """The runner ``specs`` fly as: streaming (:data:`STREAM_STEPS`) unless a run keeps its whole log."""
+    from quad_mj.sim.batch import BatchSimulation
+
+    whole = any(s.log_dir or s.return_log for s in specs)
+    return BatchSimulation(cfgs, stream=None if whole else STREAM_STEPS)
+
+
+def preload(specs: list[RunSpec]) -> None:
+    """Load here what flying ``specs`` (one task's runs) loads first, without flying: the airframe and
+    its model of len(specs) lanes, the step's machine code and its native callback. Workers forked
+    from this process afterwards (:meth:`quad_mj.studies.executors.LocalExecutor.forks_workers`)
+    inherit them instead of each loading them (about 0.15 s of CPU a worker for the Monte Carlo's
+    groups of 8). Nothing compiles (a step not in the cache yet is compiled by a worker, as the
+    sweep's compile notice says); a run that cannot be built is left to report its own error."""
+    try:
+        sim = _runner(specs, [s.load() for s in specs])
+        if not sim.needs_compile:
+            sim.compile()
+    except Exception:  # noqa: BLE001 (its run reports it)
+        return
 
 
 def run_one(spec: RunSpec) -> dict[str, Any]:
