@@ -546,6 +546,13 @@ def with_overrides(data: dict[str, Any], pairs: list[tuple[str, Any]], origin: s
         raise ConfigError(f"{origin}: {e}") from None
 
 
+@functools.cache
+def _field_names(cls: type) -> tuple[str, ...]:
+    """The field names of dataclass ``cls``, in order (read once per class: :func:`revalidate` walks
+    every section of every config a runner flies)."""
+    return tuple(f.name for f in dataclasses.fields(cls))
+
+
 def revalidate(cfg: Config) -> None:
     """Validate ``cfg`` again, as :func:`load_config` did: a Config is a mutable dataclass, and one
     changed since (``cfg.sim.physics_hz = 0``) must fail here, naming the key, not deep in a run.
@@ -557,10 +564,10 @@ def revalidate(cfg: Config) -> None:
         raise ConfigError(f"expected a quad_mj Config, got {type(cfg).__name__}")
 
     def walk(obj: Any, path: str) -> None:  # each section's validate(), children first, as from_dict runs them
-        for f in dataclasses.fields(obj):
-            v = getattr(obj, f.name)
-            if dataclasses.is_dataclass(v):
-                walk(v, f"{path}.{f.name}" if path else f.name)
+        for name in _field_names(type(obj)):
+            v = getattr(obj, name)
+            if hasattr(type(v), "__dataclass_fields__"):  # (dataclasses.is_dataclass of an instance)
+                walk(v, f"{path}.{name}" if path else name)
         validate = getattr(obj, "validate", None)
         if validate is not None:
             try:

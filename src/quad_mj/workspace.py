@@ -59,10 +59,14 @@ class Layout:
     def __init__(self, ws: Workspace, sizes: dict[str, int]) -> None:
         self.workspace, self.sizes = ws, dict(sizes)
         self.offsets: dict[str, int] = {}
+        self._blocks: list[tuple[str, int, int, tuple[int, ...] | None]] = []  # name, offset, size, shape (>1-D)
         o = 0
         for f in ws.fields:
             self.offsets[f.name] = o
-            o += f.size(self.sizes)
+            dims = f.dims(self.sizes)
+            n = math.prod(dims)
+            self._blocks.append((f.name, o, n, dims if len(dims) > 1 else None))
+            o += n
         self.size = o
 
     def slice(self, name: str) -> slice:
@@ -72,11 +76,9 @@ class Layout:
     def views(self, arr: np.ndarray, base: int = 0) -> SimpleNamespace:
         """Views of ``arr[base:base+size]`` by field name (scalars as (1,) views, shaped fields reshaped)."""
         out = {}
-        for f in self.workspace.fields:
-            o = base + self.offsets[f.name]
-            dims = f.dims(self.sizes)
-            v = arr[o : o + math.prod(dims)]
-            out[f.name] = v.reshape(dims) if len(dims) > 1 else v
+        for name, o, n, dims in self._blocks:
+            v = arr[base + o : base + o + n]
+            out[name] = v if dims is None else v.reshape(dims)
         return SimpleNamespace(**out)
 
 
@@ -97,6 +99,7 @@ class Workspace:
                 break
             o += f.size({})
         self._fixed_size = o if all(f.fixed for f in self.fields) else None
+        self._layouts: dict[tuple[tuple[str, int], ...], Layout] = {}
 
     def field(self, name: str) -> Field:
         return self._by_name[name]
@@ -127,7 +130,13 @@ class Workspace:
         return self._fixed_size
 
     def layout(self, **sizes: int) -> Layout:
-        return Layout(self, sizes)
+        """This workspace laid out for ``sizes`` (made once per sizes: a runner lays out the same
+        workspaces for every lane)."""
+        key = tuple(sorted(sizes.items()))
+        out = self._layouts.get(key)
+        if out is None:
+            out = self._layouts[key] = Layout(self, sizes)
+        return out
 
     def views(self, arr: np.ndarray, base: int = 0, **sizes: int) -> SimpleNamespace:
         return self.layout(**sizes).views(arr, base)

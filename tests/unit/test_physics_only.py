@@ -77,6 +77,29 @@ def test_a_group_of_attached_copies_loses_every_copy_s_visuals() -> None:
     assert spec.compile().ngeom == fluid
 
 
+@pytest.mark.parametrize("path", sorted(AIRFRAMES))
+def test_a_group_model_is_its_lanes_stripped_as_one_model_would_be(path: str) -> None:
+    """The group model strips lane 0 (verified) and deletes the same geoms from the other lanes before
+    attaching them: the same compiled model, every array and name, as stripping the whole group."""
+    from quad_mj.vehicle.groups import group_spec
+
+    file = str(models_dir() / path)
+    body = mujoco.MjSpec.from_file(file).worldbody.bodies[0].name
+    for n in (2, 5):
+        lean = group_spec(file, body, n, 0.0, "filterexact").compile()
+        whole = group_spec(file, body, n, 0.0, "filterexact", strip=False)
+        assert physics_only.strip_visual_geoms(whole) > 0
+        ref = whole.compile()
+        arrays = [k for k in dir(ref) if not k.startswith("_") and isinstance(getattr(ref, k, None), np.ndarray)]
+        assert len(arrays) > 100
+        for k in arrays:
+            assert getattr(lean, k).tobytes() == getattr(ref, k).tobytes(), (path, n, k)
+        for obj, count in ((mujoco.mjtObj.mjOBJ_GEOM, ref.ngeom), (mujoco.mjtObj.mjOBJ_BODY, ref.nbody),
+                           (mujoco.mjtObj.mjOBJ_ACTUATOR, ref.nu)):
+            assert [mujoco.mj_id2name(lean, obj, i) for i in range(count)] == \
+                   [mujoco.mj_id2name(ref, obj, i) for i in range(count)]
+
+
 BASE = """<mujoco><compiler {compiler}/><worldbody><site name="anchor"/>
 <body name="b" pos="0 0 1"><freejoint/>{inertial}{geoms}<site name="s"/></body></worldbody>{extra}</mujoco>"""
 INERTIAL = '<inertial pos="0 0 0" mass="1" diaginertia="0.01 0.01 0.01"/>'

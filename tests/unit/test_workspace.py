@@ -38,3 +38,18 @@ def _by_view(w: np.ndarray, o: int) -> float:
 def test_a_compiled_kernel_reads_a_view_as_constants():
     w = np.arange(10.0)
     assert _by_view(w, 2) == w[2] + 10.0 * w[5] + 100.0 * w[6]
+
+
+def test_a_workspace_lays_out_each_set_of_sizes_once() -> None:
+    """A runner lays out the same workspaces for every lane: the layout is made once per sizes, and
+    its views are of the array given each time."""
+    from quad_mj.workspace import Field, Workspace
+
+    ws = Workspace("w", [Field("a", (2,)), Field("b", ("nu",)), Field("c", (2, "nu"))])
+    lay = ws.layout(nu=3)
+    assert ws.layout(nu=3) is lay and ws.layout(nu=4) is not lay and (lay.size, ws.layout(nu=4).size) == (11, 14)
+    x, y = np.arange(11.0), np.zeros(12)
+    v, w = lay.views(x), lay.views(y, 1)
+    assert v.c.shape == (2, 3) and v.c[1, 2] == 10.0 and np.shares_memory(v.b, x)
+    w.b[:] = 7.0
+    assert y.tolist() == [0, 0, 0, 7, 7, 7, 0, 0, 0, 0, 0, 0]

@@ -21,7 +21,7 @@ import numpy as np
 
 from quad_mj.errors import ConfigError, ModelError
 from quad_mj.vehicle.mjcf import name_unnamed, set_motor_dynamics
-from quad_mj.vehicle.physics_only import strip_visual_geoms
+from quad_mj.vehicle.physics_only import strip_copies
 
 __all__ = ["LanesCoupledError", "floor_lift", "group_model", "lane_coupling", "lane_prefix", "start_contacts"]
 
@@ -182,6 +182,12 @@ def group_model(path: Path, body: str, n: int, motor_tau: float = 0.0,
 @functools.lru_cache(maxsize=8)
 def _group(path: str, mtime_ns: int, body: str, n: int, motor_tau: float, motor_dyntype: str) -> mujoco.MjModel:
     """:func:`group_model`'s compiled model of the file as modified at ``mtime_ns`` (part of the cache's key)."""
+    return group_spec(path, body, n, motor_tau, motor_dyntype).compile()
+
+
+def group_spec(path: str, body: str, n: int, motor_tau: float, motor_dyntype: str, strip: bool = True) -> mujoco.MjSpec:
+    """The spec :func:`group_model` compiles; ``strip`` False: with every lane's visual geoms kept
+    (:func:`quad_mj.vehicle.physics_only.strip_visual_geoms` of it removes what stripping the lanes did)."""
     spec = mujoco.MjSpec.from_file(path)
     name_unnamed(spec)  # as load_model does for one vehicle
     set_motor_dynamics(spec, motor_tau, motor_dyntype)
@@ -189,14 +195,18 @@ def _group(path: str, mtime_ns: int, body: str, n: int, motor_tau: float, motor_
     for k in list(spec.keys):  # keyframes do not survive a change of nq
         spec.delete(k)
     lanes = [_vehicle_bodies(spec.body(body))]
-    for i in range(1, n):
+    children = []
+    for _ in range(1, n):
         child = mujoco.MjSpec.from_file(path)
         name_unnamed(child)
         set_motor_dynamics(child, motor_tau, motor_dyntype)
         _drop_textures(child)
         _vehicle_bodies(child.body(body))  # names its unnamed bodies as in lane 0
+        children.append(child)
+    if strip:  # each lane loses the geoms lane 0 does, before the group exists
+        strip_copies(spec, children)
+    for i, child in enumerate(children, 1):
         spec.worldbody.add_frame().attach_body(child.body(body), lane_prefix(i), "")
         lanes.append([lane_prefix(i) + b for b in lanes[0]])
     _exclude_lane_pairs(spec, lanes)
-    strip_visual_geoms(spec)
-    return spec.compile()
+    return spec

@@ -25,7 +25,7 @@ import numpy as np
 
 from quad_mj.errors import ModelError
 
-__all__ = ["strip_visual_geoms", "removable_geoms", "INERTIAL_FIELDS"]
+__all__ = ["strip_copies", "strip_visual_geoms", "removable_geoms", "INERTIAL_FIELDS"]
 
 _S = mujoco.mjtSensor
 _SEES_ALL = {int(_S.mjSENS_RANGEFINDER), int(_S.mjSENS_CAMPROJECTION), int(_S.mjSENS_PLUGIN), int(_S.mjSENS_USER)}
@@ -107,9 +107,14 @@ def strip_visual_geoms(spec: mujoco.MjSpec, verify: bool = True) -> int:
       ModelError: the spec does not compile, or (verify) removing the geoms would change a
         body's inertial properties (naming the body and the field).
     """
+    return len(_strip(spec, verify))
+
+
+def _strip(spec: mujoco.MjSpec, verify: bool) -> list[str]:
+    """:func:`strip_visual_geoms`, returning the names of the geoms deleted."""
     geoms = removable_geoms(spec)
     if not geoms:
-        return 0
+        return []
     if verify:
         before = spec.compile()
         trial = spec.copy()
@@ -124,6 +129,19 @@ def strip_visual_geoms(spec: mujoco.MjSpec, verify: bool = True) -> int:
                 name = mujoco.mj_id2name(before, mujoco.mjtObj.mjOBJ_BODY, i) or f"#{i}"
                 raise ModelError(f"physics-only model: removing the visual geoms would change {f} of body "
                                  f"'{name}'; the model is kept as it is")
+    names = [g.name for g in geoms]
     for g in geoms:
         spec.delete(g)
-    return len(geoms)
+    return names
+
+
+def strip_copies(spec: mujoco.MjSpec, copies: list[mujoco.MjSpec]) -> int:
+    """:func:`strip_visual_geoms` of ``spec`` (verified), and the geoms of the same names deleted from
+    each of ``copies`` (specs of the same file, named alike: :func:`quad_mj.vehicle.mjcf.name_unnamed`)
+    without compiling them: a group model's lanes, stripped before they are attached (three compiles
+    of one vehicle instead of four of the group). Returns how many geoms went from each."""
+    names = _strip(spec, True)
+    for c in copies:
+        for name in names:
+            c.delete(c.geom(name))
+    return len(names)
