@@ -118,6 +118,25 @@ def test_a_config_changed_after_validation_is_validated_again_by_simulation():
             Simulation(cfg)
 
 
+def test_a_sweep_s_runs_are_validated_once_by_the_expansion_and_not_again_by_their_runner(monkeypatch):
+    """A sweep's Config reaches the runner as the expansion checked it (RunSpec.load), so the runner
+    does not walk it again; a runner made from Configs by hand still does, each of them."""
+    from quad_mj.sim import runner
+    from quad_mj.sim.batch import BatchSimulation
+    from quad_mj.studies import sweeps as sw
+    from quad_mj.studies.rows import run_group
+
+    walked = []
+    real = runner.revalidate
+    monkeypatch.setattr(runner, "revalidate", lambda c: (walked.append(c), real(c))[1])
+    specs = sw.expand(sw.parse_sweep({"set": {"sim.duration": 0.2},
+                                      "repeat_over": {"controller.name": ["gftsm_rbf", "gftsm"]}}))
+    rows = run_group(specs)
+    assert [r["status"] for r in rows] == ["completed"] * 2 and walked == []
+    BatchSimulation([s.load() for s in specs])
+    assert walked == [s.cfg for s in specs]
+
+
 @pytest.mark.parametrize("kwargs, cli, message", [
     ({"overrides": {"controller.rbf.sigmaa": 1}}, ["--set", "controller.rbf.sigmaa=1"],
      "overrides: controller.rbf.sigmaa: unknown key (did you mean 'controller.rbf.sigma'?)"),

@@ -50,18 +50,12 @@ from quad_mj.sim import kernels as plant
 from quad_mj.sim import reduce
 from quad_mj.sim.callback import _SHARED, control_callback
 from quad_mj.sim.effects import disable_native_fluid, uses_native_fluid
-from quad_mj.sim.kernels import (
-    LANE,
-    LN,
-)
+from quad_mj.sim.kernels import LANE, LN
 from quad_mj.sim.lane import Lane, controller_cfg, python_tick
 from quad_mj.sim.load import LoadedVehicle, lifted, load_vehicle, spin_up
 from quad_mj.sim.logbuf import check_memory
 from quad_mj.sim.stepgen import compile_lock, compiled, mark_compiled, step_module
-from quad_mj.vehicle.airframe import (
-    apply_mismatch,
-    scale_model,
-)
+from quad_mj.vehicle.airframe import apply_mismatch, scale_model
 from quad_mj.vehicle.groups import LanesCoupledError, group_model, lane_coupling
 from quad_mj.vehicle.groups import lane_prefix as _prefix
 
@@ -86,13 +80,14 @@ def _check_stream(stream: int | None) -> int | None:
     return stream
 
 
-def _check_configs(cfgs: Sequence[Config]) -> None:
+def _check_configs(cfgs: Sequence[Config], checked: bool) -> None:
     """At least one config, each still valid (a Config changed after load_config fails here, naming
-    the key), all able to share one model (:func:`group_key`)."""
+    the key; not checked again when ``checked``), all able to share one model (:func:`group_key`)."""
     if not cfgs:
         raise ConfigError("batch: no configs")
     for c in cfgs:
-        revalidate(c)
+        if not checked or not isinstance(c, Config):
+            revalidate(c)
     if len({group_key(c) for c in cfgs}) > 1:
         raise ConfigError(f"batch: configs differ in airframe or time base ({_GROUP_KEYS})")
 
@@ -113,13 +108,16 @@ class Runner:
         time base (:func:`group_key`).
       controllers: per lane, a controller instance to use instead of ``cfg.controller.name``
         (None: built from the config).
+      checked: the configs are as load_config made and checked them, unchanged since (a sweep's
+        run: :meth:`quad_mj.studies.spec.RunSpec.load`); they are not validated again.
 
     Raises:
       ConfigError, ModelError: bad config or airframe, or configs that cannot share a model.
     """
 
     def __init__(self, cfgs: Sequence[Config], controllers: Sequence[Controller | None] | None = None, *,
-                 native: bool | None = None, stream: int | None = None, vehicle: LoadedVehicle | None = None) -> None:
+                 native: bool | None = None, stream: int | None = None, vehicle: LoadedVehicle | None = None,
+                 checked: bool = False) -> None:
         """``vehicle``: the airframe already loaded for these configs (:func:`~quad_mj.sim.load.load_vehicle`,
         as the flyability checks did; a copy of its model flies); None loads it here."""
         self._native_wanted = native
@@ -135,7 +133,7 @@ class Runner:
         self.before_stretch: Callable[[Runner], None] | None = None
         """Called by :meth:`advance` once a stretch's inputs are ready (:attr:`step_args` holds them),
         before MuJoCo steps it."""
-        _check_configs(cfgs)
+        _check_configs(cfgs, checked)
         solo = self._load_vehicle(cfgs[0], vehicle)
         cfgs = [lifted(solo, self.airframe, cfg) for cfg in cfgs]
         self._build_model(solo, cfgs[0], len(cfgs))

@@ -40,11 +40,13 @@ def _fly(specs: list[RunSpec], cfgs: list[Any], made: list[Any] | None = None
 
 
 def _runner(specs: list[RunSpec], cfgs: list[Any]) -> Any:
-    """The runner ``specs`` fly as: streaming (:data:`STREAM_STEPS`) unless a run keeps its whole log."""
+    """The runner ``specs`` fly as: streaming (:data:`STREAM_STEPS`) unless a run keeps its whole log.
+    ``cfgs``: their :meth:`~quad_mj.studies.spec.RunSpec.load` (checked by the expansion, or loaded
+    just now: the runner does not validate them again)."""
     from quad_mj.sim.batch import BatchSimulation
 
     whole = any(s.log_dir or s.return_log for s in specs)
-    return BatchSimulation(cfgs, stream=None if whole else STREAM_STEPS)
+    return BatchSimulation(cfgs, stream=None if whole else STREAM_STEPS, checked=True)
 
 
 def preload(specs: list[RunSpec]) -> None:

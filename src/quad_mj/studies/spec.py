@@ -187,7 +187,9 @@ class RunSpec:
         return float(sim.get("duration", 0.0)) * float(sim.get("physics_hz", 0.0))
 
     def load(self) -> Any:
-        """This run's Config: :attr:`cfg`, or ``config`` loaded."""
+        """This run's Config, checked: :attr:`cfg` (as the expansion checked it; nothing changes it
+        after), or ``config`` loaded (and so checked) now. A runner flies it without validating it
+        again (:func:`quad_mj.studies.rows.run_group`)."""
         if self.cfg is not None:
             return self.cfg
         from quad_mj.config import load_config
