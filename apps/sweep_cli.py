@@ -107,7 +107,26 @@ EXPAND_NOTICE_RUNS = 2000
 
 
 def cmd_sweep(args: argparse.Namespace) -> int:
-    """``quad-mj sweep``."""
+    """``quad-mj sweep``. Python's collector is off while the sweep sets up (its imports, the runs'
+    configs: long-lived objects a collection walks for nothing, 0.1 s of the Monte Carlo's parent),
+    then those objects are frozen out of its reach (``gc.freeze``, before any worker forks: a worker's
+    collections skip what it inherited) and it runs again while the runs fly; at the end they are
+    collectable again (``gc.unfreeze``: the command may run inside a longer process, a test's)."""
+    import gc
+
+    enabled = gc.isenabled()
+    gc.disable()
+    try:
+        return _sweep(args, enabled)
+    finally:
+        gc.unfreeze()
+        if enabled:
+            gc.enable()
+
+
+def _sweep(args: argparse.Namespace, gc_enabled: bool) -> int:
+    import gc
+
     from quad_mj.studies.execute import check_csv
     from quad_mj.studies.executors import LocalExecutor, check_workers, make_executor
 
@@ -161,6 +180,9 @@ def cmd_sweep(args: argparse.Namespace) -> int:
         bar.label = f"sweep {done}/{total}"
         bar(done / total)
 
+    gc.freeze()  # (set up: what is alive now lives to the end)
+    if gc_enabled:
+        gc.enable()
     try:
         if args.batch < 1:
             raise ConfigError(f"--batch: must be >= 1, got {args.batch}")

@@ -801,3 +801,27 @@ def test_a_large_sweep_says_it_builds_its_configs_before_it_does(tmp_path: Path,
     note = f"quad-mj: building and checking the configs of {samples:,} runs first"
     assert err[:1] == ([note] if said else [err[0]]) and len(err) == (2 if said else 1)
     assert "folder exists and is not empty" in err[-1]
+
+
+def test_the_sweep_command_sets_up_without_the_collector_and_flies_with_the_set_up_frozen(
+        tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    """`quad-mj sweep` builds its configs with Python's collector off (long-lived objects it would walk
+    for nothing), freezes them before the runs fly (forked workers inherit them frozen), and leaves the
+    collector as it found it: on, nothing frozen (the command may run inside a longer process)."""
+    import gc
+
+    from quad_mj.apps.cli import main
+
+    seen: dict[str, tuple[bool, int]] = {}
+    real_plan, real_execute = sw.plan, sw.execute
+    monkeypatch.setattr(sw, "plan", lambda *a, **k: (seen.setdefault("plan", (gc.isenabled(), gc.get_freeze_count())),
+                                                     real_plan(*a, **k))[1])
+    monkeypatch.setattr(sw, "execute", lambda *a, **k: (seen.setdefault("fly", (gc.isenabled(), gc.get_freeze_count())),
+                                                        real_execute(*a, **k))[1])
+    sweep = write_sweep(tmp_path, {"set": {"sim.duration": 0.2}, "grid": {"disturbance.scale": [0.5, 1.0]}})
+    assert gc.isenabled() and gc.get_freeze_count() == 0
+    assert main(["sweep", str(sweep), "--out", str(tmp_path / "out"), "--quiet"]) == 0
+    assert seen["plan"] == (False, 0) and seen["fly"][0] and seen["fly"][1] > 1000
+    assert gc.isenabled() and gc.get_freeze_count() == 0
+    assert main(["sweep", str(tmp_path / "missing.yaml"), "--out", str(tmp_path / "o2")]) == 2  # (refused)
+    assert gc.isenabled() and gc.get_freeze_count() == 0
