@@ -121,7 +121,7 @@ def _first_saturated(t: np.ndarray, sat: np.ndarray, hold: float, bound: float) 
     if hold <= 0:
         return int(np.argmax(sat)), 1.0
     c = np.concatenate([[0], np.cumsum(sat, dtype=np.int64)])
-    t_end = _ends(t)[-1]
+    t_end = t[-1] + (t[-1] - t[-2] if n > 1 else 0.0)  # (_ends(t)[-1])
     u = t + hold - 1e-9  # window k is samples [k, j_k), j_k = searchsorted(t, u[k])
     # only a window holding a saturated sample can exceed the bound (> 0): sample s is in windows
     # k <= s with u[k] > t[s], an interval of k; the windows searched are the union of those intervals

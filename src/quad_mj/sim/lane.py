@@ -157,7 +157,7 @@ class Lane:
         p.mass[0] = mass
         p.inertia[:] = np.diag(inertia)
         r = com - m.body_ipos[b]  # vehicle CoM relative to the body's own CoM, body frame
-        p.loff_on[0] = 0.0 if np.allclose(r, 0, atol=1e-12) else 1.0
+        p.loff_on[0] = 0.0 if bool(np.all(np.abs(r) <= 1e-12)) else 1.0  # (np.allclose(r, 0, atol=1e-12))
         p.loff[:] = r
 
     def drop_mass(self, fraction: float | None = None) -> None:

@@ -147,21 +147,21 @@ class Runner:
 
     # ---- construction, in the order __init__ calls them --------------------------------
     def _load_vehicle(self, cfg0: Config, vehicle: LoadedVehicle | None) -> mujoco.MjModel:
-        """The lane's compiled airframe (one load, or a copy of ``vehicle``'s) and its Airframe."""
+        """The airframe's compiled model (one load, or ``vehicle``'s: shared, read only) and its Airframe."""
         if vehicle is None:
             vehicle = load_vehicle(cfg0)
         elif not vehicle.fits(cfg0):
             raise ConfigError(f"runner: the vehicle given was loaded for another model or time base ({_GROUP_KEYS})")
         self.model_path = vehicle.path
         self.airframe = vehicle.airframe
-        return copy.copy(vehicle.model)
+        return vehicle.model
 
     def _build_model(self, solo: mujoco.MjModel, cfg0: Config, G: int) -> None:
-        """One lane flies ``solo``; G lanes a model of G copies of the airframe (refused when contacts
-        or constraints would couple them)."""
+        """One lane flies a copy of ``solo``; G lanes a model of G copies of the airframe (refused when
+        contacts or constraints would couple them)."""
         af, path = self.airframe, self.model_path
         if G == 1:
-            self.model = solo
+            self.model = copy.copy(solo)
         else:
             why = lane_coupling(solo, mujoco.mj_name2id(solo, mujoco.mjtObj.mjOBJ_BODY, af.body_name))
             if why is not None:
