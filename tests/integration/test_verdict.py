@@ -117,6 +117,20 @@ def test_the_first_saturated_window_is_the_one_a_scan_of_every_window_finds():
         hold = float(rng.choice([1e-10, 0.0005, 0.01, 0.1, 0.5, 5.0]))
         bound = float(rng.choice([0.1, 0.5, 0.9, 0.99]))
         assert _first_saturated(t, sat, hold, bound) == _every_window(t, sat, hold, bound), (case, n, hold, bound)
+    # saturated stretches about as long as the bound's share of a window (the windows' least sample
+    # count decides, from the largest spacing, that none can exceed the bound without a search)
+    for case in range(300):
+        n = int(rng.integers(300, 1500))
+        dt = np.full(n, 0.001) if case % 3 else rng.uniform(0.0008, 0.0012, n)
+        t = np.cumsum(dt) - dt[0]
+        hold, bound = float(rng.choice([0.05, 0.1, 0.2])), float(rng.choice([0.3, 0.5, 0.9]))
+        per = hold / 0.001
+        sat = np.zeros(n, dtype=bool)
+        a = int(rng.integers(0, n // 2))
+        sat[a : a + int(round(bound * per)) + int(rng.integers(-4, 5))] = True
+        if case % 4 == 0:
+            sat[rng.random(n) < 0.01] = True
+        assert _first_saturated(t, sat, hold, bound) == _every_window(t, sat, hold, bound), ("stretch", case)
 
 
 def test_both_causes_at_once_are_both_named():

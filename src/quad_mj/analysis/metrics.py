@@ -361,8 +361,8 @@ class MetricsReducer:
                 out[f"rmse_{a}"] = rms(self.sq[i], self.n_w)
                 out[f"max_err_{a}"] = finite(self.max_e[i]) if self.n_w and self.max_e is not None else None
             out["rmse_pos"] = rms(self.sq_pos, self.n_w)
-            tt = np.concatenate([t for t, _ in self.tail])
-            te = np.concatenate([e for _, e in self.tail], axis=1)
+            tt = _joined([t for t, _ in self.tail])
+            te = _joined([e for _, e in self.tail], axis=1)
             tail = te[:, Windows(tt)(self.t_last - self.steady)]
             for i, a in enumerate(_AXES):
                 out[f"steady_err_{a}"] = finite(np.abs(tail[i]).mean())
@@ -390,12 +390,18 @@ class MetricsReducer:
         if n and self.sat_counted:
             out["saturation_fraction"] = finite(self.n_sat / n)
         j = self.judged
-        t = np.concatenate(j["t"]) if j["t"] else np.empty(0)
-        e = np.concatenate(j["e"]) if j["e"] and len(j["e"]) == len(j["t"]) else None
-        sat = np.concatenate(j["sat"]) if j["sat"] and len(j["sat"]) == len(j["t"]) else None
+        t = _joined(j["t"]) if j["t"] else np.empty(0)
+        e = _joined(j["e"]) if j["e"] and len(j["e"]) == len(j["t"]) else None
+        sat = _joined(j["sat"]) if j["sat"] and len(j["sat"]) == len(j["t"]) else None
         v = judge(t, e, sat, status, self.vcfg)
         out["verdict"], out["lost_at"], out["verdict_text"] = v.level, v.since, v.text
         return out
+
+
+def _joined(parts: list[np.ndarray], axis: int = 0) -> np.ndarray:
+    """The parts one after the other along ``axis`` (the one part itself, uncopied: a whole run's
+    arrays from a compiled reduction are one part each)."""
+    return parts[0] if len(parts) == 1 else np.concatenate(parts, axis=axis)
 
 
 def compute_metrics(

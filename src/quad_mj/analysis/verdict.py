@@ -120,6 +120,11 @@ def _first_saturated(t: np.ndarray, sat: np.ndarray, hold: float, bound: float) 
         return None
     if hold <= 0:
         return int(np.argmax(sat)), 1.0
+    if n > 2:  # no window can exceed the bound: each holds more than bound x its samples of the S saturated
+        gap = float(np.max(np.diff(t)))  # (a whole window holds >= floor((hold - 1e-9) / gap) - 1 samples)
+        least = math.floor((hold - 1e-9) / gap) - 3 if gap > 0 else 0
+        if least >= 1 and np.count_nonzero(sat) <= bound * least:
+            return None
     c = np.concatenate([[0], np.cumsum(sat, dtype=np.int64)])
     t_end = t[-1] + (t[-1] - t[-2] if n > 1 else 0.0)  # (_ends(t)[-1])
     u = t + hold - 1e-9  # window k is samples [k, j_k), j_k = searchsorted(t, u[k])
@@ -172,10 +177,12 @@ def judge_norm(d: np.ndarray) -> np.ndarray:
     the squares summed in component order, ``(dx^2 + dy^2) + dz^2``, as ``np.sum(axis=1)`` sums an
     (N, 3) array's rows, bit for bit: the one norm of :func:`judge_log` and of the sweeps' reducer."""
     s = np.square(d)
-    acc = s[0]
-    for r in s[1:]:
-        acc = acc + r
-    return np.sqrt(acc)
+    if s.shape[0] == 1:
+        return np.sqrt(s[0])
+    acc = np.add(s[0], s[1])
+    for r in s[2:]:
+        np.add(acc, r, out=acc)
+    return np.sqrt(acc, out=acc)
 
 
 def judge(t: np.ndarray, e: np.ndarray | None, sat: np.ndarray | None, status: str,
@@ -191,11 +198,11 @@ def judge(t: np.ndarray, e: np.ndarray | None, sat: np.ndarray | None, status: s
     judged = t >= cfg.start_after
     if e is None or not judged.any():
         return Verdict("tracked", None, "tracked: nothing to judge (no position samples after verdict.start_after)")
-    tj = t[judged]
-    e = e[judged]
+    if not judged.all():  # (the default start_after = 0 judges every sample: no copies)
+        t, e = t[judged], e[judged]
+        sat = sat[judged] if sat is not None else None
+    tj = t
     e = np.where(np.isfinite(e), e, np.inf)
-    if sat is not None:
-        sat = sat[judged]
     k_err = _first_held(tj, e > cfg.max_error, cfg.hold)
     k_sat = _first_saturated(tj, sat, cfg.hold, cfg.max_saturation) if sat is not None else None
     hold = f"{cfg.hold:g} s"
