@@ -9,6 +9,7 @@ lookup works from ``pip install .``, ``pip install -e .`` and a bare checkout.
 from __future__ import annotations
 
 import importlib.resources
+import os
 import stat
 from collections.abc import Callable
 from pathlib import Path
@@ -65,7 +66,7 @@ def resolve_model(name_or_path: str, key: str = "model.path") -> Path:
     Raises:
       ConfigError: neither a bundled name nor an existing file (names ``key``).
     """
-    bundled = bundled_models()
+    bundled = {} if "/" in name_or_path or os.sep in name_or_path else bundled_models()  # (a name has no "/")
     if name_or_path in bundled:
         return bundled[name_or_path]
     p = Path(name_or_path).expanduser()
@@ -74,7 +75,8 @@ def resolve_model(name_or_path: str, key: str = "model.path") -> Path:
     if p.is_file():
         return p
     raise ConfigError(
-        f"{key}: '{name_or_path}' is neither a bundled airframe ({', '.join(bundled)}) nor an MJCF file"
+        f"{key}: '{name_or_path}' is neither a bundled airframe ({', '.join(bundled or bundled_models())}) nor an "
+        "MJCF file"
     )
 
 

@@ -131,7 +131,7 @@ class Lane:
         p.gyro_h[0] = af.rotor_inertia * af.rotor_speed if cfg.plant.gyroscopic else 0.0
         p.dist_amp[:], p.dist_omega[:], p.dist_phase[:] = dist.amplitude, dist.omega, dist.phase
         off = af.com_offset
-        p.com_on[0] = 0.0 if np.allclose(off, 0) else 1.0
+        p.com_on[0] = 0.0 if bool(np.all(np.abs(off) <= 1e-8)) else 1.0  # (np.allclose(off, 0))
         p.com[:] = off
         p.box_min[:], p.box_max[:] = cfg.sim.box
         p.div_err2[0] = cfg.verdict.diverge_error ** 2
