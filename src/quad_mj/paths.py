@@ -8,6 +8,7 @@ lookup works from ``pip install .``, ``pip install -e .`` and a bare checkout.
 
 from __future__ import annotations
 
+import functools
 import importlib.resources
 import os
 import stat
@@ -29,7 +30,10 @@ def not_regular(mode: int) -> str | None:
     return "a FIFO" if stat.S_ISFIFO(mode) else "a folder" if stat.S_ISDIR(mode) else "not a regular file"
 
 
+@functools.cache
 def _data_dir(package: str, folder: str) -> Path:
+    """Where the package's data ``package`` is (an installed wheel's, or the checkout's ``folder``):
+    found once per process."""
     try:
         p = Path(str(importlib.resources.files(package)))
         if p.is_dir():
@@ -50,14 +54,22 @@ def configs_dir() -> Path:
 
 
 def bundled_models() -> dict[str, Path]:
-    """Bundled airframe name -> its ``scene.xml`` (or the single XML in the folder)."""
-    out: dict[str, Path] = {}
-    for d in sorted(models_dir().iterdir()):
+    """Bundled airframe name -> its ``scene.xml`` (or the single XML in the folder). The folder is
+    listed once per version of it (its mtime: a folder added or removed lists it again); every
+    runner resolves its model name through this."""
+    d = models_dir()
+    return dict(_bundled(d, d.stat().st_mtime_ns))
+
+
+@functools.lru_cache(maxsize=4)
+def _bundled(folder: Path, mtime_ns: int) -> tuple[tuple[str, Path], ...]:
+    out = []
+    for d in sorted(folder.iterdir()):
         if d.is_dir() and not d.name.startswith(("_", ".")):
             scene = d / "scene.xml"
             if scene.is_file():
-                out[d.name] = scene
-    return out
+                out.append((d.name, scene))
+    return tuple(out)
 
 
 def resolve_model(name_or_path: str, key: str = "model.path") -> Path:

@@ -431,3 +431,25 @@ def test_a_lagged_rotors_actrange_narrows_the_command_limits(write_mjcf):
     p = write_mjcf(quad_mjcf(actuator_attr=f'{lag} actrange="3 4"'), "disjoint_act.xml")
     with pytest.raises(ModelError, match=re.escape(f"{p}: actuator 'rotor0': ctrlrange and actrange do not overlap")):
         airframe_from_model(load_model(p), str(p))
+
+
+def test_the_bundled_airframes_are_listed_once_per_version_of_their_folder(tmp_path) -> None:
+    """Every runner resolves its model name: the folder is listed once, and again when a folder
+    is added to it (its mtime changes); the dict handed out is the caller's own."""
+    import os
+
+    from quad_mj import paths
+
+    (tmp_path / "a").mkdir()
+    (tmp_path / "a" / "scene.xml").write_text("<mujoco/>")
+    first = paths._bundled(tmp_path, tmp_path.stat().st_mtime_ns)
+    assert [n for n, _ in first] == ["a"]
+    assert paths._bundled(tmp_path, tmp_path.stat().st_mtime_ns) is first  # (not listed again)
+    (tmp_path / "b").mkdir()
+    (tmp_path / "b" / "scene.xml").write_text("<mujoco/>")
+    st = tmp_path.stat()
+    os.utime(tmp_path, ns=(st.st_atime_ns, st.st_mtime_ns + 1))  # (a coarse clock: a new version surely)
+    assert [n for n, _ in paths._bundled(tmp_path, tmp_path.stat().st_mtime_ns)] == ["a", "b"]
+    mine = paths.bundled_models()
+    mine.clear()
+    assert "paper_quad" in paths.bundled_models()
