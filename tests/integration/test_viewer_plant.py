@@ -85,8 +85,8 @@ def test_turbulence_level_and_the_instantaneous_wind(make_app):
     assert wait_until(lambda: app.sims[0].cfg.wind.turbulence == "moderate", T)
     assert app.sims[0].cfg.drag.rotor  # turbulence moves the air: drag on
     run_until(app, 0.5)
-    a = app.sims[0].air_velocity()
-    run_until(app, 1.0)
+    a, t_a = app.sims[0].air_velocity(), app.sim_time
+    run_until(app, t_a + 0.5)  # (from where it paused: at full speed a stretch can overshoot 1 s)
     b = app.sims[0].air_velocity()
     assert np.linalg.norm(a) > 0 and not np.allclose(a, b)  # the gusts, not a mean of zero
     assert wait_until(lambda: np.allclose(arrow(app), WIND_SCALE * app.sims[0].air_velocity(), rtol=0, atol=ATOL), T)
