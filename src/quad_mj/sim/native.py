@@ -217,6 +217,11 @@ def _step_key(step: Any) -> str:
     return h.hexdigest()
 
 
+_VERIFIED: dict[str, int] | None = None
+"""The offsets (:func:`_offsets`) a registration found to hold, for an MjData and its MjModel: a fact of
+the structs' layout, so the next registrations do not read them again (other offsets are checked)."""
+
+
 def _offsets() -> dict[str, int]:
     global _OFFSETS
     if _OFFSETS is None:
@@ -414,18 +419,21 @@ class NativeCallback:
           NativeError: an array of the wrong kind, ``d`` already registered, the registry
             full, or the struct offsets do not hold for this MjData / MjModel.
         """
+        global _VERIFIED
         off = _offsets()
         _check_array("lanes", lanes, np.int64, 2)
         for name, a, dt in (("W", W, np.float64), ("X", X, np.float64), ("clock", clock, np.int64)):
             _check_array(name, a, dt, 1)
-        for f in _FIELDS:  # this MjData's pointers at the located offsets
-            got = int(_words(d._address + off[f], 8)[0])
-            if got != getattr(d, f).ctypes.data:
-                raise NativeError(f"native: mjData.{f} is not at byte {off[f]} of this MjData (MuJoCo "
-                                  f"{mujoco.__version__}); the native callback cannot step it")
-        dt = np.frombuffer(ctypes.string_at(m._address + off["timestep"], 8), dtype=np.float64)[0]
-        if dt != m.opt.timestep:
-            raise NativeError(f"native: mjModel.opt.timestep is not at byte {off['timestep']} of this MjModel")
+        if off is not _VERIFIED:  # (the structs' layout: the same for every MjData and MjModel of this MuJoCo)
+            for f in _FIELDS:  # this MjData's pointers at the located offsets
+                got = int(_words(d._address + off[f], 8)[0])
+                if got != getattr(d, f).ctypes.data:
+                    raise NativeError(f"native: mjData.{f} is not at byte {off[f]} of this MjData (MuJoCo "
+                                      f"{mujoco.__version__}); the native callback cannot step it")
+            dt = np.frombuffer(ctypes.string_at(m._address + off["timestep"], 8), dtype=np.float64)[0]
+            if dt != m.opt.timestep:
+                raise NativeError(f"native: mjModel.opt.timestep is not at byte {off['timestep']} of this MjModel")
+            _VERIFIED = off
         if d.qpos.shape[0] != m.nq or d.ctrl.shape[0] != m.nu:
             raise NativeError("native: the MjData was not made for this MjModel (nq or nu differ)")
         with _LOCK:

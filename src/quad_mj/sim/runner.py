@@ -505,8 +505,8 @@ class Runner:
             self.lanes_table[v, LN.wind], self.lanes_table[v, LN.noise] = o, o + fx.wind_rows.size
             parts += [fx.wind_rows, fx.noise]
             o += fx.wind_rows.size + fx.noise.size
-        X = np.concatenate(parts) if parts else np.zeros(0)
-        self._X = np.ascontiguousarray(X)
+        X = (parts[0] if len(parts) == 1 else np.concatenate(parts)) if parts else np.zeros(0)
+        self._X = np.ascontiguousarray(X)  # (one trajectory's rows: the sampled array itself)
         self.clock[plant.CK.ri] = 0
         self.clock[plant.CK.chunk0] = k0
 
