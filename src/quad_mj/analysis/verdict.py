@@ -93,11 +93,16 @@ def saturated_samples(u: np.ndarray, ctrl_range: np.ndarray, tol: float = 1e-6) 
     return at
 
 
+def _end(t: np.ndarray) -> float:
+    """The end of the log's last sample interval: the last sample stands for one more sample period
+    (a 1 s log at 1 kHz covers 1 s, not 0.999 s)."""
+    return t[-1] + (t[-1] - t[-2] if t.shape[0] > 1 else 0.0)
+
+
 def _ends(t: np.ndarray) -> np.ndarray:
-    """(N + 1,) the start of each sample's interval and the end of the last: a sample stands for
-    [t_k, t_k+1), the last for one more sample period (a 1 s log at 1 kHz covers 1 s, not 0.999 s)."""
-    dt = t[-1] - t[-2] if t.shape[0] > 1 else 0.0
-    return np.append(t, t[-1] + dt)
+    """(N + 1,) the start of each sample's interval and the end of the last (:func:`_end`): a sample
+    stands for [t_k, t_k+1)."""
+    return np.append(t, _end(t))
 
 
 def _first_held(t: np.ndarray, bad: np.ndarray, hold: float) -> int | None:
@@ -121,12 +126,12 @@ def _first_saturated(t: np.ndarray, sat: np.ndarray, hold: float, bound: float) 
     if hold <= 0:
         return int(np.argmax(sat)), 1.0
     if n > 2:  # no window can exceed the bound: each holds more than bound x its samples of the S saturated
-        gap = float(np.max(np.diff(t)))  # (a whole window holds >= floor((hold - 1e-9) / gap) - 1 samples)
-        least = math.floor((hold - 1e-9) / gap) - 3 if gap > 0 else 0
+        gap = float(np.max(np.diff(t)))  # a whole window holds >= floor((hold - 1e-9) / gap) - 1 samples;
+        least = math.floor((hold - 1e-9) / gap) - 3 if gap > 0 else 0  # two fewer: spares for rounding
         if least >= 1 and np.count_nonzero(sat) <= bound * least:
             return None
     c = np.concatenate([[0], np.cumsum(sat, dtype=np.int64)])
-    t_end = t[-1] + (t[-1] - t[-2] if n > 1 else 0.0)  # (_ends(t)[-1])
+    t_end = _end(t)
     u = t + hold - 1e-9  # window k is samples [k, j_k), j_k = searchsorted(t, u[k])
     # only a window holding a saturated sample can exceed the bound (> 0): sample s is in windows
     # k <= s with u[k] > t[s], an interval of k; the windows searched are the union of those intervals
@@ -201,16 +206,15 @@ def judge(t: np.ndarray, e: np.ndarray | None, sat: np.ndarray | None, status: s
     if not judged.all():  # (the default start_after = 0 judges every sample: no copies)
         t, e = t[judged], e[judged]
         sat = sat[judged] if sat is not None else None
-    tj = t
     e = np.where(np.isfinite(e), e, np.inf)
-    k_err = _first_held(tj, e > cfg.max_error, cfg.hold)
-    k_sat = _first_saturated(tj, sat, cfg.hold, cfg.max_saturation) if sat is not None else None
+    k_err = _first_held(t, e > cfg.max_error, cfg.hold)
+    k_sat = _first_saturated(t, sat, cfg.hold, cfg.max_saturation) if sat is not None else None
     hold = f"{cfg.hold:g} s"
     if k_err is None and k_sat is None:
         share = f"; {_pct(float(sat.mean()))} saturated" if sat is not None else ""
         return Verdict("tracked", None, f"tracked: |e| <= {cfg.max_error:g} m (max {_len(float(e.max()))}){share}")
     k = min(x for x in (k_err, k_sat[0] if k_sat else None) if x is not None)
-    since = float(tj[k])
+    since = float(t[k])
     parts = []
     if k_err is not None and k_err == k:
         parts.append(f"|e| > {cfg.max_error:g} m for {hold}")
